@@ -1,0 +1,155 @@
+"""Validated scenario -> simulation objects (flow, controller, vehicle model, initial state).
+
+This is where the conditions of the dissertation's lemmas and theorems are checked
+before anything runs: the moderate flow |f| < v0 (2.4), Lemma 1 for the time-phase,
+and the turn-rate conditions of Theorems 4-6 when u_max is finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import feasibility
+from .config import ScenarioConfig
+from .control import CircularController, Controller, TimeSplayController, splay_gains
+from .errors import ConfigError
+from .flows import Flow, RotatingFlow, UniformFlow, flow_from_config
+from .graphs import coupling_from_config
+from .simulation import SimulationSettings, VehicleModel
+
+__all__ = [
+    "build_flow",
+    "uniform_flow_parameters",
+    "build_controller",
+    "initial_conditions",
+    "check_conditions",
+    "build_simulation",
+]
+
+
+def build_flow(cfg: ScenarioConfig) -> Flow:
+    """The scenario's flow, refused if its known supremum breaks |f| < v0 (2.4)."""
+    flow = flow_from_config(cfg.flow, "flow")
+    sup = flow.sup_speed()
+    v0 = cfg.fleet.speed
+    if cfg.checks.flow_check and sup is not None and sup >= v0:
+        raise ConfigError(
+            "flow",
+            f"moderate-flow assumption |f| < v0 of (2.4) is violated: sup |f| = {sup:.6g} >= "
+            f"v0 = fleet.speed = {v0:.6g}; admissible: flow speed < {v0:.6g} "
+            "(set checks.flow_check = false to run anyway)",
+        )
+    return flow
+
+
+def uniform_flow_parameters(flow: Flow) -> tuple[float, float, float] | None:
+    """``(eta0, Omega, xi0)`` if the flow is eta0 e^{i(Omega t + xi0)}, else None.
+
+    Covers the rotating flow (§3.1.3) and the steady uniform flow (Omega = 0).
+    """
+    if isinstance(flow, RotatingFlow):
+        return flow.eta0, flow.Omega, flow.xi0
+    if isinstance(flow, UniformFlow):
+        value = complex(flow.value)
+        return abs(value), 0.0, float(np.angle(value))
+    return None
+
+
+def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
+    """The steering law named by ``control.law`` with its coupling graph."""
+    c = cfg.control
+    n = cfg.fleet.n_vehicles
+    coupling = coupling_from_config(c.graph, n, "control.graph")
+    informed = None
+    if c.center is not None:
+        informed = np.zeros(n)
+        informed[list(c.informed)] = 1.0
+    if c.law in ("circular", "prescribed_center"):
+        return CircularController(c.omega0, c.gain, coupling, c.center, informed)
+    params = uniform_flow_parameters(flow)
+    if params is None:
+        raise ConfigError(
+            "flow.kind",
+            f"the time-splay law ({c.law}) is defined for a spatially uniform flow "
+            f"eta0 e^(i Omega t) (Theorem 3); flow kind {flow.kind!r} is not one; use "
+            "'rotating' or 'uniform'",
+        )
+    eta0, omega_flow, xi0 = params
+    # Lemma 1 cannot be waived: without it the time-phase (3.19) is singular.
+    feasibility.check_lemma1(c.omega0, eta0, omega_flow, cfg.fleet.speed, field="control.omega0")
+    gains = splay_gains(n, c.phase_gain, c.harmonics)
+    return TimeSplayController(c.omega0, c.gain, coupling, eta0=eta0, Omega=omega_flow,
+                               xi0=xi0, phase_gains=gains, v0=cfg.fleet.speed,
+                               center=c.center, informed=informed)
+
+
+def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
+    """Check the turn-rate conditions (Theorems 4-6) for a finite u_max; return what was checked.
+
+    Raises :class:`~flowfleet.errors.FeasibilityError` unless ``checks.allow_infeasible``.
+    """
+    c, fleet = cfg.control, cfg.fleet
+    timesplay = "timesplay" in c.law
+    if math.isinf(fleet.u_max):
+        return "unconstrained turn rate (2.3)"
+    params = uniform_flow_parameters(flow)
+    if params is None:
+        return "no turn-rate theorem covers this flow; saturation (2.2) applied without a check"
+    eta0, omega_flow, _ = params
+    try:
+        if omega_flow == 0.0 and not timesplay:
+            feasibility.check_turn_rate_feasible(c.omega0, fleet.u_max, beta=eta0,
+                                                 v0=fleet.speed, field="control.omega0")
+            return "Theorem 4 / Corollary 2, eq. (3.40)"
+        feasibility.check_turn_rate_feasible(c.omega0, fleet.u_max, eta0=eta0, Omega=omega_flow,
+                                             timesplay=timesplay, v0=fleet.speed,
+                                             field="control.omega0")
+        return "Theorem 6, eq. (3.54)" if timesplay else "Theorem 5, eq. (3.53)"
+    except ConfigError:
+        if cfg.checks.allow_infeasible:
+            return "turn-rate condition violated; run anyway (checks.allow_infeasible = true)"
+        raise
+
+
+def initial_conditions(cfg: ScenarioConfig) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
+    """Initial positions and flow-relative headings, shape ``(runs, n_vehicles)``.
+
+    Random initial conditions draw run j from ``SeedSequence(seed).spawn(runs)[j]``, so
+    run j is the same whatever the batch size, and the same seed gives the same result.
+    """
+    fleet = cfg.fleet
+    shape = (fleet.runs, fleet.n_vehicles)
+    if fleet.initial == "given":
+        r0 = np.broadcast_to(np.array(fleet.positions, dtype=complex), shape).copy()
+        th0 = np.broadcast_to(np.array(fleet.headings, dtype=float), shape).copy()
+        return r0, th0
+    r0 = np.empty(shape, dtype=complex)
+    th0 = np.empty(shape)
+    for j, child in enumerate(np.random.SeedSequence(fleet.seed).spawn(fleet.runs)):
+        rng = np.random.default_rng(child)
+        radius = fleet.initial_spread * np.sqrt(rng.uniform(size=fleet.n_vehicles))
+        angle = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
+        r0[j] = fleet.initial_center + radius * np.exp(1j * angle)
+        th0[j] = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
+    return r0, th0
+
+
+def build_simulation(
+    cfg: ScenarioConfig,
+) -> tuple[VehicleModel, NDArray, NDArray, SimulationSettings, str]:
+    """Everything a run needs: model, initial state, settings and the feasibility verdict."""
+    flow = build_flow(cfg)
+    controller = build_controller(cfg, flow)
+    verdict = check_conditions(cfg, flow)
+    model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
+                         cfg.checks.flow_check)
+    s = cfg.simulation
+    settings = SimulationSettings(s.t_final, s.dt, s.sample_dt, s.control_dt, s.method,
+                                  s.adaptive_method, s.rtol, s.atol)
+    for name in ("t_final", "sample_dt") + (("control_dt",) if s.control_dt else ()):
+        settings.steps(getattr(s, name), name)
+    r0, th0 = initial_conditions(cfg)
+    return model, r0, th0, settings, verdict

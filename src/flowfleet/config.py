@@ -1,0 +1,368 @@
+"""Scenario files: TOML -> validated :class:`ScenarioConfig`.
+
+A scenario has the tables ``[scenario]``, ``[fleet]`` (with ``[fleet.initial]``),
+``[flow]``, ``[control]``, ``[simulation]``, ``[checks]`` and ``[metrics]``. Every
+key is checked: an unknown or misspelled key, a value of the wrong type, a NaN or a
+value outside the range a lemma or theorem requires is refused with a
+:class:`~flowfleet.errors.ConfigError` naming the field, the condition and the
+admissible value.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = [
+    "ScenarioConfig",
+    "FleetConfig",
+    "ControlConfig",
+    "SimulationConfig",
+    "ChecksConfig",
+    "MetricsConfig",
+    "parse_scenario",
+    "load_scenario_file",
+    "LAWS",
+]
+
+#: Steering laws by scenario name, with the theorem that justifies each.
+LAWS = {
+    "circular": "Theorem 1, eq. (3.6)",
+    "prescribed_center": "Theorem 2, eq. (3.10)",
+    "timesplay": "Theorem 3, eq. (3.25)",
+    "prescribed_timesplay": "Corollary 1, eq. (3.31)",
+}
+
+
+class _Table:
+    """A TOML table whose keys are consumed one by one; leftovers are unknown keys."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise ConfigError(path, f"must be a table, got {type(data).__name__}")
+        self.data = dict(data)
+        self.path = path
+        self.used: set[str] = set()
+
+    def f(self, key: str) -> str:
+        if not key:
+            return self.path
+        return f"{self.path}.{key}" if self.path else key
+
+    def raw(self, key: str, default: Any = None) -> Any:
+        self.used.add(key)
+        return self.data.get(key, default)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def number(self, key: str, default: float | None = None, *, positive: bool = False,
+               nonnegative: bool = False, nonzero: bool = False, allow_inf: bool = False,
+               condition: str = "") -> float:
+        value = self.raw(key, default)
+        name = self.f(key)
+        if value is None:
+            raise ConfigError(name, "is required" + (f" ({condition})" if condition else ""))
+        if isinstance(value, str) and allow_inf and value.lower() in ("inf", "infinity"):
+            value = math.inf
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(name, f"must be a number, got {value!r}")
+        value = float(value)
+        if math.isnan(value) or (math.isinf(value) and not allow_inf):
+            raise ConfigError(name, f"must be a finite number, got {value}")
+        why = f" ({condition})" if condition else ""
+        if positive and not value > 0:
+            raise ConfigError(name, f"must be > 0{why}, got {value}")
+        if nonnegative and value < 0:
+            raise ConfigError(name, f"must be >= 0{why}, got {value}")
+        if nonzero and value == 0:
+            raise ConfigError(name, f"must be nonzero{why}, got 0")
+        return value
+
+    def integer(self, key: str, default: int | None = None, *, minimum: int | None = None,
+                condition: str = "") -> int:
+        value = self.raw(key, default)
+        name = self.f(key)
+        if value is None:
+            raise ConfigError(name, "is required")
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(name, f"must be an integer, got {value!r}")
+        if minimum is not None and value < minimum:
+            why = f" ({condition})" if condition else ""
+            raise ConfigError(name, f"must be >= {minimum}{why}, got {value}")
+        return value
+
+    def string(self, key: str, default: str | None = None,
+               choices: Mapping[str, Any] | list[str] | None = None) -> str:
+        value = self.raw(key, default)
+        name = self.f(key)
+        if value is None:
+            raise ConfigError(name, "is required")
+        if not isinstance(value, str):
+            raise ConfigError(name, f"must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise ConfigError(name, f"unknown value {value!r}; admissible: {sorted(choices)}")
+        return value
+
+    def boolean(self, key: str, default: bool = False) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise ConfigError(self.f(key), f"must be true or false, got {value!r}")
+        return value
+
+    def point(self, key: str, default: Any = None) -> complex | None:
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        name = self.f(key)
+        if (not isinstance(value, list) or len(value) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
+            raise ConfigError(name, f"must be a point [x, y], got {value!r}")
+        if not all(math.isfinite(v) for v in value):
+            raise ConfigError(name, f"must be finite, got {value!r}")
+        return complex(value[0], value[1])
+
+    def table(self, key: str) -> _Table:
+        return _Table(self.raw(key, {}), self.f(key))
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise ConfigError(
+                self.f(unknown[0]),
+                f"unknown key; allowed keys in [{self.path or 'top level'}]: "
+                f"{sorted(self.used)}",
+            )
+
+
+@dataclass(frozen=True)
+class FleetConfig:
+    """``[fleet]``: vehicles, their speed, turn-rate bound, runs and initial conditions."""
+
+    n_vehicles: int
+    speed: float = 1.0
+    u_max: float = math.inf
+    runs: int = 1
+    seed: int = 0
+    initial: str = "random"
+    initial_center: complex = 0j
+    initial_spread: float = 20.0
+    positions: tuple[complex, ...] | None = None
+    headings: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """``[control]``: steering law, radius/direction (omega0), gains, center and graph."""
+
+    law: str
+    omega0: float
+    gain: float
+    center: complex | None = None
+    informed: tuple[int, ...] = ()
+    graph: Any = "all"
+    phase_gain: float = 0.0
+    harmonics: int | None = None
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """``[simulation]``: time grid and integrator."""
+
+    t_final: float
+    dt: float
+    sample_dt: float
+    control_dt: float | None = None
+    method: str = "rk4"
+    adaptive_method: str = "DOP853"
+    rtol: float = 1e-9
+    atol: float = 1e-9
+
+
+@dataclass(frozen=True)
+class ChecksConfig:
+    """``[checks]``: run despite a broken condition, and the |f| < v0 check."""
+
+    allow_infeasible: bool = False
+    flow_check: bool = True
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """``[metrics]``: tolerances that define convergence."""
+
+    center_tolerance: float = 0.05
+    radius_tolerance: float = 0.05
+    splay_tolerance: float = 0.05
+    offset_tolerance: float = 0.05
+    lyapunov_rtol: float = 1e-6
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """A validated scenario: everything a run needs, plus its source text."""
+
+    name: str
+    title: str
+    description: str
+    figure: str
+    notes: str
+    fleet: FleetConfig
+    flow: dict[str, Any]
+    control: ControlConfig
+    simulation: SimulationConfig
+    checks: ChecksConfig
+    metrics: MetricsConfig
+    source: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def with_overrides(self, **fleet: Any) -> ScenarioConfig:
+        """Copy with some ``[fleet]`` values replaced (e.g. ``runs``, ``seed``), re-validated."""
+        src = copy.deepcopy(self.source)
+        src.setdefault("fleet", {}).update(fleet)
+        return parse_scenario(src)
+
+
+def _parse_fleet(t: _Table) -> FleetConfig:
+    n = t.integer("n_vehicles", minimum=1, condition="a formation needs N >= 1 vehicles")
+    speed = t.number("speed", 1.0, positive=True, condition="speed relative to the flow v0 > 0")
+    u_max = t.number("u_max", math.inf, positive=True, allow_inf=True,
+                     condition="turn-rate bound of (2.2), u_max > 0")
+    runs = t.integer("runs", 1, minimum=1)
+    seed = t.integer("seed", 0, minimum=0)
+    init = t.table("initial")
+    kind = init.string("kind", "random", ["random", "given"])
+    center = init.point("center", [0.0, 0.0])
+    spread = init.number("spread", 20.0, positive=True)
+    positions = headings = None
+    if kind == "given":
+        pos = init.raw("positions")
+        hdg = init.raw("headings")
+        if not isinstance(pos, list) or len(pos) != n:
+            raise ConfigError(init.f("positions"), f"must list {n} points [x, y] (one per vehicle)")
+        if not isinstance(hdg, list) or len(hdg) != n:
+            raise ConfigError(init.f("headings"), f"must list {n} headings (rad)")
+        pts = [_Table({"": p}, f"{init.f('positions')}[{j}]").point("") for j, p in enumerate(pos)]
+        hs = [_Table({"": h}, f"{init.f('headings')}[{j}]").number("") for j, h in enumerate(hdg)]
+        positions, headings = tuple(pts), tuple(hs)
+    init.done()
+    t.done()
+    return FleetConfig(n, speed, u_max, runs, seed, kind, center, spread, positions, headings)
+
+
+def _parse_control(t: _Table, n: int) -> ControlConfig:
+    law = t.string("law", choices=LAWS)
+    if t.has("omega0") and t.has("radius"):
+        raise ConfigError(t.f("radius"), "give either omega0 or radius (with direction), not both")
+    if t.has("radius"):
+        radius = t.number("radius", positive=True, condition="circle radius 1/|omega0| > 0")
+        direction = t.number("direction", 1.0)
+        if direction not in (1.0, -1.0):
+            raise ConfigError(t.f("direction"), f"must be +1 or -1, got {direction}")
+        omega0 = direction / radius
+    else:
+        omega0 = t.number("omega0", nonzero=True,
+                          condition=f"{LAWS[law]} requires omega0 != 0; radius is 1/|omega0|")
+    gain = t.number("gain", positive=True, condition=f"{LAWS[law]} requires K > 0")
+    center = None
+    informed: tuple[int, ...] = ()
+    if law.startswith("prescribed"):
+        center = t.point("center")
+        if center is None:
+            raise ConfigError(t.f("center"), f"{LAWS[law]} needs a prescribed center [x, y]")
+        inf = t.raw("informed", [0])
+        if inf == "all":
+            inf = list(range(n))
+        if (not isinstance(inf, list) or not all(isinstance(k, int) and not isinstance(k, bool)
+                                                  for k in inf)):
+            raise ConfigError(t.f("informed"), "must be a list of vehicle indices or \"all\"")
+        if not inf:
+            raise ConfigError(t.f("informed"),
+                              f"{LAWS[law]} requires a_k0 = 1 for at least one vehicle; "
+                              f"give at least one index in 0..{n - 1}")
+        bad = [k for k in inf if not 0 <= k < n]
+        if bad:
+            raise ConfigError(t.f("informed"), f"vehicles {bad} are not in 0..{n - 1}")
+        informed = tuple(sorted(set(inf)))
+    else:
+        for key in ("center", "informed"):
+            if t.has(key):
+                raise ConfigError(t.f(key), f"only used by the prescribed-center laws, not {law!r}")
+    graph = t.raw("graph", "all")
+    phase_gain = 0.0
+    harmonics = None
+    if "timesplay" in law:
+        phase_gain = t.number("phase_gain", positive=True,
+                              condition="the phase potential gains K_m of (3.30)")
+        harmonics = t.integer("harmonics", n, minimum=1)
+    t.done()
+    return ControlConfig(law, omega0, gain, center, informed, graph, phase_gain, harmonics)
+
+
+def _parse_simulation(t: _Table) -> SimulationConfig:
+    t_final = t.number("t_final", positive=True)
+    dt = t.number("dt", positive=True)
+    sample_dt = t.number("sample_dt", dt, positive=True)
+    control_dt = t.number("control_dt", positive=True) if t.has("control_dt") else None
+    method = t.string("method", "rk4", ["rk4", "adaptive"])
+    adaptive = t.string("adaptive_method", "DOP853", ["RK45", "RK23", "DOP853", "LSODA", "Radau",
+                                                      "BDF"])
+    rtol = t.number("rtol", 1e-9, positive=True)
+    atol = t.number("atol", 1e-9, positive=True)
+    t.done()
+    return SimulationConfig(t_final, dt, sample_dt, control_dt, method, adaptive, rtol, atol)
+
+
+def parse_scenario(data: Mapping[str, Any]) -> ScenarioConfig:
+    """Validate a scenario given as a nested mapping (a parsed TOML document)."""
+    from .flows import flow_from_config
+
+    top = _Table(data, "")
+    meta = top.table("scenario")
+    name = meta.string("name")
+    title = meta.string("title", name)
+    description = meta.string("description", "")
+    figure = meta.string("figure", "")
+    notes = meta.string("notes", "")
+    meta.done()
+    fleet = _parse_fleet(top.table("fleet"))
+    flow_table = top.raw("flow")
+    if flow_table is None:
+        raise ConfigError("flow", "is required (a table with a 'kind')")
+    flow_from_config(flow_table, "flow")  # validates now; built again by the runner
+    control = _parse_control(top.table("control"), fleet.n_vehicles)
+    simulation = _parse_simulation(top.table("simulation"))
+    ch = top.table("checks")
+    checks = ChecksConfig(ch.boolean("allow_infeasible"), ch.boolean("flow_check", True))
+    ch.done()
+    mt = top.table("metrics")
+    metrics = MetricsConfig(
+        mt.number("center_tolerance", 0.05, positive=True),
+        mt.number("radius_tolerance", 0.05, positive=True),
+        mt.number("splay_tolerance", 0.05, positive=True),
+        mt.number("offset_tolerance", 0.05, positive=True),
+        mt.number("lyapunov_rtol", 1e-6, positive=True),
+    )
+    mt.done()
+    top.done()
+    return ScenarioConfig(name, title, description, figure, notes, fleet, dict(flow_table),
+                          control, simulation, checks, metrics, source=copy.deepcopy(dict(data)))
+
+
+def load_scenario_file(path: str | Path) -> ScenarioConfig:
+    """Read and validate a scenario TOML file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), f"not valid TOML: {exc}") from exc
+    return parse_scenario(data)

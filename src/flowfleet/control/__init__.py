@@ -1,0 +1,37 @@
+"""Steering laws (pure functions), time-phase tools and controllers for known flows (ch. 3)."""
+
+from .controllers import CircularController, Controller, TimeSplayController
+from .laws import (
+    circle_centers,
+    circular_steering,
+    prescribed_center_potential,
+    prescribed_center_steering,
+    prescribed_timesplay_steering,
+    timesplay_steering,
+)
+from .phase import (
+    TimePhase,
+    phase_order_parameters,
+    phase_potential,
+    phase_potential_gradient,
+    rotating_flow_speed,
+    splay_gains,
+)
+
+__all__ = [
+    "Controller",
+    "CircularController",
+    "TimeSplayController",
+    "circle_centers",
+    "circular_steering",
+    "prescribed_center_steering",
+    "prescribed_center_potential",
+    "timesplay_steering",
+    "prescribed_timesplay_steering",
+    "TimePhase",
+    "rotating_flow_speed",
+    "splay_gains",
+    "phase_order_parameters",
+    "phase_potential",
+    "phase_potential_gradient",
+]

@@ -1,0 +1,112 @@
+"""Steering laws for circular formations in a known flow (dissertation §3.1), as pure functions.
+
+All arrays have the vehicle axis last, e.g. ``(n_runs, n_vehicles)``. ``course_dir``
+is ``exp(i gamma)``; ``pc`` is the coupling ``P c`` (3.3) applied to the centers.
+Gains may be scalars or arrays broadcastable against a leading run axis, e.g.
+``(n_runs, 1)``, for parameter sweeps in one call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..kinematics import inner
+
+__all__ = [
+    "circle_centers",
+    "circular_steering",
+    "prescribed_center_steering",
+    "prescribed_center_potential",
+    "timesplay_steering",
+    "prescribed_timesplay_steering",
+]
+
+
+def circle_centers(r: ArrayLike, course_dir: ArrayLike, omega0: ArrayLike) -> NDArray:
+    """Center of the circle a vehicle would orbit, c_k = r_k + i e^{i gamma_k}/omega0, (3.1)."""
+    return np.asarray(r) + 1j * np.asarray(course_dir) / np.asarray(omega0)
+
+
+def circular_steering(
+    s: ArrayLike, course_dir: ArrayLike, pc: ArrayLike, omega0: ArrayLike, gain: ArrayLike
+) -> NDArray:
+    """Circular formation about an arbitrary center, eq. (3.6) (Theorem 1).
+
+    ``nu_k = omega0 (s_k + K <P_k c, e^{i gamma_k}>)``.
+    """
+    return np.asarray(omega0) * (np.asarray(s) + np.asarray(gain) * inner(pc, course_dir))
+
+
+def _center_error(course_dir, pc, c, c0, informed):
+    """<e, P_k c> + a_k0 <e, c_k - c0>, the bracket of (3.9)-(3.10)."""
+    return inner(course_dir, pc) + np.asarray(informed) * inner(course_dir, np.asarray(c) - c0)
+
+
+def prescribed_center_steering(
+    s: ArrayLike,
+    course_dir: ArrayLike,
+    pc: ArrayLike,
+    c: ArrayLike,
+    c0: complex | ArrayLike,
+    informed: ArrayLike,
+    omega0: ArrayLike,
+    gain: ArrayLike,
+) -> NDArray:
+    """Circular formation about a prescribed center c0, eq. (3.10) (Theorem 2).
+
+    ``informed`` holds a_k0 in {0, 1} per vehicle; at least one must be 1.
+    """
+    bracket = _center_error(course_dir, pc, c, c0, informed)
+    return np.asarray(omega0) * (np.asarray(s) + np.asarray(gain) * bracket)
+
+
+def prescribed_center_potential(c: ArrayLike, c0: complex | ArrayLike,
+                                informed: ArrayLike) -> NDArray:
+    """Virtual-particle potential S_0 = 1/2 sum_k a_k0 |c_k - c0|^2, eq. (3.8)."""
+    d = np.asarray(c) - c0
+    return 0.5 * np.sum(np.asarray(informed) * (d.real**2 + d.imag**2), axis=-1)
+
+
+def _phase_term(s, dudpsi, omega0, Omega):
+    """dU/dpsi_k * omega0 s_k / (omega0 s_k - Omega), the phase term of (3.24)-(3.25)."""
+    ws = np.asarray(omega0) * s
+    return np.asarray(dudpsi) * ws / (ws - np.asarray(Omega))
+
+
+def timesplay_steering(
+    s: ArrayLike,
+    course_dir: ArrayLike,
+    pc: ArrayLike,
+    dudpsi: ArrayLike,
+    omega0: ArrayLike,
+    Omega: ArrayLike,
+    gain: ArrayLike,
+) -> NDArray:
+    """Time-splay circular formation in a rotating uniform flow, eq. (3.25) (Theorem 3).
+
+    ``nu_k = omega0 s_k (1 + K (s_k <e_k, P_k c> - dU/dpsi_k omega0 s_k/(omega0 s_k - Omega)))``.
+    """
+    s = np.asarray(s)
+    bracket = s * inner(course_dir, pc) - _phase_term(s, dudpsi, omega0, Omega)
+    return np.asarray(omega0) * s * (1.0 + np.asarray(gain) * bracket)
+
+
+def prescribed_timesplay_steering(
+    s: ArrayLike,
+    course_dir: ArrayLike,
+    pc: ArrayLike,
+    c: ArrayLike,
+    c0: complex | ArrayLike,
+    informed: ArrayLike,
+    dudpsi: ArrayLike,
+    omega0: ArrayLike,
+    Omega: ArrayLike,
+    gain: ArrayLike,
+) -> NDArray:
+    """Time-splay formation about a prescribed center, eq. (3.31) (Corollary 1)."""
+    s = np.asarray(s)
+    bracket = s * _center_error(course_dir, pc, c, c0, informed) - _phase_term(
+        s, dudpsi, omega0, Omega
+    )
+    return np.asarray(omega0) * s * (1.0 + np.asarray(gain) * bracket)

@@ -1,0 +1,159 @@
+"""Time-phase of a vehicle in a rotating uniform flow and the splay phase potential (§3.1.3).
+
+The time-phase psi (3.19) maps the rotated course gamma' = gamma - Omega t - xi0 to the
+fraction of the revolution period T (3.20) elapsed since gamma' = 0. Its integrand is
+smooth and 2*pi-periodic, so T and the antiderivative are computed once, spectrally
+(trapezoid rule and FFT), and evaluated afterwards by cubic Hermite interpolation that
+uses the exact integrand as the derivative: no quadrature is repeated per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "rotating_flow_speed",
+    "TimePhase",
+    "splay_gains",
+    "phase_order_parameters",
+    "phase_potential",
+    "phase_potential_gradient",
+]
+
+_TWO_PI = 2.0 * np.pi
+
+
+def rotating_flow_speed(gamma_prime: ArrayLike, eta0: float, v0: float = 1.0) -> NDArray:
+    """Inertial speed s(gamma') in the flow eta0 e^{i Omega t}, eq. (3.14) (v0 = 1)."""
+    g = np.asarray(gamma_prime, dtype=float)
+    return eta0 * np.cos(g) + np.sqrt(v0**2 - (eta0 * np.sin(g)) ** 2)
+
+
+class TimePhase:
+    """Time-phase psi (3.19) and period T (3.20) for the flow eta0 e^{i(Omega t + xi0)}.
+
+    Parameters
+    ----------
+    omega0 : float
+        Signed curvature of the circle (radius 1/|omega0|); must satisfy Lemma 1 (3.15).
+    eta0, Omega : float
+        Flow magnitude and rotation rate.
+    v0 : float
+        Vehicle speed relative to the flow.
+    n_grid : int
+        Nodes of the periodic table (the interpolation error scales as n_grid**-4).
+    """
+
+    def __init__(self, omega0: float, eta0: float, Omega: float, v0: float = 1.0,
+                 n_grid: int = 1024) -> None:
+        self.omega0, self.eta0, self.Omega, self.v0 = float(omega0), float(eta0), float(Omega), v0
+        self.n_grid = int(n_grid)
+        nodes = _TWO_PI * np.arange(self.n_grid) / self.n_grid
+        g = self.integrand(nodes)
+        if not (np.all(g > 0) or np.all(g < 0)):
+            raise ValueError(
+                "omega0 s(gamma') - Omega changes sign: (3.13) has a fixed point, so the "
+                "time-phase (3.19) is singular; choose omega0 satisfying Lemma 1 (3.15)"
+            )
+        self.period = float(_TWO_PI * np.mean(g))  # (3.20), spectrally accurate trapezoid rule
+        # Antiderivative of the zero-mean part by FFT; the linear part is (T / 2 pi) gamma'.
+        h_hat = np.fft.rfft(g - self.period / _TWO_PI)
+        k = np.arange(h_hat.size)
+        big_h_hat = np.zeros_like(h_hat)
+        big_h_hat[1:] = h_hat[1:] / (1j * k[1:])
+        big_h = np.fft.irfft(big_h_hat, n=self.n_grid)
+        integral = self.period / _TWO_PI * nodes + big_h - big_h[0]
+        self._values = np.append(integral, self.period)  # I at nodes 0..n (I(2 pi) = T)
+        self._slopes = np.append(g, g[0])  # dI/dgamma' = integrand
+        self._step = _TWO_PI / self.n_grid
+
+    def integrand(self, gamma_prime: ArrayLike) -> NDArray:
+        """1 / (omega0 s(gamma') - Omega), the integrand of (3.18)-(3.20)."""
+        return 1.0 / (self.omega0 * rotating_flow_speed(gamma_prime, self.eta0, self.v0)
+                      - self.Omega)
+
+    def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
+        """Time since gamma' = 0 on the reference circle, eq. (3.18), for gamma' in [0, 2 pi)."""
+        x = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI)
+        pos = x / self._step
+        j = np.minimum(pos.astype(np.intp), self.n_grid - 1)
+        t = pos - j
+        h = self._step
+        y0, y1 = self._values[j], self._values[j + 1]
+        m0, m1 = self._slopes[j] * h, self._slopes[j + 1] * h
+        t2 = t * t
+        t3 = t2 * t
+        return ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * m0
+                + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * m1)
+
+    def time_phase(self, gamma_prime: ArrayLike) -> NDArray:
+        """Time-phase psi in [0, 2 pi), eq. (3.19)."""
+        return np.mod(_TWO_PI / self.period * self.elapsed_time(gamma_prime), _TWO_PI)
+
+    def phase_rate(self, nu: ArrayLike, s: ArrayLike) -> NDArray:
+        """Time-phase rate psi_dot = (2 pi/T)(nu - Omega)/(omega0 s - Omega), eq. (3.21)."""
+        return _TWO_PI / self.period * (np.asarray(nu) - self.Omega) / (
+            self.omega0 * np.asarray(s) - self.Omega
+        )
+
+
+def splay_gains(n_vehicles: int, gain: float, harmonics: int | None = None) -> NDArray:
+    """Harmonic gains K_1..K_M of the splay potential (3.30).
+
+    With ``harmonics = M = N`` (the default, as in the dissertation) K_m = gain for
+    m < N and K_N = -gain, so that the splay state is the absolute minimum. With M < N
+    all gains are ``gain`` (> 0); the splay state is a minimum when M = floor(N/2).
+    """
+    m = n_vehicles if harmonics is None else int(harmonics)
+    gains = np.full(m, float(gain))
+    if m == n_vehicles and n_vehicles > 1:
+        gains[-1] = -float(gain)
+    return gains
+
+
+def _harmonic_blocks(shape_size: int, n_harmonics: int, budget: int = 1 << 22):
+    step = max(1, budget // max(shape_size, 1))
+    for start in range(0, n_harmonics, step):
+        yield start, min(n_harmonics, start + step)
+
+
+def phase_order_parameters(psi: ArrayLike, n_harmonics: int) -> NDArray[np.complex128]:
+    """Order parameters p_m = (1/(m N)) sum_k e^{i m psi_k}, m = 1..M, of (3.30).
+
+    Returns shape ``psi.shape[:-1] + (M,)``.
+    """
+    psi = np.asarray(psi, dtype=float)
+    n = psi.shape[-1]
+    out = np.empty(psi.shape[:-1] + (n_harmonics,), dtype=complex)
+    for a, b in _harmonic_blocks(psi.size, n_harmonics):
+        m = np.arange(a + 1, b + 1, dtype=float)
+        e = np.exp(1j * psi[..., :, None] * m)
+        out[..., a:b] = e.sum(axis=-2) / (m * n)
+    return out
+
+
+def phase_potential(psi: ArrayLike, gains: ArrayLike) -> NDArray:
+    """Splay phase potential U^(M,N) = sum_m K_m (N/2)|p_m|^2, eq. (3.30)."""
+    gains = np.asarray(gains, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    p = phase_order_parameters(psi, gains.size)
+    return 0.5 * psi.shape[-1] * np.sum(gains * (p.real**2 + p.imag**2), axis=-1)
+
+
+def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
+    """Gradient dU/dpsi_k = sum_m K_m <p_m, i e^{i m psi_k}> of (3.30); sums to zero (3.23).
+
+    O(N M) work, vectorized, in blocks of harmonics so memory stays O(N x runs).
+    """
+    gains = np.asarray(gains, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    n = psi.shape[-1]
+    grad = np.zeros(psi.shape)
+    for a, b in _harmonic_blocks(psi.size, gains.size):
+        m = np.arange(a + 1, b + 1, dtype=float)
+        e = np.exp(1j * psi[..., :, None] * m)  # (..., N, block)
+        p = e.sum(axis=-2, keepdims=True) / (m * n)  # (..., 1, block)
+        # <p, i e> = Re(conj(p) i e) = -Im(conj(p) e)
+        grad -= np.sum(gains[a:b] * (np.conj(p) * e).imag, axis=-1)
+    return grad

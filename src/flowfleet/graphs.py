@@ -1,0 +1,225 @@
+"""Communication topologies and the coupling operator P of (3.3).
+
+The steering laws of chapter 3 couple the vehicles through ``P c``. With
+all-to-all communication ``P = I - 1 1^T / N`` (3.3), which is ``L / N`` for
+the Laplacian ``L`` of the complete graph; a limited topology (the
+dissertation's reference [66]) replaces it by ``L / N`` of that graph. The
+all-to-all case is applied in O(N) as ``c - mean(c)``; any other graph as a
+sparse matrix product.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .errors import ConfigError
+
+__all__ = [
+    "Coupling",
+    "AllToAll",
+    "GraphCoupling",
+    "complete_graph",
+    "circulant_graph",
+    "coupling_from_config",
+]
+
+
+class Coupling(ABC):
+    """Linear coupling ``c -> P c`` over the last (vehicle) axis of an array."""
+
+    n_vehicles: int
+
+    @abstractmethod
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """Return ``P c`` for ``c`` of shape ``(..., n_vehicles)``."""
+
+    def lyapunov(self, c: NDArray[np.complex128]) -> NDArray[np.float64]:
+        """Center potential S = 1/2 <c, P c>, eq. (3.4), summed over vehicles."""
+        pc = self.apply(c)
+        return 0.5 * np.sum(c.real * pc.real + c.imag * pc.imag, axis=-1)
+
+    @abstractmethod
+    def to_config(self) -> dict[str, Any] | str:
+        """Description of the topology for scenario files and result attributes."""
+
+
+class AllToAll(Coupling):
+    """All-to-all coupling: the projection P of (3.3), applied in O(N)."""
+
+    def __init__(self, n_vehicles: int) -> None:
+        self.n_vehicles = int(n_vehicles)
+
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        return c - np.mean(c, axis=-1, keepdims=True)
+
+    def to_config(self) -> str:
+        return "all"
+
+
+class GraphCoupling(Coupling):
+    """Coupling ``P = L / N`` through the Laplacian of a communication graph.
+
+    Parameters
+    ----------
+    graph : networkx.Graph or networkx.DiGraph
+        Nodes must be exactly ``0 .. n_vehicles - 1``. An edge ``j -> k`` of a
+        directed graph means that vehicle ``k`` hears vehicle ``j``.
+    n_vehicles : int
+        Number of vehicles in the scenario.
+    allow_disconnected : bool
+        Accept a graph that is not (strongly) connected or not balanced. The
+        convergence theorems then do not apply.
+    field : str
+        Scenario field named in error messages.
+    """
+
+    def __init__(
+        self,
+        graph: nx.Graph,
+        n_vehicles: int,
+        *,
+        allow_disconnected: bool = False,
+        field: str = "control.graph",
+        spec: Mapping[str, Any] | None = None,
+    ) -> None:
+        nodes = set(graph.nodes)
+        expected = set(range(n_vehicles))
+        if nodes != expected:
+            extra = sorted(nodes - expected)
+            missing = sorted(expected - nodes)
+            raise ConfigError(
+                field,
+                f"graph nodes must be the vehicles 0..{n_vehicles - 1}; "
+                f"unknown vehicles {extra[:10]}, vehicles without a node {missing[:10]}",
+            )
+        self.graph = graph
+        self.n_vehicles = int(n_vehicles)
+        self.directed = graph.is_directed()
+        self._spec = dict(spec) if spec is not None else None
+        order = list(range(n_vehicles))
+        adjacency = nx.to_scipy_sparse_array(graph, nodelist=order, weight=None, format="csr")
+        # Row k of the Laplacian collects the vehicles that k hears: in-neighbours.
+        a_in = adjacency.T.tocsr() if self.directed else adjacency
+        a_in = a_in.astype(float)
+        in_deg = np.asarray(a_in.sum(axis=1)).ravel()
+        self.laplacian = (sp.diags(in_deg) - a_in).tocsr()
+        self._scaled = (self.laplacian / n_vehicles).tocsr()
+        if not allow_disconnected:
+            self._check(field, in_deg, np.asarray(a_in.sum(axis=0)).ravel())
+
+    def _check(self, field: str, in_deg: NDArray, out_deg: NDArray) -> None:
+        if self.n_vehicles == 1:
+            return
+        if self.directed:
+            if not nx.is_strongly_connected(self.graph):
+                n_comp = nx.number_strongly_connected_components(self.graph)
+                raise ConfigError(
+                    field,
+                    "communication graph must be strongly connected so that null(L) = span{1} "
+                    f"(condition of Theorem 1 with limited communication); it has {n_comp} "
+                    "strongly connected components (set allow_disconnected = true to run anyway)",
+                )
+            if not np.allclose(in_deg, out_deg):
+                bad = np.flatnonzero(~np.isclose(in_deg, out_deg))
+                raise ConfigError(
+                    field,
+                    "directed communication graph must be balanced (in-degree = out-degree) for "
+                    "S = <c, P c>/2 to be a Lyapunov function; unbalanced vehicles "
+                    f"{bad[:10].tolist()} (set allow_disconnected = true to run anyway)",
+                )
+        elif not nx.is_connected(self.graph):
+            comps = [sorted(c) for c in nx.connected_components(self.graph)]
+            raise ConfigError(
+                field,
+                "communication graph must be connected so that null(L) = span{1} (condition of "
+                f"Theorem 1 with limited communication); it has {len(comps)} components, e.g. "
+                f"{comps[0][:10]} and {comps[1][:10]} "
+                "(set allow_disconnected = true to run anyway)",
+            )
+
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        flat = c.reshape(-1, self.n_vehicles)
+        out = (self._scaled @ flat.T).T
+        return np.asarray(out).reshape(c.shape)
+
+    def to_config(self) -> dict[str, Any]:
+        if self._spec is not None:
+            return dict(self._spec)
+        return {
+            "kind": "edges",
+            "edges": [[int(a), int(b)] for a, b in self.graph.edges],
+            "directed": self.directed,
+        }
+
+
+def complete_graph(n_vehicles: int) -> nx.Graph:
+    """All-to-all topology as a graph (its Laplacian / N is P of (3.3))."""
+    return nx.complete_graph(n_vehicles)
+
+
+def circulant_graph(n_vehicles: int, offsets: list[int]) -> nx.Graph:
+    """Circulant topology: vehicle k hears k +/- j for each j in ``offsets`` (Fig. 5.3)."""
+    return nx.circulant_graph(n_vehicles, offsets)
+
+
+_GRAPH_KEYS = {
+    "all": {"kind"},
+    "complete": {"kind", "allow_disconnected"},
+    "ring": {"kind", "allow_disconnected"},
+    "circulant": {"kind", "offsets", "allow_disconnected"},
+    "edges": {"kind", "edges", "directed", "allow_disconnected"},
+}
+
+
+def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
+                         field: str = "control.graph") -> Coupling:
+    """Build the coupling from a scenario's ``graph`` entry.
+
+    ``"all"`` (default) is the O(N) projection (3.3); a table
+    ``{kind = "ring" | "circulant" | "complete" | "edges", ...}`` gives a graph Laplacian.
+    """
+    if isinstance(spec, str):
+        spec = {"kind": spec}
+    if not isinstance(spec, Mapping):
+        raise ConfigError(field, "must be \"all\" or a table with a 'kind'")
+    kind = spec.get("kind")
+    if kind not in _GRAPH_KEYS:
+        raise ConfigError(f"{field}.kind", f"unknown graph kind {kind!r}; known: "
+                          f"{sorted(_GRAPH_KEYS)}")
+    unknown = set(spec) - _GRAPH_KEYS[kind]
+    if unknown:
+        raise ConfigError(f"{field}.{sorted(unknown)[0]}",
+                          f"unknown key for graph kind {kind!r}; allowed: "
+                          f"{sorted(_GRAPH_KEYS[kind])}")
+    if kind == "all":
+        return AllToAll(n_vehicles)
+    allow = bool(spec.get("allow_disconnected", False))
+    if kind == "complete":
+        g = complete_graph(n_vehicles)
+    elif kind == "ring":
+        g = circulant_graph(n_vehicles, [1]) if n_vehicles > 2 else nx.path_graph(n_vehicles)
+    elif kind == "circulant":
+        offsets = spec.get("offsets")
+        if (not isinstance(offsets, list) or not offsets
+                or not all(isinstance(o, int) and 0 < o < max(n_vehicles, 2) for o in offsets)):
+            raise ConfigError(f"{field}.offsets",
+                              f"must be a non-empty list of integers in 1..{n_vehicles - 1}")
+        g = circulant_graph(n_vehicles, offsets)
+    else:
+        edges = spec.get("edges")
+        if not isinstance(edges, list) or not all(
+            isinstance(e, list) and len(e) == 2 and all(isinstance(v, int) for v in e)
+            for e in edges
+        ):
+            raise ConfigError(f"{field}.edges", "must be a list of [from, to] vehicle index pairs")
+        g = nx.DiGraph() if spec.get("directed", False) else nx.Graph()
+        g.add_nodes_from(range(n_vehicles))
+        g.add_edges_from(tuple(e) for e in edges)
+    return GraphCoupling(g, n_vehicles, allow_disconnected=allow, field=field, spec=spec)

@@ -1,0 +1,128 @@
+"""Result datasets: a run as an ``xarray.Dataset`` that describes itself, saved as NetCDF.
+
+Dimensions are ``time`` x ``run`` x ``vehicle`` (time first). Attributes record the
+full scenario (as JSON), the seed, the steering law and its parameters, and the
+package version, so metrics and figures are functions of the Dataset alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .config import LAWS, ScenarioConfig
+from .simulation import Trajectory
+
+__all__ = ["to_dataset", "save_dataset", "load_dataset", "scenario_of"]
+
+
+def _var(data, dims, units: str, long_name: str) -> xr.Variable:
+    return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
+
+
+def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "") -> xr.Dataset:
+    """Pack a trajectory and its scenario into a self-describing Dataset."""
+    tv = ("time", "run", "vehicle")
+    omega0 = cfg.control.omega0
+    rdot = cfg.fleet.speed * np.exp(1j * traj.theta) + traj.flow
+    speed = np.abs(rdot)
+    course_dir = rdot / speed
+    centers = traj.r + 1j * course_dir / omega0  # (3.1)
+    data = {
+        "x": _var(traj.r.real, tv, "m", "position, east (Re r)"),
+        "y": _var(traj.r.imag, tv, "m", "position, north (Im r)"),
+        "theta": _var(traj.theta, tv, "rad", "flow-relative heading theta"),
+        "gamma": _var(np.angle(course_dir), tv, "rad", "inertial course gamma (2.7)"),
+        "speed": _var(speed, tv, "m s-1", "inertial speed s (2.15)"),
+        "center_x": _var(centers.real, tv, "m", "circle center c, east (3.1)"),
+        "center_y": _var(centers.imag, tv, "m", "circle center c, north (3.1)"),
+        "nu": _var(traj.nu, tv, "rad s-1", "inertial steering nu"),
+        "u": _var(traj.u, tv, "rad s-1", "flow-relative turn rate command u (2.11)"),
+        "flow_x": _var(traj.flow.real, tv, "m s-1", "flow at vehicle, east"),
+        "flow_y": _var(traj.flow.imag, tv, "m s-1", "flow at vehicle, north"),
+    }
+    if traj.psi is not None:
+        data["psi"] = _var(traj.psi, tv, "rad", "time-phase psi (3.19)")
+    names = {"S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
+             "U": "phase potential U (3.30)", "V": "composite potential V (3.22)"}
+    for key, values in traj.lyapunov.items():
+        data[f"lyapunov_{key}"] = _var(values, ("time", "run"), "m2", names.get(key, key))
+    if traj.peak_turn_rate is not None:
+        data["peak_turn_rate"] = _var(traj.peak_turn_rate, ("run",), "rad s-1",
+                                      "largest commanded |u| over all steps")
+    c = cfg.control
+    attrs = {
+        "title": cfg.title,
+        "scenario": cfg.name,
+        "figure": cfg.figure,
+        "law": c.law,
+        "theorem": LAWS[c.law],
+        "omega0": omega0,
+        "radius": 1.0 / abs(omega0),
+        "gain": c.gain,
+        "v0": cfg.fleet.speed,
+        "u_max": cfg.fleet.u_max,
+        "n_vehicles": cfg.fleet.n_vehicles,
+        "runs": cfg.fleet.runs,
+        "seed": cfg.fleet.seed,
+        "feasibility": feasibility,
+        "flow_kind": str(cfg.flow.get("kind", "")),
+        "method": cfg.simulation.method,
+        "dt": cfg.simulation.dt,
+        "n_steps": traj.n_steps,
+        "rhs_evaluations": traj.rhs_evaluations,
+        "wall_time_s": traj.wall_time_s,
+        "flowfleet_version": __version__,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "scenario_json": json.dumps(cfg.source, sort_keys=True, default=str),
+        "Conventions": "CF-1.8",
+    }
+    if c.center is not None:
+        attrs["center_x"] = c.center.real
+        attrs["center_y"] = c.center.imag
+        attrs["informed"] = np.asarray(c.informed, dtype=np.int32)
+    if c.phase_gain:
+        attrs["phase_gain"] = c.phase_gain
+    m = cfg.metrics
+    for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
+                "lyapunov_rtol"):
+        attrs[f"metrics_{key}"] = getattr(m, key)
+    coords = {
+        "time": ("time", traj.time, {"units": "s", "long_name": "time"}),
+        "run": ("run", np.arange(traj.r.shape[1])),
+        "vehicle": ("vehicle", np.arange(traj.r.shape[2])),
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def scenario_of(ds: xr.Dataset) -> dict:
+    """The scenario table a Dataset was produced from."""
+    return json.loads(ds.attrs["scenario_json"])
+
+
+def save_dataset(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write NetCDF atomically: to a temporary file first, renamed only once complete."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".nc", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_dataset(path: str | Path) -> xr.Dataset:
+    """Open a saved result (loaded into memory)."""
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()

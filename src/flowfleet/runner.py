@@ -1,0 +1,132 @@
+"""Run a scenario end to end: config -> simulation -> Dataset -> metrics and figures on disk.
+
+Nothing is written until the simulation has finished; each file is written to a
+temporary name and renamed when complete, so a failed run leaves no file that looks
+like a result.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from .build import build_simulation
+from .config import ScenarioConfig
+from .errors import ConfigError
+from .metrics import compute_metrics
+from .results import save_dataset, to_dataset
+from .simulation import simulate
+
+__all__ = ["RunResult", "run", "run_scenario", "check_output_dir", "RESULT_FILES"]
+
+#: Files whose presence marks a directory as holding a result.
+RESULT_FILES = ("result.nc", "metrics.json")
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the Dataset, its metrics and the files written."""
+
+    dataset: xr.Dataset
+    metrics: dict[str, Any]
+    files: list[Path] = field(default_factory=list)
+
+
+def run(cfg: ScenarioConfig, *, progress: bool = False) -> RunResult:
+    """Simulate a validated scenario in memory (no files)."""
+    model, r0, th0, settings, verdict = build_simulation(cfg)
+    bar = None
+    callback = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False)
+
+        def callback(t: float) -> None:
+            bar.n = min(t, settings.t_final)
+            bar.refresh()
+
+    try:
+        traj = simulate(model, r0, th0, settings, callback)
+    finally:
+        if bar is not None:
+            bar.close()
+    ds = to_dataset(traj, cfg, verdict)
+    return RunResult(ds, compute_metrics(ds))
+
+
+def check_output_dir(out: Path, force: bool) -> None:
+    """Refuse an output directory that already holds a result, unless ``force``."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", f"{out} exists and is not a directory")
+    existing = [name for name in RESULT_FILES if (out / name).exists()]
+    if existing and not force:
+        raise ConfigError("--out", f"{out} already holds a result ({', '.join(existing)}); "
+                                   "choose another folder or pass --force to overwrite")
+
+
+def _write_json(data: dict, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".json", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, sort_keys=True, allow_nan=False,
+                      default=lambda o: None)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _clean(obj: Any) -> Any:
+    """Replace NaN/inf by None so the JSON is strict."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
+        return None
+    return obj
+
+
+def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: bool = False,
+                 progress: bool = False, figures: bool = True) -> RunResult:
+    """Run a scenario and, if ``out`` is given, write ``result.nc``, ``metrics.json`` and PNGs.
+
+    Parameters
+    ----------
+    cfg : ScenarioConfig
+        Validated scenario (see :func:`flowfleet.scenarios.load_scenario`).
+    out : path, optional
+        Output folder; refused if it already holds a result unless ``force``.
+    force : bool
+        Overwrite an existing result.
+    progress : bool
+        Show a progress bar.
+    figures : bool
+        Also draw the scenario's figures.
+    """
+    out_path = Path(out) if out is not None else None
+    if out_path is not None:
+        check_output_dir(out_path, force)
+    result = run(cfg, progress=progress)
+    if out_path is None:
+        return result
+    out_path.mkdir(parents=True, exist_ok=True)
+    files = []
+    if figures:
+        from .plotting import scenario_figures
+
+        files.extend(scenario_figures(result.dataset, out_path))
+    files.append(save_dataset(result.dataset, out_path / "result.nc"))
+    metrics_path = out_path / "metrics.json"
+    _write_json(_clean(result.metrics), metrics_path)
+    files.append(metrics_path)
+    result.files = files
+    return result

@@ -1,0 +1,382 @@
+"""Vectorized simulation of many vehicles, and many independent runs, in a flowfield.
+
+State: complex positions ``r`` and flow-relative headings ``theta``, both of shape
+``(n_runs, n_vehicles)``. Each vehicle obeys (2.1): ``r_dot = v0 e^{i theta} + f``,
+``theta_dot = sat(u; u_max)``, where the controller's inertial steering nu is turned
+into the turn rate u by (2.11) with the flow rate (2.10). Without saturation this is
+exactly the model (2.4) the theorems are proved for.
+
+Two integrators: fixed-step RK4 (control evaluated continuously at every stage, or
+held at a slower control rate), and SciPy's adaptive ``solve_ivp`` for reference
+accuracy. Every RHS evaluation acts on all vehicles of all runs at once.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from .control import Controller, TimeSplayController
+from .errors import ConfigError, FlowSpeedError
+from .flows import Flow, FlowSample
+from .kinematics import check_moderate_flow, inner
+
+__all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
+
+
+@dataclass
+class VehicleModel:
+    """What the right-hand side needs: flow, controller and vehicle limits.
+
+    Parameters
+    ----------
+    flow : Flow
+        The (known) flowfield.
+    controller : Controller
+        Maps the kinematic state to the inertial steering nu.
+    v0 : float
+        Speed relative to the flow (1 in ch. 2-6).
+    u_max : float
+        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3).
+    check_flow : bool
+        Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
+    """
+
+    flow: Flow
+    controller: Controller
+    v0: float = 1.0
+    u_max: float = math.inf
+    check_flow: bool = True
+
+
+@dataclass
+class SimulationSettings:
+    """Time grid and integrator.
+
+    Parameters
+    ----------
+    t_final : float
+        End time (s); the run starts at 0.
+    dt : float
+        RK4 step (also the first step of the adaptive method).
+    sample_dt : float
+        Interval of the recorded samples; a multiple of ``dt``.
+    control_dt : float or None
+        Zero-order-hold update interval of the turn-rate command (a multiple of
+        ``dt``); ``None`` evaluates the control continuously (at every RK stage).
+    method : {"rk4", "adaptive"}
+        Fixed-step RK4, or SciPy ``solve_ivp`` (``adaptive_method``) with ``rtol``/``atol``.
+    """
+
+    t_final: float
+    dt: float
+    sample_dt: float
+    control_dt: float | None = None
+    method: str = "rk4"
+    adaptive_method: str = "DOP853"
+    rtol: float = 1e-9
+    atol: float = 1e-9
+
+    def steps(self, interval: float, name: str) -> int:
+        n = interval / self.dt
+        k = round(n)
+        if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
+            raise ConfigError(f"simulation.{name}",
+                              f"must be a positive integer multiple of simulation.dt = {self.dt}"
+                              f" (got {interval})")
+        return k
+
+
+@dataclass
+class Trajectory:
+    """Raw samples of a run, arrays of shape ``(n_samples, n_runs, n_vehicles)``."""
+
+    time: NDArray
+    r: NDArray
+    theta: NDArray
+    nu: NDArray
+    u: NDArray
+    lyapunov: dict[str, NDArray] = field(default_factory=dict)
+    psi: NDArray | None = None
+    flow: NDArray | None = None
+    peak_turn_rate: NDArray | None = None  # (n_runs,) max |u| commanded at any step
+    wall_time_s: float = 0.0
+    n_steps: int = 0
+    rhs_evaluations: int = 0
+
+
+_ORIGIN = np.zeros((1, 1), dtype=complex)
+_HEAP_TUNED = False
+
+
+def _retain_heap_memory() -> None:
+    """Keep freed NumPy temporaries in the heap instead of unmapping them (glibc only).
+
+    Each vectorized step allocates and frees arrays of N x runs elements. By default glibc
+    returns such blocks to the OS at once, so every new temporary page-faults again; on a
+    virtual machine this costs more than the arithmetic (measured 8x on a step at
+    N = 100 000). Raising the mmap and trim thresholds keeps the memory for reuse. Set
+    ``FLOWFLEET_NO_MALLOPT=1`` to leave the allocator alone.
+    """
+    global _HEAP_TUNED
+    if _HEAP_TUNED:
+        return
+    _HEAP_TUNED = True
+    if os.environ.get("FLOWFLEET_NO_MALLOPT") or not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        libc.mallopt(m_mmap_threshold, 1 << 25)
+        libc.mallopt(m_trim_threshold, (1 << 31) - 1)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+def _flow_sample(t: float, r: NDArray, model: VehicleModel):
+    flow = model.flow
+    # A spatially uniform flow is the same for every vehicle: evaluate it once and let it
+    # broadcast; its spatial derivatives vanish, so (2.10) reduces to df/dt.
+    if flow.spatially_uniform:
+        # 0-d arrays broadcast fast (a (1, 1) operand takes a slow NumPy path).
+        s1 = flow.evaluate(_ORIGIN, t)
+        sample = FlowSample(s1.f.reshape(()), s1.dfdx.reshape(()), s1.dfdy.reshape(()),
+                            s1.dfdt.reshape(()))
+    else:
+        sample = flow.evaluate(r, t)
+    f = sample.f
+    if model.check_flow:
+        mag2 = f.real * f.real + f.imag * f.imag
+        if not np.all(mag2 < model.v0 * model.v0):
+            check_moderate_flow(f, model.v0, t, None if flow.spatially_uniform else r)
+            raise FlowSpeedError(f"flow is NaN at t = {t:.6g}")
+    return sample
+
+
+def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
+    """Flow sample, r_dot (2.1), s = |r_dot| and e^{i gamma} for unit headings z = e^{i theta}."""
+    sample = _flow_sample(t, r, model)
+    rdot = model.v0 * z + sample.f
+    s = np.abs(rdot)
+    e = rdot * (1.0 / s)
+    return sample, rdot, s, e
+
+
+def _turn_rate(t, r, sample, rdot, s, e, model):
+    nu = model.controller.steer(t, r, e, s)
+    if model.flow.spatially_uniform:
+        fdot = sample.dfdt
+    else:
+        fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
+    # (2.11): u = (s nu - <i e, f_dot>) / (s - <e, f>), with <i e, w> = Re(e) Im(w) - Im(e) Re(w)
+    num = s * nu
+    if fdot.ndim or fdot != 0:
+        num -= e.real * fdot.imag - e.imag * fdot.real
+    u = num / (s - inner(e, sample.f))
+    return nu, u
+
+
+def _rates(t: float, r: NDArray, z: NDArray, model: VehicleModel,
+           u_hold: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    sample, rdot, s, e = _kinematics(t, r, z, model)
+    if u_hold is None:
+        _, u = _turn_rate(t, r, sample, rdot, s, e, model)
+    else:
+        u = u_hold
+    thetadot = u if math.isinf(model.u_max) else np.clip(u, -model.u_max, model.u_max)
+    return rdot, thetadot, u
+
+
+def vehicle_rates(t: float, r: NDArray, theta: NDArray, model: VehicleModel,
+                  u_hold: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    """Right-hand side of (2.1) for all vehicles: returns ``(r_dot, theta_dot, u)``.
+
+    ``u`` is the commanded (unsaturated) turn rate (2.11); ``theta_dot = sat(u; u_max)``
+    (2.2). ``u_hold`` replaces the command by a held one (zero-order hold).
+    """
+    return _rates(t, np.asarray(r, dtype=complex), np.exp(1j * np.asarray(theta)), model, u_hold)
+
+
+class _Recorder:
+    def __init__(self, n_samples: int, shape: tuple[int, int], model: VehicleModel) -> None:
+        self.model = model
+        self.time = np.empty(n_samples)
+        self.r = np.empty((n_samples,) + shape, complex)
+        self.theta = np.empty((n_samples,) + shape)
+        self.nu = np.empty((n_samples,) + shape)
+        self.u = np.empty((n_samples,) + shape)
+        self.flow = np.empty((n_samples,) + shape, complex)
+        self.psi = (np.empty((n_samples,) + shape)
+                    if isinstance(model.controller, TimeSplayController) else None)
+        self.lyap: dict[str, NDArray] = {}
+        self.i = 0
+
+    def record(self, t: float, r: NDArray, z: NDArray, u_hold: NDArray | None) -> None:
+        model, i = self.model, self.i
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        theta = np.angle(z)
+        nu, u = _turn_rate(t, r, sample, rdot, s, e, model)
+        self.time[i] = t
+        self.r[i], self.theta[i], self.nu[i] = r, theta, nu
+        self.u[i] = u if u_hold is None else u_hold
+        self.flow[i] = np.broadcast_to(sample.f, r.shape)
+        if self.psi is not None:
+            self.psi[i] = model.controller.time_phase(t, e)
+        for name, value in model.controller.lyapunov(t, r, e, s).items():
+            if name not in self.lyap:
+                self.lyap[name] = np.empty((self.time.size,) + value.shape)
+            self.lyap[name][i] = value
+        self.i += 1
+
+    def trajectory(self, **kw) -> Trajectory:
+        n = self.i
+        return Trajectory(
+            time=self.time[:n], r=self.r[:n], theta=self.theta[:n], nu=self.nu[:n],
+            u=self.u[:n], lyapunov={k: v[:n] for k, v in self.lyap.items()},
+            psi=None if self.psi is None else self.psi[:n], flow=self.flow[:n], **kw,
+        )
+
+
+def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: SimulationSettings,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Integrate all vehicles of all runs from ``(r0, theta0)`` to ``settings.t_final``.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        Flow, controller and vehicle limits.
+    r0 : ndarray of complex, shape (n_runs, n_vehicles)
+        Initial positions.
+    theta0 : ndarray of float, shape (n_runs, n_vehicles)
+        Initial flow-relative headings.
+    settings : SimulationSettings
+        Time grid and integrator.
+    progress : callable, optional
+        Called with the current time as the run advances.
+
+    Returns
+    -------
+    Trajectory
+        Samples at ``0, sample_dt, 2 sample_dt, ...`` (and ``t_final``).
+    """
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if r.shape != theta.shape:
+        raise ConfigError("initial", f"positions {r.shape} and headings {theta.shape} differ")
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(theta))):
+        raise ConfigError("initial", "initial positions and headings must be finite")
+    _retain_heap_memory()
+    start = time.perf_counter()
+    if settings.method == "rk4":
+        traj = _simulate_rk4(model, r, theta, settings, progress)
+    elif settings.method == "adaptive":
+        traj = _simulate_adaptive(model, r, theta, settings, progress)
+    else:
+        raise ConfigError("simulation.method",
+                          f"unknown method {settings.method!r}; use 'rk4' or 'adaptive'")
+    traj.wall_time_s = time.perf_counter() - start
+    return traj
+
+
+def _simulate_rk4(model, r, theta, settings, progress) -> Trajectory:
+    # The heading is carried as the unit complex number z = e^{i theta} (z_dot = i theta_dot z)
+    # so that no trigonometric function is evaluated per stage; z is renormalized each step.
+    dt = settings.dt
+    n_steps = settings.steps(settings.t_final, "t_final")
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    hold_every = (None if settings.control_dt is None
+                  else settings.steps(settings.control_dt, "control_dt"))
+    n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
+    rec = _Recorder(n_samples, r.shape, model)
+    peak = np.zeros(r.shape[0])
+    u_hold = None
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    z = np.exp(1j * theta)
+    for step in range(n_steps):
+        t = step * dt
+        if hold_every is not None and step % hold_every == 0:
+            sample, rdot, s, e = _kinematics(t, r, z, model)
+            _, u_hold = _turn_rate(t, r, sample, rdot, s, e, model)
+        if step % every == 0:
+            rec.record(t, r, z, u_hold)
+            if progress is not None:
+                progress(t)
+        k1r, w1, u = _rates(t, r, z, model, u_hold)
+        np.maximum(peak, np.max(np.abs(u), axis=-1), out=peak)
+        k1z = 1j * w1 * z
+        z2 = z + half * k1z
+        k2r, w2, _ = _rates(t + half, r + half * k1r, z2, model, u_hold)
+        k2z = 1j * w2 * z2
+        z3 = z + half * k2z
+        k3r, w3, _ = _rates(t + half, r + half * k2r, z3, model, u_hold)
+        k3z = 1j * w3 * z3
+        z4 = z + dt * k3z
+        k4r, w4, _ = _rates(t + dt, r + dt * k3r, z4, model, u_hold)
+        k4z = 1j * w4 * z4
+        k2r += k3r
+        k2r *= 2.0
+        k2r += k1r
+        k2r += k4r
+        k2r *= sixth
+        r = r + k2r
+        k2z += k3z
+        k2z *= 2.0
+        k2z += k1z
+        k2z += k4z
+        k2z *= sixth
+        z = z + k2z
+        z *= 1.0 / np.abs(z)
+    t_end = n_steps * dt
+    rec.record(t_end, r, z, u_hold)
+    if progress is not None:
+        progress(t_end)
+    return rec.trajectory(peak_turn_rate=peak, n_steps=n_steps, rhs_evaluations=4 * n_steps)
+
+
+def _simulate_adaptive(model, r, theta, settings, progress) -> Trajectory:
+    if settings.control_dt is not None:
+        raise ConfigError("simulation.control_dt",
+                          "a held control rate needs method = 'rk4'; the adaptive method "
+                          "evaluates the control continuously (omit control_dt)")
+    shape = r.shape
+    n = r.size
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    n_steps = settings.steps(settings.t_final, "t_final")
+    t_eval = np.arange(0, n_steps + 1, every) * settings.dt
+    if t_eval[-1] < settings.t_final:
+        t_eval = np.append(t_eval, settings.t_final)
+    t_eval[-1] = min(t_eval[-1], settings.t_final)
+    count = [0]
+
+    def fun(t, y):
+        rr = (y[:n] + 1j * y[n:2 * n]).reshape(shape)
+        rdot, thetadot, _ = vehicle_rates(t, rr, y[2 * n:].reshape(shape), model)
+        count[0] += 1
+        if progress is not None:
+            progress(t)
+        return np.concatenate([rdot.real.ravel(), rdot.imag.ravel(), thetadot.ravel()])
+
+    y0 = np.concatenate([r.real.ravel(), r.imag.ravel(), theta.ravel()])
+    sol = solve_ivp(fun, (0.0, settings.t_final), y0, method=settings.adaptive_method,
+                    t_eval=t_eval, rtol=settings.rtol, atol=settings.atol,
+                    first_step=settings.dt)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    rec = _Recorder(t_eval.size, shape, model)
+    for j, t in enumerate(sol.t):
+        y = sol.y[:, j]
+        rec.record(float(t), (y[:n] + 1j * y[n:2 * n]).reshape(shape),
+                   np.exp(1j * y[2 * n:].reshape(shape)), None)
+    traj = rec.trajectory(n_steps=int(sol.t.size), rhs_evaluations=count[0])
+    traj.peak_turn_rate = np.max(np.abs(traj.u), axis=(0, 2))
+    return traj
