@@ -1,0 +1,762 @@
+"""Figures of a result Dataset (see :mod:`flowfleet.results`), after Figs. 3.1-3.4.
+
+Every plot is a function of the Dataset alone. The functions build
+:class:`matplotlib.figure.Figure` objects directly (no :mod:`matplotlib.pyplot` state,
+so they are safe under the Agg backend, in threads and in batch jobs) and return the
+Figure, or the Axes when one is passed in with ``ax=``. Batch results are plotted one
+run at a time (``run=0`` by default).
+
+:func:`scenario_figures` writes the panels matching the dissertation's figures for the
+Dataset's steering law as PNG files, each written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import textwrap
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from numpy.typing import ArrayLike, NDArray
+
+from . import metrics as _metrics
+
+__all__ = [
+    "plot_tracks",
+    "plot_phase_differences",
+    "plot_turn_rate",
+    "plot_max_turn_rate_vs_radius",
+    "plot_lyapunov",
+    "plot_convergence",
+    "scenario_figures",
+    "max_required_turn_rate",
+    "TRACKS_START_FRACTION",
+    "DPI",
+]
+
+#: Fraction of the run shown in ``tracks_start.png`` ("initially converge", Fig. 3.2(a)).
+TRACKS_START_FRACTION = 0.1
+#: Resolution of the PNG files written by :func:`scenario_figures`.
+DPI = 110
+
+_TWO_PI = 2.0 * np.pi
+_TRACK_SIZE = (8.6, 6.0)
+_SERIES_SIZE = (7.0, 4.0)
+#: Flow kinds that do not depend on position (no quiver is drawn for them).
+_UNIFORM_KINDS = frozenset({"uniform", "rotating", "time_varying_uniform"})
+#: The Lyapunov function each law's proof uses (as in :func:`flowfleet.metrics.compute_metrics`).
+_LAW_LYAPUNOV = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
+                 "prescribed_timesplay": "V"}
+_LYAPUNOV_LABELS = {"S": "S (3.4)", "S_tilde": "S~ = S + S0 (3.8)", "V": "V = S + T U/2π (3.22)"}
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure | None, Axes]:
+    """A fresh Figure with one Axes, or ``(None, ax)`` when the caller gave an Axes."""
+    if ax is not None:
+        return None, ax
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def _out(fig: Figure | None, ax: Axes) -> Figure | Axes:
+    return ax if fig is None else fig
+
+
+def _one_run(ds: xr.Dataset, run: int) -> xr.Dataset:
+    """The Dataset restricted to one run, keeping a ``run`` dimension of length 1."""
+    if "run" not in ds.dims:
+        return ds.expand_dims("run", axis=1)
+    n = ds.sizes["run"]
+    if isinstance(run, bool) or not isinstance(run, int | np.integer):
+        raise TypeError(f"run must be an integer index, got {run!r}")
+    if not -n <= run < n:
+        raise IndexError(f"run={run} is out of range: the dataset holds {n} run(s)")
+    run = int(run) % n
+    return ds.isel(run=slice(run, run + 1))
+
+
+def _values(sub: xr.Dataset, name: str) -> NDArray:
+    """A (time, vehicle) or (time,) array of the single run in ``sub``."""
+    da = sub[name]
+    return da.isel(run=0).values if "run" in da.dims else da.values
+
+
+def _title(ds: xr.Dataset, what: str, run: int) -> str:
+    title = str(ds.attrs.get("title") or ds.attrs.get("scenario") or "flowfleet result")
+    runs = ds.sizes.get("run", 1)
+    tail = f"{what}" + (f", run {run} of {runs}" if runs > 1 else "")
+    return "\n".join(textwrap.wrap(title, 90)) + "\n" + tail
+
+
+def _vehicle_colors(n: int) -> list[Any]:
+    from matplotlib import colormaps
+
+    if n <= 10:
+        return [colormaps["tab10"](k) for k in range(n)]
+    return [colormaps["viridis"](v) for v in np.linspace(0.0, 0.95, n)]
+
+
+def _legend(ax: Axes, **kwargs: Any) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize=8, **kwargs)
+
+
+def _positive(values: NDArray, floor: float) -> NDArray:
+    """Values clipped below at ``floor`` for a log axis (NaN stays NaN)."""
+    return np.where(np.isnan(values), np.nan, np.maximum(values, floor))
+
+
+def _scenario(ds: xr.Dataset) -> dict[str, Any]:
+    try:
+        return json.loads(ds.attrs["scenario_json"])
+    except (KeyError, TypeError, ValueError):
+        return {}
+
+
+def _uniform_beta(ds: xr.Dataset) -> complex | None:
+    """The steady flow ``beta`` of a ``uniform`` flow (from the scenario's flow table)."""
+    if str(ds.attrs.get("flow_kind", "")) != "uniform":
+        return None
+    value = _scenario(ds).get("flow", {}).get("value")
+    if isinstance(value, list | tuple) and len(value) == 2:
+        return complex(float(value[0]), float(value[1]))
+    if isinstance(value, int | float):
+        return complex(float(value))
+    return None
+
+
+def _formation_center(ds: xr.Dataset, sub: xr.Dataset, index: int) -> tuple[complex, bool]:
+    """c0 when prescribed, else the mean circle center at time index ``index``."""
+    if "center_x" in ds.attrs and "center_y" in ds.attrs:
+        return complex(float(ds.attrs["center_x"]), float(ds.attrs["center_y"])), True
+    cx = _values(sub, "center_x")[index]
+    cy = _values(sub, "center_y")[index]
+    return complex(float(np.mean(cx)), float(np.mean(cy))), False
+
+
+def max_required_turn_rate(omega0: ArrayLike, beta: complex | float, v0: float = 1.0) -> NDArray:
+    """Maximum turn rate needed on a circle in a steady uniform flow, Lemma 2 (3.33).
+
+    Parameters
+    ----------
+    omega0 : array_like
+        Circle curvature(s) omega0; the radius is ``1/|omega0|``.
+    beta : complex or float
+        Steady flow velocity; only ``|beta|`` matters.
+    v0 : float, optional
+        Vehicle speed relative to the flow. Default 1 (the dissertation's unit speed).
+
+    Returns
+    -------
+    ndarray
+        ``|omega0| (v0 + |beta|)^2 / v0``, which is ``|omega0| (1 + |beta|)^2`` for ``v0 = 1``.
+    """
+    if not v0 > 0:
+        raise ValueError(f"v0 must be positive, got {v0!r}")
+    return np.abs(np.asarray(omega0, dtype=float)) * (v0 + abs(beta)) ** 2 / v0
+
+
+def _check_ds(ds: Any) -> None:
+    if not isinstance(ds, xr.Dataset):
+        raise TypeError(f"expected a flowfleet result xarray.Dataset, got {type(ds).__name__}")
+
+
+# --------------------------------------------------------------------------- tracks
+
+
+def _flow_quiver(ax: Axes, ds: xr.Dataset, t: float, bounds: tuple[float, ...]) -> None:
+    """Faint quiver of a spatially varying flow at time ``t`` over ``bounds``."""
+    from .flows import flow_from_config
+
+    table = _scenario(ds).get("flow")
+    if not table:
+        return
+    try:
+        flow = flow_from_config(table)
+    except Exception as err:  # a flow this version cannot rebuild: draw the tracks anyway
+        warnings.warn(f"flow not drawn: cannot rebuild it from the scenario ({err})",
+                      stacklevel=3)
+        return
+    if getattr(flow, "spatially_uniform", False):
+        return
+    x0, x1, y0, y1 = bounds
+    n_long = 25
+    span = max(x1 - x0, y1 - y0)
+    nx = max(2, round(n_long * (x1 - x0) / span))
+    ny = max(2, round(n_long * (y1 - y0) / span))
+    gx, gy = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+    f = np.asarray(flow.velocity(gx + 1j * gy, float(t)), dtype=complex)
+    peak = float(np.nanmax(np.abs(f))) if f.size else 0.0
+    if not np.isfinite(peak) or peak <= 0.0:
+        return
+    # longest arrow = 90 % of the grid spacing, so arrows never overlap
+    spacing = min((x1 - x0) / max(nx - 1, 1), (y1 - y0) / max(ny - 1, 1))
+    ax.quiver(gx, gy, f.real, f.imag, angles="xy", scale_units="xy",
+              scale=peak / (0.9 * spacing), color="tab:blue", alpha=0.3, width=0.0025,
+              zorder=0)
+    ax.text(0.01, 0.01, f"faint arrows: flow at t = {t:.4g} s (max |f| = {peak:.2g})",
+            transform=ax.transAxes, fontsize=7, color="tab:blue", va="bottom")
+
+
+def plot_tracks(
+    ds: xr.Dataset,
+    run: int = 0,
+    t_range: tuple[float, float] | None = None,
+    ax: Axes | None = None,
+    flow_arrows: bool = True,
+) -> Figure | Axes:
+    """Vehicle tracks in the plane, as in Figs. 3.1, 3.2(a,b) and 3.4.
+
+    Draws each vehicle's track over the time window, its final position with an arrow
+    along its heading theta, the formation circle of radius ``1/|omega0|`` at the end of
+    the window (about the prescribed center c0 if there is one, else about the mean of
+    the vehicles' circle centers (3.1)), c0 itself when prescribed, and, for spatially
+    varying flows, a faint quiver of the flow at the window's end time.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    t_range : (float, float), optional
+        Time window ``(t_start, t_end)`` in seconds; the whole run by default.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+    flow_arrows : bool, optional
+        Draw the flow quiver for spatially varying flows. Default True.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+        The new Figure, or ``ax`` when given.
+
+    Raises
+    ------
+    ValueError
+        If the time window holds no sample.
+    """
+    _check_ds(ds)
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    if t_range is None:
+        mask = np.ones(time.shape, dtype=bool)
+    else:
+        t0, t1 = (float(v) for v in t_range)
+        if t1 < t0:
+            raise ValueError(f"t_range must be (start, end) with start <= end, got {t_range!r}")
+        mask = (time >= t0) & (time <= t1)
+    if not mask.any():
+        raise ValueError(f"t_range={t_range!r} holds no sample; the run spans "
+                         f"[{time[0]:.4g}, {time[-1]:.4g}] s")
+    idx = np.flatnonzero(mask)
+    end = int(idx[-1])
+    x = _values(sub, "x")[mask]
+    y = _values(sub, "y")[mask]
+    theta = _values(sub, "theta")[end]
+    n = x.shape[1]
+    radius = float(ds.attrs["radius"])
+    center, prescribed = _formation_center(ds, sub, end)
+
+    fig, ax = _new_axes(ax, _TRACK_SIZE)
+    colors = _vehicle_colors(n)
+    label_vehicles = n <= 8
+    for k in range(n):
+        ax.plot(x[:, k], y[:, k], color=colors[k], lw=0.9,
+                label=f"vehicle {k}" if label_vehicles else None)
+        ax.plot(x[0, k], y[0, k], "o", ms=3, mfc="none", color=colors[k], alpha=0.6)
+    ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="start of window")
+
+    # bounds of everything drawn, then the arrows' length from them
+    xs = np.concatenate([x.ravel(), [center.real - radius, center.real + radius]])
+    ys = np.concatenate([y.ravel(), [center.imag - radius, center.imag + radius]])
+    x0, x1 = float(np.nanmin(xs)), float(np.nanmax(xs))
+    y0, y1 = float(np.nanmin(ys)), float(np.nanmax(ys))
+    span = max(x1 - x0, y1 - y0, 1e-9)
+    half = 0.56 * span  # a square window, 6 % margin on the longer side
+    xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    bounds = (xm - half, xm + half, ym - half, ym + half)
+    arrow = 0.06 * span
+    ax.quiver(x[-1], y[-1], np.cos(theta), np.sin(theta), color=colors, angles="xy",
+              scale_units="xy", scale=1.0 / arrow, width=0.005, zorder=4)
+    ax.scatter(x[-1], y[-1], s=22, c=colors, edgecolors="k", linewidths=0.5, zorder=5,
+               label="final position, heading θ")
+
+    ax.add_patch(Circle((center.real, center.imag), radius, fill=False, ls="--", lw=1.1,
+                        color="k", zorder=3,
+                        label=f"circle radius 1/|ω0| = {radius:.4g}"))
+    if prescribed:
+        ax.plot(center.real, center.imag, "kx", ms=9, mew=2, zorder=6,
+                label=f"prescribed center c0 = ({center.real:.3g}, {center.imag:.3g})")
+    else:
+        ax.plot(center.real, center.imag, "k+", ms=9, mew=1.5, zorder=6,
+                label="mean circle center")
+
+    if flow_arrows and str(ds.attrs.get("flow_kind", "")) not in _UNIFORM_KINDS:
+        _flow_quiver(ax, ds, float(time[end]), bounds)
+
+    ax.set_xlim(bounds[0], bounds[1])
+    ax.set_ylim(bounds[2], bounds[3])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    window = f"t ∈ [{time[idx[0]]:.4g}, {time[end]:.4g}] s"
+    ax.set_title(_title(ds, f"tracks, {window}", run), fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- time phases
+
+
+def _phase_gaps(psi: NDArray) -> NDArray:
+    """Consecutive time-phase gaps, shape (time, N), in cyclic order starting at vehicle 0.
+
+    At each time the phases are sorted (mod 2 pi) and the gaps taken with wrap-around,
+    exactly as :func:`flowfleet.metrics.splay_error` does; the gaps are then rotated so
+    column 0 is the gap ahead of vehicle 0, which keeps the curves continuous when a
+    phase wraps past 2 pi.
+    """
+    p = np.mod(psi, _TWO_PI)
+    n = p.shape[-1]
+    order = np.argsort(p, axis=-1)
+    ps = np.take_along_axis(p, order, axis=-1)
+    gaps = np.diff(np.concatenate([ps, ps[:, :1] + _TWO_PI], axis=-1), axis=-1)
+    start = np.argmax(order == 0, axis=-1)
+    cols = (start[:, None] + np.arange(n)[None, :]) % n
+    return np.take_along_axis(gaps, cols, axis=-1)
+
+
+def plot_phase_differences(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figure | Axes:
+    """Consecutive time-phase differences vs time with the 2 pi/N target, Fig. 3.2(c).
+
+    The time phases psi (3.19) are sorted at each time and the gaps between neighbours
+    (with wrap-around, so they sum to 2 pi) are drawn; a time-splay formation has all
+    gaps equal to ``2 pi / N``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset of a time-splay law (it must hold ``psi``).
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+
+    Raises
+    ------
+    ValueError
+        If the Dataset has no time-phase variable ``psi``.
+    """
+    _check_ds(ds)
+    if "psi" not in ds:
+        raise ValueError(
+            "plot_phase_differences needs the time-phase variable 'psi', which only the "
+            "'timesplay' and 'prescribed_timesplay' laws record; this dataset's law is "
+            f"{ds.attrs.get('law', 'unknown')!r}")
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    gaps = _phase_gaps(_values(sub, "psi"))
+    n = gaps.shape[1]
+    target = _TWO_PI / n
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    colors = _vehicle_colors(n)
+    for j in range(n):
+        label = ("gap ahead of vehicle 0" if j == 0 else f"gap {j} (cyclic order)")
+        ax.plot(time, gaps[:, j], color=colors[j], lw=1.0, label=label if n <= 8 else None)
+    ax.axhline(target, color="k", ls="--", lw=1.2, label=f"2π/N = {target:.4g} rad")
+    tol = ds.attrs.get("metrics_splay_tolerance")
+    if tol is not None and n > 1:
+        ax.axhspan(target * (1 - float(tol)), target * (1 + float(tol)), color="0.5",
+                   alpha=0.15, lw=0, label=f"±{float(tol):.3g}·2π/N tolerance")
+    ax.set_ylim(0.0, _TWO_PI)
+    ax.set_yticks(np.linspace(0.0, _TWO_PI, 5), ["0", "π/2", "π", "3π/2", "2π"])
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("time-phase gap ψ(next) − ψ [rad]")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper right", ncols=2)
+    ax.set_title(_title(ds, "consecutive time-phase differences (sorted ψ)", run), fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- turn rate
+
+
+def plot_turn_rate(
+    ds: xr.Dataset,
+    run: int = 0,
+    vehicles: Sequence[int] | None = None,
+    ax: Axes | None = None,
+) -> Figure | Axes:
+    """Commanded turn rate u (2.11) vs time per vehicle, as in Fig. 3.3(b).
+
+    Draws ``±u_max`` when the turn rate is bounded (``u`` is the commanded, unsaturated
+    value; the vehicle applies ``sat(u; u_max)``) and, for steady uniform flows, the
+    maximum turn rate Lemma 2 (3.33) requires on the circle,
+    ``omega0 (v0 + |beta|)^2 / v0`` (``|omega0| (1 + |beta|)^2`` for unit speed).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    vehicles : sequence of int, optional
+        Vehicle indices to draw; all by default.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+    """
+    _check_ds(ds)
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    u = _values(sub, "u")
+    n = u.shape[1]
+    chosen = list(range(n)) if vehicles is None else [int(k) for k in vehicles]
+    bad = [k for k in chosen if not 0 <= k < n]
+    if bad:
+        raise IndexError(f"vehicles {bad} out of range: the dataset holds {n} vehicle(s)")
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    colors = _vehicle_colors(n)
+    for k in chosen:
+        ax.plot(time, u[:, k], color=colors[k], lw=0.9,
+                label=f"vehicle {k}" if len(chosen) <= 8 else None)
+    u_max = float(ds.attrs.get("u_max", math.inf))
+    if math.isfinite(u_max):
+        ax.axhline(u_max, color="tab:red", lw=1.2, label=f"±u_max = ±{u_max:.4g} rad/s")
+        ax.axhline(-u_max, color="tab:red", lw=1.2)
+    beta = _uniform_beta(ds)
+    if beta is not None:
+        omega0 = float(ds.attrs["omega0"])
+        v0 = float(ds.attrs.get("v0", 1.0))
+        need = float(max_required_turn_rate(omega0, beta, v0)) * math.copysign(1.0, omega0)
+        ax.axhline(need, color="k", ls="--", lw=1.2,
+                   label=f"Lemma 2 max on circle (3.33): {need:.4g} rad/s (|β| = {abs(beta):.3g})")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("commanded turn rate u [rad/s]")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    _legend(ax, loc="best")
+    ax.set_title(_title(ds, "turn rate u (2.11)", run), fontsize=9)
+    return _out(fig, ax)
+
+
+def plot_max_turn_rate_vs_radius(
+    beta: complex | float,
+    radii: ArrayLike | None = None,
+    v0: float = 1.0,
+    u_max: float | None = None,
+    ax: Axes | None = None,
+    *,
+    mark_radius: float | None = None,
+) -> Figure | Axes:
+    """Maximum required turn rate (3.33) as a function of the circle radius, Fig. 3.3(a).
+
+    The curve is ``u(R) = (v0 + |beta|)^2 / (v0 R)``, i.e. ``|omega0| (1 + |beta|)^2`` with
+    ``R = 1/|omega0|`` for unit speed (its line carries the label ``"required"`` as gid).
+    With a finite ``u_max`` the bound is drawn and the smallest feasible radius
+    ``(v0 + |beta|)^2 / (v0 u_max)`` of Corollary 2 (3.46) is marked; radii at or below
+    it are shaded (the inequality is strict).
+
+    Parameters
+    ----------
+    beta : complex or float
+        Steady uniform flow; only ``|beta|`` matters.
+    radii : array_like, optional
+        Radii to evaluate (positive); 400 points from 5 to 100 by default.
+    v0 : float, optional
+        Vehicle speed relative to the flow. Default 1.
+    u_max : float, optional
+        Turn-rate bound to draw; none (or an infinite one) draws no bound.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+    mark_radius : float, optional
+        A radius to mark on the curve (e.g. the scenario's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+
+    Raises
+    ------
+    ValueError
+        If a radius or ``v0`` is not positive, or ``u_max`` is not positive.
+    """
+    r = np.linspace(5.0, 100.0, 400) if radii is None else np.asarray(radii, dtype=float).ravel()
+    if r.size == 0 or not np.all(np.isfinite(r)) or np.any(r <= 0):
+        raise ValueError("radii must be finite and positive")
+    r = np.sort(r)
+    b = abs(complex(beta))
+    need = max_required_turn_rate(1.0 / r, b, v0)
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    (line,) = ax.plot(r, need, color="k", lw=1.5,
+                      label=f"max required |u| (3.33), |β| = {b:.3g}, v0 = {v0:.3g}")
+    line.set_gid("required")
+    if u_max is not None and math.isfinite(float(u_max)):
+        u_max = float(u_max)
+        if u_max <= 0:
+            raise ValueError(f"u_max must be positive, got {u_max!r}")
+        r_min = (v0 + b) ** 2 / (v0 * u_max)
+        ax.axhline(u_max, color="tab:red", lw=1.2, label=f"u_max = {u_max:.4g} rad/s")
+        lo = min(float(r[0]), r_min)
+        if r_min >= r[0]:
+            ax.axvspan(lo, min(r_min, float(r[-1])), color="tab:red", alpha=0.08, lw=0,
+                       label="infeasible (3.46)")
+        if r[0] <= r_min <= r[-1]:
+            ax.axvline(r_min, color="tab:red", ls=":", lw=1.0)
+            ax.plot([r_min], [u_max], "o", color="tab:red", zorder=5,
+                    label=f"smallest feasible radius: > {r_min:.5g}")
+        else:
+            ax.plot([], [], " ", label=f"smallest feasible radius: > {r_min:.5g} (off plot)")
+    if mark_radius is not None:
+        mr = float(mark_radius)
+        ax.plot([mr], max_required_turn_rate([1.0 / mr], b, v0), "s", color="tab:blue",
+                zorder=6, label=f"this scenario: radius {mr:.4g}")
+    ax.set_xlabel("circle radius 1/|ω0| [m]")
+    ax.set_ylabel("max required turn rate [rad/s]")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper right")
+    ax.set_title("Maximum required turn rate vs radius (Fig. 3.3(a), Lemma 2 (3.33))",
+                 fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- Lyapunov
+
+
+def plot_lyapunov(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figure | Axes:
+    """The recorded Lyapunov functions (S, S~, V) vs time on a log axis.
+
+    Values are clipped at a tiny positive floor (``1e-14`` times the largest value) so
+    the log axis shows convergence to zero. ``V`` (3.22) contains the phase potential,
+    whose minimum is negative (K_N < 0); a series that goes negative is drawn as
+    ``V - min V`` and labelled so. The function the law's proof uses is drawn thicker.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+    """
+    _check_ds(ds)
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    series: dict[str, tuple[NDArray, str]] = {}
+    for key in ("S", "S_tilde", "V"):
+        name = f"lyapunov_{key}"
+        if name not in sub:
+            continue
+        v = np.asarray(_values(sub, name), dtype=float)
+        label = _LYAPUNOV_LABELS[key]
+        vmin = float(np.nanmin(v)) if v.size else 0.0
+        scale = float(np.nanmax(np.abs(v))) if v.size else 0.0
+        if vmin < -1e-12 * max(scale, 1.0):
+            v = v - vmin
+            label = f"{key} − min_t {key} (min = {vmin:.4g}, < 0)"
+        series[key] = (v, label)
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    peak = max((float(np.nanmax(v)) for v, _ in series.values() if v.size), default=0.0)
+    floor = 1e-14 * peak if peak > 0 else 1e-12 * float(ds.attrs.get("radius", 1.0)) ** 2
+    main = _LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")))
+    for key, (v, label) in series.items():
+        if np.all(v == 0):
+            label += " (≡ 0)"
+        ax.plot(time, _positive(v, floor), lw=2.0 if key == main else 1.0,
+                label=label + (" — the law's" if key == main else ""))
+    if not series:
+        ax.text(0.5, 0.5, "no Lyapunov series recorded", ha="center", transform=ax.transAxes)
+    elif peak <= 0:
+        note = ("identically zero: a single vehicle is always on its own circle (P c = 0)"
+                if sub.sizes["vehicle"] == 1 else "identically zero")
+        ax.text(0.5, 0.6, note, ha="center", transform=ax.transAxes, fontsize=9)
+    ax.set_yscale("log")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("Lyapunov function [m²]")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper right")
+    ax.set_title(_title(ds, f"Lyapunov functions (log scale, floor {floor:.1e})", run),
+                 fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- convergence
+
+
+def plot_convergence(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figure | Axes:
+    """Formation metrics vs time with their tolerances, on a log axis.
+
+    Draws center spread (3.3), radius error, center offset from c0 (prescribed center
+    only) and splay error (time-splay only) of :mod:`flowfleet.metrics`, each with its
+    tolerance as a dashed line of the same color (``metrics_*_tolerance`` times the
+    radius, or times ``2 pi / N`` for the splay error), and the convergence time when
+    all of them stay within tolerance to the end.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or matplotlib.axes.Axes
+    """
+    _check_ds(ds)
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    a = ds.attrs
+    radius = float(a["radius"])
+    n = sub.sizes["vehicle"]
+    rows: list[tuple[str, NDArray, float]] = [
+        ("center spread max|c_k − mean c|", _metrics.center_spread(sub)[:, 0],
+         float(a.get("metrics_center_tolerance", 0.05)) * radius),
+        ("radius error max| |r_k − c| − 1/|ω0| |", _metrics.radius_error(sub)[:, 0],
+         float(a.get("metrics_radius_tolerance", 0.05)) * radius),
+    ]
+    if "center_x" in a:
+        rows.append(("center offset max|c_k − c0|", _metrics.center_offset(sub)[:, 0],
+                     float(a.get("metrics_offset_tolerance", 0.05)) * radius))
+    if "psi" in sub:
+        rows.append(("splay error [rad]", _metrics.splay_error(sub)[:, 0],
+                     float(a.get("metrics_splay_tolerance", 0.05)) * _TWO_PI / n))
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    peak = max(float(np.nanmax(v)) for _, v, _ in rows)
+    floor = 1e-12 * max(peak, radius, 1.0)
+    colors = _vehicle_colors(10)
+    for j, (label, v, tol) in enumerate(rows):
+        ax.plot(time, _positive(v, floor), color=colors[j], lw=1.1,
+                label=label + (" (≡ 0)" if np.all(v == 0) else ""))
+        ax.axhline(tol, color=colors[j], ls="--", lw=0.9, alpha=0.8)
+    ax.plot([], [], color="0.3", ls="--", lw=0.9, label="tolerances (same color)")
+    ind = _metrics.convergence_indicator(sub)
+    combined = np.max(np.stack([v[:, 0] for v in ind.values()]), axis=0)
+    ttc = _metrics.time_to_converge(time, combined[:, None])[0]
+    if np.isfinite(ttc):
+        ax.axvline(ttc, color="k", ls=":", lw=1.0, label=f"within tolerance from t = {ttc:.4g} s")
+    else:
+        ax.plot([], [], " ", label="not within tolerance at the end")
+    ax.set_yscale("log")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("formation error [m] (splay: rad)")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    _legend(ax, loc="best")
+    ax.set_title(_title(ds, "convergence to the formation", run), fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _save_png(fig: Figure, path: Path, dpi: int) -> Path:
+    """Save ``fig`` to ``path`` atomically (temporary ``.partial-*`` file, then rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".png", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=dpi)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        fig.clear()
+    return path
+
+
+def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
+                     run: int = 0, dpi: int = DPI) -> list[Path]:
+    """Write the PNG panels of the dissertation's figure for this Dataset's law.
+
+    Always ``tracks.png`` (whole run), ``tracks_start.png`` (first 10 % of the run, the
+    initial convergence of Fig. 3.2(a)), ``tracks_end.png`` (the last ``2 pi R / v0``
+    seconds, about one revolution, Fig. 3.2(b)), ``turn_rate.png`` (Fig. 3.3(b)),
+    ``lyapunov.png`` and ``convergence.png``; ``phase_differences.png`` (Fig. 3.2(c))
+    when the Dataset holds time phases; ``max_turn_rate_vs_radius.png`` (Fig. 3.3(a))
+    for steady uniform flows, with the ``u_max`` bound when it is finite. Each file is
+    written to a ``.partial-*`` temporary in ``out_dir`` and renamed when complete.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    out_dir : path
+        Folder for the PNGs (created if missing).
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    dpi : int, optional
+        Resolution. Default :data:`DPI`.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in the order above.
+    """
+    _check_ds(ds)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    time = ds["time"].values
+    t0, t1 = float(time[0]), float(time[-1])
+    radius = float(ds.attrs["radius"])
+    v0 = float(ds.attrs.get("v0", 1.0))
+    start_end = t0 + TRACKS_START_FRACTION * (t1 - t0)
+    if np.count_nonzero(time <= start_end) < 2:
+        start_end = float(time[min(1, time.size - 1)])
+    end_start = max(t0, t1 - _TWO_PI * radius / v0)
+
+    jobs: list[tuple[str, Any]] = [
+        ("tracks.png", lambda: plot_tracks(ds, run)),
+        ("tracks_start.png", lambda: plot_tracks(ds, run, t_range=(t0, start_end))),
+        ("tracks_end.png", lambda: plot_tracks(ds, run, t_range=(end_start, t1))),
+        ("turn_rate.png", lambda: plot_turn_rate(ds, run)),
+        ("lyapunov.png", lambda: plot_lyapunov(ds, run)),
+        ("convergence.png", lambda: plot_convergence(ds, run)),
+    ]
+    if "psi" in ds:
+        jobs.append(("phase_differences.png", lambda: plot_phase_differences(ds, run)))
+    beta = _uniform_beta(ds)
+    if beta is not None:
+        u_max = float(ds.attrs.get("u_max", math.inf))
+        r_hi = 100.0
+        if math.isfinite(u_max) and u_max > 0:
+            r_hi = max(r_hi, 1.3 * (v0 + abs(beta)) ** 2 / (v0 * u_max))
+        r_hi = max(r_hi, 1.3 * radius)
+        radii = np.linspace(min(5.0, 0.5 * radius), r_hi, 400)
+        jobs.append(("max_turn_rate_vs_radius.png", lambda: plot_max_turn_rate_vs_radius(
+            beta, radii, v0=v0, u_max=u_max if math.isfinite(u_max) else None,
+            mark_radius=radius)))
+    paths = []
+    for name, make in jobs:
+        paths.append(_save_png(make(), out / name, dpi))
+    return paths
