@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from . import feasibility
 from .config import ScenarioConfig
 from .control import CircularController, Controller, TimeSplayController, splay_gains
-from .errors import ConfigError
+from .errors import ConfigError, FeasibilityError
 from .flows import Flow, RotatingFlow, UniformFlow, flow_from_config
 from .graphs import coupling_from_config
 from .simulation import SimulationSettings, VehicleModel
@@ -73,9 +73,9 @@ def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
     if params is None:
         raise ConfigError(
             "flow.kind",
-            f"the time-splay law ({c.law}) is defined for a spatially uniform flow "
-            f"eta0 e^(i Omega t) (Theorem 3); flow kind {flow.kind!r} is not one; use "
-            "'rotating' or 'uniform'",
+            f"the time-splay law ({c.law}) is defined for the flow eta0 e^(i(Omega t + xi0)) "
+            "with constant eta0 and Omega (Theorem 3, §3.1.3); flow kind "
+            f"{flow.kind!r} is not of that form; use kind 'rotating' or 'uniform'",
         )
     eta0, omega_flow, xi0 = params
     # Lemma 1 cannot be waived: without it the time-phase (3.19) is singular.
@@ -108,7 +108,7 @@ def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
                                              timesplay=timesplay, v0=fleet.speed,
                                              field="control.omega0")
         return "Theorem 6, eq. (3.54)" if timesplay else "Theorem 5, eq. (3.53)"
-    except ConfigError:
+    except FeasibilityError:
         if cfg.checks.allow_infeasible:
             return "turn-rate condition violated; run anyway (checks.allow_infeasible = true)"
         raise

@@ -11,6 +11,7 @@ admissible value.
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import tomllib
 from collections.abc import Mapping
@@ -44,7 +45,7 @@ LAWS = {
 class _Table:
     """A TOML table whose keys are consumed one by one; leftovers are unknown keys."""
 
-    def __init__(self, data: Any, path: str) -> None:
+    def __init__(self, data: Any, path: str, allowed: frozenset[str] | None = None) -> None:
         if data is None:
             data = {}
         if not isinstance(data, Mapping):
@@ -52,6 +53,21 @@ class _Table:
         self.data = dict(data)
         self.path = path
         self.used: set[str] = set()
+        self.allowed = allowed
+        if allowed is not None:
+            self._refuse_unknown(set(self.data) - allowed, allowed)
+
+    def _refuse_unknown(self, unknown: set[str], allowed: frozenset[str] | set[str]) -> None:
+        if not unknown:
+            return
+        key = sorted(unknown)[0]
+        close = difflib.get_close_matches(key, sorted(allowed), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(
+            self.f(key),
+            f"unknown key{hint}; allowed keys in [{self.path or 'top level'}]: "
+            f"{sorted(allowed)}",
+        )
 
     def f(self, key: str) -> str:
         if not key:
@@ -132,16 +148,28 @@ class _Table:
         return complex(value[0], value[1])
 
     def table(self, key: str) -> _Table:
-        return _Table(self.raw(key, {}), self.f(key))
+        return _Table(self.raw(key, {}), self.f(key), _KEYS.get(self.f(key)))
 
     def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise ConfigError(
-                self.f(unknown[0]),
-                f"unknown key; allowed keys in [{self.path or 'top level'}]: "
-                f"{sorted(self.used)}",
-            )
+        self._refuse_unknown(set(self.data) - self.used,
+                             self.allowed if self.allowed is not None else self.used)
+
+
+#: Every key each table may hold (checked before any value is read, so a misspelled
+#: required key is reported as the misspelling, with the closest allowed key).
+_KEYS: dict[str, frozenset[str]] = {
+    "": frozenset({"scenario", "fleet", "flow", "control", "simulation", "checks", "metrics"}),
+    "scenario": frozenset({"name", "title", "description", "figure", "notes"}),
+    "fleet": frozenset({"n_vehicles", "speed", "u_max", "runs", "seed", "initial"}),
+    "fleet.initial": frozenset({"kind", "center", "spread", "positions", "headings"}),
+    "control": frozenset({"law", "omega0", "radius", "direction", "gain", "center", "informed",
+                          "graph", "phase_gain", "harmonics"}),
+    "simulation": frozenset({"t_final", "dt", "sample_dt", "control_dt", "method",
+                             "adaptive_method", "rtol", "atol"}),
+    "checks": frozenset({"allow_infeasible", "flow_check"}),
+    "metrics": frozenset({"center_tolerance", "radius_tolerance", "splay_tolerance",
+                          "offset_tolerance", "lyapunov_rtol"}),
+}
 
 
 @dataclass(frozen=True)
@@ -317,6 +345,10 @@ def _parse_simulation(t: _Table) -> SimulationConfig:
                                                       "BDF"])
     rtol = t.number("rtol", 1e-9, positive=True)
     atol = t.number("atol", 1e-9, positive=True)
+    if method == "adaptive" and control_dt is not None:
+        raise ConfigError(t.f("control_dt"),
+                          "a held control rate needs method = 'rk4'; the adaptive method "
+                          "evaluates the control continuously (omit control_dt)")
     t.done()
     return SimulationConfig(t_final, dt, sample_dt, control_dt, method, adaptive, rtol, atol)
 
@@ -325,7 +357,7 @@ def parse_scenario(data: Mapping[str, Any]) -> ScenarioConfig:
     """Validate a scenario given as a nested mapping (a parsed TOML document)."""
     from .flows import flow_from_config
 
-    top = _Table(data, "")
+    top = _Table(data, "", _KEYS[""])
     meta = top.table("scenario")
     name = meta.string("name")
     title = meta.string("title", name)
@@ -339,6 +371,9 @@ def parse_scenario(data: Mapping[str, Any]) -> ScenarioConfig:
         raise ConfigError("flow", "is required (a table with a 'kind')")
     flow_from_config(flow_table, "flow")  # validates now; built again by the runner
     control = _parse_control(top.table("control"), fleet.n_vehicles)
+    from .graphs import coupling_from_config
+
+    coupling_from_config(control.graph, fleet.n_vehicles, "control.graph")
     simulation = _parse_simulation(top.table("simulation"))
     ch = top.table("checks")
     checks = ChecksConfig(ch.boolean("allow_infeasible"), ch.boolean("flow_check", True))

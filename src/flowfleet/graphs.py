@@ -57,7 +57,8 @@ class AllToAll(Coupling):
         self.n_vehicles = int(n_vehicles)
 
     def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
-        return c - np.mean(c, axis=-1, keepdims=True)
+        # P c = c - mean(c); sum * (1/N) avoids np.mean's overhead on small fleets.
+        return c - c.sum(axis=-1, keepdims=True) * (1.0 / c.shape[-1])
 
     def to_config(self) -> str:
         return "all"
@@ -200,7 +201,10 @@ def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
                           f"{sorted(_GRAPH_KEYS[kind])}")
     if kind == "all":
         return AllToAll(n_vehicles)
-    allow = bool(spec.get("allow_disconnected", False))
+    for flag in ("allow_disconnected", "directed"):
+        if flag in spec and not isinstance(spec[flag], bool):
+            raise ConfigError(f"{field}.{flag}", f"must be true or false, got {spec[flag]!r}")
+    allow = spec.get("allow_disconnected", False)
     if kind == "complete":
         g = complete_graph(n_vehicles)
     elif kind == "ring":
@@ -208,14 +212,16 @@ def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
     elif kind == "circulant":
         offsets = spec.get("offsets")
         if (not isinstance(offsets, list) or not offsets
-                or not all(isinstance(o, int) and 0 < o < max(n_vehicles, 2) for o in offsets)):
+                or not all(isinstance(o, int) and not isinstance(o, bool)
+                           and 0 < o < max(n_vehicles, 2) for o in offsets)):
             raise ConfigError(f"{field}.offsets",
                               f"must be a non-empty list of integers in 1..{n_vehicles - 1}")
         g = circulant_graph(n_vehicles, offsets)
     else:
         edges = spec.get("edges")
         if not isinstance(edges, list) or not all(
-            isinstance(e, list) and len(e) == 2 and all(isinstance(v, int) for v in e)
+            isinstance(e, list) and len(e) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in e)
             for e in edges
         ):
             raise ConfigError(f"{field}.edges", "must be a list of [from, to] vehicle index pairs")

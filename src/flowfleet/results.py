@@ -18,9 +18,10 @@ import xarray as xr
 
 from . import __version__
 from .config import LAWS, ScenarioConfig
+from .errors import ConfigError
 from .simulation import Trajectory
 
-__all__ = ["to_dataset", "save_dataset", "load_dataset", "scenario_of"]
+__all__ = ["to_dataset", "save_dataset", "load_dataset", "scenario_of", "publish_file"]
 
 
 def _var(data, dims, units: str, long_name: str) -> xr.Variable:
@@ -115,14 +116,31 @@ def save_dataset(ds: xr.Dataset, path: str | Path) -> Path:
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
+        publish_file(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
 
 
+def publish_file(tmp: str | Path, path: Path) -> None:
+    """Give a finished temporary file the usual permissions and move it into place."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
 def load_dataset(path: str | Path) -> xr.Dataset:
     """Open a saved result (loaded into memory)."""
-    with xr.open_dataset(path, engine="netcdf4") as ds:
-        return ds.load()
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("result", f"no result file at {path}")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise ConfigError("result", f"{path} is not a flowfleet result: {exc}") from exc
+    if "informed" in ds.attrs:  # netCDF returns a length-1 attribute as a scalar
+        ds.attrs["informed"] = np.atleast_1d(ds.attrs["informed"])
+    return ds

@@ -8,7 +8,7 @@ like a result.
 from __future__ import annotations
 
 import json
-import os
+import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +20,7 @@ from .build import build_simulation
 from .config import ScenarioConfig
 from .errors import ConfigError
 from .metrics import compute_metrics
-from .results import save_dataset, to_dataset
+from .results import publish_file, save_dataset, to_dataset
 from .simulation import simulate
 
 __all__ = ["RunResult", "run", "run_scenario", "check_output_dir", "RESULT_FILES"]
@@ -46,11 +46,11 @@ def run(cfg: ScenarioConfig, *, progress: bool = False) -> RunResult:
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False)
+        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False,
+                   mininterval=0.5, disable=None)  # disable=None: no bar when not a terminal
 
         def callback(t: float) -> None:
-            bar.n = min(t, settings.t_final)
-            bar.refresh()
+            bar.update(min(t, settings.t_final) - bar.n)
 
     try:
         traj = simulate(model, r0, th0, settings, callback)
@@ -72,16 +72,9 @@ def check_output_dir(out: Path, force: bool) -> None:
 
 
 def _write_json(data: dict, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, sort_keys=True, allow_nan=False,
-                      default=lambda o: None)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with path.open("w") as fh:
+        json.dump(data, fh, indent=2, sort_keys=True, allow_nan=False, default=lambda o: None)
+        fh.write("\n")
 
 
 def _clean(obj: Any) -> Any:
@@ -119,14 +112,36 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
     if out_path is None:
         return result
     out_path.mkdir(parents=True, exist_ok=True)
-    files = []
-    if figures:
-        from .plotting import scenario_figures
+    # Everything is written into a staging folder first and moved into place only when all
+    # of it exists, result.nc last of all: an interrupted write leaves no partial result.
+    staging = Path(tempfile.mkdtemp(prefix=".partial-", dir=out_path))
+    try:
+        names = []
+        if figures:
+            from .plotting import scenario_figures
 
-        files.extend(scenario_figures(result.dataset, out_path))
-    files.append(save_dataset(result.dataset, out_path / "result.nc"))
-    metrics_path = out_path / "metrics.json"
-    _write_json(_clean(result.metrics), metrics_path)
-    files.append(metrics_path)
-    result.files = files
+            names.extend(p.name for p in scenario_figures(result.dataset, staging))
+        result.metrics["files"] = sorted(names + list(RESULT_FILES))
+        _write_json(_clean(result.metrics), staging / "metrics.json")
+        save_dataset(result.dataset, staging / "result.nc")
+        _remove_previous(out_path)
+        for name in names + ["metrics.json", "result.nc"]:
+            publish_file(staging / name, out_path / name)
+            result.files.append(out_path / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return result
+
+
+def _remove_previous(out: Path) -> None:
+    """Before overwriting (``force``), remove the files the previous run listed as its own."""
+    old = out / "metrics.json"
+    if not old.exists():
+        return
+    try:
+        files = json.loads(old.read_text()).get("files", [])
+    except (OSError, ValueError):
+        files = []
+    for name in files:
+        if isinstance(name, str) and "/" not in name and not name.startswith("."):
+            (out / name).unlink(missing_ok=True)

@@ -27,7 +27,7 @@ from scipy.integrate import solve_ivp
 
 from .control import Controller, TimeSplayController
 from .errors import ConfigError, FlowSpeedError
-from .flows import Flow, FlowSample
+from .flows import Flow
 from .kinematics import check_moderate_flow, inner
 
 __all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
@@ -114,7 +114,6 @@ class Trajectory:
     rhs_evaluations: int = 0
 
 
-_ORIGIN = np.zeros((1, 1), dtype=complex)
 _HEAP_TUNED = False
 
 
@@ -144,22 +143,31 @@ def _retain_heap_memory() -> None:
 
 def _flow_sample(t: float, r: NDArray, model: VehicleModel):
     flow = model.flow
-    # A spatially uniform flow is the same for every vehicle: evaluate it once and let it
-    # broadcast; its spatial derivatives vanish, so (2.10) reduces to df/dt.
     if flow.spatially_uniform:
-        # 0-d arrays broadcast fast (a (1, 1) operand takes a slow NumPy path).
-        s1 = flow.evaluate(_ORIGIN, t)
-        sample = FlowSample(s1.f.reshape(()), s1.dfdx.reshape(()), s1.dfdy.reshape(()),
-                            s1.dfdt.reshape(()))
-    else:
-        sample = flow.evaluate(r, t)
-    f = sample.f
+        # The same flow for every vehicle: evaluate it once, as scalars that broadcast; its
+        # spatial derivatives vanish, so (2.10) reduces to df/dt.
+        f, dfdt = flow.uniform_value(t)
+        if model.check_flow and not abs(f) < model.v0:
+            check_moderate_flow(np.asarray(f), model.v0, t)
+        return _UniformSample(f, dfdt)
+    sample = flow.evaluate(r, t)
     if model.check_flow:
+        f = sample.f
         mag2 = f.real * f.real + f.imag * f.imag
         if not np.all(mag2 < model.v0 * model.v0):
-            check_moderate_flow(f, model.v0, t, None if flow.spatially_uniform else r)
+            check_moderate_flow(f, model.v0, t, r)
             raise FlowSpeedError(f"flow is NaN at t = {t:.6g}")
     return sample
+
+
+class _UniformSample:
+    """Flow sample of a spatially uniform flow: complex scalars f and df/dt."""
+
+    __slots__ = ("f", "dfdt")
+
+    def __init__(self, f: complex, dfdt: complex) -> None:
+        self.f = f
+        self.dfdt = dfdt
 
 
 def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
@@ -173,16 +181,19 @@ def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
 
 def _turn_rate(t, r, sample, rdot, s, e, model):
     nu = model.controller.steer(t, r, e, s)
-    if model.flow.spatially_uniform:
-        fdot = sample.dfdt
-    else:
-        fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
+    f = sample.f
     # (2.11): u = (s nu - <i e, f_dot>) / (s - <e, f>), with <i e, w> = Re(e) Im(w) - Im(e) Re(w)
     num = s * nu
-    if fdot.ndim or fdot != 0:
+    if isinstance(sample, _UniformSample):
+        fdot = sample.dfdt  # (2.10) with df/dr = 0
+        if fdot != 0:
+            num -= e.real * fdot.imag - e.imag * fdot.real
+        den = s - (e.real * f.real + e.imag * f.imag)
+    else:
+        fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
         num -= e.real * fdot.imag - e.imag * fdot.real
-    u = num / (s - inner(e, sample.f))
-    return nu, u
+        den = s - inner(e, f)
+    return nu, num / den
 
 
 def _rates(t: float, r: NDArray, z: NDArray, model: VehicleModel,

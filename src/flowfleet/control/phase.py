@@ -64,9 +64,14 @@ class TimePhase:
         big_h_hat[1:] = h_hat[1:] / (1j * k[1:])
         big_h = np.fft.irfft(big_h_hat, n=self.n_grid)
         integral = self.period / _TWO_PI * nodes + big_h - big_h[0]
-        self._values = np.append(integral, self.period)  # I at nodes 0..n (I(2 pi) = T)
-        self._slopes = np.append(g, g[0])  # dI/dgamma' = integrand
+        values = np.append(integral, self.period)  # I at nodes 0..n (I(2 pi) = T)
         self._step = _TWO_PI / self.n_grid
+        slopes = np.append(g, g[0]) * self._step  # dI/dgamma' = integrand, per cell
+        y0, y1, m0, m1 = values[:-1], values[1:], slopes[:-1], slopes[1:]
+        # Cubic Hermite cell polynomials a0 + a1 t + a2 t^2 + a3 t^3, t in [0, 1).
+        self._cells = np.stack(
+            [y0, m0, 3 * (y1 - y0) - 2 * m0 - m1, 2 * (y0 - y1) + m0 + m1], axis=-1
+        )
 
     def integrand(self, gamma_prime: ArrayLike) -> NDArray:
         """1 / (omega0 s(gamma') - Omega), the integrand of (3.18)-(3.20)."""
@@ -76,16 +81,11 @@ class TimePhase:
     def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
         """Time since gamma' = 0 on the reference circle, eq. (3.18), for gamma' in [0, 2 pi)."""
         x = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI)
-        pos = x / self._step
+        pos = x * (1.0 / self._step)
         j = np.minimum(pos.astype(np.intp), self.n_grid - 1)
         t = pos - j
-        h = self._step
-        y0, y1 = self._values[j], self._values[j + 1]
-        m0, m1 = self._slopes[j] * h, self._slopes[j + 1] * h
-        t2 = t * t
-        t3 = t2 * t
-        return ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * m0
-                + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * m1)
+        a = self._cells[j]
+        return a[..., 0] + t * (a[..., 1] + t * (a[..., 2] + t * a[..., 3]))
 
     def time_phase(self, gamma_prime: ArrayLike) -> NDArray:
         """Time-phase psi in [0, 2 pi), eq. (3.19)."""
@@ -152,8 +152,8 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
     grad = np.zeros(psi.shape)
     for a, b in _harmonic_blocks(psi.size, gains.size):
         m = np.arange(a + 1, b + 1, dtype=float)
-        e = np.exp(1j * psi[..., :, None] * m)  # (..., N, block)
-        p = e.sum(axis=-2, keepdims=True) / (m * n)  # (..., 1, block)
-        # <p, i e> = Re(conj(p) i e) = -Im(conj(p) e)
-        grad -= np.sum(gains[a:b] * (np.conj(p) * e).imag, axis=-1)
+        e = np.exp(1j * (psi[..., :, None] * m))  # (..., N, block)
+        # sum_m K_m <p_m, i e_km> = -Im(sum_m e_km K_m conj(p_m)), p_m = sum_k e_km / (m N)
+        w = np.conj(e.sum(axis=-2)) * (gains[a:b] / (m * n))  # (..., block)
+        grad -= np.matmul(e, w[..., :, None])[..., 0].imag
     return grad

@@ -70,6 +70,15 @@ class Flow(ABC):
         """Exact supremum of |f| over all positions and times, or ``None`` if unknown."""
         return None
 
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        """``(f, df/dt)`` of a spatially uniform flow at time ``t``, as complex numbers.
+
+        Only meaningful when :attr:`spatially_uniform` is true; the simulator uses it to
+        evaluate such a flow once per time instead of once per vehicle.
+        """
+        sample = self.evaluate(np.zeros(()), t)
+        return complex(sample.f), complex(sample.dfdt)
+
     @abstractmethod
     def to_config(self) -> dict[str, Any]:
         """Parameters as a TOML table, including ``kind``."""

@@ -103,6 +103,10 @@ class UniformFlow(Flow):
         """
         return _uniform_sample(r, self.value, 0.0)
 
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        """``(f, df/dt) = (beta, 0)``."""
+        return self.value, 0j
+
     def sup_speed(self) -> float:
         """Exact supremum of ``|f|``: ``|beta|``."""
         return abs(self.value)
@@ -199,11 +203,15 @@ class TimeVaryingUniformFlow(Flow):
         FlowSample
             Arrays of the shape of ``r``; ``dfdx = dfdy = 0``.
         """
+        return _uniform_sample(r, *self.uniform_value(t))
+
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        """``(f, df/dt)`` at time ``t`` as complex numbers (Example 1 of §2.2)."""
         t = float(t)
         eta, eta_dot = self.magnitude(t)
         xi, xi_dot = self.direction(t)
         e = complex(math.cos(xi), math.sin(xi))
-        return _uniform_sample(r, eta * e, (eta_dot + 1j * eta * xi_dot) * e)
+        return eta * e, (eta_dot + 1j * eta * xi_dot) * e
 
     def sup_speed(self) -> float:
         """Exact supremum of ``|f| = |eta(t)|``: ``|eta0| + |eta_amp|`` (``|eta(0)|`` if steady)."""
@@ -266,9 +274,13 @@ class RotatingFlow(Flow):
         FlowSample
             Arrays of the shape of ``r``; ``dfdx = dfdy = 0``, ``dfdt = i Omega f``.
         """
+        return _uniform_sample(r, *self.uniform_value(t))
+
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        """``(f, df/dt) = (eta0 e^{i(Omega t + xi0)}, i Omega f)`` as complex numbers."""
         phase = self.Omega * float(t) + self.xi0
         f = self.eta0 * complex(math.cos(phase), math.sin(phase))
-        return _uniform_sample(r, f, 1j * self.Omega * f)
+        return f, 1j * self.Omega * f
 
     def direction(self, t: float) -> float:
         """Direction ``Omega t + xi0`` of ``eta0 e^{i(...)}`` at time ``t`` (rad, not wrapped)."""
