@@ -65,7 +65,7 @@ class _Table:
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ConfigError(
             self.f(key),
-            f"unknown key{hint}; allowed keys in [{self.path or 'top level'}]: "
+            f"unknown key {key!r}{hint}; allowed keys in [{self.path or 'top level'}]: "
             f"{sorted(allowed)}",
         )
 
@@ -331,6 +331,11 @@ def _parse_control(t: _Table, n: int) -> ControlConfig:
         phase_gain = t.number("phase_gain", positive=True,
                               condition="the phase potential gains K_m of (3.30)")
         harmonics = t.integer("harmonics", n, minimum=1)
+        if harmonics > n:
+            raise ConfigError(t.f("harmonics"),
+                              f"the splay potential U^(M,N) (3.30) needs M <= N = {n} harmonics "
+                              "(with M > N the splay state need not be its minimum); "
+                              f"got {harmonics}")
     t.done()
     return ControlConfig(law, omega0, gain, center, informed, graph, phase_gain, harmonics)
 

@@ -77,6 +77,9 @@ class GraphCoupling(Coupling):
     allow_disconnected : bool
         Accept a graph that is not (strongly) connected or not balanced. The
         convergence theorems then do not apply.
+    allow_directed : bool
+        Accept a directed graph (strongly connected and balanced unless
+        ``allow_disconnected``); the chapter 3 Lyapunov argument does not cover it.
     field : str
         Scenario field named in error messages.
     """
@@ -87,6 +90,7 @@ class GraphCoupling(Coupling):
         n_vehicles: int,
         *,
         allow_disconnected: bool = False,
+        allow_directed: bool = False,
         field: str = "control.graph",
         spec: Mapping[str, Any] | None = None,
     ) -> None:
@@ -101,6 +105,7 @@ class GraphCoupling(Coupling):
                 f"unknown vehicles {extra[:10]}, vehicles without a node {missing[:10]}",
             )
         self.graph = graph
+        self.allow_directed = allow_directed
         self.n_vehicles = int(n_vehicles)
         self.directed = graph.is_directed()
         self._spec = dict(spec) if spec is not None else None
@@ -119,6 +124,14 @@ class GraphCoupling(Coupling):
         if self.n_vehicles == 1:
             return
         if self.directed:
+            if not self.allow_directed:
+                raise ConfigError(
+                    field,
+                    "directed communication graph: the Lyapunov functions of Theorems 1-3 "
+                    "need a symmetric Laplacian (their rate involves (L + L^T)/2, while the "
+                    "control uses L), so convergence is not proved; use an undirected graph "
+                    "(directed = false) or set allow_directed = true to run anyway",
+                )
             if not nx.is_strongly_connected(self.graph):
                 n_comp = nx.number_strongly_connected_components(self.graph)
                 raise ConfigError(
@@ -175,7 +188,7 @@ _GRAPH_KEYS = {
     "complete": {"kind", "allow_disconnected"},
     "ring": {"kind", "allow_disconnected"},
     "circulant": {"kind", "offsets", "allow_disconnected"},
-    "edges": {"kind", "edges", "directed", "allow_disconnected"},
+    "edges": {"kind", "edges", "directed", "allow_disconnected", "allow_directed"},
 }
 
 
@@ -201,7 +214,7 @@ def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
                           f"{sorted(_GRAPH_KEYS[kind])}")
     if kind == "all":
         return AllToAll(n_vehicles)
-    for flag in ("allow_disconnected", "directed"):
+    for flag in ("allow_disconnected", "directed", "allow_directed"):
         if flag in spec and not isinstance(spec[flag], bool):
             raise ConfigError(f"{field}.{flag}", f"must be true or false, got {spec[flag]!r}")
     allow = spec.get("allow_disconnected", False)
@@ -228,4 +241,5 @@ def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
         g = nx.DiGraph() if spec.get("directed", False) else nx.Graph()
         g.add_nodes_from(range(n_vehicles))
         g.add_edges_from(tuple(e) for e in edges)
-    return GraphCoupling(g, n_vehicles, allow_disconnected=allow, field=field, spec=spec)
+    return GraphCoupling(g, n_vehicles, allow_disconnected=allow,
+                         allow_directed=spec.get("allow_directed", False), field=field, spec=spec)

@@ -143,10 +143,13 @@ class TimeSplayController(Controller):
 
     def lyapunov(self, t: float, r: NDArray, course_dir: NDArray,
                  s: NDArray) -> dict[str, NDArray]:
-        """S (3.4), S_tilde (3.8) if prescribed, U (3.30) and V = S + T U/(2 pi) (3.22)."""
+        """S (3.4), S_tilde (3.8) if prescribed, U (3.30) and V = S + |T| U/(2 pi) (3.22).
+
+        |T| instead of T extends (3.22) to a negative period (see ``laws._phase_term``).
+        """
         out = super().lyapunov(t, r, course_dir, s)
         u = phase_potential(self.time_phase(t, course_dir), self.phase_gains)
         base = out["S_tilde"] if self.prescribed else out["S"]
         out["U"] = u
-        out["V"] = base + self.phase.period / (2 * np.pi) * u
+        out["V"] = base + abs(self.phase.period) / (2 * np.pi) * u
         return out

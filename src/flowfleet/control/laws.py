@@ -69,9 +69,16 @@ def prescribed_center_potential(c: ArrayLike, c0: complex | ArrayLike,
 
 
 def _phase_term(s, dudpsi, omega0, Omega):
-    """dU/dpsi_k * omega0 s_k / (omega0 s_k - Omega), the phase term of (3.24)-(3.25)."""
+    """dU/dpsi_k * omega0 s_k / |omega0 s_k - Omega|, the phase term of (3.24)-(3.25).
+
+    The dissertation writes the denominator without the absolute value, which is right
+    when the period T (3.20) is positive. When T < 0 (clockwise circles, omega0 < 0, or a
+    flow turning faster than the vehicles) the printed form makes the splay state a
+    maximum of V; with |omega0 s - Omega| and V = S + |T| U / (2 pi) it is a minimum for
+    either sign (docs/errata.md).
+    """
     ws = np.asarray(omega0) * s
-    return np.asarray(dudpsi) * ws / (ws - np.asarray(Omega))
+    return np.asarray(dudpsi) * ws / np.abs(ws - np.asarray(Omega))
 
 
 def timesplay_steering(
@@ -85,7 +92,8 @@ def timesplay_steering(
 ) -> NDArray:
     """Time-splay circular formation in a rotating uniform flow, eq. (3.25) (Theorem 3).
 
-    ``nu_k = omega0 s_k (1 + K (s_k <e_k, P_k c> - dU/dpsi_k omega0 s_k/(omega0 s_k - Omega)))``.
+    ``nu_k = omega0 s_k (1 + K (s_k <e_k, P_k c> - dU/dpsi_k omega0 s_k/|omega0 s_k - Omega|))``
+    (the absolute value extends the law to a negative period T, see ``_phase_term``).
     """
     s = np.asarray(s)
     bracket = s * inner(course_dir, pc) - _phase_term(s, dudpsi, omega0, Omega)

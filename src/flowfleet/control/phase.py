@@ -51,7 +51,7 @@ class TimePhase:
         self.n_grid = int(n_grid)
         nodes = _TWO_PI * np.arange(self.n_grid) / self.n_grid
         g = self.integrand(nodes)
-        if not (np.all(g > 0) or np.all(g < 0)):
+        if not np.all(np.isfinite(g)) or not (np.all(g > 0) or np.all(g < 0)):
             raise ValueError(
                 "omega0 s(gamma') - Omega changes sign: (3.13) has a fixed point, so the "
                 "time-phase (3.19) is singular; choose omega0 satisfying Lemma 1 (3.15)"
