@@ -32,9 +32,7 @@ __all__ = [
 
 def inner(x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
     """Inner product <x, y> = Re(conj(x) y) of complex numbers (footnote of (2.8))."""
-    x = np.asarray(x)
-    y = np.asarray(y)
-    return x.real * y.real + x.imag * y.imag
+    return (np.conj(x) * np.asarray(y)).real
 
 
 def inertial_velocity(theta: ArrayLike, f: ArrayLike, v0: float = 1.0) -> NDArray[np.complex128]:

@@ -28,7 +28,7 @@ from scipy.integrate import solve_ivp
 from .control import Controller, TimeSplayController
 from .errors import ConfigError, FlowSpeedError
 from .flows import Flow
-from .kinematics import check_moderate_flow, inner
+from .kinematics import check_moderate_flow
 
 __all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
 
@@ -173,7 +173,7 @@ class _UniformSample:
 def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
     """Flow sample, r_dot (2.1), s = |r_dot| and e^{i gamma} for unit headings z = e^{i theta}."""
     sample = _flow_sample(t, r, model)
-    rdot = model.v0 * z + sample.f
+    rdot = (z if model.v0 == 1.0 else model.v0 * z) + sample.f
     s = np.abs(rdot)
     e = rdot * (1.0 / s)
     return sample, rdot, s, e
@@ -183,17 +183,17 @@ def _turn_rate(t, r, sample, rdot, s, e, model):
     nu = model.controller.steer(t, r, e, s)
     f = sample.f
     # (2.11): u = (s nu - <i e, f_dot>) / (s - <e, f>), with <i e, w> = Re(e) Im(w) - Im(e) Re(w)
+    # <i e, w> = Re(conj(i e) w) = Im(conj(e) w)
     num = s * nu
+    ce = np.conj(e)
     if isinstance(sample, _UniformSample):
         fdot = sample.dfdt  # (2.10) with df/dr = 0
         if fdot != 0:
-            num -= e.real * fdot.imag - e.imag * fdot.real
-        den = s - (e.real * f.real + e.imag * f.imag)
+            num -= (ce * fdot).imag
     else:
         fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
-        num -= e.real * fdot.imag - e.imag * fdot.real
-        den = s - inner(e, f)
-    return nu, num / den
+        num -= (ce * fdot).imag
+    return nu, num / (s - (ce * f).real)
 
 
 def _rates(t: float, r: NDArray, z: NDArray, model: VehicleModel,

@@ -25,7 +25,7 @@ __all__ = [
 
 def circle_centers(r: ArrayLike, course_dir: ArrayLike, omega0: ArrayLike) -> NDArray:
     """Center of the circle a vehicle would orbit, c_k = r_k + i e^{i gamma_k}/omega0, (3.1)."""
-    return np.asarray(r) + 1j * np.asarray(course_dir) / np.asarray(omega0)
+    return np.asarray(r) + np.asarray(course_dir) * (1j / np.asarray(omega0))
 
 
 def circular_steering(

@@ -1,0 +1,42 @@
+"""The README's Python example and scenario-file example run as written."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from flowfleet.config import parse_scenario
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_python_example_runs(capsys):
+    (code,) = _blocks("python")
+    namespace: dict = {}
+    exec(compile(code, str(README), "exec"), namespace)  # noqa: S102 - our own README
+    metrics, ds = namespace["metrics"], namespace["ds"]
+    assert metrics["runs"] == 10
+    assert ds["psi"].shape[1:] == (10, 5)
+    assert 0.0 <= metrics["converged_fraction"] <= 1.0
+    assert np.isfinite(ds["lyapunov_V"].values).all()
+
+
+def test_readme_scenario_example_is_valid():
+    (text,) = _blocks("toml")
+    cfg = parse_scenario(tomllib.loads(text))
+    assert cfg.fleet.n_vehicles == 8
+    assert cfg.control.law == "timesplay"
+
+
+def test_readme_opens_with_the_two_setup_commands():
+    first_two = _blocks("bash")[:2]
+    assert "flowfleet run fig3.2" in first_two[0] and "pip install ." in first_two[0]
+    assert 'pip install ".[test]"' in first_two[1] and "pytest" in first_two[1]
+    assert 'pip install ".[test]"' in (README.parents[0] / ".ci" / "run").read_text()
