@@ -24,6 +24,7 @@ __all__ = [
     "build_flow",
     "uniform_flow_parameters",
     "build_controller",
+    "build_estimator",
     "initial_conditions",
     "check_conditions",
     "build_simulation",
@@ -86,6 +87,90 @@ def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
                                center=c.center, informed=informed)
 
 
+def _config_gain_check(check, *args, allow: bool) -> None:
+    """Run a Lemma 4/6 gain check, naming the scenario's way to waive it."""
+    try:
+        check(*args, field="estimation", allow=allow)
+    except ConfigError as exc:
+        message = exc.message.replace("Pass allow=True to run anyway",
+                                      "Set estimation.allow_gains = true to run anyway")
+        raise ConfigError(exc.field, message) from None
+
+
+def build_estimator(cfg: ScenarioConfig, flow: Flow):
+    """The vehicles' flow estimator of ``[estimation]`` (ch. 4), or None for a known flow.
+
+    The uniform observer (4.2) is for an unknown steady uniform flow (Theorems 7-8); the
+    rotating observer (4.16) for eta0 e^{i Omega t} with known Omega (Theorem 9). Gains
+    that break Lemma 4 / Lemma 6, or a flow the observer cannot represent, are refused
+    unless the scenario says ``allow_gains`` / ``allow_model_mismatch``.
+    """
+    est = cfg.estimation
+    if est is None:
+        return None
+    from .estimation import observers
+    from .estimation.estimators import ObserverEstimator
+    from .estimation.noise import BoundedNoise, GaussianNoise
+
+    k1, k2 = est.K1, est.K2
+    if est.kind == "uniform_observer":
+        if not isinstance(flow, UniformFlow) and not est.allow_model_mismatch:
+            raise ConfigError(
+                "estimation.kind",
+                f"the uniform-flow observer (4.2) estimates a steady uniform flow (Theorems "
+                f"7-8); flow kind {flow.kind!r} is not one. Use a 'uniform' flow, the "
+                "'rotating_observer' for eta0 e^(i Omega t), or set "
+                "estimation.allow_model_mismatch = true to run anyway",
+            )
+        omega_est = 0.0
+        if k1 is None and k2 is None:
+            raise ConfigError("estimation.K2", "give the observer gain K2 > 0 (K1 = 2 sqrt(K2) "
+                                               "by Lemma 4) or both K1 and K2")
+        if k1 is None:
+            k1 = observers.lemma4_gains(k2)
+        if k2 is None:
+            k2 = (k1 / 2.0) ** 2
+        _config_gain_check(observers.check_lemma4, k1, k2, allow=est.allow_gains)
+    else:
+        params = uniform_flow_parameters(flow)
+        flow_omega = flow.Omega if isinstance(flow, RotatingFlow) else None
+        if est.Omega is not None:
+            omega_est = est.Omega
+            if (flow_omega is None or flow_omega != omega_est) and not est.allow_model_mismatch:
+                raise ConfigError(
+                    "estimation.Omega",
+                    f"the rotating observer (4.16) assumes the flow's rotation rate is known; "
+                    f"estimation.Omega = {omega_est} differs from the flow's "
+                    f"{flow_omega} (set estimation.allow_model_mismatch = true to run anyway)",
+                )
+        elif flow_omega is not None:
+            omega_est = flow_omega
+        else:
+            raise ConfigError(
+                "estimation.Omega",
+                f"the rotating observer (4.16) needs the known rotation rate Omega; flow kind "
+                f"{flow.kind!r} has none: give estimation.Omega",
+            )
+        if params is None and not est.allow_model_mismatch:
+            raise ConfigError(
+                "estimation.kind",
+                f"the rotating observer (4.16) estimates eta0 e^(i Omega t) (Theorem 9); flow "
+                f"kind {flow.kind!r} is not of that form (set "
+                "estimation.allow_model_mismatch = true to run anyway)",
+            )
+        if k1 is None:
+            raise ConfigError("estimation.K1", "give the observer gain K1 > |Omega| (Lemma 6); "
+                                               "K2 = (K1^2 - Omega^2)/4 by default")
+        if k2 is None:
+            k2 = observers.lemma6_gains(k1, omega_est)
+        _config_gain_check(observers.check_lemma6, k1, k2, omega_est, allow=est.allow_gains)
+    noise = None
+    if est.noise is not None:
+        noise = (GaussianNoise(est.noise.sigma) if est.noise.kind == "gaussian"
+                 else BoundedNoise(est.noise.bound))
+    return ObserverEstimator(k1, k2, omega_est, est.initial_flow, noise)
+
+
 def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
     """Check the turn-rate conditions (Theorems 4-6) for a finite u_max; return what was checked.
 
@@ -144,8 +229,9 @@ def build_simulation(
     flow = build_flow(cfg)
     controller = build_controller(cfg, flow)
     verdict = check_conditions(cfg, flow)
+    estimator = build_estimator(cfg, flow)
     model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
-                         cfg.checks.flow_check)
+                         cfg.checks.flow_check, estimator, cfg.fleet.seed)
     s = cfg.simulation
     settings = SimulationSettings(s.t_final, s.dt, s.sample_dt, s.control_dt, s.method,
                                   s.adaptive_method, s.rtol, s.atol)

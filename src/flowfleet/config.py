@@ -28,6 +28,9 @@ __all__ = [
     "SimulationConfig",
     "ChecksConfig",
     "MetricsConfig",
+    "EstimationConfig",
+    "NoiseConfig",
+    "ESTIMATORS",
     "parse_scenario",
     "load_scenario_file",
     "LAWS",
@@ -158,7 +161,8 @@ class _Table:
 #: Every key each table may hold (checked before any value is read, so a misspelled
 #: required key is reported as the misspelling, with the closest allowed key).
 _KEYS: dict[str, frozenset[str]] = {
-    "": frozenset({"scenario", "fleet", "flow", "control", "simulation", "checks", "metrics"}),
+    "": frozenset({"scenario", "fleet", "flow", "control", "simulation", "checks", "metrics",
+                   "estimation"}),
     "scenario": frozenset({"name", "title", "description", "figure", "notes"}),
     "fleet": frozenset({"n_vehicles", "speed", "u_max", "runs", "seed", "initial"}),
     "fleet.initial": frozenset({"kind", "center", "spread", "positions", "headings"}),
@@ -167,6 +171,9 @@ _KEYS: dict[str, frozenset[str]] = {
     "simulation": frozenset({"t_final", "dt", "sample_dt", "control_dt", "method",
                              "adaptive_method", "rtol", "atol"}),
     "checks": frozenset({"allow_infeasible", "flow_check"}),
+    "estimation": frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
+                             "allow_model_mismatch", "noise", "epsilon"}),
+    "estimation.noise": frozenset({"kind", "sigma", "bound"}),
     "metrics": frozenset({"center_tolerance", "radius_tolerance", "splay_tolerance",
                           "offset_tolerance", "lyapunov_rtol"}),
 }
@@ -235,6 +242,68 @@ class MetricsConfig:
     lyapunov_rtol: float = 1e-6
 
 
+#: Flow estimators by scenario name, with the result that justifies each.
+ESTIMATORS = {
+    "uniform_observer": "Lemma 4 / Theorems 7-8, eq. (4.2)",
+    "rotating_observer": "Lemma 6 / Theorem 9, eq. (4.16)",
+}
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """``[estimation.noise]``: position-measurement noise g of (4.25)."""
+
+    kind: str
+    sigma: float = 0.0
+    bound: float = 0.0
+
+
+@dataclass(frozen=True)
+class EstimationConfig:
+    """``[estimation]``: the flow estimator the vehicles run (ch. 4)."""
+
+    kind: str
+    K1: float | None = None
+    K2: float | None = None
+    Omega: float | None = None
+    initial_flow: complex = 0j
+    allow_gains: bool = False
+    allow_model_mismatch: bool = False
+    noise: NoiseConfig | None = None
+    epsilon: float = 0.99
+
+
+def _parse_estimation(t: _Table) -> EstimationConfig | None:
+    if not t.data:
+        return None
+    kind = t.string("kind", choices=ESTIMATORS)
+    gains = {}
+    for key in ("K1", "K2"):
+        gains[key] = (t.number(key, positive=True, condition=f"observer gain of {ESTIMATORS[kind]}")
+                      if t.has(key) else None)
+    omega = t.number("Omega") if t.has("Omega") else None
+    initial = t.point("initial_flow", [0.0, 0.0])
+    allow_gains = t.boolean("allow_gains")
+    allow_mismatch = t.boolean("allow_model_mismatch")
+    epsilon = t.number("epsilon", 0.99, positive=True, condition="0 < epsilon < 1 of Lemma 8")
+    if not epsilon < 1:
+        raise ConfigError(t.f("epsilon"), f"Lemma 8 needs 0 < epsilon < 1, got {epsilon}")
+    noise = None
+    nt = t.table("noise")
+    if nt.data:
+        nkind = nt.string("kind", choices=["gaussian", "bounded"])
+        if nkind == "gaussian":
+            noise = NoiseConfig(nkind, sigma=nt.number(
+                "sigma", positive=True, condition="noise standard deviation sigma > 0 (4.25)"))
+        else:
+            noise = NoiseConfig(nkind, bound=nt.number(
+                "bound", positive=True, condition="noise bound |g| <= delta > 0 (4.28)"))
+        nt.done()
+    t.done()
+    return EstimationConfig(kind, gains["K1"], gains["K2"], omega, initial, allow_gains,
+                            allow_mismatch, noise, epsilon)
+
+
 @dataclass(frozen=True)
 class ScenarioConfig:
     """A validated scenario: everything a run needs, plus its source text."""
@@ -250,6 +319,7 @@ class ScenarioConfig:
     simulation: SimulationConfig
     checks: ChecksConfig
     metrics: MetricsConfig
+    estimation: EstimationConfig | None = None
     source: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def with_overrides(self, **fleet: Any) -> ScenarioConfig:
@@ -392,9 +462,15 @@ def parse_scenario(data: Mapping[str, Any]) -> ScenarioConfig:
         mt.number("lyapunov_rtol", 1e-6, positive=True),
     )
     mt.done()
+    estimation = _parse_estimation(top.table("estimation"))
+    if estimation is not None and simulation.method != "rk4":
+        raise ConfigError("simulation.method",
+                          "an [estimation] table needs method = 'rk4' (the adaptive method does "
+                          "not integrate estimator states)")
     top.done()
     return ScenarioConfig(name, title, description, figure, notes, fleet, dict(flow_table),
-                          control, simulation, checks, metrics, source=copy.deepcopy(dict(data)))
+                          control, simulation, checks, metrics, estimation,
+                          source=copy.deepcopy(dict(data)))
 
 
 def load_scenario_file(path: str | Path) -> ScenarioConfig:

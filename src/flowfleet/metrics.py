@@ -149,7 +149,9 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     lyap = {}
     name = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
             "prescribed_timesplay": "V"}[a["law"]]
-    for key in ("S", "S_tilde", "V"):
+    if "estimator" in a:
+        name += "_hat"
+    for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
         var = f"lyapunov_{key}"
         if var in ds:
             inc, ok = lyapunov_max_increase(ds[var].values, float(a["metrics_lyapunov_rtol"]))
@@ -158,6 +160,24 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     out["lyapunov_function"] = name
     out["lyapunov"] = lyap
     out["lyapunov_nonincreasing"] = bool(lyap[name]["nonincreasing"])
+    if "z1_x" in ds:
+        z1 = np.hypot(ds["z1_x"].values, ds["z1_y"].values)
+        z2 = np.hypot(ds["z2_x"].values, ds["z2_y"].values)
+        out["final_position_estimate_error"] = _worst(z1[-1])
+        out["final_flow_estimate_error"] = _worst(z2[-1])
+    lemma8 = {k[len("lemma8_"):]: float(v) for k, v in a.items()
+              if k.startswith("lemma8_") and k != "lemma8_epsilon"}
+    if "c1" in lemma8:
+        lemma8["epsilon"] = float(a["lemma8_epsilon"])
+        out["lemma8"] = lemma8
+        if "z1_x" in ds:
+            # Lemma 8 bounds the vector z = (z1, z2) once the envelope (4.29) has decayed
+            z = np.sqrt(z1**2 + z2**2)
+            t = ds["time"].values
+            decay = np.exp(-lemma8["envelope_rate"] * (t - t[0]))[:, None, None]
+            bound = np.maximum(lemma8["envelope_gain"] * z[:1] * decay,
+                               lemma8["ultimate_bound"])
+            out["lemma8"]["fraction_within_bound"] = float(np.mean(z <= bound))
     wall = float(a.get("wall_time_s", 0.0))
     out["wall_time_s"] = wall
     steps = int(a.get("n_steps", 0)) * int(a["n_vehicles"]) * int(ds.sizes["run"])

@@ -57,7 +57,10 @@ _UNIFORM_KINDS = frozenset({"uniform", "rotating", "time_varying_uniform"})
 #: The Lyapunov function each law's proof uses (as in :func:`flowfleet.metrics.compute_metrics`).
 _LAW_LYAPUNOV = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
                  "prescribed_timesplay": "V"}
-_LYAPUNOV_LABELS = {"S": "S (3.4)", "S_tilde": "S~ = S + S0 (3.8)", "V": "V = S + T U/2π (3.22)"}
+_LYAPUNOV_LABELS = {"S": "S (3.4)", "S_tilde": "S~ = S + S0 (3.8)", "V": "V = S + T U/2π (3.22)",
+                    "S_hat": "S^ (4.7), estimated centers + observer errors",
+                    "S_tilde_hat": "S~^ (4.12), estimated, prescribed center",
+                    "V_hat": "V^ (4.21), estimated, time-splay"}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -571,7 +574,7 @@ def plot_lyapunov(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figur
     sub = _one_run(ds, run)
     time = sub["time"].values
     series: dict[str, tuple[NDArray, str]] = {}
-    for key in ("S", "S_tilde", "V"):
+    for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
         name = f"lyapunov_{key}"
         if name not in sub:
             continue
@@ -587,6 +590,8 @@ def plot_lyapunov(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figur
     peak = max((float(np.nanmax(v)) for v, _ in series.values() if v.size), default=0.0)
     floor = 1e-14 * peak if peak > 0 else 1e-12 * float(ds.attrs.get("radius", 1.0)) ** 2
     main = _LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")))
+    if main is not None and "estimator" in ds.attrs:
+        main += "_hat"
     for key, (v, label) in series.items():
         if np.all(v == 0):
             label += " (≡ 0)"
@@ -605,6 +610,110 @@ def plot_lyapunov(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figur
     _legend(ax, loc="upper right")
     ax.set_title(_title(ds, f"Lyapunov functions (log scale, floor {floor:.1e})", run),
                  fontsize=9)
+    return _out(fig, ax)
+
+
+# --------------------------------------------------------------------------- estimation
+
+
+def plot_estimated_tracks(ds: xr.Dataset, run: int = 0, t_range: tuple[float, float] | None = None,
+                          ax: Axes | None = None) -> Figure | Axes:
+    """True (light) and estimated (dark) tracks, and noisy measurements if any (Figs. 4.1-4.3).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset of a run with an estimator (variables ``r_hat_x``, ``r_hat_y``).
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    t_range : (float, float), optional
+        Time window; default the whole run.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+    """
+    _check_ds(ds)
+    if "r_hat_x" not in ds:
+        raise ValueError("plot_estimated_tracks needs a run with an estimator ([estimation])")
+    sub = _one_run(ds, run)
+    time = sub["time"].values
+    lo, hi = (time[0], time[-1]) if t_range is None else t_range
+    sel = (time >= lo) & (time <= hi)
+    if np.count_nonzero(sel) < 1:
+        raise ValueError(f"no samples in the window {t_range}")
+    fig, ax = _new_axes(ax, _TRACK_SIZE)
+    n = sub.sizes["vehicle"]
+    colors = _vehicle_colors(n)
+    x, y = _values(sub, "x")[sel], _values(sub, "y")[sel]
+    xh, yh = _values(sub, "r_hat_x")[sel], _values(sub, "r_hat_y")[sel]
+    noisy = "noise_kind" in ds.attrs and "r_measured_x" in sub
+    for k in range(n):
+        if noisy:
+            ax.plot(_values(sub, "r_measured_x")[sel, k], _values(sub, "r_measured_y")[sel, k],
+                    ".", ms=1.0, color="tab:red", alpha=0.25,
+                    label="measured r + g (4.25)" if k == 0 else None)
+        ax.plot(x[:, k], y[:, k], color=colors[k], lw=2.2, alpha=0.35,
+                label="actual r" if k == 0 else None)
+        ax.plot(xh[:, k], yh[:, k], color=colors[k], lw=0.9,
+                label="estimated r^ (4.2)" if k == 0 else None)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper right")
+    ax.set_title(_title(ds, f"actual and estimated tracks, t ∈ [{lo:g}, {hi:g}] s", run),
+                 fontsize=9)
+    return _out(fig, ax)
+
+
+def plot_estimator_errors(ds: xr.Dataset, run: int = 0, vehicle: int | None = None,
+                          lemma8: dict[str, float] | None = None,
+                          ax: Axes | None = None) -> Figure | Axes:
+    """Estimator errors |z1| = |r^ - r|, |z2| = |f^ - f| of a vehicle vs time (Figs. 4.1-4.3).
+
+    With ``lemma8`` (from :func:`flowfleet.estimation.lemma8.lemma8_constants`) the
+    exponential envelopes (4.29) and the ultimate bound (4.31) are drawn as in Fig. 4.3(b).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset of a run with an estimator.
+    run : int, optional
+        Which run. Default 0.
+    vehicle : int, optional
+        Which vehicle; default the dissertation's k = 3 (index 2) when it exists.
+    lemma8 : dict, optional
+        Lemma 8 constants with keys ``c1``, ``c2``, ``envelope_rate``, ``ultimate_bound``.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this Axes instead of a new Figure.
+    """
+    _check_ds(ds)
+    if "z1_x" not in ds:
+        raise ValueError("plot_estimator_errors needs a run with an estimator ([estimation])")
+    sub = _one_run(ds, run)
+    n = sub.sizes["vehicle"]
+    k = (2 if n > 2 else 0) if vehicle is None else int(vehicle)
+    time = sub["time"].values
+    z1 = np.hypot(_values(sub, "z1_x")[:, k], _values(sub, "z1_y")[:, k])
+    z2 = np.hypot(_values(sub, "z2_x")[:, k], _values(sub, "z2_y")[:, k])
+    fig, ax = _new_axes(ax, _SERIES_SIZE)
+    ax.plot(time, z1, color="black", lw=1.0, label="|z1| = |r^ - r| [m]")
+    ax.plot(time, z2, color="tab:blue", lw=1.0, label="|z2| = |f^ - f| [m/s]")
+    if lemma8 is not None:
+        gain = np.sqrt(lemma8["c2"] / lemma8["c1"])
+        rate = lemma8["envelope_rate"]
+        # (4.29) bounds the vector z = (z1, z2), hence each component, by one envelope
+        z0 = float(np.hypot(z1[0], z2[0]))
+        env = gain * z0 * np.exp(-abs(rate) * (time - time[0]))
+        ax.plot(time, env, "--", color="tab:gray", lw=1.0,
+                label=f"envelope (4.29): {gain * z0:.4g} e^(-{abs(rate):.3g} t)")
+        ax.axhline(lemma8["ultimate_bound"], color="tab:red", lw=1.0,
+                   label=f"ultimate bound (4.31) = {lemma8['ultimate_bound']:.4g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("estimator error")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    _legend(ax, loc="upper right")
+    ax.set_title(_title(ds, f"estimator errors of vehicle k = {k + 1}", run), fontsize=9)
     return _out(fig, ax)
 
 
@@ -679,6 +788,14 @@ def plot_convergence(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Fi
 # --------------------------------------------------------------------------- files
 
 
+def _lemma8_of(ds: xr.Dataset) -> dict[str, float] | None:
+    """Lemma 8 constants recorded in a noisy uniform-observer run's attributes, if any."""
+    keys = ("c1", "c2", "envelope_rate", "ultimate_bound")
+    if all(f"lemma8_{k}" in ds.attrs for k in keys):
+        return {k: float(ds.attrs[f"lemma8_{k}"]) for k in keys}
+    return None
+
+
 def _save_png(fig: Figure, path: Path, dpi: int) -> Path:
     """Save ``fig`` to ``path`` atomically (temporary ``.partial-*`` file, then rename)."""
     fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".png", dir=path.parent)
@@ -745,6 +862,13 @@ def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
     ]
     if "psi" in ds:
         jobs.append(("phase_differences.png", lambda: plot_phase_differences(ds, run)))
+    if "r_hat_x" in ds:
+        lemma8 = _lemma8_of(ds)
+        jobs.append(("estimated_tracks.png", lambda: plot_estimated_tracks(ds, run)))
+        jobs.append(("estimated_tracks_start.png",
+                     lambda: plot_estimated_tracks(ds, run, t_range=(t0, start_end))))
+        jobs.append(("estimator_errors.png",
+                     lambda: plot_estimator_errors(ds, run, lemma8=lemma8)))
     beta = _uniform_beta(ds)
     if beta is not None:
         u_max = float(ds.attrs.get("u_max", math.inf))

@@ -28,7 +28,8 @@ def _var(data, dims, units: str, long_name: str) -> xr.Variable:
     return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
 
 
-def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "") -> xr.Dataset:
+def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
+               estimator_params: dict | None = None) -> xr.Dataset:
     """Pack a trajectory and its scenario into a self-describing Dataset."""
     tv = ("time", "run", "vehicle")
     omega0 = cfg.control.omega0
@@ -51,8 +52,25 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "") -> 
     }
     if traj.psi is not None:
         data["psi"] = _var(traj.psi, tv, "rad", "time-phase psi (3.19)")
+    est_names = {"r_hat": ("m", "estimated position r_hat (4.2)"),
+                 "f_hat": ("m s-1", "estimated flow f_hat (4.2)"),
+                 "r_measured": ("m", "measured position r + g (4.25)"),
+                 "z1": ("m", "position estimate error z1 = r_hat - r (4.3)"),
+                 "z2": ("m s-1", "flow estimate error z2 = f_hat - f (4.3)")}
+    for key, values in traj.estimator.items():
+        units, long_name = est_names.get(key, ("1", key))
+        values = np.asarray(values)
+        if np.iscomplexobj(values):
+            data[f"{key}_x"] = _var(values.real, tv, units, f"{long_name}, east")
+            data[f"{key}_y"] = _var(values.imag, tv, units, f"{long_name}, north")
+        else:
+            data[key] = _var(values, tv, units, long_name)
     names = {"S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
-             "U": "phase potential U (3.30)", "V": "composite potential V (3.22)"}
+             "U": "phase potential U (3.30)", "V": "composite potential V (3.22)",
+             "S_hat": "estimated-state potential S^ (4.7)",
+             "S_tilde_hat": "estimated-state augmented potential (4.12)",
+             "U_hat": "phase potential of the estimated time-phases (3.30)",
+             "V_hat": "estimated-state composite potential V^ (4.21)"}
     for key, values in traj.lyapunov.items():
         data[f"lyapunov_{key}"] = _var(values, ("time", "run"), "m2", names.get(key, key))
     if traj.peak_turn_rate is not None:
@@ -91,6 +109,16 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "") -> 
         attrs["informed"] = np.asarray(c.informed, dtype=np.int32)
     if c.phase_gain:
         attrs["phase_gain"] = c.phase_gain
+    if cfg.estimation is not None:
+        e = cfg.estimation
+        attrs["estimator"] = e.kind
+        for key, value in (estimator_params or {}).items():
+            attrs[key if key.startswith("lemma8_") else f"estimator_{key}"] = value
+        if e.noise is not None:
+            attrs["noise_kind"] = e.noise.kind
+            attrs["noise_sigma"] = e.noise.sigma
+            attrs["noise_bound"] = e.noise.bound
+        attrs["lemma8_epsilon"] = e.epsilon
     m = cfg.metrics
     for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
                 "lyapunov_rtol"):

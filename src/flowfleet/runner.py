@@ -57,7 +57,14 @@ def run(cfg: ScenarioConfig, *, progress: bool = False) -> RunResult:
     finally:
         if bar is not None:
             bar.close()
-    ds = to_dataset(traj, cfg, verdict)
+    params = None
+    if model.estimator is not None:
+        params = model.estimator.to_config()
+        lemma8 = getattr(model.estimator, "lemma8", None)
+        constants = lemma8(cfg.estimation.epsilon) if lemma8 is not None else None
+        if constants is not None:
+            params.update({f"lemma8_{k}": v for k, v in constants.items()})
+    ds = to_dataset(traj, cfg, verdict, params)
     return RunResult(ds, compute_metrics(ds))
 
 

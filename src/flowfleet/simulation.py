@@ -27,6 +27,7 @@ from scipy.integrate import solve_ivp
 
 from .control import Controller, TimeSplayController
 from .errors import ConfigError, FlowSpeedError
+from .estimation.base import Estimator
 from .flows import Flow
 from .kinematics import check_moderate_flow
 
@@ -49,6 +50,11 @@ class VehicleModel:
         Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3).
     check_flow : bool
         Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
+    estimator : Estimator, optional
+        What the vehicles know of the flow when it is not given (ch. 4-5); ``None`` means
+        the controller uses the true flow (ch. 3).
+    seed : int
+        Seed of the measurement-noise stream of the estimator.
     """
 
     flow: Flow
@@ -56,6 +62,8 @@ class VehicleModel:
     v0: float = 1.0
     u_max: float = math.inf
     check_flow: bool = True
+    estimator: Estimator | None = None
+    seed: int = 0
 
 
 @dataclass
@@ -108,6 +116,7 @@ class Trajectory:
     lyapunov: dict[str, NDArray] = field(default_factory=dict)
     psi: NDArray | None = None
     flow: NDArray | None = None
+    estimator: dict[str, NDArray] = field(default_factory=dict)
     peak_turn_rate: NDArray | None = None  # (n_runs,) max |u| commanded at any step
     wall_time_s: float = 0.0
     n_steps: int = 0
@@ -179,32 +188,66 @@ def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
     return sample, rdot, s, e
 
 
+def _u_from_nu(nu, s, e, f, fdot):
+    """Flow-relative turn rate u realizing nu, eq. (2.11), with <i e, w> = Im(conj(e) w)."""
+    ce = np.conj(e)
+    num = s * nu
+    if np.ndim(fdot) or fdot != 0:
+        num -= (ce * fdot).imag
+    return num / (s - (ce * f).real)
+
+
 def _turn_rate(t, r, sample, rdot, s, e, model):
     nu = model.controller.steer(t, r, e, s)
-    f = sample.f
-    # (2.11): u = (s nu - <i e, f_dot>) / (s - <e, f>), with <i e, w> = Re(e) Im(w) - Im(e) Re(w)
-    # <i e, w> = Re(conj(i e) w) = Im(conj(e) w)
-    num = s * nu
-    ce = np.conj(e)
     if isinstance(sample, _UniformSample):
         fdot = sample.dfdt  # (2.10) with df/dr = 0
-        if fdot != 0:
-            num -= (ce * fdot).imag
     else:
         fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
-        num -= (ce * fdot).imag
-    return nu, num / (s - (ce * f).real)
+    return nu, _u_from_nu(nu, s, e, sample.f, fdot)
 
 
-def _rates(t: float, r: NDArray, z: NDArray, model: VehicleModel,
-           u_hold: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
-    sample, rdot, s, e = _kinematics(t, r, z, model)
-    if u_hold is None:
-        _, u = _turn_rate(t, r, sample, rdot, s, e, model)
+def _estimated_kinematics(t, r, z, est, model):
+    """Estimated r, s_hat, e^{i gamma_hat} (4.1), (4.6) and the flow estimate in use."""
+    view = model.estimator.estimate(t, r, z, est, model.v0)
+    vhat = (z if model.v0 == 1.0 else model.v0 * z) + view.f
+    s_hat = np.abs(vhat)
+    return view, s_hat, vhat * (1.0 / s_hat)
+
+
+def _estimated_turn_rate(t, view, s_hat, e_hat, model):
+    nu = model.controller.steer(t, view.r, e_hat, s_hat)
+    return nu, _u_from_nu(nu, s_hat, e_hat, view.f, view.fdot)
+
+
+def _rates(t: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
+           u_hold: NDArray | None = None):
+    """(r_dot, theta_dot, u, estimator rates) for all vehicles at time t."""
+    if model.estimator is None:
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        if u_hold is None:
+            _, u = _turn_rate(t, r, sample, rdot, s, e, model)
+        else:
+            u = u_hold
+        est_rates = est
     else:
-        u = u_hold
+        rdot = (z if model.v0 == 1.0 else model.v0 * z) + _flow_sample(t, r, model).f
+        if u_hold is None:
+            view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model)
+            _, u = _estimated_turn_rate(t, view, s_hat, e_hat, model)
+        else:
+            u = u_hold
+        est_rates = model.estimator.rates(t, r, z, est, model.v0)
     thetadot = u if math.isinf(model.u_max) else np.clip(u, -model.u_max, model.u_max)
-    return rdot, thetadot, u
+    return rdot, thetadot, u, est_rates
+
+
+def _command(t, r, z, est, model):
+    """Turn-rate command u at time t (for a held, zero-order-hold control)."""
+    if model.estimator is None:
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        return _turn_rate(t, r, sample, rdot, s, e, model)[1]
+    view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model)
+    return _estimated_turn_rate(t, view, s_hat, e_hat, model)[1]
 
 
 def vehicle_rates(t: float, r: NDArray, theta: NDArray, model: VehicleModel,
@@ -214,7 +257,11 @@ def vehicle_rates(t: float, r: NDArray, theta: NDArray, model: VehicleModel,
     ``u`` is the commanded (unsaturated) turn rate (2.11); ``theta_dot = sat(u; u_max)``
     (2.2). ``u_hold`` replaces the command by a held one (zero-order hold).
     """
-    return _rates(t, np.asarray(r, dtype=complex), np.exp(1j * np.asarray(theta)), model, u_hold)
+    if model.estimator is not None:
+        raise ConfigError("estimation", "vehicle_rates takes no estimator state; use simulate")
+    out = _rates(t, np.asarray(r, dtype=complex), np.exp(1j * np.asarray(theta)), {}, model,
+                 u_hold)
+    return out[:3]
 
 
 class _Recorder:
@@ -229,23 +276,43 @@ class _Recorder:
         self.psi = (np.empty((n_samples,) + shape)
                     if isinstance(model.controller, TimeSplayController) else None)
         self.lyap: dict[str, NDArray] = {}
+        self.est: dict[str, NDArray] = {}
         self.i = 0
 
-    def record(self, t: float, r: NDArray, z: NDArray, u_hold: NDArray | None) -> None:
+    def _store(self, table: dict, name: str, value: NDArray) -> None:
+        if name not in table:
+            table[name] = np.empty((self.time.size,) + np.shape(value),
+                                   dtype=np.asarray(value).dtype)
+        table[name][self.i] = value
+
+    def record(self, t: float, r: NDArray, z: NDArray, est: dict,
+               u_hold: NDArray | None) -> None:
         model, i = self.model, self.i
         sample, rdot, s, e = _kinematics(t, r, z, model)
         theta = np.angle(z)
-        nu, u = _turn_rate(t, r, sample, rdot, s, e, model)
+        lyap_extra: dict[str, NDArray] = {}
+        if model.estimator is None:
+            nu, u = _turn_rate(t, r, sample, rdot, s, e, model)
+            r_c, e_c, s_c = r, e, s
+        else:
+            view, s_c, e_c = _estimated_kinematics(t, r, z, est, model)
+            nu, u = _estimated_turn_rate(t, view, s_c, e_c, model)
+            r_c = view.r
+            f_true = np.broadcast_to(sample.f, r.shape)
+            for name, value in model.estimator.diagnostics(t, r, z, est, f_true,
+                                                           model.v0).items():
+                self._store(self.est, name, value)
+            lyap_extra = model.estimator.lyapunov_terms(t, r, est, f_true)
         self.time[i] = t
         self.r[i], self.theta[i], self.nu[i] = r, theta, nu
         self.u[i] = u if u_hold is None else u_hold
         self.flow[i] = np.broadcast_to(sample.f, r.shape)
         if self.psi is not None:
-            self.psi[i] = model.controller.time_phase(t, e)
-        for name, value in model.controller.lyapunov(t, r, e, s).items():
-            if name not in self.lyap:
-                self.lyap[name] = np.empty((self.time.size,) + value.shape)
-            self.lyap[name][i] = value
+            self.psi[i] = model.controller.time_phase(t, e_c)
+        extra = sum(lyap_extra.values()) if lyap_extra else 0.0
+        suffix = "" if model.estimator is None else "_hat"
+        for name, value in model.controller.lyapunov(t, r_c, e_c, s_c).items():
+            self._store(self.lyap, name + suffix, value + (0.0 if name == "U" else extra))
         self.i += 1
 
     def trajectory(self, **kw) -> Trajectory:
@@ -253,7 +320,8 @@ class _Recorder:
         return Trajectory(
             time=self.time[:n], r=self.r[:n], theta=self.theta[:n], nu=self.nu[:n],
             u=self.u[:n], lyapunov={k: v[:n] for k, v in self.lyap.items()},
-            psi=None if self.psi is None else self.psi[:n], flow=self.flow[:n], **kw,
+            psi=None if self.psi is None else self.psi[:n], flow=self.flow[:n],
+            estimator={k: v[:n] for k, v in self.est.items()}, **kw,
         )
 
 
@@ -301,6 +369,7 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
 def _simulate_rk4(model, r, theta, settings, progress) -> Trajectory:
     # The heading is carried as the unit complex number z = e^{i theta} (z_dot = i theta_dot z)
     # so that no trigonometric function is evaluated per stage; z is renormalized each step.
+    # Estimator states (a dict of arrays, empty with a known flow) are integrated alongside.
     dt = settings.dt
     n_steps = settings.steps(settings.t_final, "t_final")
     every = settings.steps(settings.sample_dt, "sample_dt")
@@ -313,26 +382,33 @@ def _simulate_rk4(model, r, theta, settings, progress) -> Trajectory:
     half = 0.5 * dt
     sixth = dt / 6.0
     z = np.exp(1j * theta)
+    estimator = model.estimator
+    rng = np.random.default_rng(np.random.SeedSequence([model.seed, 0xE57]))
+    est = {} if estimator is None else estimator.initial_state(r, z, rng)
     for step in range(n_steps):
         t = step * dt
+        if estimator is not None:
+            estimator.begin_step(t, r, rng)
         if hold_every is not None and step % hold_every == 0:
-            sample, rdot, s, e = _kinematics(t, r, z, model)
-            _, u_hold = _turn_rate(t, r, sample, rdot, s, e, model)
+            u_hold = _command(t, r, z, est, model)
         if step % every == 0:
-            rec.record(t, r, z, u_hold)
+            rec.record(t, r, z, est, u_hold)
             if progress is not None:
                 progress(t)
-        k1r, w1, u = _rates(t, r, z, model, u_hold)
+        k1r, w1, u, k1e = _rates(t, r, z, est, model, u_hold)
         np.maximum(peak, np.max(np.abs(u), axis=-1), out=peak)
         k1z = 1j * w1 * z
         z2 = z + half * k1z
-        k2r, w2, _ = _rates(t + half, r + half * k1r, z2, model, u_hold)
+        e2 = {k: v + half * k1e[k] for k, v in est.items()}
+        k2r, w2, _, k2e = _rates(t + half, r + half * k1r, z2, e2, model, u_hold)
         k2z = 1j * w2 * z2
         z3 = z + half * k2z
-        k3r, w3, _ = _rates(t + half, r + half * k2r, z3, model, u_hold)
+        e3 = {k: v + half * k2e[k] for k, v in est.items()}
+        k3r, w3, _, k3e = _rates(t + half, r + half * k2r, z3, e3, model, u_hold)
         k3z = 1j * w3 * z3
         z4 = z + dt * k3z
-        k4r, w4, _ = _rates(t + dt, r + dt * k3r, z4, model, u_hold)
+        e4 = {k: v + dt * k3e[k] for k, v in est.items()}
+        k4r, w4, _, k4e = _rates(t + dt, r + dt * k3r, z4, e4, model, u_hold)
         k4z = 1j * w4 * z4
         k2r += k3r
         k2r *= 2.0
@@ -347,14 +423,23 @@ def _simulate_rk4(model, r, theta, settings, progress) -> Trajectory:
         k2z *= sixth
         z = z + k2z
         z *= 1.0 / np.abs(z)
+        if est:
+            est = {k: v + sixth * (k1e[k] + 2.0 * (k2e[k] + k3e[k]) + k4e[k])
+                   for k, v in est.items()}
+        if estimator is not None:
+            est = estimator.end_step(t + dt, r, z, est, rng)
     t_end = n_steps * dt
-    rec.record(t_end, r, z, u_hold)
+    rec.record(t_end, r, z, est, u_hold)
     if progress is not None:
         progress(t_end)
     return rec.trajectory(peak_turn_rate=peak, n_steps=n_steps, rhs_evaluations=4 * n_steps)
 
 
 def _simulate_adaptive(model, r, theta, settings, progress) -> Trajectory:
+    if model.estimator is not None:
+        raise ConfigError("simulation.method",
+                          "the adaptive method does not integrate estimator states yet; use "
+                          "method = 'rk4' with an [estimation] table")
     if settings.control_dt is not None:
         raise ConfigError("simulation.control_dt",
                           "a held control rate needs method = 'rk4'; the adaptive method "
@@ -371,7 +456,7 @@ def _simulate_adaptive(model, r, theta, settings, progress) -> Trajectory:
 
     def fun(t, y):
         rr = (y[:n] + 1j * y[n:2 * n]).reshape(shape)
-        rdot, thetadot, _ = vehicle_rates(t, rr, y[2 * n:].reshape(shape), model)
+        rdot, thetadot, _, _ = _rates(t, rr, np.exp(1j * y[2 * n:].reshape(shape)), {}, model)
         count[0] += 1
         if progress is not None:
             progress(t)
@@ -387,7 +472,7 @@ def _simulate_adaptive(model, r, theta, settings, progress) -> Trajectory:
     for j, t in enumerate(sol.t):
         y = sol.y[:, j]
         rec.record(float(t), (y[:n] + 1j * y[n:2 * n]).reshape(shape),
-                   np.exp(1j * y[2 * n:].reshape(shape)), None)
+                   np.exp(1j * y[2 * n:].reshape(shape)), {}, None)
     traj = rec.trajectory(n_steps=int(sol.t.size), rhs_evaluations=count[0])
     traj.peak_turn_rate = np.max(np.abs(traj.u), axis=(0, 2))
     return traj

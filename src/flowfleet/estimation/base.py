@@ -1,0 +1,90 @@
+"""The estimator interface: what a vehicle knows of the flow when it is not given (ch. 4-5).
+
+An estimator owns per-vehicle state (arrays of shape ``(n_runs, n_vehicles)``) that the
+simulator integrates together with the vehicles (continuous observers such as (4.2)) and
+may update between steps (discrete filters such as (5.3)-(5.7)). It tells the controller
+which position, flow and flow rate to use: the controller then steers with the estimated
+kinematics ``s_hat e^{i gamma_hat} = v0 e^{i theta} + f_hat`` (4.1) and centers (4.6), and
+the turn rate follows from (2.11) with the estimated flow and its rate.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FlowEstimate", "Estimator"]
+
+
+@dataclass
+class FlowEstimate:
+    """What the controller uses in place of the truth.
+
+    Attributes
+    ----------
+    r : ndarray of complex, shape (n_runs, n_vehicles)
+        Position used for the centers (3.1)/(4.6): the estimate r_hat.
+    f : ndarray of complex
+        Estimated flow at the vehicle, f_hat.
+    fdot : ndarray of complex
+        Its rate of change, used in (2.11) to turn nu into u.
+    """
+
+    r: NDArray[np.complex128]
+    f: NDArray[np.complex128]
+    fdot: NDArray[np.complex128]
+
+
+class Estimator(ABC):
+    """Base class of flow estimators used inside the simulation loop.
+
+    Subclasses list their continuous states in :attr:`state_names`; the simulator passes
+    the current values as a dict of arrays and integrates :meth:`rates`.
+    """
+
+    #: Names of the continuous per-vehicle states integrated with the vehicles.
+    state_names: ClassVar[tuple[str, ...]] = ()
+    #: Registry name used in scenario files (``[estimation] kind = "..."``).
+    kind: ClassVar[str] = ""
+
+    def initial_state(self, r0: NDArray, z0: NDArray, rng: np.random.Generator
+                      ) -> dict[str, NDArray]:
+        """Initial estimator state for vehicles at ``r0`` with unit headings ``z0``."""
+        return {}
+
+    def begin_step(self, t: float, r: NDArray, rng: np.random.Generator) -> None:
+        """Draw what is measured during the coming step (held over the step's stages)."""
+        return None
+
+    def rates(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+              v0: float) -> dict[str, NDArray]:
+        """Time derivatives of the continuous states."""
+        return {}
+
+    @abstractmethod
+    def estimate(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                 v0: float) -> FlowEstimate:
+        """Position, flow and flow rate the controller should use."""
+
+    def end_step(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                 rng: np.random.Generator) -> dict[str, NDArray]:
+        """Discrete update after a step (filters); returns the new state."""
+        return state
+
+    def diagnostics(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                    f_true: NDArray, v0: float) -> dict[str, NDArray]:
+        """Arrays of shape (n_runs, n_vehicles) to record (estimates, errors)."""
+        return {}
+
+    def lyapunov_terms(self, t: float, r: NDArray, state: dict[str, NDArray],
+                       f_true: NDArray) -> dict[str, NDArray]:
+        """Estimator contributions to Lyapunov functions, shape (n_runs,)."""
+        return {}
+
+    def to_config(self) -> dict[str, Any]:
+        """Parameters for result attributes."""
+        return {"kind": self.kind}
