@@ -28,11 +28,14 @@ def test_readme_python_example_runs(capsys):
     assert np.isfinite(ds["lyapunov_V"].values).all()
 
 
-def test_readme_scenario_example_is_valid():
-    (text,) = _blocks("toml")
-    cfg = parse_scenario(tomllib.loads(text))
+def test_readme_scenario_examples_are_valid():
+    full, estimation = _blocks("toml")
+    cfg = parse_scenario(tomllib.loads(full))
     assert cfg.fleet.n_vehicles == 8
     assert cfg.control.law == "timesplay"
+    with_estimation = parse_scenario(tomllib.loads(full + "\n" + estimation))
+    assert with_estimation.estimation.kind == "uniform_observer"
+    assert with_estimation.estimation.noise.sigma == 0.1
 
 
 def test_readme_opens_with_the_two_setup_commands():
