@@ -29,7 +29,9 @@ def test_readme_python_example_runs(capsys):
 
 
 def test_readme_scenario_examples_are_valid():
-    full, estimation = _blocks("toml")
+    blocks = _blocks("toml")
+    (full,) = [b for b in blocks if "[scenario]" in b]
+    (estimation,) = [b for b in blocks if b.lstrip().startswith("[estimation]")]
     cfg = parse_scenario(tomllib.loads(full))
     assert cfg.fleet.n_vehicles == 8
     assert cfg.control.law == "timesplay"
