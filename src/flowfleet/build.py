@@ -8,6 +8,7 @@ and the turn-rate conditions of Theorems 4-6 when u_max is finite.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,6 +98,144 @@ def _config_gain_check(check, *args, allow: bool) -> None:
         raise ConfigError(exc.field, message) from None
 
 
+def _consensus_graph(spec: Any, n: int, field: str):
+    """A consensus topology: all, ring, circulant, edges (directed allowed) or proximity."""
+    import networkx as nx
+
+    from .graphs import circulant_graph
+
+    if isinstance(spec, str):
+        spec = {"kind": spec}
+    if not isinstance(spec, dict):
+        raise ConfigError(field, "must be \"all\" or a table with a 'kind'")
+    kind = spec.get("kind")
+    keys = {"all": {"kind"}, "ring": {"kind"}, "circulant": {"kind", "offsets"},
+            "edges": {"kind", "edges", "directed"}, "proximity": {"kind", "radius"}}
+    if kind not in keys:
+        raise ConfigError(f"{field}.kind", f"unknown consensus graph kind {kind!r}; known: "
+                                           f"{sorted(keys)}")
+    unknown = set(spec) - keys[kind]
+    if unknown:
+        raise ConfigError(f"{field}.{sorted(unknown)[0]}",
+                          f"unknown key for graph kind {kind!r}; allowed: {sorted(keys[kind])}")
+    if kind == "all":
+        return nx.complete_graph(n), None
+    if kind == "ring":
+        return (circulant_graph(n, [1]) if n > 2 else nx.path_graph(n)), None
+    if kind == "circulant":
+        offsets = spec.get("offsets")
+        if (not isinstance(offsets, list) or not offsets
+                or not all(isinstance(o, int) and not isinstance(o, bool) and 0 < o < max(n, 2)
+                           for o in offsets)):
+            raise ConfigError(f"{field}.offsets", f"must be a non-empty list of integers in "
+                                                  f"1..{n - 1} (k hears k +/- offset, Fig. 5.3)")
+        return circulant_graph(n, offsets), None
+    if kind == "proximity":
+        radius = spec.get("radius")
+        if isinstance(radius, bool) or not isinstance(radius, int | float) or not radius > 0:
+            raise ConfigError(f"{field}.radius", f"must be a communication range > 0 (Fig. 5.5), "
+                                                 f"got {radius!r}")
+        return None, float(radius)
+    edges = spec.get("edges")
+    directed = spec.get("directed", False)
+    if not isinstance(directed, bool):
+        raise ConfigError(f"{field}.directed", f"must be true or false, got {directed!r}")
+    if not isinstance(edges, list) or not all(
+            isinstance(e, list) and len(e) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in e) for e in edges):
+        raise ConfigError(f"{field}.edges", "must be a list of [from, to] vehicle index pairs")
+    bad = sorted({v for e in edges for v in e if not 0 <= v < n})
+    if bad:
+        raise ConfigError(f"{field}.edges", f"vehicles {bad[:10]} are not in the scenario "
+                                            f"(0..{n - 1})")
+    g = nx.DiGraph() if directed else nx.Graph()
+    g.add_nodes_from(range(n))
+    g.add_edges_from(tuple(e) for e in edges)
+    return g, None
+
+
+def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
+    """The information (Table 5.1) or information-consensus (Tables 5.2-5.3) estimator."""
+    import networkx as nx
+    import numpy as np
+
+    from .estimation import consensus as cons
+    from .estimation.estimators import BasisFlowEstimator
+    from .estimation.information import InformationFilter
+    from .estimation.noise import BoundedNoise, GaussianNoise
+    from .flows import BasisFlow, basis_from_config
+    from .graphs import proximity_laplacian
+
+    est = cfg.estimation
+    n, runs = cfg.fleet.n_vehicles, cfg.fleet.runs
+    if est.basis == "flow":
+        if not isinstance(flow, BasisFlow):
+            raise ConfigError(
+                "estimation.basis",
+                f"basis = \"flow\" means the vehicles know the basis of the true flow (Tables "
+                f"5.1-5.3), which needs a 'basis' flow; flow kind {flow.kind!r} has none: give "
+                "a basis table, e.g. {kind = \"cosine\", X = 50, Y = 50, n_x = 2, n_y = 5} (5.10)",
+            )
+        basis = flow.basis
+    else:
+        basis = basis_from_config(est.basis, "estimation.basis")
+    complex_coef = not getattr(basis, "coefficients_real", False)
+    a_true = None
+    if isinstance(flow, BasisFlow) and flow.basis.to_config() == basis.to_config():
+        a_true = np.asarray(flow.coefficients, dtype=complex)
+    elif not est.allow_model_mismatch and est.basis == "flow":
+        raise ConfigError("estimation.basis", "the true flow is not in the estimator's basis")
+    noise = None
+    if est.noise is not None:
+        noise = (GaussianNoise(est.noise.sigma) if est.noise.kind == "gaussian"
+                 else BoundedNoise(est.noise.bound))
+    region = est.region
+    if region is None and basis.kind == "cosine":
+        region = (0.0, basis.X, 0.0, basis.Y)
+    dt = cfg.simulation.dt
+    R = est.R
+    if R is None:
+        if est.measurement == "flow":
+            R = 0.01  # the sensor variance of Fig. 5.3
+        else:
+            # the error (g(t) - g(t - dt))/dt of (5.9) has variance 2 var(g_x)/dt^2 per component
+            var_g = noise.rms() ** 2 / 2.0
+            R = 2.0 * var_g / dt**2
+    rebuild = None
+    if est.kind == "information":
+        filt = InformationFilter(basis.size, complex_coefficients=complex_coef, prior=est.prior,
+                                 forgetting=est.forgetting, batch_shape=(runs,))
+    else:
+        graph, radius = _consensus_graph(est.graph, n, "estimation.graph")
+        base = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
+        if radius is None:
+            cons.check_consensus_graph(graph, n, allow=est.allow_unbalanced,
+                                       field="estimation.graph")
+            filt = cons.ConsensusFilter(graph, n, basis.size, complex_coefficients=complex_coef,
+                                        gains=base, p=est.p, prior=est.prior,
+                                        forgetting=est.forgetting, batch_shape=(runs,),
+                                        allow_unbalanced=est.allow_unbalanced)
+        else:
+            # Time-varying proximity graph (Fig. 5.5): every run has its own graph, so the
+            # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each step.
+            # The Euler step is chosen stable for every graph on n nodes (eigenvalues <= n).
+            limit = cons.stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
+            gains = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I, dt=0.5 * limit)
+            filt = cons.ConsensusFilter(nx.cycle_graph(runs * n), runs * n, basis.size,
+                                        complex_coefficients=complex_coef, gains=gains,
+                                        p=est.p, prior=est.prior, forgetting=est.forgetting,
+                                        method="sparse")
+
+            def rebuild(r_used, filt=filt, gains=gains, radius=radius):
+                lap, n_comp, _ = proximity_laplacian(r_used, radius)
+                filt.operator = cons.ConsensusOperator(lap, gains, est.p, "sparse")
+                return n_comp
+
+    return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
+                              dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
+                              kind=est.kind, flat=rebuild is not None, region=region)
+
+
 def build_estimator(cfg: ScenarioConfig, flow: Flow):
     """The vehicles' flow estimator of ``[estimation]`` (ch. 4), or None for a known flow.
 
@@ -108,6 +247,8 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
     est = cfg.estimation
     if est is None:
         return None
+    if est.kind in ("information", "consensus"):
+        return _build_basis_estimator(cfg, flow)
     from .estimation import observers
     from .estimation.estimators import ObserverEstimator
     from .estimation.noise import BoundedNoise, GaussianNoise

@@ -172,7 +172,9 @@ _KEYS: dict[str, frozenset[str]] = {
                              "adaptive_method", "rtol", "atol"}),
     "checks": frozenset({"allow_infeasible", "flow_check"}),
     "estimation": frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
-                             "allow_model_mismatch", "noise", "epsilon"}),
+                             "allow_model_mismatch", "noise", "epsilon", "basis", "R",
+                             "measurement", "p", "xi", "K_P", "K_I", "graph", "prior",
+                             "forgetting", "region", "allow_unbalanced"}),
     "estimation.noise": frozenset({"kind", "sigma", "bound"}),
     "metrics": frozenset({"center_tolerance", "radius_tolerance", "splay_tolerance",
                           "offset_tolerance", "lyapunov_rtol"}),
@@ -246,7 +248,14 @@ class MetricsConfig:
 ESTIMATORS = {
     "uniform_observer": "Lemma 4 / Theorems 7-8, eq. (4.2)",
     "rotating_observer": "Lemma 6 / Theorem 9, eq. (4.16)",
+    "information": "Table 5.1 / Proposition 1, eqs. (5.3)-(5.6)",
+    "consensus": "Tables 5.2-5.3 / Propositions 2-3, eqs. (5.6)-(5.7)",
 }
+_OBSERVER_KEYS = frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
+                            "allow_model_mismatch", "noise", "epsilon"})
+_FILTER_KEYS = frozenset({"kind", "basis", "R", "measurement", "noise", "prior", "forgetting",
+                          "region", "allow_model_mismatch"})
+_CONSENSUS_KEYS = _FILTER_KEYS | {"p", "xi", "K_P", "K_I", "graph", "allow_unbalanced"}
 
 
 @dataclass(frozen=True)
@@ -271,12 +280,91 @@ class EstimationConfig:
     allow_model_mismatch: bool = False
     noise: NoiseConfig | None = None
     epsilon: float = 0.99
+    basis: Any = "flow"
+    R: float | None = None
+    measurement: str = "flow"
+    p: int = 10
+    xi: float = 0.01
+    K_P: float = 0.5
+    K_I: float = 0.05
+    graph: Any = "all"
+    prior: float = 1e-6
+    forgetting: float = 1.0
+    region: tuple[float, float, float, float] | None = None
+    allow_unbalanced: bool = False
+
+
+def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
+    """The basis-function flow estimators of ch. 5 (information and consensus filters)."""
+    allowed = _CONSENSUS_KEYS if kind == "consensus" else _FILTER_KEYS
+    t._refuse_unknown(set(t.data) - allowed, allowed)
+    basis = t.raw("basis", "flow")
+    if basis != "flow" and not isinstance(basis, Mapping):
+        raise ConfigError(t.f("basis"), "must be \"flow\" (the true flow's known basis, "
+                                        "Tables 5.1-5.3) or a basis table such as "
+                                        "{kind = \"cosine\", X = 50, Y = 50, n_x = 2, n_y = 5}")
+    if isinstance(basis, Mapping):
+        from .flows import basis_from_config
+
+        basis_from_config(basis, t.f("basis"))
+    R = (t.number("R", positive=True, condition="sensor noise variance R_k > 0 of (5.2)")
+         if t.has("R") else None)
+    measurement = t.string("measurement", "flow", ["flow", "positions"])
+    noise = None
+    nt = t.table("noise")
+    if nt.data:
+        noise = _parse_noise(nt)
+    if measurement == "positions" and noise is None:
+        raise ConfigError(t.f("noise"), "measurement = 'positions' (Table 5.3) needs the "
+                                        "position noise [estimation.noise] of (5.8)")
+    prior = t.number("prior", 1e-6, nonnegative=True, condition="prior information eps I")
+    forgetting = t.number("forgetting", 1.0, positive=True,
+                          condition="forgetting factor 0 < lambda <= 1 (1: constant coefficients)")
+    if forgetting > 1:
+        raise ConfigError(t.f("forgetting"), f"must satisfy 0 < lambda <= 1, got {forgetting}")
+    region = t.raw("region")
+    if region is not None:
+        if (not isinstance(region, list) or len(region) != 4
+                or not all(isinstance(v, int | float) and math.isfinite(v) for v in region)
+                or not (region[0] < region[1] and region[2] < region[3])):
+            raise ConfigError(t.f("region"), "must be [xmin, xmax, ymin, ymax] with xmin < xmax "
+                                             "and ymin < ymax")
+        region = tuple(float(v) for v in region)
+    mismatch = t.boolean("allow_model_mismatch")
+    extra: dict[str, Any] = {}
+    if kind == "consensus":
+        extra["p"] = t.integer("p", 10, minimum=1,
+                               condition="consensus iterations per measurement step (Table 5.2)")
+        extra["xi"] = t.number("xi", 0.01, positive=True, condition="xi > 0 of (5.7)")
+        extra["K_P"] = t.number("K_P", 0.5, positive=True, condition="K_P > 0 of (5.7)")
+        extra["K_I"] = t.number("K_I", 0.05, positive=True, condition="K_I > 0 of (5.7)")
+        extra["graph"] = t.raw("graph", "all")
+        extra["allow_unbalanced"] = t.boolean("allow_unbalanced")
+    t.done()
+    return EstimationConfig(kind, noise=noise, allow_model_mismatch=mismatch, basis=basis, R=R,
+                            measurement=measurement, prior=prior, forgetting=forgetting,
+                            region=region, **extra)
+
+
+def _parse_noise(nt: _Table) -> NoiseConfig:
+    nkind = nt.string("kind", choices=["gaussian", "bounded"])
+    if nkind == "gaussian":
+        noise = NoiseConfig(nkind, sigma=nt.number(
+            "sigma", positive=True, condition="noise standard deviation sigma > 0 (4.25)"))
+    else:
+        noise = NoiseConfig(nkind, bound=nt.number(
+            "bound", positive=True, condition="noise bound |g| <= delta > 0 (4.28)"))
+    nt.done()
+    return noise
 
 
 def _parse_estimation(t: _Table) -> EstimationConfig | None:
     if not t.data:
         return None
     kind = t.string("kind", choices=ESTIMATORS)
+    if kind in ("information", "consensus"):
+        return _parse_filter(t, kind)
+    t._refuse_unknown(set(t.data) - _OBSERVER_KEYS, _OBSERVER_KEYS)
     gains = {}
     for key in ("K1", "K2"):
         gains[key] = (t.number(key, positive=True, condition=f"observer gain of {ESTIMATORS[kind]}")
@@ -291,14 +379,7 @@ def _parse_estimation(t: _Table) -> EstimationConfig | None:
     noise = None
     nt = t.table("noise")
     if nt.data:
-        nkind = nt.string("kind", choices=["gaussian", "bounded"])
-        if nkind == "gaussian":
-            noise = NoiseConfig(nkind, sigma=nt.number(
-                "sigma", positive=True, condition="noise standard deviation sigma > 0 (4.25)"))
-        else:
-            noise = NoiseConfig(nkind, bound=nt.number(
-                "bound", positive=True, condition="noise bound |g| <= delta > 0 (4.28)"))
-        nt.done()
+        noise = _parse_noise(nt)
     t.done()
     return EstimationConfig(kind, gains["K1"], gains["K2"], omega, initial, allow_gains,
                             allow_mismatch, noise, epsilon)

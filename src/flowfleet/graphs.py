@@ -28,6 +28,7 @@ __all__ = [
     "complete_graph",
     "circulant_graph",
     "coupling_from_config",
+    "proximity_laplacian",
 ]
 
 
@@ -243,3 +244,45 @@ def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
         g.add_edges_from(tuple(e) for e in edges)
     return GraphCoupling(g, n_vehicles, allow_disconnected=allow,
                          allow_directed=spec.get("allow_directed", False), field=field, spec=spec)
+
+
+def proximity_laplacian(r: NDArray[np.complex128], radius: float
+                        ) -> tuple[sp.csr_array, NDArray[np.int_], NDArray[np.int_]]:
+    """Laplacian of the time-varying proximity graph: k and j talk when |r_k - r_j| < radius.
+
+    The undirected, distance-limited topology of Fig. 5.5. For positions of shape
+    ``(n_runs, n_vehicles)`` the runs are independent, so the result is block diagonal
+    over runs, of size ``n_runs * n_vehicles``.
+
+    Returns
+    -------
+    laplacian : scipy.sparse.csr_array
+        Block-diagonal graph Laplacian, rows in run-major order.
+    n_components : ndarray of int, shape (n_runs,)
+        Connected components of each run's graph (1 = connected).
+    labels : ndarray of int, shape (n_runs, n_vehicles)
+        Component label of each vehicle within its run.
+    """
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    r = np.atleast_2d(np.asarray(r, dtype=complex))
+    runs, n = r.shape
+    rows, cols = [], []
+    n_comp = np.empty(runs, dtype=int)
+    labels = np.empty((runs, n), dtype=int)
+    for b in range(runs):  # one k-d tree per run; the pairs come out vectorized
+        pts = np.column_stack([r[b].real, r[b].imag])
+        pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        pairs = pairs[np.abs(r[b, pairs[:, 0]] - r[b, pairs[:, 1]]) < radius]
+        rows.append(pairs[:, 0] + b * n)
+        cols.append(pairs[:, 1] + b * n)
+        adj = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        n_comp[b], labels[b] = connected_components(adj, directed=False)
+    i = np.concatenate(rows) if rows else np.empty(0, int)
+    j = np.concatenate(cols) if cols else np.empty(0, int)
+    size = runs * n
+    adj = sp.coo_array((np.ones(2 * i.size), (np.concatenate([i, j]), np.concatenate([j, i]))),
+                       shape=(size, size)).tocsr()
+    degree = np.asarray(adj.sum(axis=1)).ravel()
+    return (sp.diags_array(degree) - adj).tocsr(), n_comp, labels

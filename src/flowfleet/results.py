@@ -57,14 +57,25 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
                  "r_measured": ("m", "measured position r + g (4.25)"),
                  "z1": ("m", "position estimate error z1 = r_hat - r (4.3)"),
                  "z2": ("m s-1", "flow estimate error z2 = f_hat - f (4.3)")}
+    est_names.update({
+        "a_hat": ("1", "coefficient estimates a_hat_k (5.6)"),
+        "coef_error": ("1", "max_n |a_hat_k,n - a_n|"),
+        "graph_components": ("1", "connected components of the communication graph"),
+    })
     for key, values in traj.estimator.items():
         units, long_name = est_names.get(key, ("1", key))
         values = np.asarray(values)
+        if key == "a_hat":
+            dims = ("time", "run", "vehicle", "coefficient")
+            data["a_hat_re"] = _var(values.real, dims, units, f"{long_name}, real part")
+            data["a_hat_im"] = _var(values.imag, dims, units, f"{long_name}, imaginary part")
+            continue
+        dims = tv[: values.ndim]
         if np.iscomplexobj(values):
-            data[f"{key}_x"] = _var(values.real, tv, units, f"{long_name}, east")
-            data[f"{key}_y"] = _var(values.imag, tv, units, f"{long_name}, north")
+            data[f"{key}_x"] = _var(values.real, dims, units, f"{long_name}, east")
+            data[f"{key}_y"] = _var(values.imag, dims, units, f"{long_name}, north")
         else:
-            data[key] = _var(values, tv, units, long_name)
+            data[key] = _var(values, dims, units, long_name)
     names = {"S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
              "U": "phase potential U (3.30)", "V": "composite potential V (3.22)",
              "S_hat": "estimated-state potential S^ (4.7)",
@@ -113,12 +124,26 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
         e = cfg.estimation
         attrs["estimator"] = e.kind
         for key, value in (estimator_params or {}).items():
+            if key in ("basis", "a_true", "region"):
+                continue
             attrs[key if key.startswith("lemma8_") else f"estimator_{key}"] = value
         if e.noise is not None:
             attrs["noise_kind"] = e.noise.kind
             attrs["noise_sigma"] = e.noise.sigma
             attrs["noise_bound"] = e.noise.bound
         attrs["lemma8_epsilon"] = e.epsilon
+        for key, value in (estimator_params or {}).items():
+            if key == "basis":
+                attrs["basis_json"] = json.dumps(value, sort_keys=True)
+            elif key == "a_true" and value is not None:
+                attrs["a_true_re"] = np.real(value)
+                attrs["a_true_im"] = np.imag(value)
+            elif key == "region":
+                attrs["region"] = np.asarray(value, dtype=float)
+        if "a_hat" in traj.estimator and "region" not in attrs:
+            pad = 0.1 * (np.ptp(traj.r.real) + np.ptp(traj.r.imag)) / 2 + 1e-9
+            attrs["region"] = np.array([traj.r.real.min() - pad, traj.r.real.max() + pad,
+                                        traj.r.imag.min() - pad, traj.r.imag.max() + pad])
     m = cfg.metrics
     for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
                 "lyapunov_rtol"):

@@ -109,3 +109,141 @@ class ObserverEstimator(Estimator):
 
     def to_config(self) -> dict[str, Any]:
         return {"kind": self.kind, "K1": self.K1, "K2": self.K2, "Omega": self.Omega}
+
+
+
+class BasisFlowEstimator(Estimator):
+    """Coefficients of a basis-function flow f = sum_n a_n psi_n(r) (5.1), estimated in the loop.
+
+    At every step each vehicle measures the flow at its position (noisy, variance R per
+    component, (5.2)) or derives it from two noisy positions (5.8)-(5.9); the information
+    filter (centralized, Table 5.1) or the information-consensus filter (one per vehicle,
+    Tables 5.2-5.3) turns the measurements into coefficient estimates a_hat_k, and the
+    controller steers with f_hat_k = psi(r_k) . a_hat_k and its rate along the path.
+
+    Parameters
+    ----------
+    basis : Basis
+        The basis psi of the estimate (the true flow's basis, or e.g. a cosine basis (5.10)).
+    true_flow : Flow
+        What the vehicles' sensors measure.
+    filter : InformationFilter or ConsensusFilter
+        Built for ``batch_shape = (n_runs,)``.
+    R : float
+        Sensor variance of each flow component (flow measurements), also the variance the
+        filter assumes.
+    measurement : {"flow", "positions"}
+        Table 5.2 (flow measurements) or Table 5.3 (noisy positions, (5.9)).
+    noise : GaussianNoise or BoundedNoise, optional
+        Position noise g for ``measurement = "positions"``.
+    dt : float
+        Measurement interval Delta t (the simulation step).
+    n_vehicles : int
+    a_true : array, optional
+        True coefficients when ``true_flow`` is in the span of ``basis`` (diagnostics only).
+    graph_rebuild : callable, optional
+        ``f(r) -> n_components`` called every step before the consensus update to rebuild a
+        time-varying (proximity) graph (Fig. 5.5); returns the components per run.
+    """
+
+    def __init__(self, basis: Any, true_flow: Any, filter: Any, *, R: float,
+                 measurement: str, noise: GaussianNoise | BoundedNoise | None, dt: float,
+                 n_vehicles: int, a_true: NDArray | None = None,
+                 graph_rebuild: Any = None, kind: str = "information",
+                 flat: bool = False, region: tuple[float, ...] | None = None) -> None:
+        self.basis = basis
+        self.true_flow = true_flow
+        self.filter = filter
+        self.R = float(R)
+        self.measurement = measurement
+        self.noise = noise
+        self.dt = float(dt)
+        self.n_vehicles = int(n_vehicles)
+        self.a_true = None if a_true is None else np.asarray(a_true, dtype=complex)
+        self.graph_rebuild = graph_rebuild
+        self.kind = kind
+        self.flat = flat  # the filter holds runs x vehicles nodes (one graph per run)
+        self.region = region
+        self.a_hat: NDArray[np.complex128] | None = None
+        self.components: NDArray | None = None
+        self._g: NDArray | float = 0.0
+        self._r_meas_prev: NDArray | None = None
+
+    def _position(self, r: NDArray) -> NDArray:
+        """The position a vehicle uses: measured r + g with noisy positions, else r."""
+        return r + self._g if self.measurement == "positions" else r
+
+    def initial_state(self, r0: NDArray, z0: NDArray, rng: np.random.Generator
+                      ) -> dict[str, NDArray]:
+        self.a_hat = np.zeros(r0.shape + (self.basis.size,), dtype=complex)
+        self.components = np.ones(r0.shape[0], dtype=int)
+        self._r_meas_prev = None
+        self.begin_step(0.0, r0, rng)
+        self._r_meas_prev = self._position(r0)
+        return {}
+
+    def begin_step(self, t: float, r: NDArray, rng: np.random.Generator) -> None:
+        if self.measurement == "positions":
+            self._g = self.noise.sample(r.shape, rng)
+
+    def estimate(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                 v0: float) -> FlowEstimate:
+        """f_hat_k = psi(r_k) . a_hat_k and f_hat_dot = (d f_hat/dx) x_dot + (d f_hat/dy) y_dot."""
+        pos = self._position(r)
+        psi, dpsi_dx, dpsi_dy = self.basis.evaluate(pos)
+        a = self.a_hat
+        f_hat = np.sum(psi * a, axis=-1)
+        rdot = (z if v0 == 1.0 else v0 * z) + f_hat
+        fdot = (np.sum(dpsi_dx * a, axis=-1) * rdot.real
+                + np.sum(dpsi_dy * a, axis=-1) * rdot.imag)  # (2.10) for the estimate
+        return FlowEstimate(pos, f_hat, fdot)
+
+    def end_step(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                 rng: np.random.Generator) -> dict[str, NDArray]:
+        """One measurement step of Table 5.1 / 5.2 / 5.3 for all vehicles and runs."""
+        if self.measurement == "flow":
+            where = r
+            f = np.broadcast_to(self.true_flow.evaluate(r, t).f, r.shape)
+            sd = np.sqrt(self.R)
+            measured = f + sd * (rng.standard_normal(r.shape) + 1j * rng.standard_normal(r.shape))
+        else:
+            self.begin_step(t, r, rng)  # the position measured now
+            where = self._position(r)
+            m = where - self._r_meas_prev  # (5.8)
+            self._r_meas_prev = where
+            measured = m / self.dt - z  # (5.9), with unit speed relative to the flow
+        psi = self.basis.evaluate(where)[0]
+        if self.graph_rebuild is not None:
+            self.components = self.graph_rebuild(where)
+        if self.flat:
+            estimate = self.filter.measure(psi.reshape(-1, psi.shape[-1]), measured.reshape(-1),
+                                           self.R).reshape(self.a_hat.shape)
+        else:
+            estimate = self.filter.measure(psi, measured, self.R)
+        if estimate is None:  # centralized filter: one estimate shared by all vehicles
+            coef = self.filter.estimate().coefficients
+            self.a_hat = np.broadcast_to(coef[..., None, :], self.a_hat.shape).copy()
+        else:
+            self.a_hat = np.asarray(estimate, dtype=complex)
+        return state
+
+    def diagnostics(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
+                    f_true: NDArray, v0: float) -> dict[str, NDArray]:
+        """Estimated flow and its error, the coefficients and their error, graph components."""
+        view = self.estimate(t, r, z, state, v0)
+        out = {"f_hat": view.f, "z2": view.f - f_true, "a_hat": self.a_hat.copy(),
+               "graph_components": np.asarray(self.components).copy()}
+        if self.measurement == "positions":
+            out["r_measured"] = np.broadcast_to(view.r, r.shape)
+        if self.a_true is not None:
+            out["coef_error"] = np.max(np.abs(self.a_hat - self.a_true), axis=-1)
+        else:
+            out["coef_error"] = np.full(r.shape, np.nan)
+        return out
+
+    def to_config(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": self.kind, "R": self.R, "measurement": self.measurement,
+                               "basis": self.basis.to_config(), "a_true": self.a_true}
+        if self.region is not None:
+            out["region"] = list(self.region)
+        return out

@@ -37,6 +37,7 @@ __all__ = [
     "random_cosine_flow",
     "FLOWS",
     "BASES",
+    "basis_from_config",
     "flow_from_config",
 ]
 
@@ -203,6 +204,11 @@ def _parse_basis_table(value: Any, field: str) -> Basis:
     raise ConfigError(
         f"{field}.kind", f"unknown basis kind {kind!r}; known kinds are {', '.join(BASES)}"
     )
+
+
+def basis_from_config(value: Any, field: str = "basis") -> Basis:
+    """A basis from its table, ``{kind = "sincos"}`` or ``{kind = "cosine", X, Y, n_x, n_y}``."""
+    return _parse_basis_table(value, field)
 
 
 def _parse_basis_flow(table: Mapping[str, Any], field: str) -> Flow:

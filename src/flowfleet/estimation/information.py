@@ -1,0 +1,604 @@
+"""Information filter for the flowfield coefficients, eqs. (5.2)-(5.6) and Table 5.1 (§5.1-5.2).
+
+Measurement model
+-----------------
+A vehicle at ``r_k`` measures the complex flow ``f~_k = psi_k^T a + v_k`` (5.2) with
+``psi_k = psi(r_k)`` the ``l`` (complex-valued) basis functions. The unknowns and the
+noise are treated as real quantities:
+
+* **Real coefficients** (the known basis of Fig. 5.2, whose functions carry the ``i``):
+  ``[Re f~, Im f~] = H a + [Re v, Im v]`` with the ``2 x l`` real matrix
+  ``H = [Re psi^T; Im psi^T]``.
+* **Complex coefficients** (the cosine basis (5.10), one basis for both flow components):
+  the state is the stacked real vector ``x = [Re a; Im a]`` of length ``2l`` and, from
+  ``psi^T a = (psi_r + i psi_i)^T (a_r + i a_i)``,
+  ``H = [[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]`` (``2 x 2l``).
+
+The noise ``v_k`` is complex with independent real and imaginary parts, each of variance
+``R_k`` (or, in general, a real ``2 x 2`` covariance of ``[Re v, Im v]``). The information
+gained from one measurement, the summand of (5.4)-(5.5), is then
+
+    C_k = H_k^T R_k^{-1} H_k   (n x n, symmetric positive semidefinite),
+    y_k = H_k^T R_k^{-1} z_k,  z_k = [Re f~_k, Im f~_k],
+
+with ``n = l`` or ``2l``. For real coefficients ``C_k = Re(conj(psi_k) psi_k^T) / R_k`` and
+``y_k = Re(conj(psi_k) f~_k) / R_k``, the real part of the Hermitian form; the printed
+``psi_k R_k^{-1} psi_k^T`` (no conjugate, ``R_k`` complex) is not an information matrix
+when ``psi`` is complex (for Fig. 5.2 it gives ``-sin^2(2x) / R`` on the diagonal). For a
+real basis with complex coefficients ``C_k`` is block diagonal with two copies of
+``psi psi^T / R``, i.e. the printed formula applied to each flow component.
+
+Filter
+------
+With constant coefficients the prediction is the identity, ``I^-(t) = I^+(t - dt)``, and
+the update (5.6) adds the summed information, so after any number of steps
+``Y = Y0 + sum C`` and ``i = i0 + sum y``; ``a^ = Y^{-1} i``. Here the prior information
+``Y0 = eps I`` (and ``i0 = eps a0``) is kept apart from the measured information so that
+:func:`solve_information` can report the numerical rank of the measured part (whether the
+coefficients are observable yet) and, with ``eps = 0``, return the minimum-norm
+least-squares solution instead of inverting a singular matrix.
+
+Forgetting (an answer to the time-varying-coefficient open problem of ch. 8): the
+predict step ``Y <- lam Y``, ``i <- lam i`` with ``0 < lam <= 1`` inflates the covariance
+by ``1 / lam`` per step (exponentially weighted least squares with a memory of about
+``1 / (1 - lam)`` steps); ``lam = 1`` is the dissertation's filter. The prior ``Y0`` is not
+forgotten, so the estimate stays regularized when old information has faded.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ConfigError
+from ..flows.basis import Basis
+
+__all__ = [
+    "measurement_matrix",
+    "measurement_vector",
+    "stack_coefficients",
+    "unstack_coefficients",
+    "information_contribution",
+    "total_information",
+    "information_predict",
+    "information_update",
+    "solve_information",
+    "InformationEstimate",
+    "InformationFilter",
+    "DEFAULT_PRIOR",
+    "DEFAULT_RANK_RTOL",
+]
+
+#: Default prior information ``eps`` of ``Y0 = eps I`` (inverse prior variance of each
+#: coefficient). Small against one measurement's information ``|psi|^2 / R``.
+DEFAULT_PRIOR = 1e-6
+#: Eigenvalues of the measured information below this fraction of the largest one count
+#: as unobserved directions (a condition number of the stacked ``H`` above ~1e5).
+DEFAULT_RANK_RTOL = 1e-10
+
+FloatArray = NDArray[np.float64]
+
+
+# --------------------------------------------------------------------------- validation
+def _finite_array(value: ArrayLike, field: str, what: str, dtype: Any = np.float64) -> NDArray:
+    """``value`` as an array of ``dtype``; refuse non-numeric and non-finite entries."""
+    try:
+        out = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"{what} must be an array of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(out)):
+        raise ConfigError(field, f"{what} must be finite (no NaN or infinity)")
+    return out
+
+
+def _forgetting(value: Any, field: str = "estimation.forgetting") -> float:
+    """Forgetting factor ``lam`` as a float in (0, 1] or :class:`ConfigError`."""
+    if isinstance(value, bool):
+        raise ConfigError(field, f"forgetting factor must be a number in (0, 1], got {value!r}")
+    try:
+        lam = float(value)
+    except (TypeError, ValueError):
+        lam = math.nan
+    if not (0.0 < lam <= 1.0):
+        raise ConfigError(
+            field,
+            f"forgetting factor lambda must satisfy 0 < lambda <= 1 (1 = no forgetting, the "
+            f"dissertation's filter (5.6)); got {value!r}",
+        )
+    return lam
+
+
+def _nonnegative(value: Any, field: str, what: str) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(field, f"{what} must be a finite number >= 0, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        out = math.nan
+    if not math.isfinite(out) or out < 0.0:
+        raise ConfigError(field, f"{what} must be a finite number >= 0, got {value!r}")
+    return out
+
+
+def _basis_size(value: Any, field: str = "estimation.n_coefficients") -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(field, f"number of coefficients l must be an integer >= 1, got {value!r}")
+    if value < 1:
+        raise ConfigError(
+            field, f"number of coefficients l (basis size) must be >= 1, got {int(value)}"
+        )
+    return int(value)
+
+
+def _variance(R: ArrayLike, batch_shape: tuple[int, ...], full_covariance: bool) -> FloatArray:
+    """Validated noise variance(s), broadcast to ``batch_shape`` (+ (2, 2) if full)."""
+    field = "estimation.R"
+    R = _finite_array(R, field, "measurement noise variance R")
+    if full_covariance:
+        if R.shape[-2:] != (2, 2):
+            raise ConfigError(
+                field, f"full covariance R must have shape (..., 2, 2), got {R.shape}"
+            )
+        if not np.allclose(R, np.swapaxes(R, -1, -2)):
+            raise ConfigError(field, "covariance R must be symmetric")
+        if np.any(np.linalg.eigvalsh(R) <= 0.0):
+            raise ConfigError(field, "covariance R must be positive definite (eigenvalues > 0)")
+        try:
+            return np.broadcast_to(R, batch_shape + (2, 2))
+        except ValueError:
+            raise ConfigError(
+                field, f"R of shape {R.shape} does not broadcast to {batch_shape + (2, 2)}"
+            ) from None
+    if np.any(R <= 0.0):
+        raise ConfigError(
+            field,
+            f"measurement noise variance R must be > 0 (each flow component), got min {R.min()!r}",
+        )
+    try:
+        return np.broadcast_to(R, batch_shape)
+    except ValueError:
+        raise ConfigError(
+            field, f"R of shape {R.shape} does not broadcast to the measurements' {batch_shape}"
+        ) from None
+
+
+# ----------------------------------------------------------------- measurement model
+def measurement_matrix(psi: ArrayLike, complex_coefficients: bool) -> FloatArray:
+    """Real measurement matrix ``H`` with ``[Re f, Im f] = H x``, eq. (5.2).
+
+    Parameters
+    ----------
+    psi : array_like of complex, shape (..., l)
+        Basis functions at the measurement positions (``Basis.evaluate(r)[0]``).
+    complex_coefficients : bool
+        False: real coefficients, ``x = a`` (Fig. 5.2, ``SinCosBasis``). True: complex
+        coefficients, ``x = [Re a; Im a]`` (cosine basis (5.10)).
+
+    Returns
+    -------
+    H : ndarray of float, shape (..., 2, l) or (..., 2, 2l)
+        ``[Re psi^T; Im psi^T]``, or ``[[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]``.
+    """
+    psi = _finite_array(psi, "estimation.psi", "basis values psi", np.complex128)
+    if psi.ndim == 0 or psi.shape[-1] == 0:
+        raise ConfigError(
+            "estimation.psi", f"basis values must have a last axis of size l >= 1, got {psi.shape}"
+        )
+    pr, pi = psi.real, psi.imag
+    if not complex_coefficients:
+        return np.stack([pr, pi], axis=-2)
+    top = np.concatenate([pr, -pi], axis=-1)
+    bottom = np.concatenate([pi, pr], axis=-1)
+    return np.stack([top, bottom], axis=-2)
+
+
+def measurement_vector(f: ArrayLike) -> FloatArray:
+    """Real measurement ``z = [Re f~, Im f~]`` of complex flow measurements, eq. (5.2).
+
+    Parameters
+    ----------
+    f : array_like of complex, shape (...)
+
+    Returns
+    -------
+    z : ndarray of float, shape (..., 2)
+    """
+    f = _finite_array(f, "estimation.f", "flow measurements", np.complex128)
+    return np.stack([f.real, f.imag], axis=-1)
+
+
+def stack_coefficients(a: ArrayLike, complex_coefficients: bool) -> FloatArray:
+    """Real filter state ``x`` of coefficients ``a``: ``a`` itself or ``[Re a; Im a]``.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., l)
+    complex_coefficients : bool
+
+    Returns
+    -------
+    x : ndarray of float, shape (..., l) or (..., 2l)
+    """
+    a = np.asarray(a, dtype=np.complex128)
+    if not complex_coefficients:
+        return np.ascontiguousarray(a.real)
+    return np.concatenate([a.real, a.imag], axis=-1)
+
+
+def unstack_coefficients(x: ArrayLike, complex_coefficients: bool) -> NDArray[np.complex128]:
+    """Complex coefficients ``a`` from the real filter state ``x`` (inverse of stacking).
+
+    Parameters
+    ----------
+    x : array_like of float, shape (..., n)
+        ``n = l`` (real coefficients) or ``n = 2l`` (complex, ``[Re a; Im a]``).
+    complex_coefficients : bool
+
+    Returns
+    -------
+    a : ndarray of complex, shape (..., l)
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if not complex_coefficients:
+        return x.astype(np.complex128)
+    n = x.shape[-1]
+    if n % 2:
+        raise ConfigError(
+            "estimation.state", f"stacked complex state needs an even length, got {n}"
+        )
+    return x[..., : n // 2] + 1j * x[..., n // 2 :]
+
+
+# ---------------------------------------------------------------- information terms
+def information_contribution(
+    H: ArrayLike, R: ArrayLike, z: ArrayLike, *, full_covariance: bool = False
+) -> tuple[FloatArray, FloatArray]:
+    """Information of each measurement, the summands ``C_k``, ``y_k`` of eqs. (5.4)-(5.5).
+
+    ``C_k = H_k^T R_k^{-1} H_k`` and ``y_k = H_k^T R_k^{-1} z_k`` (Table 5.1, step 3), for
+    all vehicles (and runs) at once.
+
+    Parameters
+    ----------
+    H : array_like of float, shape (..., 2, n)
+        Measurement matrices (:func:`measurement_matrix`), e.g. ``(n_runs, n_vehicles, 2, n)``.
+    R : float or array_like
+        Noise variance of each flow component, > 0, broadcastable to ``H.shape[:-2]``; with
+        ``full_covariance`` the ``2 x 2`` covariance of ``[Re v, Im v]``, shape
+        broadcastable to ``H.shape[:-2] + (2, 2)``.
+    z : array_like of float, shape (..., 2)
+        Measurements ``[Re f~, Im f~]`` (:func:`measurement_vector`).
+    full_covariance : bool, optional
+        Interpret ``R`` as full covariances. Default False.
+
+    Returns
+    -------
+    C : ndarray of float, shape (..., n, n)
+        Information matrices, symmetric positive semidefinite.
+    y : ndarray of float, shape (..., n)
+        Information vectors.
+    """
+    H = _finite_array(H, "estimation.H", "measurement matrix H")
+    if H.ndim < 2 or H.shape[-2] != 2 or H.shape[-1] == 0:
+        raise ConfigError(
+            "estimation.H",
+            f"measurement matrix must have shape (..., 2, n) with n >= 1, got {H.shape}",
+        )
+    z = _finite_array(z, "estimation.z", "measurements z")
+    batch = H.shape[:-2]
+    if z.shape != batch + (2,):
+        raise ConfigError(
+            "estimation.z", f"measurements must have shape {batch + (2,)}, got {z.shape}"
+        )
+    Rb = _variance(R, batch, full_covariance)
+    Ht = np.swapaxes(H, -1, -2)
+    if full_covariance:
+        Rinv = np.linalg.inv(Rb)
+        W = Ht @ Rinv  # (..., n, 2)
+        return W @ H, (W @ z[..., None])[..., 0]
+    w = 1.0 / Rb
+    C = (Ht @ H) * w[..., None, None]
+    y = (Ht @ z[..., None])[..., 0] * w[..., None]
+    return C, y
+
+
+def total_information(C_k: ArrayLike, y_k: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Summed information of all vehicles, ``C = sum_k C_k``, ``y = sum_k y_k``, eqs. (5.4)-(5.5).
+
+    Parameters
+    ----------
+    C_k : array_like, shape (..., n_vehicles, n, n)
+    y_k : array_like, shape (..., n_vehicles, n)
+
+    Returns
+    -------
+    C : ndarray, shape (..., n, n)
+    y : ndarray, shape (..., n)
+    """
+    C_k = np.asarray(C_k, dtype=np.float64)
+    y_k = np.asarray(y_k, dtype=np.float64)
+    return C_k.sum(axis=-3), y_k.sum(axis=-2)
+
+
+def information_predict(
+    Y: ArrayLike, i: ArrayLike, forgetting: float = 1.0
+) -> tuple[FloatArray, FloatArray]:
+    """Prediction ``I^- = lam I^+``, ``i^- = lam i^+`` (§5.1: ``lam = 1``, constant ``a``).
+
+    ``lam < 1`` models drifting coefficients by exponential forgetting (covariance
+    inflation by ``1 / lam``); the estimate ``Y^{-1} i`` is unchanged by the prediction.
+
+    Parameters
+    ----------
+    Y : array_like, shape (..., n, n)
+        Measured information matrix.
+    i : array_like, shape (..., n)
+        Information vector.
+    forgetting : float, optional
+        ``lam`` in (0, 1]. Default 1.
+
+    Returns
+    -------
+    Y, i : ndarray
+        New arrays of the input shapes.
+    """
+    lam = _forgetting(forgetting)
+    return np.asarray(Y, dtype=np.float64) * lam, np.asarray(i, dtype=np.float64) * lam
+
+
+def information_update(
+    Y: ArrayLike, i: ArrayLike, C: ArrayLike, y: ArrayLike, forgetting: float = 1.0
+) -> tuple[FloatArray, FloatArray]:
+    """Information-filter update ``I+ = lam I- + C``, ``i+ = lam i- + y``, eq. (5.6).
+
+    ``forgetting = 1`` is (5.6) exactly; ``lam < 1`` combines it with
+    :func:`information_predict`.
+
+    Parameters
+    ----------
+    Y : array_like, shape (..., n, n)
+    i : array_like, shape (..., n)
+    C : array_like, shape (..., n, n)
+        Summed information (5.4) (or a vehicle's consensus estimate of it).
+    y : array_like, shape (..., n)
+        Summed information vector (5.5).
+    forgetting : float, optional
+        ``lam`` in (0, 1]. Default 1.
+
+    Returns
+    -------
+    Y, i : ndarray
+        New arrays.
+    """
+    lam = _forgetting(forgetting)
+    C = _finite_array(C, "estimation.C", "information matrix C")
+    y = _finite_array(y, "estimation.y", "information vector y")
+    Y = np.asarray(Y, dtype=np.float64)
+    i = np.asarray(i, dtype=np.float64)
+    if lam == 1.0:
+        return Y + C, i + y
+    return lam * Y + C, lam * i + y
+
+
+class InformationEstimate(NamedTuple):
+    """Result of :func:`solve_information` / :meth:`InformationFilter.estimate`.
+
+    Attributes
+    ----------
+    state : ndarray of float, shape (..., n)
+        Real filter state ``x^`` (``a^`` or ``[Re a^; Im a^]``).
+    rank : ndarray of int, shape (...)
+        Numerical rank of the measured information ``sum C`` (without the prior).
+    size : int
+        ``n``; the coefficients are observable from the measurements when ``rank == size``.
+    coefficients : ndarray of complex, shape (..., l)
+        ``a^`` as complex numbers (equal to ``state`` for real coefficients).
+    """
+
+    state: FloatArray
+    rank: NDArray[np.int64]
+    size: int
+    coefficients: NDArray[np.complex128]
+
+    @property
+    def observable(self) -> NDArray[np.bool_]:
+        """True where the measured information has full rank ``n``."""
+        return np.asarray(self.rank == self.size)
+
+
+def _eigh_rank(
+    Y: FloatArray, rtol: float
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray]:
+    w, V = np.linalg.eigh(Y)
+    top = np.max(np.abs(w), axis=-1, keepdims=True)
+    keep = w > rtol * top
+    keep &= top > 0.0
+    return w, V, keep.sum(axis=-1).astype(np.int64), keep
+
+
+def solve_information(
+    Y: ArrayLike,
+    i: ArrayLike,
+    prior: float = DEFAULT_PRIOR,
+    prior_mean: ArrayLike | None = None,
+    *,
+    complex_coefficients: bool = False,
+    rtol: float = DEFAULT_RANK_RTOL,
+) -> InformationEstimate:
+    """Coefficient estimate ``a^ = I^{-1} i`` with ``I = Y0 + Y``, Table 5.1 step 6.
+
+    With ``prior = eps > 0``: solves ``(Y + eps I) x = i + eps a0`` (prior ``Y0 = eps I``,
+    mean ``a0``). With ``prior = 0``: the minimum-norm least-squares solution
+    ``x = Y^+ i`` (pseudo-inverse from the eigendecomposition, eigenvalues below
+    ``rtol * max`` dropped), equal to the batch weighted least-squares solution of all
+    measurements; never inverts a singular ``Y``. Both report the numerical rank of ``Y``.
+
+    Parameters
+    ----------
+    Y : array_like of float, shape (..., n, n)
+        Measured information ``sum C`` (symmetric positive semidefinite).
+    i : array_like of float, shape (..., n)
+        Information vector ``sum y``.
+    prior : float, optional
+        ``eps >= 0``. Default :data:`DEFAULT_PRIOR`.
+    prior_mean : array_like of float, shape (..., n), optional
+        ``a0`` (real state form); default zero.
+    complex_coefficients : bool, optional
+        How to convert ``state`` to :attr:`InformationEstimate.coefficients`.
+    rtol : float, optional
+        Relative eigenvalue threshold of the rank (and of the pseudo-inverse).
+
+    Returns
+    -------
+    InformationEstimate
+    """
+    Y = _finite_array(Y, "estimation.Y", "information matrix Y")
+    i = _finite_array(i, "estimation.i", "information vector i")
+    eps = _nonnegative(prior, "estimation.prior", "prior information eps")
+    rtol = _nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+    if Y.ndim < 2 or Y.shape[-1] != Y.shape[-2] or Y.shape[-1] == 0:
+        raise ConfigError(
+            "estimation.Y", f"information matrix must be (..., n, n), n >= 1, got {Y.shape}"
+        )
+    n = Y.shape[-1]
+    w, V, rank, keep = _eigh_rank(Y, rtol)
+    if eps > 0.0:
+        rhs = i
+        if prior_mean is not None:
+            rhs = i + eps * _finite_array(prior_mean, "estimation.prior_mean", "prior mean a0")
+        x = np.linalg.solve(Y + eps * np.eye(n), rhs[..., None])[..., 0]
+    else:
+        inv_w = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+        proj = np.einsum("...ji,...j->...i", V, i)
+        x = np.einsum("...ij,...j->...i", V, proj * inv_w)
+    return InformationEstimate(x, rank, n, unstack_coefficients(x, complex_coefficients))
+
+
+# ------------------------------------------------------------------------- the class
+class InformationFilter:
+    """Centralized information filter, Table 5.1 (Proposition 1, Fig. 5.2).
+
+    Accumulates ``Y = sum C`` and ``i = sum y`` over vehicles and steps, eqs. (5.4)-(5.6),
+    optionally with a forgetting factor, and solves for ``a^`` with the prior
+    ``Y0 = eps I``. A thin stateful wrapper of :func:`information_update` and
+    :func:`solve_information`.
+
+    Parameters
+    ----------
+    n_coefficients : int
+        Number of coefficients ``l >= 1``.
+    complex_coefficients : bool, optional
+        Complex coefficients (cosine basis (5.10)): the real state has ``n = 2l`` entries.
+    prior : float, optional
+        ``eps >= 0`` of ``Y0 = eps I``; ``0`` selects the pseudo-solve. Default
+        :data:`DEFAULT_PRIOR`.
+    prior_mean : array_like of complex, shape (l,), optional
+        Prior coefficients ``a0`` (default zero).
+    forgetting : float, optional
+        ``lam`` in (0, 1]; 1 (default) is the dissertation's filter.
+    batch_shape : tuple of int, optional
+        Leading shape of independent filters (e.g. ``(n_runs,)``).
+    rtol : float, optional
+        Rank tolerance, see :func:`solve_information`.
+
+    Attributes
+    ----------
+    Y : ndarray, shape batch_shape + (n, n)
+        Measured information (without the prior).
+    i : ndarray, shape batch_shape + (n,)
+        Information vector (without the prior).
+    n_steps : int
+        Number of updates so far.
+    """
+
+    def __init__(
+        self,
+        n_coefficients: int,
+        *,
+        complex_coefficients: bool = False,
+        prior: float = DEFAULT_PRIOR,
+        prior_mean: ArrayLike | None = None,
+        forgetting: float = 1.0,
+        batch_shape: tuple[int, ...] = (),
+        rtol: float = DEFAULT_RANK_RTOL,
+    ) -> None:
+        self.n_coefficients = _basis_size(n_coefficients)
+        self.complex_coefficients = bool(complex_coefficients)
+        self.size = self.n_coefficients * (2 if self.complex_coefficients else 1)
+        self.prior = _nonnegative(prior, "estimation.prior", "prior information eps")
+        self.forgetting = _forgetting(forgetting)
+        self.rtol = _nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+        self.batch_shape = tuple(int(b) for b in batch_shape)
+        if prior_mean is None:
+            self.prior_mean = None
+        else:
+            a0 = _finite_array(prior_mean, "estimation.prior_mean", "prior mean a0", np.complex128)
+            if a0.shape[-1:] != (self.n_coefficients,):
+                raise ConfigError(
+                    "estimation.prior_mean", f"must have length l = {self.n_coefficients}"
+                )
+            self.prior_mean = stack_coefficients(a0, self.complex_coefficients)
+        n = self.size
+        self.Y = np.zeros(self.batch_shape + (n, n))
+        self.i = np.zeros(self.batch_shape + (n,))
+        self.n_steps = 0
+
+    @classmethod
+    def for_basis(cls, basis: Basis, **kwargs: Any) -> InformationFilter:
+        """Filter for the coefficients of ``basis`` (real or complex per the basis)."""
+        return cls(basis.size, complex_coefficients=not basis.coefficients_real, **kwargs)
+
+    @property
+    def information_matrix(self) -> FloatArray:
+        """``I = Y0 + Y`` (prior plus measured information)."""
+        return self.Y + self.prior * np.eye(self.size)
+
+    def predict(self) -> None:
+        """Prediction step, :func:`information_predict` with the filter's forgetting factor."""
+        self.Y, self.i = information_predict(self.Y, self.i, self.forgetting)
+
+    def update(self, C_k: ArrayLike, y_k: ArrayLike) -> None:
+        """Add the information of all vehicles, eqs. (5.4)-(5.6) (Table 5.1 steps 4-5).
+
+        Parameters
+        ----------
+        C_k : array_like, shape batch_shape + (n_vehicles, n, n)
+        y_k : array_like, shape batch_shape + (n_vehicles, n)
+        """
+        C, y = total_information(C_k, y_k)
+        if C.shape != self.Y.shape or y.shape != self.i.shape:
+            raise ConfigError(
+                "estimation.C",
+                f"summed information must have shapes {self.Y.shape} and {self.i.shape}, "
+                f"got {C.shape} and {y.shape}",
+            )
+        self.Y, self.i = information_update(self.Y, self.i, C, y, self.forgetting)
+        self.n_steps += 1
+
+    def measure(self, psi: ArrayLike, f: ArrayLike, R: ArrayLike) -> None:
+        """One step of Table 5.1 (steps 1-5) from basis values and noisy flow measurements.
+
+        Parameters
+        ----------
+        psi : array_like of complex, shape batch_shape + (n_vehicles, l)
+        f : array_like of complex, shape batch_shape + (n_vehicles,)
+        R : float or array_like
+            Noise variance of each flow component, > 0.
+        """
+        H = measurement_matrix(psi, self.complex_coefficients)
+        C_k, y_k = information_contribution(H, R, measurement_vector(f))
+        self.update(C_k, y_k)
+
+    def estimate(self) -> InformationEstimate:
+        """Coefficient estimate and rank of the measured information, Table 5.1 step 6."""
+        return solve_information(
+            self.Y,
+            self.i,
+            self.prior,
+            self.prior_mean,
+            complex_coefficients=self.complex_coefficients,
+            rtol=self.rtol,
+        )

@@ -1,0 +1,114 @@
+"""Basis-function flow estimation inside the simulation loop (ch. 5): the centralized
+information filter, the information-consensus filter, noisy positions, proximity graphs,
+and the bad inputs of the [estimation] table."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from flowfleet.config import parse_scenario
+from flowfleet.errors import ConfigError
+from flowfleet.runner import run
+from flowfleet.scenarios import load_scenario
+
+
+def _src(name: str, t_final: float, n: int | None = None) -> dict:
+    src = copy.deepcopy(load_scenario(name).source)
+    src["simulation"]["t_final"] = t_final
+    if n is not None:
+        src["fleet"]["n_vehicles"] = n
+    return src
+
+
+def test_centralized_information_filter_learns_the_coefficients():
+    res = run(parse_scenario(_src("fig5.2", 60.0)))
+    err = res.dataset["coef_error"].values[:, 0, :]
+    assert err[0].max() == pytest.approx(0.35)  # a_hat(0) = 0
+    assert err[-1].max() < 0.01
+    # one filter: every vehicle holds the same estimate
+    a = res.dataset["a_hat_re"].values[-1, 0]
+    np.testing.assert_allclose(a, np.broadcast_to(a[0], a.shape))
+
+
+def test_consensus_filter_every_vehicle_learns_the_coefficients():
+    res = run(parse_scenario(_src("fig5.3", 120.0)))
+    err = res.dataset["coef_error"].values[-1, 0, :]
+    assert err.max() < 0.05
+    assert np.all(res.dataset["graph_components"].values == 1)
+
+
+def test_noisy_positions_and_proximity_graph():
+    res = run(parse_scenario(_src("fig5.5", 60.0)))
+    ds = res.dataset
+    assert "r_measured_x" in ds and "graph_components" in ds
+    assert ds["coef_error"].values[-1, 0].max() < ds["coef_error"].values[0, 0].max()
+
+
+def test_proximity_graph_disconnection_is_recorded():
+    src = _src("fig5.5", 5.0)
+    src["estimation"]["graph"] = {"kind": "proximity", "radius": 0.5}
+    ds = run(parse_scenario(src)).dataset
+    assert ds["graph_components"].values.max() > 1
+
+
+def test_batch_with_proximity_graph_records_each_run():
+    src = _src("fig5.5", 10.0)
+    src["fleet"]["runs"] = 2
+    batch = run(parse_scenario(src)).dataset
+    assert batch["graph_components"].shape == (batch.sizes["time"], 2)
+    assert np.all(np.isfinite(batch["a_hat_re"].values))
+
+
+def test_proximity_laplacian_is_block_diagonal_over_runs():
+    from flowfleet.graphs import proximity_laplacian
+
+    r = np.array([[0, 1, 5, 5.5], [0, 0.5, 1, 1.5]], dtype=complex)
+    lap, n_comp, labels = proximity_laplacian(r, 2.0)
+    dense = lap.toarray()
+    assert np.all(dense[:4, 4:] == 0) and np.all(dense[4:, :4] == 0)
+    np.testing.assert_allclose(dense.sum(axis=1), 0.0)
+    assert n_comp.tolist() == [2, 1]
+    assert labels[0, 0] == labels[0, 1] != labels[0, 2] == labels[0, 3]
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (("estimation", "p", 0), "estimation.p"),
+        (("estimation", "R", 0.0), "estimation.R"),
+        (("estimation", "R", float("nan")), "estimation.R"),
+        (("estimation", "forgetting", 1.5), "estimation.forgetting"),
+        (("estimation", "K1", 1.0), "estimation.K1"),
+        (("estimation", "graph", {"kind": "grid"}), "estimation.graph.kind"),
+        (("estimation", "graph", {"kind": "edges", "edges": [[0, 1], [2, 3]]}),
+         "estimation.graph"),
+        (("estimation", "graph", {"kind": "edges", "edges": [[0, 99]]}), "estimation.graph.edges"),
+        (("estimation", "measurement", "positions"), "estimation.noise"),
+    ],
+)
+def test_bad_filter_inputs_refused(edit, field):
+    src = _src("fig5.3", 5.0)
+    table, key, value = edit
+    src[table][key] = value
+    with pytest.raises(ConfigError) as info:
+        run(parse_scenario(src))
+    assert info.value.field.startswith(field), str(info.value)
+
+
+def test_known_basis_needs_a_basis_flow():
+    src = _src("fig5.2", 5.0)
+    src["flow"] = {"kind": "uniform", "value": 0.3}
+    with pytest.raises(ConfigError) as info:
+        run(parse_scenario(src))
+    assert info.value.field == "estimation.basis"
+
+
+def test_zero_size_basis_refused():
+    src = _src("fig5.6", 5.0)
+    src["estimation"]["basis"]["n_x"] = 0
+    with pytest.raises(ConfigError) as info:
+        run(parse_scenario(src))
+    assert "n_x" in info.value.field
