@@ -112,3 +112,19 @@ def test_zero_size_basis_refused():
     with pytest.raises(ConfigError) as info:
         run(parse_scenario(src))
     assert "n_x" in info.value.field
+
+
+def test_forgetting_tracks_a_drifting_flow_where_the_constant_filter_fails():
+    """Beyond ch. 5: the `drift` scenario (lambda = 0.98) against `drift_constant` (lambda = 1)."""
+    results = {}
+    for name in ("drift", "drift_constant"):
+        src = copy.deepcopy(load_scenario(name).source)
+        src["simulation"]["t_final"] = 400.0
+        ds = run(parse_scenario(src)).dataset
+        late = ds["time"].values > 200.0
+        spread = np.abs((ds["center_x"] + 1j * ds["center_y"]).values
+                        - (ds["center_x"] + 1j * ds["center_y"]).values.mean(-1, keepdims=True))
+        results[name] = (ds["coef_error"].values[late].mean(), spread.max(-1)[late].mean())
+    (err_f, spread_f), (err_c, spread_c) = results["drift"], results["drift_constant"]
+    assert err_f < 0.5 * err_c
+    assert spread_f < 0.5 * spread_c

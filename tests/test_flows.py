@@ -353,6 +353,7 @@ def test_registry() -> None:
         "periodic",
         "basis",
         "sum",
+        "drifting_basis",
     }
     for kind, cls in FLOWS.items():
         assert cls.kind == kind
@@ -601,3 +602,27 @@ def test_property_cosine_flow_round_trip_and_symmetry(
     assert abs(flow.velocity(complex(-x, y), 0.0) - f) <= tol
     assert abs(flow.velocity(complex(x, -y), 0.0) - f) <= tol
     assert abs(flow.velocity(complex(x + 40.0, y + 60.0), 0.0) - f) <= tol
+
+
+def test_drifting_basis_flow_derivatives_and_round_trip() -> None:
+    """a(t) = a0 + d sin(2 pi t/T + phi): analytic df/dx, df/dy, df/dt against differences."""
+    from flowfleet.flows import DriftingBasisFlow
+
+    flow = flow_from_config({"kind": "drifting_basis", "basis": {"kind": "sincos"},
+                             "coefficients": [0.25] * 4, "drift": [0.1] * 4, "period": 150.0,
+                             "phase": [0.0, 1.5, 3.0, 4.5]})
+    assert isinstance(flow, DriftingBasisFlow)
+    r = np.array([0.3 + 1.1j, -2.0 + 0.4j, 5.0 - 3.0j])
+    t, h = 17.0, 1e-6
+    s = flow.evaluate(r, t)
+    fd_t = (flow.velocity(r, t + h) - flow.velocity(r, t - h)) / (2 * h)
+    fd_x = (flow.velocity(r + h, t) - flow.velocity(r - h, t)) / (2 * h)
+    np.testing.assert_allclose(s.dfdt, fd_t, atol=1e-8)
+    np.testing.assert_allclose(s.dfdx, fd_x, atol=1e-8)
+    np.testing.assert_allclose(
+        s.dfdy, (flow.velocity(r + 1j * h, t) - flow.velocity(r - 1j * h, t)) / (2 * h), atol=1e-8)
+    again = flow_from_config(flow.to_config())
+    np.testing.assert_allclose(again.velocity(r, 40.0), flow.velocity(r, 40.0))
+    with pytest.raises(ConfigError, match="period"):
+        flow_from_config({"kind": "drifting_basis", "basis": {"kind": "sincos"},
+                          "coefficients": [0.25] * 4, "drift": [0.1] * 4, "period": 0.0})

@@ -235,8 +235,11 @@ class BasisFlowEstimator(Estimator):
                "graph_components": np.asarray(self.components).copy()}
         if self.measurement == "positions":
             out["r_measured"] = np.broadcast_to(view.r, r.shape)
-        if self.a_true is not None:
-            out["coef_error"] = np.max(np.abs(self.a_hat - self.a_true), axis=-1)
+        a_true = self.a_true
+        if a_true is not None and hasattr(self.true_flow, "coefficients_at"):
+            a_true = self.true_flow.coefficients_at(t)  # drifting coefficients
+        if a_true is not None:
+            out["coef_error"] = np.max(np.abs(self.a_hat - a_true), axis=-1)
         else:
             out["coef_error"] = np.full(r.shape, np.nan)
         return out

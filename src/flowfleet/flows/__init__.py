@@ -36,12 +36,15 @@ __all__ = [
     "BasisFlow",
     "random_cosine_flow",
     "FLOWS",
+    "DriftingBasisFlow",
     "BASES",
     "basis_from_config",
     "flow_from_config",
 ]
 
 #: Flow classes by their ``kind`` (the ``kind`` key of a ``[flow]`` table).
+from .drifting import DriftingBasisFlow  # noqa: E402  (needs basis_from_config below)
+
 FLOWS: dict[str, type[Flow]] = {
     cls.kind: cls
     for cls in (
@@ -51,6 +54,7 @@ FLOWS: dict[str, type[Flow]] = {
         PeriodicFlow,
         BasisFlow,
         SumFlow,
+        DriftingBasisFlow,
     )
 }
 
