@@ -31,13 +31,15 @@ def test_readme_python_example_runs(capsys):
 def test_readme_scenario_examples_are_valid():
     blocks = _blocks("toml")
     (full,) = [b for b in blocks if "[scenario]" in b]
-    (estimation,) = [b for b in blocks if b.lstrip().startswith("[estimation]")]
     cfg = parse_scenario(tomllib.loads(full))
     assert cfg.fleet.n_vehicles == 8
     assert cfg.control.law == "timesplay"
-    with_estimation = parse_scenario(tomllib.loads(full + "\n" + estimation))
-    assert with_estimation.estimation.kind == "uniform_observer"
-    assert with_estimation.estimation.noise.sigma == 0.1
+    estimation = [b for b in blocks if b.lstrip().startswith("[estimation]")]
+    kinds = set()
+    for block in estimation:
+        parsed = parse_scenario(tomllib.loads(full + "\n" + block))
+        kinds.add(parsed.estimation.kind)
+    assert kinds == {"uniform_observer", "consensus"}
 
 
 def test_readme_opens_with_the_two_setup_commands():
