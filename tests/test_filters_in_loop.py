@@ -50,8 +50,14 @@ def test_noisy_positions_and_proximity_graph():
 def test_proximity_graph_disconnection_is_recorded():
     src = _src("fig5.5", 5.0)
     src["estimation"]["graph"] = {"kind": "proximity", "radius": 0.5}
-    ds = run(parse_scenario(src)).dataset
+    res = run(parse_scenario(src))
+    ds = res.dataset
     assert ds["graph_components"].values.max() > 1
+    m = res.metrics
+    assert m["graph_connected_fraction"] < 1.0
+    first = m["disconnections"][0]
+    assert first["duration"] >= 0 and first["vehicles"]  # which vehicles were cut off
+    assert all(0 <= k < 15 for k in first["vehicles"])
 
 
 def test_batch_with_proximity_graph_records_each_run():
@@ -128,3 +134,24 @@ def test_forgetting_tracks_a_drifting_flow_where_the_constant_filter_fails():
     (err_f, spread_f), (err_c, spread_c) = results["drift"], results["drift_constant"]
     assert err_f < 0.5 * err_c
     assert spread_f < 0.5 * spread_c
+
+
+def test_theorem7_estimated_arbitrary_center_without_noise():
+    """Theorem 7: observer (4.2) and control (4.9), arbitrary center, exact positions."""
+    src = copy.deepcopy(load_scenario("fig4.3").source)
+    del src["estimation"]["noise"]
+    src["simulation"].update(t_final=300.0, dt=0.1)
+    m = run(parse_scenario(src)).metrics
+    assert m["final_position_estimate_error"] < 1e-6
+    assert m["final_center_spread"] < 0.05 * m["radius"]
+    assert m["final_radius_error"] < 0.05 * m["radius"]
+
+
+def test_basis_finer_than_the_region_resolution_refused():
+    src = _src("fig5.6", 5.0)
+    src["estimation"]["basis"]["n_x"] = 30
+    with pytest.raises(ConfigError, match="resolution") as info:
+        parse_scenario(src)
+    assert info.value.field == "estimation.basis.n_x"
+    src["estimation"]["resolution"] = 81
+    parse_scenario(src)

@@ -227,9 +227,9 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
                                         method="sparse")
 
             def rebuild(r_used, filt=filt, gains=gains, radius=radius):
-                lap, n_comp, _ = proximity_laplacian(r_used, radius)
+                lap, n_comp, labels = proximity_laplacian(r_used, radius)
                 filt.operator = cons.ConsensusOperator(lap, gains, est.p, "sparse")
-                return n_comp
+                return n_comp, labels
 
     return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
                               dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,

@@ -174,7 +174,7 @@ _KEYS: dict[str, frozenset[str]] = {
     "estimation": frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
                              "allow_model_mismatch", "noise", "epsilon", "basis", "R",
                              "measurement", "p", "xi", "K_P", "K_I", "graph", "prior",
-                             "forgetting", "region", "allow_unbalanced"}),
+                             "forgetting", "region", "allow_unbalanced", "resolution"}),
     "estimation.noise": frozenset({"kind", "sigma", "bound"}),
     "metrics": frozenset({"center_tolerance", "radius_tolerance", "splay_tolerance",
                           "offset_tolerance", "lyapunov_rtol"}),
@@ -254,7 +254,7 @@ ESTIMATORS = {
 _OBSERVER_KEYS = frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
                             "allow_model_mismatch", "noise", "epsilon"})
 _FILTER_KEYS = frozenset({"kind", "basis", "R", "measurement", "noise", "prior", "forgetting",
-                          "region", "allow_model_mismatch"})
+                          "region", "allow_model_mismatch", "resolution"})
 _CONSENSUS_KEYS = _FILTER_KEYS | {"p", "xi", "K_P", "K_I", "graph", "allow_unbalanced"}
 
 
@@ -292,6 +292,7 @@ class EstimationConfig:
     forgetting: float = 1.0
     region: tuple[float, float, float, float] | None = None
     allow_unbalanced: bool = False
+    resolution: int = 41
 
 
 def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
@@ -303,10 +304,22 @@ def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
         raise ConfigError(t.f("basis"), "must be \"flow\" (the true flow's known basis, "
                                         "Tables 5.1-5.3) or a basis table such as "
                                         "{kind = \"cosine\", X = 50, Y = 50, n_x = 2, n_y = 5}")
+    resolution = t.integer("resolution", 41, minimum=3,
+                           condition="grid points per axis of the region's flow assessment")
     if isinstance(basis, Mapping):
         from .flows import basis_from_config
 
-        basis_from_config(basis, t.f("basis"))
+        b = basis_from_config(basis, t.f("basis"))
+        for axis in ("n_x", "n_y"):
+            modes = getattr(b, axis, None)
+            if modes is not None and 2 * (modes - 1) > resolution - 1:
+                raise ConfigError(
+                    f"{t.f('basis')}.{axis}",
+                    f"{modes} cosine modes exceed the region's resolution: the highest mode "
+                    f"cos(pi ({modes} - 1) x / X) is not resolved by {resolution} grid points "
+                    f"(Nyquist); admissible: {axis} <= {(resolution - 1) // 2 + 1}, or raise "
+                    "estimation.resolution",
+                )
     R = (t.number("R", positive=True, condition="sensor noise variance R_k > 0 of (5.2)")
          if t.has("R") else None)
     measurement = t.string("measurement", "flow", ["flow", "positions"])
@@ -343,7 +356,7 @@ def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
     t.done()
     return EstimationConfig(kind, noise=noise, allow_model_mismatch=mismatch, basis=basis, R=R,
                             measurement=measurement, prior=prior, forgetting=forgetting,
-                            region=region, **extra)
+                            region=region, resolution=resolution, **extra)
 
 
 def _parse_noise(nt: _Table) -> NoiseConfig:

@@ -521,6 +521,14 @@ def coefficient_metrics(ds: xr.Dataset) -> dict[str, Any]:
     else:
         out["graph_connected_fraction"] = None
         intervals = []
+    if "graph_label" in ds:
+        labels = ds["graph_label"].transpose("time", "run", "vehicle").values
+        times = ds["time"].values
+        for item in intervals[:MAX_DISCONNECTIONS]:
+            i = int(np.searchsorted(times, item["start"]))
+            row = labels[i, int(item["run"])].astype(int)
+            main = np.bincount(row).argmax()
+            item["vehicles"] = [int(k) for k in np.flatnonzero(row != main)]
     out["disconnections"] = intervals[:MAX_DISCONNECTIONS]
     out["disconnection_count"] = len(intervals)
     return out

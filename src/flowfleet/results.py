@@ -61,6 +61,7 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
         "a_hat": ("1", "coefficient estimates a_hat_k (5.6)"),
         "coef_error": ("1", "max_n |a_hat_k,n - a_n|"),
         "graph_components": ("1", "connected components of the communication graph"),
+        "graph_label": ("1", "communication-graph component of each vehicle"),
     })
     for key, values in traj.estimator.items():
         units, long_name = est_names.get(key, ("1", key))

@@ -177,6 +177,7 @@ class BasisFlowEstimator(Estimator):
                       ) -> dict[str, NDArray]:
         self.a_hat = np.zeros(r0.shape + (self.basis.size,), dtype=complex)
         self.components = np.ones(r0.shape[0], dtype=int)
+        self.labels = np.zeros(r0.shape, dtype=int)
         self._r_meas_prev = None
         self.begin_step(0.0, r0, rng)
         self._r_meas_prev = self._position(r0)
@@ -214,7 +215,7 @@ class BasisFlowEstimator(Estimator):
             measured = m / self.dt - z  # (5.9), with unit speed relative to the flow
         psi = self.basis.evaluate(where)[0]
         if self.graph_rebuild is not None:
-            self.components = self.graph_rebuild(where)
+            self.components, self.labels = self.graph_rebuild(where)
         if self.flat:
             estimate = self.filter.measure(psi.reshape(-1, psi.shape[-1]), measured.reshape(-1),
                                            self.R).reshape(self.a_hat.shape)
@@ -232,7 +233,8 @@ class BasisFlowEstimator(Estimator):
         """Estimated flow and its error, the coefficients and their error, graph components."""
         view = self.estimate(t, r, z, state, v0)
         out = {"f_hat": view.f, "z2": view.f - f_true, "a_hat": self.a_hat.copy(),
-               "graph_components": np.asarray(self.components).copy()}
+               "graph_components": np.asarray(self.components).copy(),
+               "graph_label": np.asarray(self.labels).copy()}
         if self.measurement == "positions":
             out["r_measured"] = np.broadcast_to(view.r, r.shape)
         a_true = self.a_true
