@@ -155,3 +155,26 @@ def test_basis_finer_than_the_region_resolution_refused():
     assert info.value.field == "estimation.basis.n_x"
     src["estimation"]["resolution"] = 81
     parse_scenario(src)
+
+
+def test_sparse_basis_matches_the_full_basis_with_fewer_coefficients():
+    """Beyond ch. 5: 8 terms chosen in the loop from a 6 x 6 dictionary vs the 2 x 5 basis."""
+    out = {}
+    for name in ("fig5.6", "fig5.6_sparse"):
+        res = run(parse_scenario(_src(name, 250.0)))
+        out[name] = (res.metrics["flow_percent_error"], res.dataset.sizes["coefficient"])
+    (full_err, full_l), (sparse_err, sparse_l) = out["fig5.6"], out["fig5.6_sparse"]
+    assert (full_l, sparse_l) == (10, 8)
+    assert sparse_err <= full_err
+
+
+def test_sparse_selection_refused_for_batches_and_non_cosine_dictionaries():
+    src = _src("fig5.6_sparse", 5.0)
+    src["fleet"]["runs"] = 2
+    with pytest.raises(ConfigError, match="runs = 1"):
+        run(parse_scenario(src))
+    src = _src("fig5.6_sparse", 5.0)
+    src["estimation"]["sparse"]["n_terms"] = 99
+    with pytest.raises(ConfigError) as info:
+        run(parse_scenario(src))
+    assert info.value.field == "estimation.sparse.n_terms"

@@ -179,7 +179,6 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
         basis = flow.basis
     else:
         basis = basis_from_config(est.basis, "estimation.basis")
-    complex_coef = not getattr(basis, "coefficients_real", False)
     a_true = None
     if isinstance(flow, BasisFlow) and flow.basis.to_config() == basis.to_config():
         a_true = np.asarray(flow.coefficients, dtype=complex)
@@ -190,7 +189,7 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
         noise = (GaussianNoise(est.noise.sigma) if est.noise.kind == "gaussian"
                  else BoundedNoise(est.noise.bound))
     region = est.region
-    if region is None and basis.kind == "cosine":
+    if region is None and basis.kind in ("cosine", "cosine_indexed"):
         region = (0.0, basis.X, 0.0, basis.Y)
     dt = cfg.simulation.dt
     R = est.R
@@ -202,38 +201,67 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
             var_g = noise.rms() ** 2 / 2.0
             R = 2.0 * var_g / dt**2
     rebuild = None
-    if est.kind == "information":
-        filt = InformationFilter(basis.size, complex_coefficients=complex_coef, prior=est.prior,
-                                 forgetting=est.forgetting, batch_shape=(runs,))
-    else:
+    graph, radius = (None, None)
+    if est.kind == "consensus":
         graph, radius = _consensus_graph(est.graph, n, "estimation.graph")
         base = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
         if radius is None:
             cons.check_consensus_graph(graph, n, allow=est.allow_unbalanced,
                                        field="estimation.graph")
-            filt = cons.ConsensusFilter(graph, n, basis.size, complex_coefficients=complex_coef,
+        else:
+            # Time-varying proximity graph (Fig. 5.5): every run has its own graph, so the
+            # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each
+            # step. The Euler step is stable for every graph on n nodes (eigenvalues <= n).
+            limit = cons.stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
+            prox_gains = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I,
+                                             dt=0.5 * limit)
+    holder: dict[str, Any] = {}
+
+    def make_filter(b):
+        cplx = not getattr(b, "coefficients_real", False)
+        if est.kind == "information":
+            return InformationFilter(b.size, complex_coefficients=cplx, prior=est.prior,
+                                     forgetting=est.forgetting, batch_shape=(runs,))
+        if radius is None:
+            return cons.ConsensusFilter(graph, n, b.size, complex_coefficients=cplx,
                                         gains=base, p=est.p, prior=est.prior,
                                         forgetting=est.forgetting, batch_shape=(runs,),
                                         allow_unbalanced=est.allow_unbalanced)
-        else:
-            # Time-varying proximity graph (Fig. 5.5): every run has its own graph, so the
-            # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each step.
-            # The Euler step is chosen stable for every graph on n nodes (eigenvalues <= n).
-            limit = cons.stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
-            gains = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I, dt=0.5 * limit)
-            filt = cons.ConsensusFilter(nx.cycle_graph(runs * n), runs * n, basis.size,
-                                        complex_coefficients=complex_coef, gains=gains,
-                                        p=est.p, prior=est.prior, forgetting=est.forgetting,
-                                        method="sparse")
+        f = cons.ConsensusFilter(nx.cycle_graph(runs * n), runs * n, b.size,
+                                 complex_coefficients=cplx, gains=prox_gains, p=est.p,
+                                 prior=est.prior, forgetting=est.forgetting, method="sparse")
+        holder["filter"] = f
+        return f
 
-            def rebuild(r_used, filt=filt, gains=gains, radius=radius):
-                lap, n_comp, labels = proximity_laplacian(r_used, radius)
-                filt.operator = cons.ConsensusOperator(lap, gains, est.p, "sparse")
-                return n_comp, labels
+    if radius is not None:
+        def rebuild(r_used):
+            lap, n_comp, labels = proximity_laplacian(r_used, radius)
+            if "filter" in holder:
+                holder["filter"].operator = cons.ConsensusOperator(lap, prox_gains, est.p,
+                                                                   "sparse")
+            return n_comp, labels
 
+    sparse = None
+    if est.sparse is not None:
+        if basis.kind != "cosine":
+            raise ConfigError("estimation.sparse", "a sparse selection needs a cosine "
+                                                   "dictionary: basis = {kind = \"cosine\", ...}")
+        if runs != 1:
+            raise ConfigError("estimation.sparse",
+                              "the sparse selection is made from one fleet's survey; use "
+                              f"fleet.runs = 1 (got {runs})")
+        if est.sparse["n_terms"] > basis.size:
+            raise ConfigError("estimation.sparse.n_terms",
+                              f"must be <= the dictionary size {basis.size}")
+        sparse = dict(est.sparse)
+        a_true = None
+        filt = None
+    else:
+        filt = make_filter(basis)
     return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
                               dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
-                              kind=est.kind, flat=rebuild is not None, region=region)
+                              kind=est.kind, flat=radius is not None, region=region,
+                              sparse=sparse, filter_factory=make_filter)
 
 
 def build_estimator(cfg: ScenarioConfig, flow: Flow):

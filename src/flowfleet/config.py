@@ -174,7 +174,9 @@ _KEYS: dict[str, frozenset[str]] = {
     "estimation": frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
                              "allow_model_mismatch", "noise", "epsilon", "basis", "R",
                              "measurement", "p", "xi", "K_P", "K_I", "graph", "prior",
-                             "forgetting", "region", "allow_unbalanced", "resolution"}),
+                             "forgetting", "region", "allow_unbalanced", "resolution",
+                             "sparse"}),
+    "estimation.sparse": frozenset({"n_terms", "warmup"}),
     "estimation.noise": frozenset({"kind", "sigma", "bound"}),
     "metrics": frozenset({"center_tolerance", "radius_tolerance", "splay_tolerance",
                           "offset_tolerance", "lyapunov_rtol"}),
@@ -254,7 +256,7 @@ ESTIMATORS = {
 _OBSERVER_KEYS = frozenset({"kind", "K1", "K2", "Omega", "initial_flow", "allow_gains",
                             "allow_model_mismatch", "noise", "epsilon"})
 _FILTER_KEYS = frozenset({"kind", "basis", "R", "measurement", "noise", "prior", "forgetting",
-                          "region", "allow_model_mismatch", "resolution"})
+                          "region", "allow_model_mismatch", "resolution", "sparse"})
 _CONSENSUS_KEYS = _FILTER_KEYS | {"p", "xi", "K_P", "K_I", "graph", "allow_unbalanced"}
 
 
@@ -293,6 +295,7 @@ class EstimationConfig:
     region: tuple[float, float, float, float] | None = None
     allow_unbalanced: bool = False
     resolution: int = 41
+    sparse: dict[str, Any] | None = None
 
 
 def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
@@ -345,6 +348,14 @@ def _parse_filter(t: _Table, kind: str) -> EstimationConfig:
         region = tuple(float(v) for v in region)
     mismatch = t.boolean("allow_model_mismatch")
     extra: dict[str, Any] = {}
+    st = t.table("sparse")
+    if st.data:
+        extra["sparse"] = {
+            "n_terms": st.integer("n_terms", minimum=1, condition="terms kept from the dictionary"),
+            "warmup": st.number("warmup", positive=True,
+                                condition="survey time before the terms are chosen (s)"),
+        }
+        st.done()
     if kind == "consensus":
         extra["p"] = t.integer("p", 10, minimum=1,
                                condition="consensus iterations per measurement step (Table 5.2)")

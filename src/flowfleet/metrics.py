@@ -321,7 +321,7 @@ def _region(ds: xr.Dataset, basis: Basis | None = None) -> tuple[float, float, f
             raise ValueError(f"attribute region must be [xmin, xmax, ymin, ymax] with "
                              f"xmin < xmax and ymin < ymax, got {value!r}")
         return box  # type: ignore[return-value]
-    if basis is not None and getattr(basis, "kind", "") == "cosine":
+    if basis is not None and getattr(basis, "kind", "") in ("cosine", "cosine_indexed"):
         return 0.0, float(basis.X), 0.0, float(basis.Y)
     x, y = ds["x"].values, ds["y"].values
     return (float(np.nanmin(x)), float(np.nanmax(x)), float(np.nanmin(y)), float(np.nanmax(y)))

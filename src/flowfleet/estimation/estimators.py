@@ -150,7 +150,8 @@ class BasisFlowEstimator(Estimator):
                  measurement: str, noise: GaussianNoise | BoundedNoise | None, dt: float,
                  n_vehicles: int, a_true: NDArray | None = None,
                  graph_rebuild: Any = None, kind: str = "information",
-                 flat: bool = False, region: tuple[float, ...] | None = None) -> None:
+                 flat: bool = False, region: tuple[float, ...] | None = None,
+                 sparse: dict[str, Any] | None = None, filter_factory: Any = None) -> None:
         self.basis = basis
         self.true_flow = true_flow
         self.filter = filter
@@ -164,6 +165,17 @@ class BasisFlowEstimator(Estimator):
         self.kind = kind
         self.flat = flat  # the filter holds runs x vehicles nodes (one graph per run)
         self.region = region
+        # Sparse basis (beyond ch. 5): measure with no estimate for `warmup` seconds, pick
+        # n_terms cosine terms of the dictionary `basis` by orthogonal matching pursuit on
+        # the fleet's own measurements, then filter on that small basis (replaying the
+        # warm-up measurements).
+        self.sparse = sparse
+        self.filter_factory = filter_factory
+        self.dictionary = basis if sparse else None
+        self.selected: list[tuple[int, int]] | None = None
+        self._survey: list[tuple[NDArray, NDArray]] = []
+        if sparse:
+            self.basis = None
         self.a_hat: NDArray[np.complex128] | None = None
         self.components: NDArray | None = None
         self._g: NDArray | float = 0.0
@@ -173,9 +185,14 @@ class BasisFlowEstimator(Estimator):
         """The position a vehicle uses: measured r + g with noisy positions, else r."""
         return r + self._g if self.measurement == "positions" else r
 
+    @property
+    def n_coefficients(self) -> int:
+        """Size of the estimated coefficient vector."""
+        return int(self.sparse["n_terms"]) if self.sparse else self.basis.size
+
     def initial_state(self, r0: NDArray, z0: NDArray, rng: np.random.Generator
                       ) -> dict[str, NDArray]:
-        self.a_hat = np.zeros(r0.shape + (self.basis.size,), dtype=complex)
+        self.a_hat = np.zeros(r0.shape + (self.n_coefficients,), dtype=complex)
         self.components = np.ones(r0.shape[0], dtype=int)
         self.labels = np.zeros(r0.shape, dtype=int)
         self._r_meas_prev = None
@@ -191,6 +208,9 @@ class BasisFlowEstimator(Estimator):
                  v0: float) -> FlowEstimate:
         """f_hat_k = psi(r_k) . a_hat_k and f_hat_dot = (d f_hat/dx) x_dot + (d f_hat/dy) y_dot."""
         pos = self._position(r)
+        if self.basis is None:  # sparse selection still surveying: no estimate yet
+            zero = np.zeros(r.shape, dtype=complex)
+            return FlowEstimate(pos, zero, zero)
         psi, dpsi_dx, dpsi_dy = self.basis.evaluate(pos)
         a = self.a_hat
         f_hat = np.sum(psi * a, axis=-1)
@@ -213,9 +233,35 @@ class BasisFlowEstimator(Estimator):
             m = where - self._r_meas_prev  # (5.8)
             self._r_meas_prev = where
             measured = m / self.dt - z  # (5.9), with unit speed relative to the flow
-        psi = self.basis.evaluate(where)[0]
         if self.graph_rebuild is not None:
             self.components, self.labels = self.graph_rebuild(where)
+        if self.sparse and self.basis is None:
+            self._survey.append((np.array(where), np.array(measured)))
+            if t + 1e-12 < self.sparse["warmup"]:
+                return state
+            self._select_terms()
+            for where_k, measured_k in self._survey[:-1]:  # replay the survey
+                self._filter_step(where_k, measured_k)
+            self._survey = []
+        self._filter_step(where, measured)
+        return state
+
+    def _select_terms(self) -> None:
+        """Choose the sparse basis from the survey (orthogonal matching pursuit)."""
+        from ..flows.basis import IndexedCosineBasis
+        from .sparse import select_cosine_terms
+
+        d = self.dictionary
+        positions = np.concatenate([w.ravel() for w, _ in self._survey])
+        flows = np.concatenate([m.ravel() for _, m in self._survey])
+        ok = np.isfinite(flows)
+        self.selected = select_cosine_terms(positions[ok], flows[ok], d.X, d.Y, d.n_x, d.n_y,
+                                            int(self.sparse["n_terms"]), R=self.R)
+        self.basis = IndexedCosineBasis(d.X, d.Y, self.selected, field="estimation.basis")
+        self.filter = self.filter_factory(self.basis)
+
+    def _filter_step(self, where: NDArray, measured: NDArray) -> None:
+        psi = self.basis.evaluate(where)[0]
         if self.flat:
             estimate = self.filter.measure(psi.reshape(-1, psi.shape[-1]), measured.reshape(-1),
                                            self.R).reshape(self.a_hat.shape)
@@ -226,7 +272,6 @@ class BasisFlowEstimator(Estimator):
             self.a_hat = np.broadcast_to(coef[..., None, :], self.a_hat.shape).copy()
         else:
             self.a_hat = np.asarray(estimate, dtype=complex)
-        return state
 
     def diagnostics(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
                     f_true: NDArray, v0: float) -> dict[str, NDArray]:
@@ -247,8 +292,12 @@ class BasisFlowEstimator(Estimator):
         return out
 
     def to_config(self) -> dict[str, Any]:
+        basis = self.basis if self.basis is not None else self.dictionary
         out: dict[str, Any] = {"kind": self.kind, "R": self.R, "measurement": self.measurement,
-                               "basis": self.basis.to_config(), "a_true": self.a_true}
+                               "basis": basis.to_config(), "a_true": self.a_true}
+        if self.sparse:
+            out["sparse_terms"] = int(self.sparse["n_terms"])
+            out["dictionary_terms"] = int(self.dictionary.size)
         if self.region is not None:
             out["region"] = list(self.region)
         return out

@@ -18,7 +18,14 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import Flow, FlowSample, SumFlow
-from .basis import Basis, BasisFlow, CosineBasis, SinCosBasis, random_cosine_flow
+from .basis import (
+    Basis,
+    BasisFlow,
+    CosineBasis,
+    IndexedCosineBasis,
+    SinCosBasis,
+    random_cosine_flow,
+)
 from .periodic import PeriodicFlow
 from .uniform import RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 
@@ -33,6 +40,7 @@ __all__ = [
     "Basis",
     "SinCosBasis",
     "CosineBasis",
+    "IndexedCosineBasis",
     "BasisFlow",
     "random_cosine_flow",
     "FLOWS",
@@ -59,7 +67,9 @@ FLOWS: dict[str, type[Flow]] = {
 }
 
 #: Basis classes by their ``kind`` (the ``kind`` key of a ``flow.basis`` table).
-BASES: dict[str, type[Basis]] = {cls.kind: cls for cls in (SinCosBasis, CosineBasis)}
+BASES: dict[str, type[Basis]] = {
+    cls.kind: cls for cls in (SinCosBasis, CosineBasis, IndexedCosineBasis)
+}
 
 _REQUIRED = object()
 
@@ -205,6 +215,12 @@ def _parse_basis_table(value: Any, field: str) -> Basis:
             _integer(table, "n_x", field),
             _integer(table, "n_y", field),
         )
+    if kind == "cosine_indexed":
+        _check_keys(table, ("kind", "X", "Y", "indices"), field)
+        if "indices" not in table:
+            raise ConfigError(f"{field}.indices", "is required (a list of [j, k] pairs)")
+        return IndexedCosineBasis(_real(table, "X", field), _real(table, "Y", field),
+                                  table["indices"], field=field)
     raise ConfigError(
         f"{field}.kind", f"unknown basis kind {kind!r}; known kinds are {', '.join(BASES)}"
     )

@@ -24,7 +24,14 @@ from ..errors import ConfigError
 from .base import Flow, FlowSample
 from .uniform import _finite_real
 
-__all__ = ["Basis", "SinCosBasis", "CosineBasis", "BasisFlow", "random_cosine_flow"]
+__all__ = [
+    "Basis",
+    "SinCosBasis",
+    "CosineBasis",
+    "IndexedCosineBasis",
+    "BasisFlow",
+    "random_cosine_flow",
+]
 
 BasisValues = tuple[NDArray[np.complex128], NDArray[np.complex128], NDArray[np.complex128]]
 
@@ -261,6 +268,150 @@ class CosineBasis(Basis):
 
     def __repr__(self) -> str:
         return f"CosineBasis(X={self.X!r}, Y={self.Y!r}, n_x={self.n_x}, n_y={self.n_y})"
+
+
+def _cosine_index(value: Any, field: str) -> int:
+    """Return ``value`` as an int >= 0 or raise :class:`ConfigError` naming ``field``."""
+    if isinstance(value, bool):
+        raise ConfigError(field, f"must be an integer >= 0, got the boolean {value!r}")
+    try:
+        out = operator.index(value)
+    except TypeError:
+        raise ConfigError(field, f"must be an integer >= 0, got {value!r}") from None
+    if out < 0:
+        raise ConfigError(field, f"must be an integer >= 0, got {out}")
+    return out
+
+
+class IndexedCosineBasis(Basis):
+    """Sparse subset of the 2-D cosine basis (5.10) given by explicit ``(j, k)`` pairs.
+
+    ``psi_n(r) = cos(pi j_n x / X) cos(pi k_n y / Y)`` for the ``n``-th pair ``(j_n, k_n)``
+    of ``indices``, in the order given (the coefficients follow that order). With all
+    pairs of ``CosineBasis(X, Y, n_x, n_y)`` in j-major order it is that basis; with a
+    few well-chosen pairs it represents a flow with far fewer coefficients (the open
+    problem of ch. 8; see :mod:`flowfleet.estimation.sparse`). The functions are real
+    (returned as complex arrays) and the coefficients complex, as for
+    :class:`CosineBasis`.
+
+    Parameters
+    ----------
+    X, Y : float
+        Extent of the flow region along the real and imaginary axes (length units), > 0.
+    indices : sequence of (int, int)
+        Non-empty list of distinct pairs ``(j, k)`` of integers >= 0.
+    field : str, optional
+        Dotted name used in error messages. Default ``"flow.basis"`` (as for
+        :class:`CosineBasis`; :func:`flowfleet.flows.basis_from_config` renames it to
+        the table being parsed, e.g. ``estimation.basis``).
+
+    Attributes
+    ----------
+    X, Y : float
+    indices : ndarray of int, shape (l, 2)
+        ``(j, k)`` of each basis function (read-only).
+
+    Raises
+    ------
+    ConfigError
+        ``X`` or ``Y`` not a finite number > 0; ``indices`` empty, not a list of pairs,
+        holding a negative or non-integer entry, or a pair twice.
+    """
+
+    kind = "cosine_indexed"
+    coefficients_real = False
+
+    def __init__(self, X: float, Y: float, indices: Any, *, field: str = "flow.basis") -> None:
+        self.X = _positive_real(X, f"{field}.X")
+        self.Y = _positive_real(Y, f"{field}.Y")
+        ifield = f"{field}.indices"
+        if isinstance(indices, str | bytes | dict) or not hasattr(indices, "__len__"):
+            raise ConfigError(ifield, f"must be a list of [j, k] pairs, got {indices!r}")
+        if len(indices) == 0:
+            raise ConfigError(ifield, "must hold at least one [j, k] pair, got an empty list")
+        pairs: list[tuple[int, int]] = []
+        seen: dict[tuple[int, int], int] = {}
+        for n, pair in enumerate(indices):
+            name = f"{ifield}[{n}]"
+            if (
+                isinstance(pair, str | bytes | dict)
+                or not hasattr(pair, "__len__")
+                or (len(pair) != 2)
+            ):
+                raise ConfigError(name, f"must be a pair [j, k] of integers >= 0, got {pair!r}")
+            jk = (_cosine_index(pair[0], name), _cosine_index(pair[1], name))
+            if jk in seen:
+                raise ConfigError(
+                    name,
+                    f"duplicates the pair {list(jk)} at position {seen[jk]}; pairs must "
+                    "be distinct",
+                )
+            seen[jk] = n
+            pairs.append(jk)
+        idx = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        idx.setflags(write=False)
+        self.indices = idx
+        self._kx = math.pi * idx[:, 0] / self.X
+        self._ky = math.pi * idx[:, 1] / self.Y
+
+    @property
+    def size(self) -> int:
+        """Number of basis functions, ``l = len(indices)``."""
+        return int(self.indices.shape[0])
+
+    def _parts(
+        self, r: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Real ``psi``, ``dpsi/dx``, ``dpsi/dy`` of shape ``r.shape + (l,)``."""
+        r = np.asarray(r, dtype=np.complex128)
+        px = r.real[..., None] * self._kx  # (..., l)
+        py = r.imag[..., None] * self._ky
+        cx, cy = np.cos(px), np.cos(py)
+        return cx * cy, -self._kx * np.sin(px) * cy, -self._ky * cx * np.sin(py)
+
+    def evaluate(self, r: ArrayLike) -> BasisValues:
+        """The selected cosine functions and their derivatives at ``r``, O(points x l).
+
+        Parameters
+        ----------
+        r : array_like of complex
+            Positions, any shape ``S``.
+
+        Returns
+        -------
+        psi, dpsi_dx, dpsi_dy : ndarray of complex, shape ``S + (l,)``
+            Real values stored as complex, as for :meth:`CosineBasis.evaluate`.
+        """
+        psi, dx, dy = self._parts(r)
+        return psi.astype(np.complex128), dx.astype(np.complex128), dy.astype(np.complex128)
+
+    def combine(self, r: ArrayLike, coefficients: NDArray[np.complex128]) -> BasisValues:
+        """Flow ``psi(r)^T a`` and its derivatives with real arithmetic on the real basis.
+
+        Same contract as :meth:`Basis.combine`.
+        """
+        r = np.asarray(r, dtype=np.complex128)
+        a = np.asarray(coefficients, dtype=np.complex128)
+        ab = np.stack([a.real, a.imag], axis=-1)  # (l, 2), real BLAS
+
+        def contract(u: NDArray[np.float64]) -> NDArray[np.complex128]:
+            v = u @ ab
+            return (v[..., 0] + 1j * v[..., 1]).reshape(r.shape)
+
+        psi, dx, dy = self._parts(r)
+        return contract(psi), contract(dx), contract(dy)
+
+    def to_config(self) -> dict[str, Any]:
+        """``{kind = "cosine_indexed", X, Y, indices = [[j, k], ...]}``."""
+        return {
+            "kind": self.kind,
+            "X": self.X,
+            "Y": self.Y,
+            "indices": [[int(j), int(k)] for j, k in self.indices],
+        }
+
+    def __repr__(self) -> str:
+        return f"IndexedCosineBasis(X={self.X!r}, Y={self.Y!r}, indices={self.indices.tolist()!r})"
 
 
 class BasisFlow(Flow):
