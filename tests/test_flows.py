@@ -357,7 +357,7 @@ def test_registry() -> None:
     }
     for kind, cls in FLOWS.items():
         assert cls.kind == kind
-    assert set(BASES) == {"sincos", "cosine"}
+    assert set(BASES) == {"sincos", "cosine", "cosine_indexed"}
 
 
 def test_config_examples() -> None:
