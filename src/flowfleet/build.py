@@ -401,10 +401,8 @@ def build_simulation(
     estimator = build_estimator(cfg, flow)
     model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
                          cfg.checks.flow_check, estimator, cfg.fleet.seed)
-    s = cfg.simulation
-    settings = SimulationSettings(s.t_final, s.dt, s.sample_dt, s.control_dt, s.method,
-                                  s.adaptive_method, s.rtol, s.atol)
-    for name in ("t_final", "sample_dt") + (("control_dt",) if s.control_dt else ()):
-        settings.steps(getattr(s, name), name)
+    settings = cfg.simulation
+    for name in ("t_final", "sample_dt") + (("control_dt",) if settings.control_dt else ()):
+        settings.steps(getattr(settings, name), name)
     r0, th0 = initial_conditions(cfg)
     return model, r0, th0, settings, verdict

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .simulation import SimulationSettings
 
 __all__ = [
     "ScenarioConfig",
@@ -213,18 +214,8 @@ class ControlConfig:
     harmonics: int | None = None
 
 
-@dataclass(frozen=True)
-class SimulationConfig:
-    """``[simulation]``: time grid and integrator."""
-
-    t_final: float
-    dt: float
-    sample_dt: float
-    control_dt: float | None = None
-    method: str = "rk4"
-    adaptive_method: str = "DOP853"
-    rtol: float = 1e-9
-    atol: float = 1e-9
+#: ``[simulation]``: time grid and integrator (the simulator's own settings object).
+SimulationConfig = SimulationSettings
 
 
 @dataclass(frozen=True)
