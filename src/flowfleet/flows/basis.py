@@ -148,16 +148,16 @@ class SinCosBasis(Basis):
         return "SinCosBasis()"
 
 
-def _positive_int(value: Any, field: str) -> int:
-    """Return ``value`` as an int >= 1 or raise :class:`ConfigError` naming ``field``."""
+def _integer_at_least(value: Any, field: str, minimum: int) -> int:
+    """Return ``value`` as an int >= ``minimum`` or raise :class:`ConfigError` naming ``field``."""
     if isinstance(value, bool):
-        raise ConfigError(field, f"must be an integer >= 1, got the boolean {value!r}")
+        raise ConfigError(field, f"must be an integer >= {minimum}, got the boolean {value!r}")
     try:
         out = operator.index(value)
     except TypeError:
-        raise ConfigError(field, f"must be an integer >= 1, got {value!r}") from None
-    if out < 1:
-        raise ConfigError(field, f"must be an integer >= 1, got {out}")
+        raise ConfigError(field, f"must be an integer >= {minimum}, got {value!r}") from None
+    if out < minimum:
+        raise ConfigError(field, f"must be an integer >= {minimum}, got {out}")
     return out
 
 
@@ -199,8 +199,8 @@ class CosineBasis(Basis):
     def __init__(self, X: float, Y: float, n_x: int, n_y: int) -> None:
         self.X = _positive_real(X, "flow.basis.X")
         self.Y = _positive_real(Y, "flow.basis.Y")
-        self.n_x = _positive_int(n_x, "flow.basis.n_x")
-        self.n_y = _positive_int(n_y, "flow.basis.n_y")
+        self.n_x = _integer_at_least(n_x, "flow.basis.n_x", 1)
+        self.n_y = _integer_at_least(n_y, "flow.basis.n_y", 1)
         j, k = np.meshgrid(np.arange(self.n_x), np.arange(self.n_y), indexing="ij")
         self.indices = np.stack([j.ravel(), k.ravel()], axis=-1)
         self._kx = math.pi * np.arange(self.n_x) / self.X
@@ -270,19 +270,6 @@ class CosineBasis(Basis):
         return f"CosineBasis(X={self.X!r}, Y={self.Y!r}, n_x={self.n_x}, n_y={self.n_y})"
 
 
-def _cosine_index(value: Any, field: str) -> int:
-    """Return ``value`` as an int >= 0 or raise :class:`ConfigError` naming ``field``."""
-    if isinstance(value, bool):
-        raise ConfigError(field, f"must be an integer >= 0, got the boolean {value!r}")
-    try:
-        out = operator.index(value)
-    except TypeError:
-        raise ConfigError(field, f"must be an integer >= 0, got {value!r}") from None
-    if out < 0:
-        raise ConfigError(field, f"must be an integer >= 0, got {out}")
-    return out
-
-
 class IndexedCosineBasis(Basis):
     """Sparse subset of the 2-D cosine basis (5.10) given by explicit ``(j, k)`` pairs.
 
@@ -339,7 +326,7 @@ class IndexedCosineBasis(Basis):
                 or (len(pair) != 2)
             ):
                 raise ConfigError(name, f"must be a pair [j, k] of integers >= 0, got {pair!r}")
-            jk = (_cosine_index(pair[0], name), _cosine_index(pair[1], name))
+            jk = (_integer_at_least(pair[0], name, 0), _integer_at_least(pair[1], name, 0))
             if jk in seen:
                 raise ConfigError(
                     name,
