@@ -206,9 +206,9 @@ def _turn_rate(t, r, sample, rdot, s, e, model):
     return nu, _u_from_nu(nu, s, e, sample.f, fdot)
 
 
-def _estimated_kinematics(t, r, z, est, model):
+def _estimated_kinematics(t, r, z, est, model, rates=None):
     """Estimated r, s_hat, e^{i gamma_hat} (4.1), (4.6) and the flow estimate in use."""
-    view = model.estimator.estimate(t, r, z, est, model.v0)
+    view = model.estimator.estimate(t, r, z, est, model.v0, rates)
     vhat = (z if model.v0 == 1.0 else model.v0 * z) + view.f
     s_hat = np.abs(vhat)
     return view, s_hat, vhat * (1.0 / s_hat)
@@ -231,12 +231,12 @@ def _rates(t: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
         est_rates = est
     else:
         rdot = (z if model.v0 == 1.0 else model.v0 * z) + _flow_sample(t, r, model).f
+        est_rates = model.estimator.rates(t, r, z, est, model.v0)
         if u_hold is None:
-            view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model)
+            view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model, est_rates)
             _, u = _estimated_turn_rate(t, view, s_hat, e_hat, model)
         else:
             u = u_hold
-        est_rates = model.estimator.rates(t, r, z, est, model.v0)
     thetadot = u if math.isinf(model.u_max) else np.clip(u, -model.u_max, model.u_max)
     return rdot, thetadot, u, est_rates
 

@@ -67,8 +67,11 @@ class Estimator(ABC):
 
     @abstractmethod
     def estimate(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
-                 v0: float) -> FlowEstimate:
-        """Position, flow and flow rate the controller should use."""
+                 v0: float, rates: dict[str, NDArray] | None = None) -> FlowEstimate:
+        """Position, flow and flow rate the controller should use.
+
+        ``rates`` are this stage's :meth:`rates`, when the caller has them already.
+        """
 
     def end_step(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
                  rng: np.random.Generator) -> dict[str, NDArray]:

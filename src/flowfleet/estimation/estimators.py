@@ -71,8 +71,10 @@ class ObserverEstimator(Estimator):
         return {"r_hat": r_dot, "f_hat": f_dot}
 
     def estimate(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
-                 v0: float) -> FlowEstimate:
-        f_dot = self.rates(t, r, z, state, v0)["f_hat"]
+                 v0: float, rates: dict[str, NDArray] | None = None) -> FlowEstimate:
+        if rates is None:
+            rates = self.rates(t, r, z, state, v0)
+        f_dot = rates["f_hat"]
         return FlowEstimate(state["r_hat"], state["f_hat"], f_dot)
 
     def diagnostics(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
@@ -205,7 +207,7 @@ class BasisFlowEstimator(Estimator):
             self._g = self.noise.sample(r.shape, rng)
 
     def estimate(self, t: float, r: NDArray, z: NDArray, state: dict[str, NDArray],
-                 v0: float) -> FlowEstimate:
+                 v0: float, rates: dict[str, NDArray] | None = None) -> FlowEstimate:
         """f_hat_k = psi(r_k) . a_hat_k and f_hat_dot = (d f_hat/dx) x_dot + (d f_hat/dy) y_dot."""
         pos = self._position(r)
         if self.basis is None:  # sparse selection still surveying: no estimate yet
