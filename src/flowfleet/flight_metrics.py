@@ -11,7 +11,10 @@ Pure functions of the result Dataset of :func:`flowfleet.groundstation.run_groun
   2 pi / N, in % of 2 pi / N (Fig. 7.13(d));
 - the fraction of ticks at the bank limit;
 - the link: packets sent, lost, late, out of order, stamp fallbacks, stale ticks, outage
-  (stale-data) intervals and the re-convergence time after each.
+  (stale-data) intervals and the re-convergence time after each;
+- for drawing (``flowfleet view``): the consecutive time-phase gaps, the spans in which a
+  0/1 variable holds (link down, stale, autopilot loiter) and the per-sample increments of
+  a cumulative counter (packets lost, late, out of order).
 
 Batch results report the worst run for each vehicle.
 """
@@ -30,8 +33,11 @@ from numpy.typing import NDArray
 __all__ = [
     "center_errors",
     "mean_after",
+    "phase_gaps",
     "phase_errors",
+    "flag_intervals",
     "stale_intervals",
+    "counter_increments",
     "reconvergence_times",
     "flight_metrics",
     "bank_sweep_metrics",
@@ -84,12 +90,21 @@ def phase_errors(ds: xr.Dataset) -> NDArray:
 
     Shape (time, run); for N = 2 it is ``|mod(psi_2 - psi_1, 2 pi) - pi| / pi``.
     """
+    gaps = phase_gaps(ds)
+    ideal = 2 * np.pi / gaps.shape[-1]
+    return np.mean(np.abs(gaps - ideal), axis=-1) / ideal
+
+
+def phase_gaps(ds: xr.Dataset) -> NDArray:
+    """Consecutive time-phase gaps (3.19) in rad, shape (time, run, vehicle).
+
+    The time phases ``psi mod 2 pi`` of each sample sorted, and the N gaps between
+    neighbours around the circle (they sum to 2 pi; each is 2 pi/N at the splay state).
+    For N = 2 both gaps are the phase difference and its complement.
+    """
     psi = np.sort(np.mod(ds["psi"].transpose("time", "run", "vehicle").values, 2 * np.pi),
                   axis=-1)
-    n = psi.shape[-1]
-    gaps = np.diff(np.concatenate([psi, psi[..., :1] + 2 * np.pi], axis=-1), axis=-1)
-    ideal = 2 * np.pi / n
-    return np.mean(np.abs(gaps - ideal), axis=-1) / ideal
+    return np.diff(np.concatenate([psi, psi[..., :1] + 2 * np.pi], axis=-1), axis=-1)
 
 
 def stale_intervals(ds: xr.Dataset) -> list[dict[str, Any]]:
@@ -99,20 +114,39 @@ def stale_intervals(ds: xr.Dataset) -> list[dict[str, Any]]:
     sample, ``end`` the first fresh one after it (or the last sample; ``ended`` False).
     The start-up, before a vehicle's first packet arrives, is not an outage.
     """
-    stale = _cube(ds, "stale") > 0.5
+    return flag_intervals(ds, "stale", startup=False)
+
+
+def flag_intervals(ds: xr.Dataset, name: str, startup: bool = True) -> list[dict[str, Any]]:
+    """Spans in which the 0/1 variable ``name`` (``stale``, ``link_down``, ``released``)
+    holds, per run and vehicle.
+
+    Each ``{run, vehicle, start, end, duration, ended}`` (s): ``start`` the first sample
+    where it holds, ``end`` the first one after where it does not (or the last sample;
+    ``ended`` False). ``startup = False`` leaves out a span that begins at the first sample.
+    """
+    flag = _cube(ds, name) > 0.5
     t = ds["time"].values
     out = []
-    for j in range(stale.shape[1]):          # loop over runs and vehicles, not time steps
-        for k in range(stale.shape[2]):
-            edges = np.diff(np.concatenate([[0], stale[:, j, k].astype(np.int8), [0]]))
+    for j in range(flag.shape[1]):           # loop over runs and vehicles, not time steps
+        for k in range(flag.shape[2]):
+            edges = np.diff(np.concatenate([[0], flag[:, j, k].astype(np.int8), [0]]))
             for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
                             strict=True):
-                if s == 0:
+                if s == 0 and not startup:
                     continue                  # start-up: no packet received yet
                 t0, t1 = float(t[s]), float(t[min(e, t.size - 1)])
                 out.append({"run": j, "vehicle": k, "start": t0, "end": t1,
                             "duration": t1 - t0, "ended": bool(e < t.size)})
     return out
+
+
+def counter_increments(ds: xr.Dataset, name: str) -> NDArray:
+    """What a cumulative counter (``packets_lost``, ``packets_late``, ...) added at each
+    sample since the one before, shape (time, run, vehicle); the first sample's is its
+    value."""
+    c = _cube(ds, name).astype(np.int64)
+    return np.diff(c, axis=0, prepend=np.zeros((1, *c.shape[1:]), dtype=np.int64))
 
 
 def reconvergence_times(ds: xr.Dataset, intervals: list[dict[str, Any]],

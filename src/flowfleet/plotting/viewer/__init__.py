@@ -6,7 +6,10 @@ as arrows; for chapters 4-5 the estimated positions and the true and estimated f
 side by side; and, linked below, the formation metrics, Lyapunov functions and
 estimator errors against time with a cursor at the slider's time; for chapter 6 the
 target's frame B and the inertial frame with a toggle, the target's track and the
-equivalent flow f' = f_I - v_O, and the target metrics. Batches get a run selector.
+equivalent flow f' = f_I - v_O, and the target metrics; for chapter 7 the aircraft with
+their bank, the true wind and each aircraft's wind estimate, and below the bank, turn
+rates, center error, time-phase gaps, airspeed, altitude and the link's events (and for
+the bank sweep, turn rate against bank beside (7.6)). Batches get a run selector.
 It is drawn with Bokeh, whose JavaScript is inlined: the file works offline.
 
 What the page shows is a registry of panels (:mod:`.registry`), each declaring the
@@ -19,6 +22,7 @@ Importing this package imports Bokeh; :mod:`flowfleet.plotting` does not import 
 from __future__ import annotations
 
 from . import (  # noqa: F401 - they register panels
+    panels_aircraft,
     panels_estimation,
     panels_formation,
     panels_targets,

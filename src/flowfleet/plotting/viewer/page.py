@@ -5,6 +5,7 @@ what was left out and why; write it as one self-contained HTML file."""
 from __future__ import annotations
 
 import html
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -97,6 +98,19 @@ def _header(ds: xr.Dataset, report: ViewReport) -> str:
     facts.append(f"t ∈ [{float(t[0]):g}, {float(t[-1]):g}] s")
     if "estimator" in a:
         facts.append(f"estimator {html.escape(str(a['estimator']))}")
+    if a.get("method") == "groundstation":  # ch. 7: the loop, the plant, the link
+        plant = html.escape(str(a.get("plant", "?")))
+        model = str(a.get("aircraft_model") or "")
+        facts.append(f"plant {plant}" + (f" ({html.escape(model)})" if model else ""))
+        if a.get("experiment") == "bank_sweep":
+            facts.append("bank sweep (7.6)")
+        if "loop_rate" in a:
+            facts.append(f"ground station {float(a['loop_rate']):g} Hz, wind "
+                         f"{html.escape(str(a.get('wind_source', '?')))}, bank limit "
+                         f"{float(a.get('bank_max_deg', math.nan)):.3g}°")
+        if "mavlink_sysids" in a:
+            ids = ", ".join(str(int(v)) for v in np.atleast_1d(a["mavlink_sysids"]))
+            facts.append(f"MAVLink system ids {html.escape(ids)}")
     if "target_kind" in a:  # ch. 6
         target = str(a.get("target_track") or "")
         facts.append(f"target {html.escape(str(a['target_kind']))}"
@@ -194,6 +208,7 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
     from bokeh.models import CustomJS, Div, RadioButtonGroup, Range1d, Select, Slider, Toggle
 
     from . import (  # noqa: F401 - they register panels
+        panels_aircraft,
         panels_estimation,
         panels_formation,
         panels_targets,
