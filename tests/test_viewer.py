@@ -21,9 +21,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from _viewer_scenarios import TARGET_SCENARIOS, short_result, short_table
+from _viewer_scenarios import (
+    GROUNDSTATION_SCENARIOS,
+    TARGET_SCENARIOS,
+    short_config,
+    short_result,
+    short_table,
+)
 
-from flowfleet import metrics
+from flowfleet import flight_metrics, metrics
 from flowfleet.cli import main
 from flowfleet.config import parse_scenario
 from flowfleet.errors import ConfigError
@@ -763,3 +769,419 @@ def test_run_live_serves_the_run_and_publishes_it(tmp_path):
 def test_viewer_api_is_exported():
     for name in viewer.__all__:
         assert hasattr(viewer, name)
+
+
+# --------------------------------------------------------------------------- chapter 7
+
+#: The chapter 7 panels of a ground-station formation run (``wind_at_aircraft`` and
+#: ``phase_gaps`` depend on the run).
+AIRCRAFT_PANELS = ("aircraft_bank", "center_error", "bank", "turn_rates", "link_events",
+                   "link_counters", "data_age", "airspeed", "altitude")
+
+
+@pytest.mark.parametrize("name", GROUNDSTATION_SCENARIOS)
+def test_every_ground_station_scenario_gets_the_aircraft_panels(name):
+    ds = short_result(name)
+    layout, report = build_view(ds)
+    assert set(AIRCRAFT_PANELS) <= set(report.panels), report.left_out
+    assert ("phase_gaps" in report.panels) == ("psi" in ds)
+    windy = np.abs(ds["flow_x"].values + 1j * ds["flow_y"].values).max() > 0
+    assert ("wind_at_aircraft" in report.panels) == bool(windy)
+    if not windy:
+        assert "there is no wind" in report.left_out["wind_at_aircraft"]
+    assert "'bank_commanded'" in report.left_out["bank_sweep"]
+    assert "hil7.6" in report.left_out["bank_sweep"]  # what produces it
+    header = html.unescape(model(layout, "header").text)
+    assert "plant particle" in header and "ground station 3 Hz" in header
+    notes = html.unescape(model(layout, "notes").text)
+    assert "Chapter 7 metrics (flowfleet.flight_metrics" in notes
+    assert flight_metrics.flight_metrics(ds)["summary"] in notes
+
+
+def test_other_results_leave_the_aircraft_panels_out_saying_what_produces_them():
+    _, report = build_view(short_result("fig3.2"))
+    for name in AIRCRAFT_PANELS + ("wind_at_aircraft", "bank_sweep"):
+        assert name in report.left_out, name
+    assert "'bank'" in report.left_out["aircraft_bank"]
+    assert "a ground-station run (ch. 7" in report.left_out["bank"]
+    assert "attribute 'metrics_after'" in report.left_out["center_error"]
+    assert "attribute 'metrics_after'" in report.left_out["phase_gaps"]  # fig3.2 has psi
+    assert "splay_error" in report.panels
+
+
+def test_the_aircraft_on_the_plane_carry_their_dataset_bank_and_wind():
+    ds = short_result("fly7.19")          # two aircraft, wind, an outage
+    layout, _ = build_view(ds, max_frames=12)
+    sel = select_view(ds, max_frames=12)
+    stores = stores_of(layout)["stores"]
+    f = sel.frames.size
+
+    def frames(name):
+        return ds[name].values[sel.frames, 0].astype(np.float32)
+
+    def held(key):
+        return stores[key].reshape(1, f, -1)[0]
+
+    assert np.array_equal(held("aircraft_bank.aircraft.x"), frames("x"))
+    assert np.array_equal(held("aircraft_bank.aircraft.bank"),
+                          np.degrees(ds["bank"].values[sel.frames, 0]).astype(np.float32))
+    assert np.array_equal(held("aircraft_bank.aircraft.command"),
+                          np.degrees(ds["bank_command"].values[sel.frames, 0]).astype(np.float32),
+                          equal_nan=True)  # NaN: no command sent yet
+    # the bar points to the left of the heading for a counter-clockwise bank (7.6)
+    theta = ds["theta"].values[sel.frames, 0]
+    lim = float(ds.attrs["bank_max_deg"])
+    bar = held("aircraft_bank.aircraft.y1") - frames("y")
+    left = np.cos(theta) * np.clip(np.degrees(ds["bank"].values[sel.frames, 0]) / lim, -1, 1)
+    assert np.allclose(bar / np.abs(bar).max(), left / np.abs(left).max(), atol=1e-4)
+    shown = model(layout, "aircraft_bank.aircraft").data
+    assert np.array_equal(shown["bank"], np.degrees(ds["bank"].values[-1, 0]).astype(np.float32))
+    # wind arrows: from each aircraft along the true wind and along the autopilot's estimate
+    for key, (wx, wy) in (("true", ("flow_x", "flow_y")),
+                          ("estimate", ("wind_estimate_x", "wind_estimate_y"))):
+        x0, x1 = held(f"wind_at_aircraft.{key}.x0"), held(f"wind_at_aircraft.{key}.x1")
+        y0, y1 = held(f"wind_at_aircraft.{key}.y0"), held(f"wind_at_aircraft.{key}.y1")
+        assert np.array_equal(x0, frames("x")) and np.array_equal(y0, frames("y"))
+        w = ds[wx].values[sel.frames, 0] + 1j * ds[wy].values[sel.frames, 0]
+        ok = np.isfinite(w) & (np.abs(w) > 1e-3)
+        scale = (x1 - x0 + 1j * (y1 - y0))[ok] / w[ok]
+        assert np.allclose(scale.imag, 0, atol=1e-2) and np.allclose(scale.real, scale.real[0],
+                                                                     rtol=1e-3)
+    legend = [item.label.value for item in model(layout, "plane").legend[0].items]
+    assert any(label.startswith("autopilot's wind estimate") for label in legend)
+
+
+def test_the_aircraft_series_are_the_flight_metrics_and_dataset_values():
+    ds = short_result("hil7.13", samples=60)
+    layout, _ = build_view(ds)
+    sel = select_view(ds)
+    radius = float(ds.attrs["radius"])
+    err = flight_metrics.center_errors(ds)[sel.series, 0]
+    shown = model(layout, "center_error.errors").data
+    for k in range(2):
+        assert np.allclose(shown[f"a{k}"], np.maximum(err[:, k], 1e-12 * err.max()), rtol=1e-6)
+    mean = flight_metrics.mean_after(ds, flight_metrics.center_errors(ds))[0]
+    for k in range(2):
+        seg = model(layout, f"center_error.mean{k}").data
+        assert np.allclose(seg["m"], mean[k], rtol=1e-6)
+        assert np.allclose(seg["p"], 100 * mean[k] / radius, rtol=1e-6)
+    fig = model(layout, "center_error.figure")  # the second axis: % of the radius
+    assert fig.extra_y_ranges["percent"].start == pytest.approx(100 * fig.y_range.start / radius)
+    assert fig.extra_y_ranges["percent"].end == pytest.approx(100 * fig.y_range.end / radius)
+    bank = model(layout, "bank.bank").data
+    assert np.allclose(bank["b1"], np.degrees(ds["bank"].values[sel.series, 0, 1]), rtol=1e-6)
+    assert np.allclose(bank["c0"], np.degrees(ds["bank_command"].values[sel.series, 0, 0]),
+                       rtol=1e-6, equal_nan=True)
+    rates = model(layout, "turn_rates.rates").data
+    assert np.allclose(rates["d1"], ds["turn_rate_desired"].values[sel.series, 0, 1],
+                       rtol=1e-6, equal_nan=True)
+    gaps = model(layout, "phase_gaps.gaps").data["g0"]
+    assert np.allclose(gaps, flight_metrics.phase_gaps(ds)[sel.series, 0, 0], rtol=1e-6)
+    notes = html.unescape(model(layout, "notes").text)
+    phase = flight_metrics.mean_after(ds, flight_metrics.phase_errors(ds))[0]
+    assert f"run 0 {100 * phase:.3g} %" in notes
+    for name, panel in (("airspeed", "airspeed.values"), ("altitude", "altitude.values")):
+        values = model(layout, panel).data["a1"]
+        assert np.allclose(values, ds[name].values[sel.series, 0, 1], rtol=1e-6)
+    counts = model(layout, "link_counters.counts").data
+    assert np.array_equal(counts["c0"], ds["packets_lost"].values[sel.series, 0].sum(axis=-1))
+
+
+def test_the_link_events_are_the_flag_spans_and_counted_packets():
+    ds = short_result("fly7.16", samples=400)       # 200 s: the 150-161 s outage
+    layout, report = build_view(ds)
+    assert "link_events" in report.panels
+    down = flight_metrics.flag_intervals(ds, "link_down")
+    assert down and {(s["start"], s["end"]) for s in down} >= {(150.0, 161.0)}
+    spans = model(layout, "link_events.link_down").data
+    shown = sorted(zip(spans["left"], spans["right"], spans["bottom"], strict=True))
+    assert shown == sorted((s["start"], s["end"], s["vehicle"] - 0.42) for s in down)
+    stale = model(layout, "link_events.stale").data
+    expected = flight_metrics.flag_intervals(ds, "stale")
+    assert sorted(stale["left"]) == sorted(s["start"] for s in expected)
+    assert len(expected) > len(flight_metrics.stale_intervals(ds))  # and the start-up
+    lost = model(layout, "link_events.packets_lost").data
+    inc = flight_metrics.counter_increments(ds, "packets_lost")[:, 0]
+    t, k = np.nonzero(inc)
+    assert sorted(zip(lost["time"], lost["row"], lost["n"], strict=True)) == sorted(
+        zip(ds["time"].values[t], k.astype(float), inc[t, k].astype(float), strict=True))
+    assert np.array_equal(np.cumsum(inc, axis=0), ds["packets_lost"].values[:, 0])
+    ticks = model(layout, "link_events.figure").yaxis[0]
+    assert ticks.major_label_overrides == {0: "aircraft 0"}
+    released = flight_metrics.flag_intervals(ds, "released")  # the autopilot's loiter
+    assert released and released[0]["start"] > 150.0
+    assert model(layout, "link_events.released").data["left"][0] == released[0]["start"]
+
+
+def test_many_link_events_are_thinned_and_the_page_says_so(monkeypatch):
+    from flowfleet.plotting.viewer import panels_aircraft
+
+    ds = short_result("fly7.16", samples=400)
+    inc = flight_metrics.counter_increments(ds, "packets_late")[:, 0, 0]
+    hits = np.flatnonzero(inc)
+    assert hits.size > 10
+    monkeypatch.setattr(panels_aircraft, "MAX_EVENTS", 10)
+    layout, _ = build_view(ds)
+    late = model(layout, "link_events.packets_late").data["time"]
+    assert late.size == 10
+    assert set(late) <= set(ds["time"].values[hits])
+    assert late[0] == ds["time"].values[hits[0]] and late[-1] == ds["time"].values[hits[-1]]
+    notes = html.unescape(model(layout, "notes").text)
+    assert "draws at most 10 of each kind per run" in notes and "packets late" in notes
+    assert f"{int(inc.sum()):,} packets late" in notes  # the count is of all
+
+
+def test_a_clean_link_says_so_on_its_panel():
+    ds = short_result("hil7.9").copy()
+    for name in ("stale", "link_down", "released", "packets_lost", "packets_late",
+                 "packets_out_of_order"):
+        ds[name] = ds[name] * 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no empty legend, nothing else either
+        layout, report = build_view(ds)
+    assert "link_events" in report.panels
+    title = model(layout, "link_events.figure").title.text
+    assert title.startswith("link events: none (no outage, no stale data")
+    notes = html.unescape(model(layout, "notes").text)
+    assert "0 link down, 0 stale, 0 released, 0 packets lost" in notes
+
+
+def test_a_batch_of_ground_station_runs_holds_each_runs_link_events():
+    ds = short_result("fly7.16", samples=400, runs=2)
+    layout, _ = build_view(ds)
+    stores = stores_of(layout)["stores"]
+    for name in ("link_down", "stale"):
+        spans = flight_metrics.flag_intervals(ds, name)
+        left = stores[f"link_events.{name}.left"].reshape(2, -1)
+        for run_ in range(2):
+            mine = sorted(s["start"] for s in spans if s["run"] == run_)
+            held = left[run_][np.isfinite(left[run_])]
+            assert sorted(held) == pytest.approx(mine), (name, run_)
+
+
+def test_the_bank_sweep_page_draws_turn_rate_against_bank_beside_7_6():
+    ds = short_result("hil7.6")
+    layout, report = build_view(ds)
+    assert {"bank_sweep", "aircraft_bank", "airspeed", "altitude"} <= set(report.panels)
+    for name in ("bank", "center_error", "link_events", "turn_rates"):
+        assert name in report.left_out
+    banks = np.degrees(ds["bank_commanded"].values)
+    summary = flight_metrics.bank_sweep_metrics(ds)
+    for j in range(ds.sizes["run"]):
+        data = model(layout, f"bank_sweep.wind{j}").data
+        assert np.array_equal(data["bank"], banks)
+        assert np.array_equal(data["measured"], ds["measured_turn_rate"].values[j])
+        assert np.array_equal(data["predicted"], ds["predicted_turn_rate"].values[j])
+    legend = [i.label.value for i in model(layout, "bank_sweep.figure").legend[0].items]
+    wind = summary["per_wind"][2]
+    assert (f"measured, wind {wind['wind']:g} m/s (largest |Δ| {wind['max_abs_error']:.2g} "
+            "rad/s)") in legend
+    notes = html.unescape(model(layout, "notes").text)
+    assert summary["summary"] in notes
+    assert "bank sweep (7.6)" in html.unescape(model(layout, "header").text)
+
+
+def test_aircraft_panels_without_their_variables_are_left_out_and_say_why():
+    ds = short_result("hil7.12")
+    _, report = build_view(ds.drop_vars(["bank_command", "stale", "wind_estimate_x"]))
+    assert "'bank_command'" in report.left_out["bank"]
+    assert "'stale'" in report.left_out["link_events"]
+    assert "'wind_estimate_x'" in report.left_out["wind_at_aircraft"]
+    assert "aircraft_bank" in report.panels and "center_error" in report.panels
+    calm = ds.copy()
+    for name in ("flow_x", "flow_y", "wind_estimate_x", "wind_estimate_y"):
+        calm[name] = calm[name] * 0.0
+    _, report = build_view(calm)
+    assert "there is no wind" in report.left_out["wind_at_aircraft"]
+    assert "flow" in report.panels  # the scenario's field is still drawn
+    sweep = short_result("hil7.6")
+    bad = sweep.assign(measured_turn_rate=(("vehicle",),
+                                           sweep["measured_turn_rate"].values[0]))
+    layout, report = build_view(bad)
+    assert "not over (run, vehicle)" in report.left_out["bank_sweep"]
+    assert not list(layout.select({"name": "bank_sweep.figure"}))
+    assert not list(layout.select({"name": "bank_sweep.wind0"}))
+
+
+def test_the_new_flight_metrics_are_consistent_with_the_reported_ones():
+    ds = short_result("fly7.20", samples=80)
+    gaps = flight_metrics.phase_gaps(ds)
+    assert np.allclose(gaps.sum(axis=-1), 2 * np.pi)
+    ideal = 2 * np.pi / ds.sizes["vehicle"]
+    assert np.allclose(flight_metrics.phase_errors(ds),
+                       np.mean(np.abs(gaps - ideal), axis=-1) / ideal)
+    spans = flight_metrics.flag_intervals(ds, "stale")
+    later = flight_metrics.stale_intervals(ds)
+    assert later == [s for s in spans if s["start"] > float(ds["time"][0])]
+    for name in ("packets_lost", "packets_late", "stale_ticks"):
+        inc = flight_metrics.counter_increments(ds, name)
+        assert (inc >= 0).all() and np.array_equal(np.cumsum(inc, axis=0), ds[name].values)
+
+
+# --------------------------------------------------------------------------- ch. 7 live
+
+
+def test_the_loop_hands_each_sample_to_on_sample():
+    from flowfleet.groundstation import run_groundstation
+    from flowfleet.live import LoopSamples
+
+    cfg = short_config("hil7.13", samples=16)
+    seen, parts = [], {}
+
+    def hook(samples):
+        assert isinstance(samples, LoopSamples)
+        n = samples.time.size
+        seen.append(n)
+        if n in (5, 11):  # each sample was final when handed over
+            parts[n] = samples.dataset(0 if n == 5 else 5, n)
+
+    ds = run_groundstation(cfg, on_sample=hook)
+    assert seen == list(range(1, ds.sizes["time"] + 1))
+    whole = xr.concat([parts[5], parts[11]], dim="time")
+    head = ds.isel(time=slice(0, 11))
+    for name in ("x", "bank", "bank_command", "packets_lost", "stale", "center_x",
+                 "wind_estimate_y", "lyapunov_V", "psi"):
+        assert np.array_equal(whole[name].values, head[name].values, equal_nan=True), name
+
+
+def test_the_live_feed_of_a_ground_station_run_shows_its_aircraft():
+    cfg = short_config("fly7.19", samples=40)
+    feed = LiveFeed.for_scenario(cfg)
+    checked = []
+
+    def hook(samples):
+        feed(samples)
+        if samples.time.size == 9:
+            checked.append(json.loads(feed.payload("aircraft")))
+
+    ds = run(cfg, on_sample=hook).dataset
+    feed.finish()
+    (mid,) = checked
+    assert np.allclose(mid["bank"], np.degrees(ds["bank"].values[8, 0]))
+    at = ds.isel(time=8, run=0)
+    assert mid["state"] == np.where(at["link_down"] > 0.5, "link down",
+                                    np.where(at["released"] > 0.5, "autopilot loiter",
+                                             np.where(at["stale"] > 0.5, "stale", "ok"))).tolist()
+    series = json.loads(feed.payload("series"))
+    err = flight_metrics.center_errors(ds)[:, 0].max(axis=-1)
+    assert np.allclose(series["center_error"], err, rtol=1e-12)
+    command = np.asarray(series["bank_command_1"], dtype=float)  # null: nothing sent yet
+    assert np.allclose(command, np.degrees(ds["bank_command"].values[:, 0, 1]), equal_nan=True)
+    assert series["stale_count"] == (ds["stale"].values[:, 0] > 0.5).sum(axis=-1).tolist()
+    now = json.loads(feed.payload("aircraft"))
+    last = flight_metrics.center_errors(ds)[-1, 0]
+    assert np.allclose(now["center_error"], last)
+    assert np.allclose(now["center_error_percent"], 100 * last / float(ds.attrs["radius"]))
+    assert now["packets_lost"] == ds["packets_lost"].values[-1, 0].tolist()
+    assert json.loads(feed.payload("status"))["samples"] == [ds.sizes["time"]]
+
+
+def test_a_bank_sweep_has_no_live_page(tmp_path):
+    rc, out, err = call("run", "hil7.6", "--out", tmp_path / "r", "--live", "--live-port", 0,
+                        "--quiet")
+    assert rc == 2 and "bank sweep" in err and "no live page" in err
+    assert "live page:" not in out and not (tmp_path / "r").exists()
+
+
+def test_run_live_serves_a_ground_station_run_and_publishes_it(tmp_path):
+    (tmp_path / "s.toml").write_text(short_text("hil7.12", 30.0))
+    cmd = [sys.executable, "-m", "flowfleet.cli", "run", str(tmp_path / "s.toml"), "--out",
+           str(tmp_path / "r"), "--plant", "particle", "--quiet", "--no-figures", "--live",
+           "--live-port", "0", "--live-linger", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(SRC)})
+    try:
+        first = proc.stdout.readline()
+        match = re.match(r"live page: (http://127\.0\.0\.1:\d+/)$", first.strip())
+        assert match, first + proc.stderr.read()
+        url = match.group(1)
+        assert b"live.aircraft_table" in _get(url)[1]
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            status = json.loads(_get(url + "data/status.json")[1])
+            if status["state"][0] == "finished":
+                break
+            time.sleep(0.05)
+        assert status["state"] == ["finished"] and status["samples"] == [61]
+        aircraft = json.loads(_get(url + "data/aircraft.json")[1])
+        assert aircraft["vehicle"] == [0, 1]
+        assert _get(url + "data/aircraft.json", "POST")[0] == 405
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    ds = xr.open_dataset(tmp_path / "r" / "result.nc")
+    assert np.allclose(aircraft["bank"], np.degrees(ds["bank"].values[-1, 0]))
+    ds.close()
+    assert out.startswith("hil7.12: mean center error")
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
+    import threading
+
+    from _mavlink_helpers import free_udp_port, vehicles_in_threads
+
+    ports = [free_udp_port(), free_udp_port()]
+    web = _free_tcp_port()
+    argv = ["fly", "hil7.9", "--out", str(tmp_path / "out"), "--no-keys", "--status", "off",
+            "--no-figures", "--speedup", "5", "--stream-rate", "4", "--discover-timeout", "6",
+            "--t-final", "20", "--live", "--live-port", str(web), "--live-linger", "0"]
+    for p in ports:
+        argv += ["--connect", f"udp:127.0.0.1:{p}"]
+    url = f"http://127.0.0.1:{web}/"
+    outcome, seen, refused = {}, [], []
+    with vehicles_in_threads([{"port": p, "sysid": k + 1, "index": k, "speedup": 5,
+                               "start_on_command": True} for k, p in enumerate(ports)]):
+        flight = threading.Thread(target=lambda: outcome.update(rc=call(*argv)))
+        flight.start()
+        try:
+            deadline = time.monotonic() + 120
+            while flight.is_alive() and time.monotonic() < deadline:
+                try:  # (the page is served from before the flight until just after it)
+                    status = json.loads(_get(url + "data/status.json")[1])
+                    if status["state"] == ["running"] and status["samples"][0] > 0:
+                        aircraft = json.loads(_get(url + "data/aircraft.json")[1])
+                        seen.append((status["samples"][0], aircraft))
+                        refused.append((_get(url + "data/status.json", "POST")[0],
+                                        _get(url + "command")[0]))
+                except (OSError, ValueError):
+                    pass
+                time.sleep(0.05)
+        finally:
+            flight.join(120)
+    rc, out, err = outcome["rc"]
+    assert rc == 0, err
+    assert out.startswith(f"live page: {url}")
+    ds = xr.open_dataset(tmp_path / "out" / "result.nc")
+    n = ds.sizes["time"]
+    assert ds.attrs["plant"] == "mavlink" and n == 41
+    counts = [c for c, _ in seen]
+    assert counts and counts == sorted(counts) and counts[0] < n  # it updated while flying
+    assert len(set(counts)) > 1
+    assert refused and set(refused) == {(405, 404)}  # read-only: no method, no other path
+    for _, aircraft in seen:  # each the aircraft at a sample of the flight
+        assert aircraft["vehicle"] == [0, 1]
+        (i,) = np.flatnonzero(ds["time"].values == aircraft["t"][0])
+        assert np.allclose(aircraft["bank"], np.degrees(ds["bank"].values[i, 0]))
+        assert np.allclose(aircraft["x"], ds["x"].values[i, 0])
+    ds.close()
+
+
+def test_fly_live_refuses_a_port_in_use_before_connecting(tmp_path):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        rc, out, err = call("fly", "hil7.9", "--out", tmp_path / "out", "--connect",
+                            "udp:127.0.0.1:14999", "--live", "--live-port", port)
+    assert rc == 2 and "--live-port" in err and "in use" in err
+    assert "live page" not in out and "Traceback" not in err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())

@@ -1,11 +1,13 @@
 """The viewer in a real browser: headless Chromium driven by selenium.
 
-The page of every bundled scenario (shortened) loads with no console error; moving the
-slider moves the vehicles to their positions in the Dataset at that time, read back
-from the page's own data; play advances the slider; the run selector switches runs;
-the live page updates while a run goes on; for chapter 6 the toggle switches between the
-target's frame B and the inertial frame, and the slider moves the target and the vehicles
-in both.
+The page of every bundled scenario (shortened; the chapter 7 ones on the particle plant)
+loads with no console error; moving the slider moves the vehicles to their positions in
+the Dataset at that time, read back from the page's own data; play advances the slider;
+the run selector switches runs; the live page updates while a run goes on; for chapter 6
+the toggle switches between the target's frame B and the inertial frame, and the slider
+moves the target and the vehicles in both; for chapter 7 the slider moves the aircraft,
+their bank and their wind arrows, the run selector each run's link events, and the live
+page of a ground-station run updates while the loop runs.
 
 CI installs Debian's ``chromium`` and ``chromium-driver`` (``.ci/run``); without them
 these tests are skipped, saying so.
@@ -20,11 +22,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _viewer_scenarios import SAMPLES, SCENARIOS, TARGET_SCENARIOS, short_result, short_table
+from _viewer_scenarios import (
+    SAMPLES,
+    SCENARIOS,
+    TARGET_SCENARIOS,
+    short_config,
+    short_result,
+    short_table,
+)
 
-from flowfleet import metrics
+from flowfleet import flight_metrics, metrics
 from flowfleet.config import parse_scenario
-from flowfleet.plotting.viewer import select_view, write_view
+from flowfleet.plotting.viewer import build_view, select_view, write_view
 from flowfleet.targets import metrics as target_metrics
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -478,3 +487,136 @@ def test_a_hidden_plane_view_is_not_redrawn_until_the_toggle_shows_it(browser, p
             .data.x[0]) === Math.fround(arguments[0]);""",
          float(ds["inertial_x"].values[sel.frames[60], 0, 0]))
     check_inertial(browser, ds, int(sel.frames[60]), 60)
+
+
+# --------------------------------------------------------------------------- chapter 7
+
+
+@pytest.mark.parametrize("name", ["hil7.12", "hil7.13", "fly7.19"])
+def test_the_slider_moves_the_aircraft_their_bank_and_wind_to_their_dataset_values(
+        browser, pages, name):
+    ds, report = pages(name, samples=120)
+    assert open_page(browser, report.path.as_uri(), ("SEVERE", "ERROR", "WARNING")) == []
+    layout, _ = build_view(ds)  # what the page holds, to read back the glue's slices
+    stores = layout.select_one({"name": "time_slider"}).js_property_callbacks[
+        "change:value"][0].args["stores"]
+    sel = select_view(ds)
+    frames = columns(browser, "frames", ("index",))["index"].astype(int)
+    assert np.array_equal(frames, sel.frames)
+    for i in (0, sel.frames.size // 3, sel.frames.size - 2):
+        set_slider(browser, i)
+        wait_for_frame(browser, i)
+        k = int(frames[i])
+        shown = columns(browser, "aircraft_bank.aircraft", ("x", "y", "bank", "vehicle"))
+        aircraft = shown["vehicle"].astype(int)
+        assert np.array_equal(shown["x"], ds["x"].values[k, 0, aircraft].astype(np.float32))
+        assert np.array_equal(shown["y"], ds["y"].values[k, 0, aircraft].astype(np.float32))
+        bank = np.degrees(ds["bank"].values[k, 0, aircraft]).astype(np.float32)
+        assert np.array_equal(shown["bank"], bank)
+        arrows = columns(browser, "wind_at_aircraft.estimate", ("x0", "x1", "y1"))
+        assert np.array_equal(arrows["x0"], shown["x"])
+        held = stores["wind_at_aircraft.estimate.x1"].reshape(sel.frames.size, -1)
+        assert np.array_equal(arrows["x1"], held[i], equal_nan=True)
+        cursor = browser.execute_script(
+            "return Bokeh.documents[0].get_model_by_name('bank.cursor').location;")
+        assert cursor == pytest.approx(float(ds["time"][k]))
+    errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    assert errors == [], errors
+
+
+def test_the_run_selector_shows_each_runs_link_events(browser, pages):
+    ds, report = pages("fly7.16", runs=2, samples=400)
+    assert open_page(browser, report.path.as_uri()) == []
+    for run_ in (1, 0):
+        browser.execute_script(
+            "Bokeh.documents[0].get_model_by_name('run_select').value = arguments[0];", str(run_))
+        expected = sorted(s["start"] for s in flight_metrics.flag_intervals(ds, "stale")
+                          if s["run"] == run_)
+        wait(browser, """
+            const d = Bokeh.documents[0].get_model_by_name("link_events.stale").data;
+            return Math.fround(d.left[0]) === Math.fround(arguments[0]);""", expected[0])
+        left = columns(browser, "link_events.stale", ("left",))["left"]
+        assert sorted(left[np.isfinite(left)]) == pytest.approx(expected)
+        spread = columns(browser, "center_error.errors", ("a0",))["a0"]
+        err = flight_metrics.center_errors(ds)[select_view(ds).series, run_, 0]
+        assert np.allclose(spread, np.maximum(err, 1e-12 * err.max()), rtol=1e-6)
+
+
+def test_the_bank_sweep_page_holds_each_winds_turn_rates(browser, pages):
+    ds, report = pages("hil7.6")
+    assert open_page(browser, report.path.as_uri(), ("SEVERE", "ERROR", "WARNING")) == []
+    for j in range(ds.sizes["run"]):
+        data = columns(browser, f"bank_sweep.wind{j}", ("bank", "measured", "predicted"))
+        assert np.allclose(data["bank"], np.degrees(ds["bank_commanded"].values))
+        assert np.allclose(data["measured"], ds["measured_turn_rate"].values[j], rtol=1e-12)
+        assert np.allclose(data["predicted"], ds["predicted_turn_rate"].values[j], rtol=1e-12)
+
+
+def test_the_live_page_of_a_ground_station_run_updates_while_it_runs(browser):
+    from flowfleet.live import LiveFeed, LiveServer, scenario_page
+    from flowfleet.runner import run
+
+    cfg = short_config("hil7.13", samples=30)
+    feed = LiveFeed.for_scenario(cfg)
+    gates = {8: threading.Event(), 20: threading.Event()}
+    reached = {k: threading.Event() for k in gates}
+    snapshots = {}
+
+    def hook(samples):  # the loop pauses at samples 8 and 20 until the test has looked
+        feed(samples)
+        n = samples.time.size
+        if n in gates:
+            values = samples.record.values
+            snapshots[n] = {key: values[key][n - 1].copy() for key in ("x", "bank")}
+            reached[n].set()
+            gates[n].wait(WAIT_S)
+
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(ds=run(cfg, on_sample=hook).dataset))
+    with LiveServer(feed, scenario_page(cfg), port=0) as server:
+        worker.start()
+        try:
+            assert reached[8].wait(WAIT_S)
+            problems = open_page(browser, server.url, ("SEVERE", "ERROR", "WARNING"))
+            assert problems == [], problems
+            for n in (8, 20):
+                reached[n].wait(WAIT_S)
+                wait(browser, """
+                    const d = Bokeh.documents[0].get_model_by_name("live.status").data;
+                    return d.samples && d.samples[0] === arguments[0];""", n)
+                wait(browser, """
+                    const d = Bokeh.documents[0].get_model_by_name("live.aircraft").data;
+                    return d.x && d.x.length > 0 && d.x[0] === arguments[0];""",
+                     float(snapshots[n]["x"][0]))
+                shown = columns(browser, "live.aircraft", ("x", "bank"))
+                assert np.allclose(shown["x"], snapshots[n]["x"], rtol=0, atol=1e-12)
+                assert np.allclose(shown["bank"], np.degrees(snapshots[n]["bank"]), atol=1e-12)
+                series = columns(browser, "live.series", ("t", "bank_0"))
+                assert series["t"].size == n
+                text = browser.execute_script(
+                    "return Bokeh.documents[0].get_model_by_name('live.status_text').text;")
+                assert "running" in text
+                gates[n].set()
+        finally:
+            for gate in gates.values():
+                gate.set()
+            worker.join(WAIT_S)
+        feed.finish()
+        wait(browser, """
+            const d = Bokeh.documents[0].get_model_by_name("live.status").data;
+            return d.state && d.state[0] === "finished";""")
+        wait(browser, """
+            const d = Bokeh.documents[0].get_model_by_name("live.series").data;
+            return d.t && d.t.length === arguments[0];""", result["ds"].sizes["time"])
+        fields = browser.execute_script(
+            "return Bokeh.documents[0].get_model_by_name('live.aircraft_table').columns"
+            ".map(c => c.field);")
+        assert fields[:3] == ["vehicle", "state", "bank"]
+        rows = browser.execute_script(FIND_ALL_JS, ".slick-row")  # the table drawn, one row
+        assert len(rows) == cfg.fleet.n_vehicles                   # per aircraft
+        errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+        assert errors == [], errors
+        series = columns(browser, "live.series", ("center_error",))
+    ds = result["ds"]
+    err = flight_metrics.center_errors(ds)[:, 0].max(axis=-1)
+    assert np.allclose(series["center_error"], err, rtol=1e-12)

@@ -99,40 +99,19 @@ def _print_run(cfg, result) -> None:
 
 def _run_live(cfg, args: argparse.Namespace) -> int:
     """``run --live``: serve the live page while the run goes on (read-only)."""
-    import time
-
-    from .live import LiveFeed, LiveServer, scenario_page
+    from .live import LiveFeed, scenario_page, serve_live
     from .runner import check_output_dir, run_scenario
 
     check_output_dir(Path(args.out), args.force)
     if args.live_linger is not None and not args.live_linger >= 0:
         raise ConfigError("--live-linger", f"must be >= 0 seconds, got {args.live_linger}")
     feed = LiveFeed.for_scenario(cfg)
-    with LiveServer(feed, scenario_page(cfg), host=args.live_host,
-                    port=args.live_port) as server:
-        if args.live_host not in ("127.0.0.1", "localhost", "::1"):
-            print(f"flowfleet: warning: the live page is served on {args.live_host}, "
-                  "visible to other machines on that network", file=sys.stderr)
-        print(f"live page: {server.url}", flush=True)
-        try:
-            result = run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
-                                  figures=not args.no_figures, view=args.view, on_sample=feed)
-        except FlowfleetError as exc:
-            feed.finish("stopped", str(exc))
-            raise
-        except BaseException:
-            feed.finish("stopped", "interrupted")
-            raise
-        feed.finish("finished", "the result is published; the live page shows its end")
-        _print_run(cfg, result)
-        try:  # the result is published: Ctrl-C now only stops serving
-            if args.live_linger is None:
-                print(f"live page still at {server.url}; Ctrl-C to stop serving", flush=True)
-                while True:
-                    time.sleep(0.5)
-            time.sleep(args.live_linger)
-        except KeyboardInterrupt:
-            pass
+    serve_live(feed, scenario_page(cfg),
+               lambda: run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
+                                    figures=not args.no_figures, view=args.view,
+                                    on_sample=feed),
+               host=args.live_host, port=args.live_port, linger=args.live_linger,
+               done=lambda result: _print_run(cfg, result))
     return 0
 
 

@@ -338,18 +338,25 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
     return ds
 
 
-def run_groundstation(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
-    """Fly a ground-station scenario (or its bank sweep) and return the result Dataset."""
+def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
+                      on_sample: Callable[[Any], None] | None = None) -> xr.Dataset:
+    """Fly a ground-station scenario (or its bank sweep) and return the result Dataset.
+
+    ``on_sample`` is called after each recorded sample of the loop with a
+    :class:`flowfleet.live.LoopSamples` of the samples so far (e.g. the live page)."""
     gs = _gs(cfg)
     if gs.experiment == "bank_sweep":
         return run_bank_sweep(cfg, progress)
     run = build_groundstation(cfg)
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
+    from .live import loop_hook
+
     try:
         rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                        sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
-                       flow=run.flow, progress=callback)
+                       flow=run.flow, progress=callback,
+                       on_sample=loop_hook(on_sample, cfg, run))
     finally:
         _close(run.plant)
         if bar is not None:

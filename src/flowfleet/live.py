@@ -1,10 +1,17 @@
-"""The live page of a run in progress: ``flowfleet run ... --live``.
+"""The live page of a run in progress: ``flowfleet run ... --live`` and ``flowfleet fly ...
+--live``.
 
 :class:`LiveFeed` is the simulator's ``on_sample`` hook: it keeps a reference to the
 trajectory recorded so far (no copy in the simulation's thread) and, when the page asks,
 turns the samples it has not seen yet into a result Dataset with
 :func:`flowfleet.results.to_dataset` and their formation metrics with
-:mod:`flowfleet.metrics` -- the same functions as for a finished result.
+:mod:`flowfleet.metrics` -- the same functions as for a finished result. For a
+ground-station run (ch. 7: ``flowfleet run hil7.9 --live``, ``flowfleet fly --live``) it is
+the loop's ``on_sample`` hook (:func:`flowfleet.loop.run_loop`): it is handed
+:class:`LoopSamples`, turned into the run's Dataset as
+:func:`flowfleet.groundstation.run_groundstation` packs it, and the page also shows each
+aircraft's bank, wind estimate and link state, the center error of
+:func:`flowfleet.flight_metrics.center_errors` and the bank commanded and measured.
 
 :class:`LiveServer` serves the page and its data with the standard library's
 :class:`http.server.ThreadingHTTPServer` in a background thread, bound to the loopback
@@ -20,7 +27,9 @@ import dataclasses
 import errno
 import json
 import math
+import sys
 import threading
+import time
 from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -29,17 +38,26 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from . import flight_metrics as _fm
 from . import metrics as _metrics
-from .errors import ConfigError
+from .errors import ConfigError, FlowfleetError
 from .simulation import Trajectory
 
-__all__ = ["LiveFeed", "LiveServer", "scenario_page", "DEFAULT_HOST", "DEFAULT_PORT", "DATA_NAMES",
-           "MAX_HISTORY", "TRAIL_SAMPLES"]
+__all__ = ["LiveFeed", "LiveServer", "LoopSamples", "loop_hook", "scenario_page", "serve_live",
+           "DEFAULT_HOST", "DEFAULT_PORT", "DATA_NAMES", "MAX_HISTORY", "TRAIL_SAMPLES",
+           "LIVE_AIRCRAFT", "LOOPBACK", "MAX_DUTY"]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
-#: The JSON documents the page polls, at ``/data/<name>.json``.
-DATA_NAMES = ("status", "vehicles", "circle", "trails", "series")
+#: Host names that are the loopback address (any other is warned about).
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+#: The JSON documents the page polls, at ``/data/<name>.json`` (``aircraft``: ch. 7 runs).
+DATA_NAMES = ("status", "vehicles", "circle", "trails", "series", "aircraft")
+#: Aircraft whose bank is drawn against time on a ground-station run's live page.
+LIVE_AIRCRAFT = 4
+#: Largest fraction of the time the feed spends turning new samples into the page's data
+#: (:meth:`LiveFeed.update`).
+MAX_DUTY = 0.05
 #: Most points per time series sent to the page (older points are thinned evenly).
 MAX_HISTORY = 2000
 #: Samples of each vehicle's trail.
@@ -58,6 +76,56 @@ def _rows(traj: Trajectory, lo: int, hi: int) -> Trajectory:
         psi=None if traj.psi is None else traj.psi[sl],
         flow=None if traj.flow is None else traj.flow[sl],
         estimator={k: v[sl] for k, v in traj.estimator.items()})
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopSamples:
+    """What the ground-station loop hands its ``on_sample`` hook (via :func:`loop_hook`):
+    its samples so far and how to pack them into the run's Dataset.
+
+    Attributes
+    ----------
+    record : flowfleet.loop.LoopRecord
+        The samples so far: ``record.time`` holds them, the other arrays their rows
+        ``:len(record.time)`` (views of the loop's arrays).
+    cfg : ScenarioConfig
+        The scenario flown.
+    run : flowfleet.groundstation.GroundStationRun
+        Its plant, link and station.
+    """
+
+    record: Any
+    cfg: Any
+    run: Any
+
+    @property
+    def time(self) -> np.ndarray:
+        """Times of the samples so far (s)."""
+        return self.record.time
+
+    def dataset(self, lo: int, hi: int) -> xr.Dataset:
+        """The result Dataset of the samples ``lo:hi``, packed as a finished run's is."""
+        from .groundstation import _dataset
+
+        rec, sl = self.record, slice(lo, hi)
+        part = dataclasses.replace(
+            rec, time=rec.time[sl], values={k: v[sl] for k, v in rec.values.items()},
+            lyapunov={k: v[sl] for k, v in rec.lyapunov.items()},
+            psi=None if rec.psi is None else rec.psi[sl])
+        return _dataset(part, self.cfg, self.run)
+
+
+def loop_hook(on_sample: Callable[[LoopSamples], None] | None, cfg: Any, run: Any
+              ) -> Callable[[Any], None] | None:
+    """The ``on_sample`` of :func:`flowfleet.loop.run_loop` that hands ``on_sample`` a
+    :class:`LoopSamples` of ``cfg`` and ``run`` after each sample (None for None)."""
+    if on_sample is None:
+        return None
+
+    def hook(record: Any) -> None:
+        on_sample(LoopSamples(record, cfg, run))
+
+    return hook
 
 
 def _finite(values: Any) -> list:
@@ -97,6 +165,7 @@ class LiveFeed:
         self._lock = threading.Lock()  # guards _latest and the state
         self._work = threading.Lock()  # one consumer at a time
         self._done = 0
+        self._next_update = 0.0
         self._history: dict[str, list[float]] = {}
         self._payloads: dict[str, bytes] = {}
         self.state = "waiting"
@@ -115,7 +184,22 @@ class LiveFeed:
 
     @classmethod
     def for_scenario(cls, cfg: Any, max_vehicles: int = 200) -> LiveFeed:
-        """A feed for a scenario run by :func:`flowfleet.runner.run_scenario`."""
+        """A feed for a scenario run by :func:`flowfleet.runner.run_scenario` (a
+        ground-station scenario's loop hands it :class:`LoopSamples`).
+
+        Raises
+        ------
+        ConfigError
+            For the bank sweep (hil7.6), which the loop does not fly: it has no live page.
+        """
+        if getattr(cfg, "loop", None) is not None:
+            if cfg.groundstation.experiment != "formation":
+                raise ConfigError("--live", f"{cfg.name} is a bank sweep (loop.experiment = "
+                                            f"{cfg.groundstation.experiment!r}), not flown by "
+                                            "the ground-station loop: it has no live page; "
+                                            "draw its result with flowfleet view")
+            return cls(lambda samples, lo, hi: samples.dataset(lo, hi),
+                       cfg.simulation.t_final, max_vehicles)
         from .results import to_dataset
 
         return cls(lambda traj, lo, hi: to_dataset(_rows(traj, lo, hi), cfg),
@@ -135,19 +219,28 @@ class LiveFeed:
         with self._lock:
             self.state = state
             self.message = message
-        self.update()
+        self.update(force=True)
 
     # -------------------------------------------------------------- the page's side
 
-    def update(self) -> None:
-        """Turn the samples not seen yet into the page's data."""
+    def update(self, force: bool = False) -> None:
+        """Turn the samples not seen yet into the page's data.
+
+        The conversion runs beside the run, in the page's thread, and takes the run's
+        interpreter while it does: after one that took ``d`` seconds the next waits until
+        ``d / MAX_DUTY`` has passed (unless ``force``), so the feed costs the run at most
+        about :data:`MAX_DUTY` of its time; the page then refreshes less often.
+        """
         with self._work:
             with self._lock:
                 samples = self._latest
             count = 0 if samples is None else len(samples.time)
-            if count > self._done:
+            start = time.monotonic()
+            if count > self._done and (force or start >= self._next_update):
                 self._consume(self._to_dataset(samples, self._done, count))
                 self._done = count
+                now = time.monotonic()
+                self._next_update = now + (now - start) * (1.0 / MAX_DUTY - 1.0)
             self._render_status()
 
     def payload(self, name: str) -> bytes:
@@ -174,9 +267,14 @@ class LiveFeed:
         if f"lyapunov_{key}" in ds:
             series["lyapunov"] = ds[f"lyapunov_{key}"].values[:, 0]
             self.lyapunov_name = key
+        aircraft = "bank_command" in ds  # a ground-station run (ch. 7)
+        if aircraft:
+            series.update(self._aircraft_series(run0))
         for col, values in series.items():
             self._history.setdefault(col, []).extend(np.asarray(values, dtype=float).tolist())
         self._render_series()
+        if aircraft:
+            self._payloads["aircraft"] = self._aircraft_now(ds, run0)
         last = run0.isel(time=-1, run=0, vehicle=self._subset)
         theta = last["theta"].values
         self._payloads["vehicles"] = _json({
@@ -201,6 +299,47 @@ class LiveFeed:
         self.n_runs = ds.sizes["run"]
         self.t_now = float(ds["time"].values[-1])
 
+    def _aircraft_series(self, run0: xr.Dataset) -> dict[str, np.ndarray]:
+        """Ch. 7, the new samples: the center error (largest over the aircraft), the
+        aircraft with stale data and with the link down, and the bank of the first few."""
+        err = _fm.center_errors(run0)[:, 0]                            # (time, vehicle)
+        series = {"center_error": np.max(err, axis=-1),
+                  "stale_count": np.sum(run0["stale"].values[:, 0] > 0.5, axis=-1),
+                  "link_down_count": np.sum(run0["link_down"].values[:, 0] > 0.5, axis=-1)}
+        for j, k in enumerate(self._subset[:LIVE_AIRCRAFT]):
+            series[f"bank_{j}"] = np.degrees(run0["bank"].values[:, 0, k])
+            series[f"bank_command_{j}"] = np.degrees(run0["bank_command"].values[:, 0, k])
+        return series
+
+    def _aircraft_now(self, ds: xr.Dataset, run0: xr.Dataset) -> bytes:
+        """Ch. 7: the drawn aircraft at the newest sample (the page's table and arrows)."""
+        err = _fm.center_errors(run0.isel(time=slice(-1, None)))[0, 0]
+        last = run0.isel(time=-1, run=0, vehicle=self._subset)
+        radius = float(ds.attrs["radius"])
+        state = np.where(last["link_down"].values > 0.5, "link down",
+                         np.where(last["released"].values > 0.5, "autopilot loiter",
+                                  np.where(last["stale"].values > 0.5, "stale", "ok")))
+        x, y = last["x"].values, last["y"].values
+        # arrows: the aircraft's airspeed would be drawn half the radius long
+        scale = 0.5 * radius / float(ds.attrs.get("v0", 1.0) or 1.0)
+        w = last["wind_estimate_x"].values + 1j * last["wind_estimate_y"].values
+        f = last["flow_x"].values + 1j * last["flow_y"].values
+        e = err[self._subset]
+        return _json({
+            "vehicle": self._subset.tolist(), "t": [float(last["time"])] * len(self._subset),
+            "x": _finite(x), "y": _finite(y),
+            "bank": _finite(np.degrees(last["bank"].values)),
+            "bank_command": _finite(np.degrees(last["bank_command"].values)),
+            "turn_rate": _finite(last["turn_rate"].values),
+            "turn_rate_desired": _finite(last["turn_rate_desired"].values),
+            "airspeed": _finite(last["airspeed"].values),
+            "altitude": _finite(last["altitude"].values),
+            "data_age": _finite(last["data_age"].values), "state": state.tolist(),
+            "packets_lost": [int(v) for v in last["packets_lost"].values],
+            "center_error": _finite(e), "center_error_percent": _finite(100 * e / radius),
+            "wx1": _finite(x + scale * w.real), "wy1": _finite(y + scale * w.imag),
+            "fx1": _finite(x + scale * f.real), "fy1": _finite(y + scale * f.imag)})
+
     def _render_series(self) -> None:
         size = len(self._history["t"])
         keep = (np.arange(size) if size <= MAX_HISTORY
@@ -208,7 +347,7 @@ class LiveFeed:
         doc = {}
         for col, values in self._history.items():
             v = np.asarray(values)[keep]
-            if col in ("center_spread", "radius_error", "splay_error"):
+            if col in ("center_spread", "radius_error", "splay_error", "center_error"):
                 v = np.maximum(v, 1e-12)  # drawn on a log axis
             doc[col] = _finite(v)
         self._payloads["series"] = _json(doc)
@@ -224,16 +363,69 @@ class LiveFeed:
             "runs": [self.n_runs], "lyapunov": [self.lyapunov_name]})
 
 
-def scenario_page(cfg: Any) -> bytes:
-    """The live page of a scenario run (:func:`flowfleet.plotting.viewer.live_page`)."""
+def scenario_page(cfg: Any, t_final: float | None = None) -> bytes:
+    """The live page of a scenario run (:func:`flowfleet.plotting.viewer.live_page`);
+    ``t_final`` overrides the scenario's (``flowfleet fly --t-final``)."""
     from .plotting.viewer.live_page import live_page
 
     law = cfg.control.law
     key = _LAW_LYAPUNOV.get(law, "") + ("_hat" if cfg.estimation is not None else "")
     center = cfg.control.center if cfg.control.center is not None else 0j
+    aircraft, bank_max, wind = 0, None, "autopilot"
+    if getattr(cfg, "loop", None) is not None:  # ch. 7: the aircraft panels too
+        aircraft = min(cfg.fleet.n_vehicles, LIVE_AIRCRAFT)
+        bank_max = math.degrees(cfg.groundstation.loop.bank_max)
+        wind = cfg.groundstation.loop.wind
     return live_page(cfg.title or cfg.name, cfg.name, law,
                      law in ("timesplay", "prescribed_timesplay"), key,
-                     cfg.simulation.t_final, 1.0 / abs(cfg.control.omega0), center)
+                     cfg.simulation.t_final if t_final is None else float(t_final),
+                     1.0 / abs(cfg.control.omega0), center, aircraft=aircraft,
+                     bank_max_deg=bank_max, wind_source=wind)
+
+
+def serve_live(feed: LiveFeed, page: bytes, work: Callable[[], Any], *,
+               host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+               linger: float | None = None, done: Callable[[Any], None] | None = None) -> Any:
+    """Serve the live page of ``feed`` while ``work()`` runs (the run); return its result.
+
+    The port is bound before ``work`` starts, so a port in use is refused (exit 2) before
+    any work. The page's address is printed first; a host other than the loopback address
+    is warned about. When ``work`` ends the feed shows how (finished, or stopped with the
+    reason, which is raised on); ``done(result)`` reports the result, and the page is
+    served on for ``linger`` seconds (None: until Ctrl-C, which then only stops serving).
+
+    Raises
+    ------
+    ConfigError
+        For a negative ``linger``, a port in use or an address that cannot be served.
+    """
+    if linger is not None and not linger >= 0:
+        raise ConfigError("--live-linger", f"must be >= 0 seconds, got {linger}")
+    with LiveServer(feed, page, host=host, port=port) as server:
+        if host not in LOOPBACK:
+            print(f"flowfleet: warning: the live page is served on {host}, visible to other "
+                  "machines on that network", file=sys.stderr)
+        print(f"live page: {server.url}", flush=True)
+        try:
+            result = work()
+        except FlowfleetError as exc:
+            feed.finish("stopped", str(exc))
+            raise
+        except BaseException:
+            feed.finish("stopped", "interrupted")
+            raise
+        feed.finish("finished", "the result is published; the live page shows its end")
+        if done is not None:
+            done(result)
+        try:  # the result is published: Ctrl-C now only stops serving
+            if linger is None:
+                print(f"live page still at {server.url}; Ctrl-C to stop serving", flush=True)
+                while True:
+                    time.sleep(0.5)
+            time.sleep(linger)
+        except KeyboardInterrupt:
+            pass
+    return result
 
 
 def _json(doc: dict) -> bytes:

@@ -483,7 +483,8 @@ def _steps(interval: float, dt: float, name: str) -> int:
 
 def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
              dt: float, sample_dt: float, flow: Flow,
-             progress: Callable[[float], None] | None = None) -> LoopRecord:
+             progress: Callable[[float], None] | None = None,
+             on_sample: Callable[[LoopRecord], None] | None = None) -> LoopRecord:
     """Fly the plant under the ground station through the link from 0 to ``t_final``.
 
     Parameters
@@ -500,6 +501,10 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
         The true wind, recorded at each vehicle.
     progress : callable, optional
         Called with the simulated time.
+    on_sample : callable, optional
+        Called after each recorded sample with a :class:`LoopRecord` of the samples so far
+        (``time`` holds them; rows ``:len(time)`` of the other arrays, which are views of
+        the loop's own, no copy), e.g. by the live page (:mod:`flowfleet.live`).
 
     Returns
     -------
@@ -575,6 +580,11 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
             psi[i] = ctrl.time_phase(t, e.reshape(shp)).reshape(-1)
         times[i] = t
         i += 1
+        if on_sample is not None:  # the samples so far: rows :i (views, no copy)
+            on_sample(LoopRecord(times[:i], {**values, **{f"count_{c}": v for c, v in
+                                                          counters.items()}}, lyap, psi, k,
+                                 _time.perf_counter() - start, link.counters,
+                                 station.counters, station.pid.stamp_fallbacks))
         if progress is not None:
             progress(t)
     wall = _time.perf_counter() - start

@@ -47,12 +47,14 @@ def run(cfg: ScenarioConfig, *, progress: bool = False,
     """Simulate a validated scenario in memory (no files).
 
     ``on_sample`` is passed to :func:`~flowfleet.simulation.simulate` (called with the
-    trajectory so far after each recorded sample, e.g. by the live page).
+    trajectory so far after each recorded sample, e.g. by the live page); for a
+    ground-station scenario to :func:`~flowfleet.groundstation.run_groundstation` (called
+    with a :class:`~flowfleet.live.LoopSamples`).
     """
     if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
         from .groundstation import run_groundstation
 
-        ds = run_groundstation(cfg, progress=progress)
+        ds = run_groundstation(cfg, progress=progress, on_sample=on_sample)
         return RunResult(ds, compute_metrics(ds))
     model, r0, th0, settings, verdict = build_simulation(cfg)
     bar = None

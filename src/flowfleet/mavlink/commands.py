@@ -61,14 +61,44 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     status = None
     if not args.quiet and args.status != "off":
         status = StatusTable(sys.stdout, in_place=None if args.status == "auto" else True)
+    if args.live:
+        return _fly_live(cfg, settings, args, status)
     result = fly(cfg, settings, args.out, force=args.force, figures=not args.no_figures,
                  t_final=args.t_final, status=status, quiet=args.quiet,
                  keys=not args.no_keys)
+    _print_flight(result)
+    return 0
+
+
+def _print_flight(result: Any) -> None:
     m = result.metrics
     if "summary" in m:
         print(m["summary"])
     for path in result.files:
         print(f"  wrote {path}")
+
+
+def _fly_live(cfg: Any, settings: Any, args: argparse.Namespace, status: Any) -> int:
+    """``fly --live``: the read-only live page (loopback unless --live-host) while flying."""
+    from pathlib import Path
+
+    from ..live import LiveFeed, scenario_page, serve_live
+    from ..runner import check_output_dir
+    from .flight import fly
+
+    check_output_dir(Path(args.out), args.force)       # refused before anything is served
+    t_final = args.t_final
+    if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
+        raise ConfigError("--t-final", f"must be > 0 s, got {t_final}")
+    feed = LiveFeed.for_scenario(cfg)
+    if t_final is not None:
+        feed.t_final = float(t_final)
+    serve_live(feed, scenario_page(cfg, t_final),
+               lambda: fly(cfg, settings, args.out, force=args.force,
+                           figures=not args.no_figures, t_final=t_final, status=status,
+                           quiet=args.quiet, keys=not args.no_keys, on_sample=feed),
+               host=args.live_host, port=args.live_port, linger=args.live_linger,
+               done=_print_flight)
     return 0
 
 
@@ -202,6 +232,15 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--no-keys", action="store_true", help="do not read the q (abort) key")
     s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     s.add_argument("--quiet", action="store_true", help="no table, no event lines")
+    s.add_argument("--live", action="store_true",
+                   help="serve a read-only page that updates while the aircraft fly (it "
+                        "cannot command them)")
+    s.add_argument("--live-host", default="127.0.0.1",
+                   help="address the live page is served on (default: loopback 127.0.0.1)")
+    s.add_argument("--live-port", type=int, default=8765,
+                   help="port of the live page (default 8765; 0 picks a free one)")
+    s.add_argument("--live-linger", type=float, default=None, metavar="SECONDS",
+                   help="keep serving this long after the flight (default: until Ctrl-C)")
     s.set_defaults(func=_cmd_fly)
 
     s = sub.add_parser("vehicle", help="a simulated aircraft (JSBSim or particle) behind a "

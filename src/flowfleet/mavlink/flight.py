@@ -90,9 +90,11 @@ def _origin(cfg: ScenarioConfig, settings: FlySettings) -> tuple[float, float, f
 
 
 def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | None = None,
-               status: Any = None, quiet: bool = False, keys: bool = True) -> RunResult:
+               status: Any = None, quiet: bool = False, keys: bool = True,
+               on_sample: Any = None) -> RunResult:
     """Fly the scenario on the MAVLink vehicles and return its result (writes no files
-    but the tlog at ``tlog_path``).
+    but the tlog at ``tlog_path``). ``on_sample`` is handed a
+    :class:`~flowfleet.live.LoopSamples` after each recorded sample (the live page).
 
     Raises
     ------
@@ -103,6 +105,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
         After an operator abort, once every vehicle has been handed back.
     """
     from ..groundstation import _dataset, build_groundstation
+    from ..live import loop_hook
     from ..loop import run_loop
     from ..metrics import compute_metrics
     from .plant import MavlinkLink, MavlinkPlant
@@ -152,7 +155,8 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
             try:
                 rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                                sample_dt=sim.sample_dt if sim.sample_dt is not None
-                               else sim.dt, flow=run.flow)
+                               else sim.dt, flow=run.flow,
+                               on_sample=loop_hook(on_sample, cfg, run))
             except KeyboardInterrupt:
                 left = plant.hand_back(reason="operator abort")
                 _warn_left(left, event)
@@ -203,7 +207,7 @@ def _warn_left(left: list[int], event: Any) -> None:
 
 def fly(cfg: ScenarioConfig, settings: FlySettings, out: str | Path, *, force: bool = False,
         figures: bool = True, t_final: float | None = None, status: Any = None,
-        quiet: bool = False, keys: bool = True) -> RunResult:
+        quiet: bool = False, keys: bool = True, on_sample: Any = None) -> RunResult:
     """Fly ``cfg`` on MAVLink aircraft and publish result.nc, metrics.json, figures and
     flight.tlog in ``out`` (see the module docstring).
 
@@ -221,6 +225,9 @@ def fly(cfg: ScenarioConfig, settings: FlySettings, out: str | Path, *, force: b
         The terminal table (``None``: events are printed to stderr unless ``quiet``).
     keys : bool
         Abort with ``q`` typed on the terminal.
+    on_sample : callable, optional
+        Handed a :class:`~flowfleet.live.LoopSamples` after each recorded sample (e.g. a
+        :class:`~flowfleet.live.LiveFeed`, ``flowfleet fly --live``).
 
     Returns
     -------
@@ -240,7 +247,7 @@ def fly(cfg: ScenarioConfig, settings: FlySettings, out: str | Path, *, force: b
     try:
         return run_scenario(cfg, out_path, force=force, figures=figures,
                             runner=lambda c: fly_result(c, settings, tlog_path, status,
-                                                        quiet, keys))
+                                                        quiet, keys, on_sample))
     except BaseException:
         if tlog_path.exists() and tlog_path.stat().st_size > 0:
             kept = _keep(tlog_path, out_path)
