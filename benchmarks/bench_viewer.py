@@ -2,17 +2,19 @@
 
 Printed beside the targets:
 
-* page file size at N = 10, 1 000 and 100 000 vehicles (101 samples) and of fig6.5
-  (ch. 6: both plane views, 515 samples): <= 4 MB each, with what the page draws (at most
-  200 vehicles, stated on it);
+* page file size at N = 10, 1 000 and 100 000 vehicles (101 samples), of fig6.5
+  (ch. 6: both plane views, 515 samples) and of hil7.12 (ch. 7 on the JSBSim plant: the
+  aircraft, their bank and wind, the link's events, 1 201 samples): <= 4 MB each, with what
+  the page draws (at most 200 vehicles, stated on it);
 * time to build and write the page, for reference (no target);
 * in headless Chromium (when installed): milliseconds from moving the slider by one frame
   until the page has painted that frame (the animation frame after its data changed),
   median over frames: <= 50 ms (20 frames/s) at every N -- the page stays responsive at
   100 000 vehicles;
-* the live page's cost on a run: wall time of fig3.2 (1 001 samples) with the live feed
-  polled as the page does (all documents every 0.5 s) over the same run without it,
-  alternated, median of repeats: <= 1.10.
+* the live page's cost on a run: wall time of fig3.2 (1 001 samples) and of the
+  ground-station run hil7.12 (particle plant, 1 201 samples, through the loop's
+  ``on_sample`` hook) with the live feed polled as the page does (all documents every
+  0.5 s) over the same run without it, alternated, median of repeats: <= 1.10.
 
 Run: ``python benchmarks/bench_viewer.py [--quick]``. Wall-clock; run it on an idle machine.
 """
@@ -118,6 +120,8 @@ def pages(sizes: list[int], frames: int, folder: Path) -> None:
     results = [(f"N = {n:,}", f"view-{n}", lambda n=n: fleet(n)) for n in sizes]
     results.append(("fig6.5 (ch. 6, two plane views)", "view-fig6.5",
                     lambda: run(load_scenario("fig6.5")).dataset))
+    results.append(("hil7.12 (ch. 7, JSBSim plant)", "view-hil7.12",
+                    lambda: run(load_scenario("hil7.12")).dataset))
     try:
         for label, stem, make in results:
             ds = make()
@@ -141,8 +145,10 @@ def pages(sizes: list[int], frames: int, folder: Path) -> None:
         print("  (no headless Chromium: frame times not measured)")
 
 
-def live_ratio(repeats: int) -> None:
-    cfg = load_scenario("fig3.2")
+def live_ratio(repeats: int, name: str = "fig3.2") -> None:
+    cfg = load_scenario(name)
+    if cfg.loop is not None:  # the loop's cost, not JSBSim's
+        cfg = cfg.with_value("aircraft.plant", "particle")
 
     def plain() -> float:
         start = time.perf_counter()
@@ -175,7 +181,7 @@ def live_ratio(repeats: int) -> None:
         b = live()
         ratios.append(b / a)
     ratio = statistics.median(ratios)
-    print("live page: fig3.2 run with the live feed polled every 0.5 s / without")
+    print(f"live page: {name} run with the live feed polled every 0.5 s / without")
     _row(f"wall-time ratio (median of {repeats}, alternated)", f"{ratio:.3f}",
          f"<= {LIVE_TARGET:.2f}", _ok(ratio <= LIVE_TARGET))
 
@@ -188,6 +194,7 @@ def main() -> None:
         sizes = [10, 100_000] if args.quick else [10, 1_000, 100_000]
         pages(sizes, 20 if args.quick else 60, Path(tmp))
     live_ratio(3 if args.quick else 7)
+    live_ratio(3 if args.quick else 7, "hil7.12")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Redraw the viewer screenshots under docs/figures/ (README, docs/viewer.md).
 
-Runs four bundled scenarios in full, writes their pages, opens each in headless
-Chromium at a chosen time (fig6.5 with the plane toggle on the inertial frame) and saves
-the top of the page as a small PNG.
+Runs five bundled scenarios in full (hil7.12 on its default JSBSim plant), writes their
+pages, opens each in headless Chromium at a chosen time (fig6.5 with the plane toggle on
+the inertial frame) and saves the top of the page as a small PNG.
 Run: ``python docs/make_viewer_screenshots.py [SCENARIO ...]`` (all by default; needs
 chromium and chromium-driver).
 """
@@ -27,7 +27,7 @@ FIGURES = Path(__file__).resolve().parent / "figures"
 #: scenario, fraction of the run at which the slider is set, height of the crop (px), plane
 #: view shown (index on the plane toggle; 0 = the main plane)
 SHOTS = (("fig3.2", 0.12, 1180, 0), ("fig4.3", 0.05, 1180, 0), ("fig5.6", 0.5, 1530, 0),
-         ("fig6.5", 0.5, 985, 1))
+         ("fig6.5", 0.5, 985, 1), ("hil7.12", 0.25, 1281, 0))
 WIDTH = 1100
 
 
