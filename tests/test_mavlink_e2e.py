@@ -42,7 +42,9 @@ def _stop(procs):
 
 
 def test_fly_hil79_on_two_vehicle_processes_matches_the_in_process_run(tmp_path):
-    t_final = 120.0
+    # long enough for the convergence verdict's window (one orbit, 67 s) after the
+    # formation enters its tolerance at about 55 s
+    t_final = 200.0
     p1, p2 = free_udp_port(), free_udp_port()
     procs = [_vehicle(p1, 1, 0, "--speedup", "10", "--start-on-command"),
              _vehicle(p2, 2, 1, "--speedup", "10", "--start-on-command")]

@@ -1037,7 +1037,7 @@ def test_the_loop_hands_each_sample_to_on_sample():
 
     ds = run_groundstation(cfg, on_sample=hook)
     assert seen == list(range(1, ds.sizes["time"] + 1))
-    whole = xr.concat([parts[5], parts[11]], dim="time")
+    whole = xr.concat([parts[5], parts[11]], dim="time", data_vars="all")
     head = ds.isel(time=slice(0, 11))
     for name in ("x", "bank", "bank_command", "packets_lost", "stale", "center_x",
                  "wind_estimate_y", "lyapunov_V", "psi"):

@@ -27,18 +27,26 @@ from .aircraft.bank import check_bank_feasible, turn_rate_from_bank
 from .build import build_controller, initial_conditions
 from .config import ScenarioConfig
 from .control import TimeSplayController, splay_gains
-from .errors import ConfigError, FeasibilityError
+from .divergence import LoopGuard
+from .errors import ConfigError, DivergenceError, FeasibilityError
 from .flows import Flow, UniformFlow
 from .graphs import coupling_from_config
 from .gsconfig import GroundStationConfig
 from .link import TelemetryLink
-from .loop import GroundStation, LoopRecord, loop_attrs, run_loop, wind_parameters
+from .loop import (
+    OBSERVER_SUBSTEP,
+    GroundStation,
+    LoopRecord,
+    loop_attrs,
+    run_loop,
+    wind_parameters,
+)
 from .plants.base import GRAVITY, Plant
 from .plants.particle import ParticleAircraft, ParticlePlant
 from .schema.control import graph_spec
 
-__all__ = ["GroundStationRun", "build_groundstation", "build_plant", "run_groundstation",
-           "run_bank_sweep"]
+__all__ = ["GroundStationRun", "build_groundstation", "build_plant", "prepare_groundstation",
+           "run_groundstation", "run_bank_sweep", "loop_guard"]
 
 
 @dataclass
@@ -51,6 +59,7 @@ class GroundStationRun:
     flow: Flow
     verdict: str
     airspeeds: NDArray[np.float64]     # (N,)
+    guard: LoopGuard | None = None
 
 
 def _gs(cfg: ScenarioConfig) -> GroundStationConfig:
@@ -252,7 +261,47 @@ def build_groundstation(cfg: ScenarioConfig,
                              RunStreams(run_seeds(cfg.fleet.seed, runs, LINK), n),
                              vehicles_per_run=n)
     station = GroundStation(controller, gs.loop, runs, n, flow, np.tile(airspeeds, runs))
-    return GroundStationRun(plant, link, station, flow, verdict, airspeeds)
+    guard = loop_guard(cfg, r0, gs)
+    return GroundStationRun(plant, link, station, flow, verdict, airspeeds, guard)
+
+
+def loop_guard(cfg: ScenarioConfig, r0: NDArray, gs: GroundStationConfig | None = None
+               ) -> LoopGuard:
+    """The divergence guard of a ground-station run, with the likely causes it can name.
+
+    The box is ``simulation.runaway_factor`` formation scales about each run's start; the
+    hints quote the RK4 stability limit (:mod:`flowfleet.stability`) of the per-vehicle
+    observer (4.3)/(4.17), integrated between packets in substeps of up to
+    :data:`~flowfleet.loop.OBSERVER_SUBSTEP` s, when its gains pass it.
+    """
+    from .stability import observer_step_limit
+
+    gs = _gs(cfg) if gs is None else gs
+    c = cfg.control
+    hints = {
+        "runaway": "Likely cause: the loop no longer steers it (stale data with loop.on_stale "
+                   "= \"level\" and no loiter hand-off, loop.loiter_after = inf, or commands "
+                   "lost), or a law the aircraft cannot follow at this bank limit.",
+        "command": "Likely cause: a wind, position or speed the law cannot use (check the "
+                   "telemetry the plant reports) or gains that make (2.11) or (7.7) overflow.",
+    }
+    obs = gs.loop.observer
+    if gs.loop.wind == "observer" and obs is not None:
+        limit, eig = observer_step_limit(obs.K1, obs.K2, obs.Omega)
+        text = ", ".join(f"{complex(e).real:.4g}{complex(e).imag:+.4g}i" for e in eig)
+        if math.isfinite(limit) and limit < OBSERVER_SUBSTEP:
+            hints["observer"] = (
+                f"Likely cause: observer error dynamics (4.3) with K1 = {obs.K1:.4g}, K2 = "
+                f"{obs.K2:.4g} (eigenvalues {text}) are integrated stably by RK4 only for "
+                f"steps <= {limit:.4g} s, and the ground station integrates them between "
+                f"packets in steps of up to {OBSERVER_SUBSTEP:g} s: use gentler gains "
+                "(loop.observer.K2).")
+        else:
+            hints["observer"] = (f"The observer's RK4 limit holds (steps <= {limit:.4g} s, "
+                                 f"eigenvalues {text}); check the packets it is fed.")
+    return LoopGuard(np.asarray(r0).reshape(-1), cfg.fleet.n_vehicles, 1.0 / abs(c.omega0),
+                     center=c.center, runaway_factor=cfg.simulation.runaway_factor,
+                     hints=hints)
 
 
 def _var(data, dims, units: str, long_name: str) -> xr.Variable:
@@ -301,7 +350,9 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
                       lyapunov=rec.lyapunov,
                       psi=None if rec.psi is None else rec.psi.reshape(shp),
                       flow=cube("flow"), wall_time_s=rec.wall_time_s, n_steps=rec.n_steps,
-                      rhs_evaluations=rec.n_steps)
+                      rhs_evaluations=rec.n_steps,
+                      peak_turn_rate=(None if rec.peak_turn_rate is None else
+                                      rec.peak_turn_rate.reshape(runs, n).max(axis=1)))
     ds = to_dataset(traj, cfg, run.verdict)
     tv = ("time", "run", "vehicle")
     gamma, speed = cube("gamma"), cube("speed")
@@ -338,16 +389,41 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
     return ds
 
 
+def prepare_groundstation(cfg: ScenarioConfig) -> GroundStationRun | None:
+    """Every check of a ground-station scenario that comes before any work (exit 2).
+
+    Returns the built :class:`GroundStationRun` (its plant open: fly it with
+    :func:`run_groundstation` or close it), or None for a bank sweep, whose checks need
+    no plant.
+    """
+    gs = _gs(cfg)
+    if gs.experiment == "bank_sweep":
+        _check_bank_sweep(cfg, gs)
+        return None
+    return build_groundstation(cfg)
+
+
 def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
+                      prepared: GroundStationRun | None = None,
                       on_sample: Callable[[Any], None] | None = None) -> xr.Dataset:
     """Fly a ground-station scenario (or its bank sweep) and return the result Dataset.
 
-    ``on_sample`` is called after each recorded sample of the loop with a
-    :class:`flowfleet.live.LoopSamples` of the samples so far (e.g. the live page)."""
+    ``prepared`` is the output of :func:`prepare_groundstation` when the caller built it
+    already (its plant is closed here, whatever happens). ``on_sample`` is called after
+    each recorded sample of the loop with a :class:`flowfleet.live.LoopSamples` of the
+    samples so far (e.g. the live page).
+
+    Raises
+    ------
+    DivergenceError
+        A non-finite state, estimate or command, or an aircraft that ran away (exit 4).
+    FlowSpeedError, VehicleLostError
+        A wind as fast as an aircraft (exit 3), a lost aircraft (exit 5).
+    """
     gs = _gs(cfg)
     if gs.experiment == "bank_sweep":
         return run_bank_sweep(cfg, progress)
-    run = build_groundstation(cfg)
+    run = build_groundstation(cfg) if prepared is None else prepared
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
     from .live import loop_hook
@@ -355,7 +431,7 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     try:
         rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                        sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
-                       flow=run.flow, progress=callback,
+                       flow=run.flow, progress=callback, guard=run.guard,
                        on_sample=loop_hook(on_sample, cfg, run))
     finally:
         _close(run.plant)
@@ -390,22 +466,10 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
 
     gs = _gs(cfg)
     n = cfg.fleet.n_vehicles
-    banks = np.linspace(gs.sweep_banks[0], gs.sweep_banks[1], n)
+    banks = _check_bank_sweep(cfg, gs)
     sim = cfg.simulation
     steps = max(1, round(sim.t_final / sim.dt))
     every = max(1, round((sim.sample_dt if sim.sample_dt is not None else sim.dt) / sim.dt))
-    airspeeds = np.asarray(gs.aircraft.airspeeds)
-    for w in gs.sweep_winds:
-        if abs(w) >= np.min(airspeeds):
-            raise ConfigError("loop.sweep_winds", f"wind {abs(w):g} m/s is not below the "
-                                                  f"slowest airspeed {np.min(airspeeds):g} "
-                                                  "m/s (2.4)")
-    limit = gs.aircraft.bank_limit
-    if limit is not None and np.any(np.abs(banks) > limit):
-        raise ConfigError("loop.sweep_banks", f"banks up to "
-                                              f"{math.degrees(np.max(np.abs(banks))):g} deg "
-                                              "exceed the aircraft's bank limit "
-                                              f"{math.degrees(limit):g} deg (aircraft.bank_max)")
     series: dict[str, list[NDArray]] = {k: [] for k in ("x", "y", "theta", "gamma", "bank",
                                                         "turn_rate", "airspeed", "altitude")}
     start = time.perf_counter()
@@ -431,6 +495,7 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
                         rows["theta"].append(np.angle(tel.ground_speed * np.exp(1j * gamma) - w))
                     for key in ("bank", "turn_rate", "airspeed", "altitude"):
                         rows[key].append(np.asarray(getattr(tel, key), dtype=float))
+                    _sweep_finite(k * sim.dt, w, rows)
         finally:
             _close(plant)
         for key in series:
@@ -463,6 +528,36 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
     coords = {"time": ("time", time_axis, {"units": "s", "long_name": "time"}),
               "run": ("run", np.arange(winds.size)), "vehicle": ("vehicle", np.arange(n))}
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _check_bank_sweep(cfg: ScenarioConfig, gs: GroundStationConfig) -> NDArray:
+    """The bank sweep's conditions (exit 2 before any work); returns its banks (rad)."""
+    n = cfg.fleet.n_vehicles
+    banks = np.linspace(gs.sweep_banks[0], gs.sweep_banks[1], n)
+    airspeeds = np.asarray(gs.aircraft.airspeeds)
+    for w in gs.sweep_winds:
+        if abs(w) >= np.min(airspeeds):
+            raise ConfigError("loop.sweep_winds", f"wind {abs(w):g} m/s is not below the "
+                                                  f"slowest airspeed {np.min(airspeeds):g} "
+                                                  "m/s (2.4)")
+    limit = gs.aircraft.bank_limit
+    if limit is not None and np.any(np.abs(banks) > limit):
+        raise ConfigError("loop.sweep_banks", f"banks up to "
+                                              f"{math.degrees(np.max(np.abs(banks))):g} deg "
+                                              "exceed the aircraft's bank limit "
+                                              f"{math.degrees(limit):g} deg (aircraft.bank_max)")
+    return banks
+
+
+def _sweep_finite(t: float, wind: complex, rows: dict[str, list[NDArray]]) -> None:
+    """The newest sample of a bank sweep is finite; else DivergenceError (exit 4)."""
+    for key, values in rows.items():
+        bad = ~np.isfinite(values[-1])
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise DivergenceError(f"the bank sweep diverged at t = {t:.6g} s in the "
+                                  f"{abs(wind):g} m/s wind, aircraft {k}: {key} became "
+                                  "non-finite. Nothing was published.")
 
 
 def _sweep_attrs(cfg: ScenarioConfig, gs: GroundStationConfig, winds: NDArray, wall: float,

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError, FlowSpeedError
+from ..errors import ConfigError, DivergenceError, FlowSpeedError
 from ..flows import Flow, UniformFlow
 from ..kinematics import flow_relative_turn_rate
 from ..streams import RunStreams, as_streams
@@ -266,6 +266,55 @@ class ParticlePlant:
         for _ in range(steps):
             self._step(h)
         self._report = None
+        self._check_state(h)
+
+    def _check_state(self, h: float) -> None:
+        """Raise :class:`DivergenceError` when a state is not finite or the bank left
+        (-90, 90) deg, where (7.6) has no meaning; names the aircraft and the likely cause.
+
+        One sum per state (a NaN or an overflow makes it non-finite) and one maximum.
+        """
+        total = complex(np.sum(self.r)) + complex(np.sum(self.wind_estimate))
+        worst_bank = float(np.max(np.abs(self.phi))) if self.phi.size else 0.0
+        if (math.isfinite(total.real) and math.isfinite(total.imag)
+                and worst_bank < 0.5 * math.pi):
+            return
+        states = {"position r": ~np.isfinite(self.r),
+                  "wind estimate": ~np.isfinite(self.wind_estimate),
+                  "heading theta": ~np.isfinite(self.theta),
+                  "bank phi": ~(np.abs(self.phi) < 0.5 * math.pi)}
+        found = next(((k, v) for k, v in states.items() if v.any()), None)
+        if found is None:  # finite entries whose sum overflows
+            name, k = "position r", int(np.argmax(np.abs(self.r)))
+            what = "grew beyond the floating-point range"
+        else:
+            name, k = found[0], int(np.argmax(found[1]))
+            what = ("left (-90, 90) deg, where the coordinated turn (7.6) has no meaning"
+                    if name == "bank phi" and np.isfinite(self.phi[k]) else "became non-finite")
+        detail = f"{name} {what}." + self._stiffness(h)
+        err = DivergenceError(f"aircraft {k} at t = {self.t:.6g} s: {detail}")
+        err.aircraft, err.time, err.detail = k, self.t, detail  # for the loop's message
+        raise err
+
+    def _stiffness(self, h: float) -> str:
+        """The RK4 limits of the plant's first-order responses that the step h passes."""
+        from ..stability import RK4_REAL_AXIS_LIMIT
+
+        a = self.aircraft
+        out = []
+        for name, key, tau in (("bank response", "aircraft.bank_time_constant",
+                                float(np.min(a.bank_time_constant))),
+                               ("wind estimate", "aircraft.wind_filter_time",
+                                float(np.min(a.wind_time_constant)))):
+            limit = RK4_REAL_AXIS_LIMIT * tau
+            if h > limit:
+                out.append(f" Likely cause: the first-order {name} ({key} = {tau:g} s, "
+                           f"eigenvalue -1/{tau:g} 1/s) is integrated stably by RK4 only "
+                           f"for steps <= 2.785 x {tau:g} = {limit:.4g} s, and the plant "
+                           f"steps {h:.4g} s: use simulation.dt <= {0.9 * limit:.2g} or a "
+                           f"longer {key}.")
+        return "".join(out) if out else (" Try a smaller simulation.dt to see whether the "
+                                         "blow-up is numerical.")
 
     # ------------------------------------------------------------------ model
 
@@ -335,6 +384,8 @@ class ParticlePlant:
             speed = np.broadcast_to(np.abs(f), va_now.shape)
             if not np.all(speed < va_now):
                 k = int(np.argmax(np.where(np.isfinite(speed), speed - va_now, np.inf)))
+                if not (np.isfinite(speed[k]) and np.isfinite(self.r[k])):
+                    self._check_state(h)  # a diverged state, not a fast wind
                 raise FlowSpeedError(
                     f"aircraft {k}: moderate-flow assumption |f| < v0 (2.4) violated at t = "
                     f"{t:.6g} s at ({self.r[k].real:.6g}, {self.r[k].imag:.6g}) m: wind "

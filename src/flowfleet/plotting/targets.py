@@ -206,9 +206,11 @@ def plot_target_frame(ds: xr.Dataset, time: float | None = None, window: float |
                         label=f"circle R = {radius:.4g} about c0"))
     ax.plot(0.0, 0.0, "k*", ms=13, zorder=6, label="target (origin of frame B)")
     if arrows:
+        from ..targets.metrics import frame_flow
+
         f = complex(float(_values(sub, "flow_x")[i].mean()),
                     float(_values(sub, "flow_y")[i].mean()))
-        v_o = complex(float(sub["target_vx"].values[i]), float(sub["target_vy"].values[i]))
+        speeds = frame_flow(ds, float(t[i]), run)  # the numbers metrics.json holds
         if abs(f) > 0:
             g = np.linspace(bounds[0], bounds[1], 9)[1:-1]
             gx, gy = np.meshgrid(g, np.linspace(bounds[2], bounds[3], 9)[1:-1])
@@ -216,7 +218,8 @@ def plot_target_frame(ds: xr.Dataset, time: float | None = None, window: float |
             ax.quiver(gx, gy, np.full(gx.shape, f.real), np.full(gx.shape, f.imag),
                       angles="xy", scale_units="xy", scale=abs(f) / length, color="tab:blue",
                       alpha=0.35, width=0.004, zorder=0,
-                      label=f"equivalent flow f' (|f'| = {abs(f):.3g}, |v_O| = {abs(v_o):.3g})")
+                      label=f"equivalent flow f' (|f'| = {speeds['equivalent_flow_speed']:.3g}, "
+                            f"|v_O| = {speeds['target_speed']:.3g})")
     unit = _unit_label(ds)
     ax.set_xlabel(f"east, relative to the target {unit}")
     ax.set_ylabel(f"north, relative to the target {unit}")
@@ -246,20 +249,22 @@ def plot_track_fixes(ds: xr.Dataset, ax: Axes | None = None) -> Figure | Axes:
     ax.add_collection(lc)
     owner = ax.figure if fig is None else fig
     owner.colorbar(lc, ax=ax, label="segment speed [m/s]")
-    ax.plot(px, py, "k.", ms=3, label=f"{px.size} fixes kept")
+    from ..targets.metrics import track_summary
+
+    fixes = track_summary(ds)  # the numbers of metrics.json's target.track
+    ax.plot(px, py, "k.", ms=3, label=f"{fixes['fixes_kept']} fixes kept")
     ax.plot(px[0], py[0], "ko", mfc="w", ms=7, label="first fix (origin)")
-    if "fix_kept" in ds and int(np.sum(ds["fix_kept"].values == 0)):
-        ax.plot([], [], "rx", label=f"{int(np.sum(ds['fix_kept'].values == 0))} fixes dropped "
-                                    "(speed bound)")
+    if fixes.get("fixes_dropped"):
+        ax.plot([], [], "rx", label=f"{fixes['fixes_dropped']} fixes dropped (speed bound)")
     _square(ax, px, py)
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.grid(True, lw=0.3, alpha=0.5)
     _legend(ax, loc="best")
     where = ""
-    if "fix_lat" in ds:
-        where = (f", first fix {float(ds['fix_lat'].values[0]):.5f}°N "
-                 f"{float(ds['fix_lon'].values[0]):.5f}°E")
+    origin = fixes.get("first_fix_deg")
+    if origin is not None:
+        where = f", first fix {origin['lat']:.5f}°N {origin['lon']:.5f}°E"
     ax.set_title(_title(ds, f"GPS fixes of the target{where}", 0), fontsize=9)
     return _out(fig, ax)
 
@@ -427,15 +432,14 @@ def target_figure_jobs(ds: xr.Dataset, run: int = 0) -> list[tuple[str, Any]]:
     run (Fig. 6.5(c)); ``target_metrics.png``; ``track_fixes.png`` for a track target.
     """
     jobs: list[tuple[str, Any]] = [("target_inertial.png", lambda: plot_inertial_frame(ds, run))]
-    times = np.atleast_1d(np.asarray(ds.attrs.get("target_frame_times", []), dtype=float))
-    t_end = float(ds["time"].values[-1])
-    times = [float(v) for v in times if v <= t_end + 1e-9]
-    if times:
-        for v in times:
+    from ..targets.metrics import frame_times
+
+    for v in frame_times(ds):
+        if v is None:
+            jobs.append(("target_frame.png", lambda: plot_target_frame(ds, run=run)))
+        else:
             jobs.append((f"target_frame_t{v:g}.png",
                          lambda v=v: plot_target_frame(ds, time=v, run=run)))
-    else:
-        jobs.append(("target_frame.png", lambda: plot_target_frame(ds, run=run)))
     jobs.append(("target_metrics.png", lambda: plot_target_metrics(ds, run)))
     if "fix_x" in ds:
         jobs.append(("track_fixes.png", lambda: plot_track_fixes(ds)))

@@ -49,6 +49,7 @@ __all__ = [
     "Direction",
     "Informed",
     "TurnRateBound",
+    "PositiveOrInf",
 ]
 
 #: Error type of a refused condition; its context holds ``problems``: (field, message) pairs
@@ -255,6 +256,14 @@ def _turn_rate_bound(value: Any) -> Any:
                                                    "no bound), got nan")
     return value
 
+
+#: JSON Schema of a number > 0 that may be the word "inf".
+_POSITIVE_OR_INF_SCHEMA = {"oneOf": [{"type": "number", "exclusiveMinimum": 0},
+                                     {"enum": ["inf", "infinity"]}]}
+
+#: A number > 0, or inf (or "inf") to switch off what it bounds.
+PositiveOrInf = Annotated[float, Field(gt=0), BeforeValidator(_turn_rate_bound),
+                          WithJsonSchema(dict(_POSITIVE_OR_INF_SCHEMA))]
 
 #: A turn-rate bound u_max > 0 of (2.2); inf (or "inf") for none.
 TurnRateBound = Annotated[float, Field(gt=0), BeforeValidator(_turn_rate_bound),

@@ -6,9 +6,21 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from ..divergence import DEFAULT_RUNAWAY_FACTOR
 from ..simulation import SimulationSettings
 from . import conditions
-from .base import Count, Index, Point, Positive, Real, Table, TurnRateBound, refuse_all, tagged
+from .base import (
+    Count,
+    Index,
+    Point,
+    Positive,
+    PositiveOrInf,
+    Real,
+    Table,
+    TurnRateBound,
+    refuse_all,
+    tagged,
+)
 
 __all__ = ["ScenarioMeta", "FleetTable", "RandomStart", "GivenStart", "InitialSpec",
            "SimulationTable", "ChecksTable", "MetricsTable"]
@@ -83,6 +95,13 @@ class SimulationTable(Table):
         "DOP853", description="solve_ivp method of the adaptive integrator")
     rtol: Positive = Field(1e-9, description="relative tolerance of the adaptive method, > 0")
     atol: Positive = Field(1e-9, description="absolute tolerance of the adaptive method, > 0")
+    runaway_factor: PositiveOrInf = Field(
+        DEFAULT_RUNAWAY_FACTOR,
+        description="a vehicle farther than runaway_factor formation scales (the largest of "
+                    "the radius 1/|omega0|, the initial spread and the distance to a "
+                    "prescribed center) from the fleet's starting centroid has run away: the "
+                    "run stops with exit 4; > 0, inf disables the runaway test (never the "
+                    "finiteness test)")
 
     @model_validator(mode="after")
     def _held_control(self) -> SimulationTable:
@@ -94,7 +113,7 @@ class SimulationTable(Table):
         return SimulationSettings(self.t_final, self.dt,
                                   self.sample_dt if self.sample_dt is not None else self.dt,
                                   self.control_dt, self.method, self.adaptive_method,
-                                  self.rtol, self.atol)
+                                  self.rtol, self.atol, self.runaway_factor)
 
 
 class ChecksTable(Table):
@@ -106,7 +125,8 @@ class ChecksTable(Table):
 
 
 class MetricsTable(Table):
-    """``[metrics]``: tolerances that define convergence."""
+    """``[metrics]``: tolerances that define convergence, its window and the integration
+    error a run may carry (:mod:`flowfleet.convergence`, :mod:`flowfleet.steperror`)."""
 
     center_tolerance: Positive = Field(0.05, description="spread of the centers (m), > 0")
     radius_tolerance: Positive = Field(0.05, description="relative radius error, > 0")
@@ -114,3 +134,12 @@ class MetricsTable(Table):
     offset_tolerance: Positive = Field(0.05, description="prescribed-center offset (m), > 0")
     lyapunov_rtol: Positive = Field(1e-6, description="relative tolerance of a Lyapunov "
                                                       "increase, > 0")
+    convergence_window: Positive | None = Field(
+        None, description="trailing window (s) over which every formation metric must stay "
+                          "within its tolerance for the run to count as converged, > 0; "
+                          "default the longer of one orbit period and 10 % of the run")
+    integration_tolerance: Positive | None = Field(
+        None, description="largest acceptable integration-error estimate of an RK4 run "
+                          "(relative to each state's scale: radius, rad, v0), > 0; above it "
+                          "the run warns and suggests a dt; default 0.1 x the tightest "
+                          "formation tolerance")

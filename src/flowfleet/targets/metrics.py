@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "circle_distance",
+    "frame_flow",
+    "track_summary",
     "max_circle_distance",
     "detect_maneuvers",
     "reconvergence_times",
@@ -297,6 +299,48 @@ def reconvergence_times(ds: xr.Dataset, maneuvers: list[dict[str, Any]] | None =
     return out
 
 
+def frame_flow(ds: xr.Dataset, time: float | None = None, run: int = 0) -> dict[str, float]:
+    """The equivalent flow f' (6.2) and the target's speed at the sample nearest ``time``.
+
+    ``f'`` is averaged over the vehicles of ``run`` (the panel of Fig. 6.2(b)-(c) draws it
+    as arrows); ``time`` None is the last sample. Returns ``time`` (the sample's),
+    ``equivalent_flow_speed`` |f'| and ``target_speed`` |v_O| (units/s).
+    """
+    _require_target(ds)
+    t = ds["time"].values
+    i = t.size - 1 if time is None else int(np.argmin(np.abs(t - float(time))))
+    fx = ds["flow_x"].transpose("time", "run", "vehicle").values[i, run]
+    fy = ds["flow_y"].transpose("time", "run", "vehicle").values[i, run]
+    f = complex(float(np.mean(fx)), float(np.mean(fy)))
+    v_o = complex(float(ds["target_vx"].values[i]), float(ds["target_vy"].values[i]))
+    return {"time": float(t[i]), "equivalent_flow_speed": abs(f), "target_speed": abs(v_o)}
+
+
+def track_summary(ds: xr.Dataset) -> dict[str, Any] | None:
+    """The fixes of a GPS-track target: ``fixes_kept`` (those flown), ``fixes_dropped``
+    (by the outlier speed bound) and ``first_fix_deg`` ({lat, lon} of the first fix, the
+    origin of the local east/north frame, when the file's fixes are recorded); None for a
+    target that is not a track."""
+    if "fix_x" not in ds:
+        return None
+    out: dict[str, Any] = {"fixes_kept": int(ds["fix_x"].size)}
+    if "fix_kept" in ds:
+        out["fixes_dropped"] = int(np.sum(ds["fix_kept"].values == 0))
+    if "fix_lat" in ds and "fix_lon" in ds and ds["fix_lat"].size:
+        out["first_fix_deg"] = {"lat": float(ds["fix_lat"].values[0]),
+                                "lon": float(ds["fix_lon"].values[0])}
+    return out
+
+
+def frame_times(ds: xr.Dataset) -> list[float | None]:
+    """The times of the target-centred panels: the scenario's ``frame_times`` within the
+    run, else None (the whole run, drawn at its last sample)."""
+    times = np.atleast_1d(np.asarray(ds.attrs.get("target_frame_times", []), dtype=float))
+    t_end = float(ds["time"].values[-1])
+    kept: list[float | None] = [float(v) for v in times if v <= t_end + 1e-9]
+    return kept or [None]
+
+
 def _stats(d: NDArray, radius: float, tolerance: float) -> dict[str, float]:
     flat = d.ravel()
     if flat.size == 0:
@@ -318,9 +362,11 @@ def target_metrics(ds: xr.Dataset, tolerance: float = TOLERANCE) -> dict[str, An
     tolerance, ``approach_time``), ``maneuvers`` (from :func:`reconvergence_times`),
     ``reconvergence_time_max`` / ``_median`` (over maneuvers that disturbed the
     formation; None if one never re-converged), ``peak_turn_rate``, ``u_max``,
-    ``peak_turn_rate_over_u_max``, ``saturated_fraction``, ``target_peak_speed`` and, with
-    an estimate of the target, ``velocity_estimate_error_mean`` / ``_p95`` and for the
-    range-bearing tracker ``velocity_sigma_mean`` and ``nees_fraction_within_95``.
+    ``peak_turn_rate_over_u_max``, ``saturated_fraction``, ``target_peak_speed``,
+    ``frames`` (:func:`frame_flow` at each target-centred panel's time, as the panels
+    print it), ``track`` (:func:`track_summary`, for a GPS track) and, with an estimate
+    of the target, ``velocity_estimate_error_mean`` / ``_p95`` and for the range-bearing
+    tracker ``velocity_sigma_mean`` and ``nees_fraction_within_95``.
     """
     _require_target(ds)
     a = ds.attrs
@@ -358,6 +404,11 @@ def target_metrics(ds: xr.Dataset, tolerance: float = TOLERANCE) -> dict[str, An
     out["saturated_fraction"] = float(np.mean(u >= u_max)) if math.isfinite(u_max) else 0.0
     v = ds["target_vx"].values + 1j * ds["target_vy"].values
     out["target_peak_speed"] = float(np.max(np.abs(v)))
+    if "flow_x" in ds:  # every result has it; a hand-built Dataset may not
+        out["frames"] = [frame_flow(ds, when) for when in frame_times(ds)]
+    fixes = track_summary(ds)
+    if fixes is not None:
+        out["track"] = fixes
     if "z2_x" in ds:
         err = np.hypot(ds["z2_x"].values, ds["z2_y"].values)  # f_hat - f' = -(v_hat - v_O)
         out["velocity_estimate_error_mean"] = float(np.mean(err))
