@@ -868,6 +868,14 @@ def test_the_aircraft_series_are_the_flight_metrics_and_dataset_values():
     fig = model(layout, "center_error.figure")  # the second axis: % of the radius
     assert fig.extra_y_ranges["percent"].start == pytest.approx(100 * fig.y_range.start / radius)
     assert fig.extra_y_ranges["percent"].end == pytest.approx(100 * fig.y_range.end / radius)
+    verdict = flight_metrics.center_error_verdict(ds)   # the window the verdict holds over
+    box = model(layout, "center_error.verdict_window")
+    t_end = float(ds["time"].values[-1])
+    assert box.right == pytest.approx(t_end)
+    assert box.left == pytest.approx(max(t_end - verdict["window_s"], 0.0))
+    word = "converged" if verdict["converged"] else "NOT converged"
+    assert f"over the last {verdict['window_s']:.4g} s: {word}" in html.unescape(
+        model(layout, "notes").text)
     bank = model(layout, "bank.bank").data
     assert np.allclose(bank["b1"], np.degrees(ds["bank"].values[sel.series, 0, 1]), rtol=1e-6)
     assert np.allclose(bank["c0"], np.degrees(ds["bank_command"].values[sel.series, 0, 0]),

@@ -314,6 +314,7 @@ def _center_error(ctx: ViewContext) -> None:
     _span(fig, tol, SERIES_COLORS[1], "dotted",
           f"re-convergence tolerance {100 * tol / radius:g} % of R = {tol:.3g} m")
     _span(fig, after, "#777777", "dotted", None, dimension="height")
+    _verdict_window(ctx, fig, t_end)
     values = np.concatenate([floored[np.isfinite(floored)], mean[np.isfinite(mean)], [tol]])
     values = values[values > floor]
     lo, hi = (float(values.min()), float(values.max())) if values.size else (floor, radius)
@@ -331,6 +332,33 @@ def _center_error(ctx: ViewContext) -> None:
         summary = None  # a result without the loop's counters: the panel, not the summary
     if summary:
         ctx.note(f"Chapter 7 metrics (flowfleet.flight_metrics, worst run): {summary}.")
+
+
+def _verdict_window(ctx: ViewContext, fig, t_end: float) -> None:
+    """Shade the trailing window over which flight_metrics.center_error_verdict holds the
+    center error within tolerance, and state its verdict (a result with the radius and the
+    samples the verdict needs; else nothing)."""
+    from bokeh.models import BoxAnnotation
+
+    try:
+        verdict = _fm.center_error_verdict(ctx.ds)
+    except (KeyError, ValueError, IndexError):
+        return
+    window = float(verdict["window_s"])
+    if not (math.isfinite(window) and window > 0):
+        return
+    start = max(t_end - window, float(ctx.series_times[0]))
+    fig.add_layout(BoxAnnotation(left=start, right=t_end, fill_color="#2ca02c",
+                                 fill_alpha=0.08, line_color=None,
+                                 name="center_error.verdict_window"))
+    word = "converged" if verdict["converged"] else "NOT converged"
+    fig.quad([], [], [], [], fill_color="#2ca02c", fill_alpha=0.15, line_color=None,
+             legend_label=f"verdict window {window:.4g} s: {word}")
+    within = verdict["within_tolerance_from"]
+    ctx.note(f"Center-error verdict (flight_metrics.center_error_verdict, all runs): within "
+             f"{100 * verdict['tolerance']:g} % of R over the last {window:.4g} s: {word}"
+             + (f" (within from t = {within:g} s in the worst run)" if within is not None
+                else " (outside tolerance at the end)") + ".")
 
 
 @register_panel("bank", "bank commanded φ_C (7.9) and measured φ per aircraft, with the bank "
