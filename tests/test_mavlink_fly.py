@@ -12,11 +12,13 @@ import time
 
 import numpy as np
 import pytest
+import tomli_w
 import xarray as xr
 from _mavlink_helpers import free_udp_port, vehicles_in_threads
 
 from flowfleet.cli import main
 from flowfleet.mavlink.protocol import arduplane_mode_number, mavutil
+from flowfleet.scenarios import load_scenario
 
 LOITER, RTL = arduplane_mode_number("LOITER"), arduplane_mode_number("RTL")
 
@@ -186,3 +188,27 @@ def test_operator_abort_hands_every_vehicle_back_and_keeps_the_tlog(tmp_path):
     assert not (out / "result.nc").exists() and not (out / "metrics.json").exists()
     sent = _messages(out / "flight.tlog", ["COMMAND_LONG"])
     assert any(c.command == 176 and int(c.param2) == RTL for c in sent)
+
+
+def test_a_diverged_station_hands_every_vehicle_back_and_publishes_nothing(tmp_path, capsys):
+    # the loop guard of a simulated ground-station run also guards a real flight: a box
+    # of a tenth of a formation scale is left within the first ticks
+    doc = load_scenario("hil7.9").with_values({"simulation.runaway_factor": 0.1}).to_document()
+    scenario = tmp_path / "tight.toml"
+    scenario.write_text(tomli_w.dumps(doc))
+    p1, p2 = free_udp_port(), free_udp_port()
+    out = tmp_path / "out"
+    with vehicles_in_threads([{"port": p1, "sysid": 1, "index": 0, "speedup": 5,
+                               "start_on_command": True},
+                              {"port": p2, "sysid": 2, "index": 1, "speedup": 5,
+                               "start_on_command": True}]) as vs:
+        code = main(["fly", str(scenario), "--out", str(out), "--no-keys", "--status", "off",
+                     "--no-figures", "--speedup", "5", "--discover-timeout", "6",
+                     "--t-final", "20", "--connect", f"udp:127.0.0.1:{p1}",
+                     "--connect", f"udp:127.0.0.1:{p2}"])
+        modes = [v.mode for v in vs]
+    err = capsys.readouterr().err
+    assert code == 4, err
+    assert "diverged" in err and "runaway" in err.lower()
+    assert modes == [LOITER, LOITER]
+    assert not (out / "result.nc").exists() and not (out / "metrics.json").exists()

@@ -101,6 +101,12 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     ConfigError
         (exit 2) for a scenario the ground station refuses, a malformed or unreachable
         connection, or a failed pre-flight check; nothing has been commanded.
+    DivergenceError
+        (exit 4) when the station computes a non-finite command, estimate or position, or
+        an aircraft leaves the ``simulation.runaway_factor`` box (the same
+        :class:`~flowfleet.divergence.LoopGuard` as a simulated ground-station run); the
+        guard tests the station's outputs before anything is sent, so a NaN never reaches
+        an autopilot, and every vehicle is handed back to ``--abort-mode``.
     KeyboardInterrupt
         After an operator abort, once every vehicle has been handed back.
     """
@@ -155,7 +161,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
             try:
                 rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                                sample_dt=sim.sample_dt if sim.sample_dt is not None
-                               else sim.dt, flow=run.flow,
+                               else sim.dt, flow=run.flow, guard=run.guard,
                                on_sample=loop_hook(on_sample, cfg, run))
             except KeyboardInterrupt:
                 left = plant.hand_back(reason="operator abort")
