@@ -212,3 +212,4 @@ def test_a_diverged_station_hands_every_vehicle_back_and_publishes_nothing(tmp_p
     assert "diverged" in err and "runaway" in err.lower()
     assert modes == [LOITER, LOITER]
     assert not (out / "result.nc").exists() and not (out / "metrics.json").exists()
+    assert "tlog is kept" in err and (out / "flight.tlog").stat().st_size > 0
