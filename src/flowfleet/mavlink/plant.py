@@ -118,6 +118,8 @@ class MavlinkPlant:
         self.fenced = np.zeros(n, dtype=bool)
         self.handed = np.zeros(n, dtype=bool)     # handed back by us (abort, end)
         self.lost = np.zeros(n, dtype=bool)
+        self.lost_at = np.full(n, np.nan)         # loop time the link was declared lost
+        self.beat = np.full(n, -np.inf)           # loop time of the newest HEARTBEAT
         self.counters = {k: np.zeros(n, dtype=np.int64) for k in
                          ("received", "lost", "commands_sent", "link_losses")}
         self._seq = np.full(n, -1, dtype=np.int64)
@@ -255,6 +257,7 @@ class MavlinkPlant:
         elif kind == "HEARTBEAT":
             rec = self.records[k]
             rec.heartbeat = m
+            self.beat[k] = t
             self.mode_number[k] = m.custom_mode
             name = rec.mode
             if name != self.mode_names[k] and math.isfinite(t):
@@ -394,11 +397,15 @@ class MavlinkPlant:
 
     def _safety(self) -> None:
         t = self.t
-        lost = (t - self.heard) > self.settings.link_timeout
-        for k in np.flatnonzero(lost & ~self.lost):
+        silent = (t - self.heard) > self.settings.link_timeout
+        for k in np.flatnonzero(silent & ~self.lost):
             self.counters["link_losses"][k] += 1
+            self.lost_at[k] = t
             self._event(int(k), f"link lost (nothing heard for {t - self.heard[k]:.1f} s): "
                                 "left to its autopilot's failsafe")
+        # back only once a HEARTBEAT sent after the loss says which mode the vehicle is in
+        # now: a position may arrive first, and the mode known from before the loss is stale
+        lost = silent | (self.lost & ~(self.beat > self.lost_at))
         for k in np.flatnonzero(~lost & self.lost):
             how = ("still in " + self.mode_names[k] + ": the loop re-takes it"
                    if self._guided[k] else f"in {self.mode_names[k]}: not re-taken")
