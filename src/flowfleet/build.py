@@ -8,6 +8,7 @@ and the turn-rate conditions of Theorems 4-6 when u_max is finite.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from .flows import Flow, RotatingFlow, UniformFlow
 from .graphs import coupling_from_config
 from .schema.control import graph_spec
 from .simulation import SimulationSettings, VehicleModel
+from .streams import replicate_seed
 
 __all__ = [
     "build_flow",
@@ -357,14 +359,18 @@ def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
         raise
 
 
-def initial_conditions(cfg: ScenarioConfig) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
+def initial_conditions(cfg: ScenarioConfig, replicates: Sequence[int] | None = None
+                       ) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
     """Initial positions and flow-relative headings, shape ``(runs, n_vehicles)``.
 
-    Random initial conditions draw run j from ``SeedSequence(seed).spawn(runs)[j]``, so
-    run j is the same whatever the batch size, and the same seed gives the same result.
+    Random initial conditions draw replicate j from ``SeedSequence(seed,
+    spawn_key=(j,))`` (= ``SeedSequence(seed).spawn(runs)[j]``), so run j is the same
+    whatever the batch size, and the same seed gives the same result. ``replicates``
+    lists the replicate of each run (default ``range(fleet.runs)``).
     """
     fleet = cfg.fleet
-    shape = (fleet.runs, fleet.n_vehicles)
+    reps = range(fleet.runs) if replicates is None else [int(j) for j in replicates]
+    shape = (len(reps), fleet.n_vehicles)
     start = fleet.initial
     if start.kind == "given":
         r0 = np.broadcast_to(np.array(start.positions, dtype=complex), shape).copy()
@@ -372,19 +378,23 @@ def initial_conditions(cfg: ScenarioConfig) -> tuple[NDArray[np.complex128], NDA
         return r0, th0
     r0 = np.empty(shape, dtype=complex)
     th0 = np.empty(shape)
-    for j, child in enumerate(np.random.SeedSequence(fleet.seed).spawn(fleet.runs)):
-        rng = np.random.default_rng(child)
+    for i, j in enumerate(reps):
+        rng = np.random.default_rng(replicate_seed(fleet.seed, j))
         radius = start.spread * np.sqrt(rng.uniform(size=fleet.n_vehicles))
         angle = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
-        r0[j] = start.center + radius * np.exp(1j * angle)
-        th0[j] = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
+        r0[i] = start.center + radius * np.exp(1j * angle)
+        th0[i] = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
     return r0, th0
 
 
 def build_simulation(
-    cfg: ScenarioConfig,
+    cfg: ScenarioConfig, replicates: Sequence[int] | None = None,
 ) -> tuple[VehicleModel, NDArray, NDArray, SimulationSettings, str]:
-    """Everything a run needs: model, initial state, settings and the feasibility verdict."""
+    """Everything a run needs: model, initial state, settings and the feasibility verdict.
+
+    ``replicates`` lists the replicate index of each run (default ``range(fleet.runs)``):
+    every random stream of a run is drawn from its replicate's seed (:mod:`.streams`).
+    """
     flow = build_flow(cfg)
     if cfg.target is not None:  # ch. 6: simulate in the target's frame B
         from .targets.scenario import target_frame_flow
@@ -393,10 +403,11 @@ def build_simulation(
     controller = build_controller(cfg, flow)
     verdict = check_conditions(cfg, flow)
     estimator = build_estimator(cfg, flow)
+    reps = tuple(range(cfg.fleet.runs) if replicates is None else (int(j) for j in replicates))
     model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
-                         cfg.checks.flow_check, estimator, cfg.fleet.seed)
+                         cfg.checks.flow_check, estimator, cfg.fleet.seed, reps)
     settings = cfg.simulation.settings()
     for name in ("t_final", "sample_dt") + (("control_dt",) if settings.control_dt else ()):
         settings.steps(getattr(settings, name), name)
-    r0, th0 = initial_conditions(cfg)
+    r0, th0 = initial_conditions(cfg, reps)
     return model, r0, th0, settings, verdict

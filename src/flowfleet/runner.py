@@ -28,7 +28,7 @@ from .results import save_dataset, to_dataset
 from .simulation import Trajectory, simulate
 
 __all__ = ["RunResult", "prepare", "release", "run", "run_scenario", "check_output_dir",
-           "RESULT_FILES"]
+           "simulate_dataset", "RESULT_FILES"]
 
 
 @dataclass
@@ -87,6 +87,18 @@ def run(cfg: ScenarioConfig, *, progress: bool = False,
 
         ds = run_groundstation(cfg, progress=progress, prepared=prepared)
         return _result(ds)
+    return _result(simulate_dataset(cfg, progress=progress, on_sample=on_sample,
+                                    prepared=prepared))
+
+
+def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
+                     on_sample: Callable[[Trajectory], None] | None = None,
+                     prepared: Any = None) -> xr.Dataset:
+    """Simulate a validated scenario of the simulator (ch. 3-6) into its result Dataset.
+
+    What :func:`run` does before the metrics; ``prepared`` is the tuple of
+    :func:`flowfleet.build.build_simulation` (built here when None).
+    """
     model, r0, th0, settings, verdict = build_simulation(cfg) if prepared is None else prepared
     bar = None
     callback = None
@@ -117,7 +129,7 @@ def run(cfg: ScenarioConfig, *, progress: bool = False,
 
         tracker = params if cfg.target.tracker is not None else None
         ds = add_target_frames(ds, model.flow, cfg, tracker)
-    return _result(ds)
+    return ds
 
 
 def _result(ds: xr.Dataset) -> RunResult:

@@ -50,6 +50,7 @@ from .estimation.base import Estimator
 from .flows import Flow
 from .kinematics import check_moderate_flow
 from .steperror import StepDoubling
+from .streams import RunGenerators
 
 __all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
 
@@ -74,7 +75,10 @@ class VehicleModel:
         What the vehicles know of the flow when it is not given (ch. 4-5); ``None`` means
         the controller uses the true flow (ch. 3).
     seed : int
-        Seed of the measurement-noise stream of the estimator.
+        The scenario's seed: run k's measurement noise is drawn from replicate
+        ``replicates[k]``'s stream (:class:`~flowfleet.streams.RunGenerators`).
+    replicates : tuple of int, optional
+        Replicate index of each run; default ``0, 1, ..., n_runs - 1``.
     """
 
     flow: Flow
@@ -84,6 +88,18 @@ class VehicleModel:
     check_flow: bool = True
     estimator: Estimator | None = None
     seed: int = 0
+    replicates: tuple[int, ...] | None = None
+
+    def measurement_rng(self, n_runs: int) -> RunGenerators | None:
+        """The measurement-noise generator of the runs: row k from replicate k's stream.
+
+        None without an estimator (nothing is measured)."""
+        if self.estimator is None:
+            return None
+        reps = self.replicates if self.replicates is not None else tuple(range(n_runs))
+        if len(reps) != n_runs:
+            raise ConfigError("fleet.runs", f"{len(reps)} replicates for {n_runs} runs")
+        return RunGenerators(self.seed, reps)
 
 
 @dataclass
@@ -481,7 +497,7 @@ def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajec
     u_hold = None
     z = np.exp(1j * theta)
     estimator = model.estimator
-    rng = np.random.default_rng(np.random.SeedSequence([model.seed, 0xE57]))
+    rng = model.measurement_rng(r.shape[0])
     est = {} if estimator is None else estimator.initial_state(r, z, rng)
     guard = DivergenceGuard(model, r, dt, settings.runaway_factor)
     doubling = StepDoubling(n_steps, _length_scale(model), model.v0,
@@ -581,7 +597,7 @@ def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> T
     if t_eval[-1] < settings.t_final:
         t_eval = np.append(t_eval, settings.t_final)
     t_eval[-1] = min(t_eval[-1], settings.t_final)
-    rng = np.random.default_rng(np.random.SeedSequence([model.seed, 0xE57]))
+    rng = model.measurement_rng(r.shape[0])
     z0 = np.exp(1j * theta)
     est0 = {} if estimator is None else estimator.initial_state(r, z0, rng)
     names = tuple(est0)

@@ -6,20 +6,37 @@ generator would make run j depend on how many runs share it; :class:`RunStreams`
 the entries of run j from its own generator, seeded by
 ``SeedSequence(seed).spawn(runs)[j]`` (then split by purpose: link, plant, ...), and
 only when run j itself needs a draw. Initial conditions use the same seeds
-(:func:`flowfleet.build.initial_conditions`).
+(:func:`flowfleet.build.initial_conditions`), and the measurement noise of the
+estimators (4.25), (5.2) draws run j from ``SeedSequence(seed, spawn_key=(j, MEASUREMENT))``
+through :class:`RunGenerators`, so a run of a batch (:mod:`flowfleet.batch`) gives the
+same numbers whatever batch it is in.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["RunStreams", "WholeStream", "as_streams", "run_seeds", "LINK", "PLANT",
-           "TURBULENCE"]
+__all__ = ["RunStreams", "WholeStream", "RunGenerators", "as_streams", "run_seeds",
+           "replicate_seed", "LINK", "PLANT", "TURBULENCE", "MEASUREMENT"]
 
 #: Purposes: the index of a run's child seed for each consumer of randomness.
-LINK, PLANT, TURBULENCE = 0, 1, 2
-_PURPOSES = 3
+LINK, PLANT, TURBULENCE, MEASUREMENT = 0, 1, 2, 3
+_PURPOSES = 4
+
+
+def replicate_seed(seed: int, replicate: int, purpose: int | None = None
+                   ) -> np.random.SeedSequence:
+    """The seed of replicate j: ``SeedSequence(seed, spawn_key=(j,))``, or ``(j, purpose)``.
+
+    ``SeedSequence(seed, spawn_key=(j,))`` is ``SeedSequence(seed).spawn(j + 1)[j]``; its
+    purpose child equals ``.spawn(n)[purpose]`` for any n > purpose.
+    """
+    key = (int(replicate),) if purpose is None else (int(replicate), int(purpose))
+    return np.random.SeedSequence(int(seed), spawn_key=key)
 
 
 def run_seeds(seed: int, runs: int, purpose: int) -> list[np.random.SeedSequence]:
@@ -97,6 +114,63 @@ class WholeStream:
     def standard_normal(self, where: ArrayLike | None = None) -> NDArray[np.float64]:
         """Standard normal draws, shape ``(n,)`` (``where`` is ignored)."""
         return self.generator.standard_normal(self.n)
+
+
+class RunGenerators:
+    """A :class:`numpy.random.Generator` look-alike whose row j comes from run j's generator.
+
+    The estimators draw measurement noise with ``rng.normal(0, s, size=(runs, N, 2))``,
+    ``rng.random(...)`` or ``rng.standard_normal((runs, N))``; here every such draw is
+    made row by row, row j from the generator of ``replicates[j]``
+    (:func:`replicate_seed` with purpose :data:`MEASUREMENT`), so what run j sees does
+    not depend on the other runs of its batch. A flat size of ``runs * k`` entries is
+    split into ``runs`` rows of ``k``.
+
+    Parameters
+    ----------
+    seed : int
+        The scenario's ``fleet.seed``.
+    replicates : sequence of int
+        The replicate index of each run (row) of the batch.
+    purpose : int
+        Which child of each replicate's seed (default :data:`MEASUREMENT`).
+    """
+
+    def __init__(self, seed: int, replicates: Sequence[int], purpose: int = MEASUREMENT
+                 ) -> None:
+        self.replicates = tuple(int(j) for j in replicates)
+        self.generators = [np.random.default_rng(replicate_seed(seed, j, purpose))
+                           for j in self.replicates]
+
+    def _rows(self, method: str, size: Any, *args: float) -> NDArray:
+        runs = len(self.generators)
+        shape = (size,) if isinstance(size, int | np.integer) else tuple(size)
+        if not shape:
+            raise ValueError("per-run draws need a size whose first axis is the run axis")
+        if shape[0] == runs:
+            row = shape[1:]
+        elif int(np.prod(shape)) % runs == 0:
+            row = (int(np.prod(shape)) // runs,)
+        else:
+            raise ValueError(f"cannot split a draw of shape {shape} over {runs} runs")
+        out = np.stack([getattr(g, method)(*args, size=row) for g in self.generators])
+        return out.reshape(shape)
+
+    def normal(self, loc: float = 0.0, scale: float = 1.0, size: Any = None) -> NDArray:
+        """Normal draws, row j from run j's generator."""
+        return self._rows("normal", size, loc, scale)
+
+    def standard_normal(self, size: Any = None) -> NDArray:
+        """Standard normal draws, row j from run j's generator."""
+        return self._rows("standard_normal", size)
+
+    def random(self, size: Any = None) -> NDArray:
+        """Uniform draws on [0, 1), row j from run j's generator."""
+        return self._rows("random", size)
+
+    def uniform(self, low: float = 0.0, high: float = 1.0, size: Any = None) -> NDArray:
+        """Uniform draws on [low, high), row j from run j's generator."""
+        return self._rows("uniform", size, low, high)
 
 
 def as_streams(rng: RunStreams | WholeStream | np.random.Generator | None,

@@ -258,8 +258,11 @@ def scenario_memory(cfg: ScenarioConfig) -> MemoryEstimate:
             variables += 2 * size + 2
             extra_per_vehicle += 4 * size * size
             extra += 8 * 8 * est.resolution ** 2
-    return run_memory(samples, fleet.runs, fleet.n_vehicles, variables,
-                      8 * extra_per_vehicle * fleet.runs * fleet.n_vehicles + extra)
+    from .batch import batch_size
+
+    runs = fleet.runs * batch_size(getattr(cfg, "batch", None))  # every point of a [batch]
+    return run_memory(samples, runs, fleet.n_vehicles, variables,
+                      8 * extra_per_vehicle * runs * fleet.n_vehicles + extra)
 
 
 def fits_in_memory(cfg: ScenarioConfig) -> Problems:

@@ -29,6 +29,7 @@ from ..errors import ConfigError
 from ..flows.base import Flow
 from . import conditions
 from .base import Table, refuse_all
+from .batch import BatchLists
 from .control import ControlSpec, graph_spec
 from .estimation import EstimationSpec
 from .flows import FlowSpec
@@ -92,6 +93,9 @@ class ScenarioConfig(Table):
     loop: LoopTable | None = Field(None, description="the ground station (ch. 7): with this "
                                                      "table the scenario is flown by the "
                                                      "discrete-time loop")
+    batch: BatchLists | None = Field(None, description="parameter lists crossed with each "
+                                                       "other and with the fleet.runs "
+                                                       "replicates (flowfleet.batch)")
 
     @model_validator(mode="before")
     @classmethod
@@ -118,6 +122,8 @@ class ScenarioConfig(Table):
         problems = conditions.fits_in_memory(self)
         if problems:  # nothing below may allocate for a fleet that does not fit
             refuse_all(problems)
+        if self.batch is not None:
+            problems += _batch_paths(self)
         if self.loop is not None:
             aircraft = self.aircraft if self.aircraft is not None else ParticleAircraftTable()
             problems += conditions.aircraft_per_vehicle(aircraft, n)
@@ -422,6 +428,22 @@ def _keys_at(root: type[Table], doc: dict[str, Any], done: str) -> list[str]:
 def _replaced(root: type[Table], doc: dict[str, Any], done: str, key: str) -> tuple[str, ...]:
     model = _table_model(root, doc, done)
     return model.replaces.get(key, ()) if model is not None else ()
+
+
+def _batch_paths(cfg: ScenarioConfig) -> list[tuple[str, str]]:
+    """Every ``[batch]`` path leads to a key of the scenario; not in a ground-station run."""
+    if cfg.loop is not None:
+        return [("batch", "a ground-station scenario ([loop], ch. 7) has no batch axis; a "
+                          "batch runs the simulator of ch. 3-6")]
+    doc = cfg.to_document()
+    doc.pop("batch", None)
+    problems = []
+    for path, values in cfg.batch.items():
+        try:
+            _set(copy.deepcopy(doc), path, values[0], type(cfg))
+        except ConfigError as exc:
+            problems.append((f'batch."{path}"', exc.message))
+    return problems
 
 
 def _law_theorem(law: str) -> str:

@@ -1,0 +1,125 @@
+"""Batches of parameter points x replicates (flowfleet.batch): same numbers whatever the
+batch or the worker count, every bad point refused before anything runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flowfleet.batch import batch_points, run_batch, select_run, validate_points
+from flowfleet.errors import ConfigError, DivergenceError
+from flowfleet.scenarios import load_scenario
+
+
+def _short(name: str = "fig3.2", t_final: float = 20.0, **values):
+    return load_scenario(name).with_values({"simulation.t_final": t_final,
+                                            "simulation.sample_dt": 2.0, **values})
+
+
+def _same(a, b) -> None:
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_points_cross_lists_first_slowest():
+    pts = batch_points({"control.gain": [0.05, 0.1], "control.omega0": [0.1, 0.05, 0.2]})
+    assert len(pts) == 6
+    assert pts[0] == {"control.gain": 0.05, "control.omega0": 0.1}
+    assert pts[1] == {"control.gain": 0.05, "control.omega0": 0.05}
+    assert pts[3] == {"control.gain": 0.1, "control.omega0": 0.1}
+
+
+def test_run_in_batch_equals_run_alone_and_coordinates():
+    cfg = _short()
+    pts = batch_points({"control.gain": [0.05, 0.1], "control.omega0": [0.1, 0.05]})
+    res = run_batch(cfg, pts, [0, 1, 2])
+    ds = res.dataset
+    assert ds.sizes["run"] == 12
+    assert list(ds["replicate"].values) == [0, 1, 2] * 4
+    assert list(ds["point"].values) == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]
+    np.testing.assert_array_equal(ds["control.gain"].values, [0.05] * 6 + [0.1] * 6)
+    np.testing.assert_array_equal(ds["control.omega0"].values, [0.1] * 3 + [0.05] * 3
+                                  + [0.1] * 3 + [0.05] * 3)
+    alone = run_batch(cfg, [{"control.gain": 0.1, "control.omega0": 0.05}], [2])
+    _same(select_run(ds, 11), alone.dataset)
+    # radius 1/omega0 of the run's own point, in its metrics and its one-run Dataset
+    assert res.metrics[11]["radius"] == pytest.approx(20.0)
+    assert select_run(ds, 11).attrs["radius"] == pytest.approx(20.0)
+    assert res.metrics[0]["radius"] == pytest.approx(10.0)
+    for key in ("final_radius_error", "final_splay_error", "converged", "time_to_converge"):
+        assert res.metrics[11][key] == alone.metrics[0][key]
+    assert res.summary["runs"] == 12
+    assert res.summary["points"] == 4
+
+
+def test_replicate_equals_fleet_runs_of_the_plain_run():
+    """Replicate j of a batch is run j of the scenario run with fleet.runs > j."""
+    from flowfleet.runner import run
+
+    cfg = _short(**{"fleet.runs": 3})
+    plain = run(cfg).dataset
+    res = run_batch(cfg, [{}], [1])
+    for name in ("x", "y", "theta", "psi"):
+        np.testing.assert_array_equal(res.dataset[name].values[:, 0], plain[name].values[:, 1])
+
+
+def test_noisy_observer_run_alone_equals_run_in_batch():
+    """The measurement noise (4.25) of replicate j is its own stream."""
+    cfg = _short("fig4.3", t_final=10.0)
+    res = run_batch(cfg, batch_points({"estimation.K1": [2.83, 3.0]}), [0, 1, 2])
+    alone = run_batch(cfg, [{"estimation.K1": 3.0}], [1])
+    _same(select_run(res.dataset, 4), alone.dataset)
+    assert not np.array_equal(res.dataset["r_measured_x"].values[:, 3],
+                              res.dataset["r_measured_x"].values[:, 4])
+
+
+def test_workers_give_identical_datasets():
+    cfg = _short(t_final=10.0)
+    pts = batch_points({"control.gain": [0.05, 0.1, 0.2]})
+    one = run_batch(cfg, pts, [0, 1], workers=1)
+    two = run_batch(cfg, pts, [0, 1], workers=2)
+    _same(one.dataset, two.dataset)
+    assert one.metrics == two.metrics
+
+
+def test_bad_values_named_with_their_position():
+    cfg = _short().with_values({"batch": {"control.gain": [0.1, -0.2, 0.3, -1.0]}})
+    with pytest.raises(ConfigError) as err:
+        validate_points(cfg, batch_points(cfg.batch))
+    text = str(err.value)
+    assert 'batch."control.gain"[1]' in text
+    assert 'batch."control.gain"[3]' in text
+    assert "-0.2" in text and "-1.0" in text
+
+
+def test_lemma1_violation_refused_per_point():
+    # Omega/omega0 = 0.01/0.01 = 1 lies inside [1 - eta0, 1 + eta0]: Lemma 1 (3.15)
+    cfg = _short()
+    with pytest.raises(ConfigError) as err:
+        validate_points(cfg, batch_points({"control.omega0": [0.1, 0.01]}))
+    assert 'batch."control.omega0"[1]' not in str(err.value)  # not from the table
+    assert "point 1" in str(err.value)
+    assert "3.15" in str(err.value) or "Lemma 1" in str(err.value)
+
+
+@pytest.mark.parametrize("path", ["fleet.n_vehicles", "fleet.runs", "simulation.dt",
+                                  "control.graph.offsets"])
+def test_shape_changing_paths_refused(path):
+    with pytest.raises(ConfigError, match="cannot vary within one batch"):
+        validate_points(_short(), [{path: 3}])
+
+
+def test_non_numbers_and_bad_replicates_refused():
+    with pytest.raises(ConfigError, match="finite number"):
+        validate_points(_short(), [{"control.gain": float("nan")}])
+    with pytest.raises(ConfigError, match="replicates"):
+        run_batch(_short(), [{}], [0, 0])
+    with pytest.raises(ConfigError, match="workers"):
+        run_batch(_short(), [{}], [0], workers=0)
+
+
+def test_failing_run_raises_its_error_naming_run_and_point():
+    cfg = _short(t_final=10.0, **{"simulation.runaway_factor": 1e-3})
+    with pytest.raises(DivergenceError, match=r"batch run.*point 0"):
+        run_batch(cfg, [{"control.gain": 0.1}], [0])
