@@ -44,7 +44,8 @@ from .schema.batch import FIXED_PATHS, fixed_path_reason
 from .schema.render import ScenarioError
 
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
-           "batch_metrics", "batch_summary", "select_run", "default_workers", "FIXED_PATHS"]
+           "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
+           "scenario_batch", "is_batch", "default_workers", "FIXED_PATHS"]
 
 @dataclass(frozen=True)
 class BatchPoint:
@@ -257,7 +258,8 @@ def _point_attrs(pieces: Sequence[xr.Dataset], point_of: Sequence[int],
             continue
         diff = {}
         for key, value in ds.attrs.items():
-            if key in ("created", "wall_time_s", "runs", "scenario_json"):
+            if key in ("created", "wall_time_s", "runs", "scenario_json",
+                       "integration_error_estimate", "integration_error_json"):
                 continue
             if isinstance(value, np.generic):
                 value = value.item()
@@ -372,6 +374,7 @@ def _assemble(cfg: ScenarioConfig, pieces: list[xr.Dataset], groups: list,
     ds.attrs = dict(first)
     for key, value in attrs_by_point[0].items():
         ds.attrs[key] = value
+    _merge_integration_error(ds, pieces)
     ds.attrs.update({
         "runs": int(point.size),
         "scenario_json": cfg.to_json(),
@@ -380,6 +383,27 @@ def _assemble(cfg: ScenarioConfig, pieces: list[xr.Dataset], groups: list,
         "batch_point_attrs_json": json.dumps(attrs_by_point, sort_keys=True, default=float),
     })
     return ds
+
+
+def _merge_integration_error(ds: xr.Dataset, pieces: list[xr.Dataset]) -> None:
+    """The batch's step-doubling estimate: the largest run's, whatever the split."""
+    if "integration_error" in ds:
+        ds.attrs["integration_error_estimate"] = float(np.max(ds["integration_error"].values))
+    details = [json.loads(p.attrs["integration_error_json"]) for p in pieces
+               if "integration_error_json" in p.attrs]
+    if not details:
+        return
+    merged = dict(details[0])
+    comps: dict[str, float] = {}
+    for d in details:
+        for key, value in (d.get("components") or {}).items():
+            comps[key] = max(comps.get(key, -math.inf), float(value))
+    if comps:
+        merged["components"] = comps
+    peaks = [d["max_local"] for d in details if d.get("max_local") is not None]
+    if peaks:
+        merged["max_local"] = max(peaks)
+    ds.attrs["integration_error_json"] = json.dumps(merged, sort_keys=True, default=float)
 
 
 def _batch_info(ds: xr.Dataset) -> tuple[list[dict], list[int], list[dict]]:
@@ -407,6 +431,8 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     one.attrs.update(attrs_by_point[0])
     one.attrs.update(attrs_by_point[point])
     one.attrs["runs"] = 1
+    if "integration_error" in one:
+        one.attrs["integration_error_estimate"] = float(one["integration_error"].values[0])
     return one
 
 
@@ -438,6 +464,9 @@ def batch_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
                     continue
                 if isinstance(value, _SCALARS):
                     row[key] = value
+            warning = (m.get("integration_error") or {}).get("warning")
+            if warning:
+                row["integration_error_warning"] = warning
             out.append(row)
     return out
 
@@ -456,4 +485,40 @@ def batch_summary(metrics: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             {"run": m["run"], "point": m["point"], "replicate": m["replicate"],
              "values": {k: v for k, v in m.items() if "." in k and k not in fixed}}
             for m in bad],
+    }
+
+
+def scenario_batch(cfg: ScenarioConfig) -> tuple[list[dict[str, float | int]], list[int]]:
+    """The points (its ``[batch]`` crossed; one empty point without) and replicates."""
+    table = getattr(cfg, "batch", None)
+    return (batch_points(table) if table else [{}]), list(range(cfg.fleet.runs))
+
+
+def is_batch(ds: xr.Dataset) -> bool:
+    """Whether a result Dataset was written by a batch with a ``[batch]`` table."""
+    if "batch_json" not in ds.attrs:
+        return False
+    return any(json.loads(ds.attrs["batch_json"])["points"])
+
+
+def batch_result_metrics(ds: xr.Dataset) -> dict[str, Any]:
+    """``metrics.json`` of a ``[batch]`` result: the summary and one entry per run.
+
+    Keys: ``scenario``, ``law``, ``batch`` (:func:`batch_summary`), ``runs`` (the list
+    of :func:`batch_metrics`), ``converged`` (every run), ``converged_fraction``,
+    ``wall_time_s`` and ``warnings``. A pure function of the Dataset.
+    """
+    per_run = batch_metrics(ds)
+    summary = batch_summary(per_run)
+    return {
+        "scenario": ds.attrs.get("scenario", ""),
+        "law": ds.attrs.get("law", ""),
+        "batch": summary,
+        "runs": per_run,
+        "converged": not summary["runs_not_converged"],
+        "converged_fraction": summary["converged_fraction"],
+        "wall_time_s": float(ds.attrs.get("wall_time_s", 0.0)),
+        "warnings": sorted({f"run {m['run']}: {w}" for m in per_run
+                            for w in ([m["integration_error_warning"]]
+                                      if m.get("integration_error_warning") else [])}),
     }

@@ -75,11 +75,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = with_track(cfg, args.track, args.fix_rate)
     if args.live:
         return _run_live(cfg, args)
+    workers = _workers(args.workers)
     with _run_warnings() as caught:
         result = run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
-                              figures=not args.no_figures, view=args.view)
+                              figures=not args.no_figures, view=args.view, workers=workers)
     _print_run(cfg, result, caught)
     return 0
+
+
+def _workers(value: int | None) -> int:
+    """``--workers``: processes of a batch; default all cores this process may use."""
+    from .batch import default_workers
+
+    if value is None:
+        return default_workers()
+    if value < 1:
+        raise ConfigError("--workers", f"must be an integer >= 1 (processes), got {value}")
+    return value
 
 
 @contextlib.contextmanager
@@ -92,7 +104,17 @@ def _run_warnings():
 
 def _print_run(cfg, result, caught=()) -> None:
     m = result.metrics
-    if "summary" in m:  # ch. 7 ground-station runs report the dissertation's metrics
+    if "batch" in m:  # a [batch]: parameter points x replicates
+        b = m["batch"]
+        bad = b["runs_not_converged"]
+        listed = ", ".join(f"{e['run']} (point {e['point']}, replicate {e['replicate']})"
+                           for e in bad[:5]) + (" ..." if len(bad) > 5 else "")
+        print(f"{cfg.name}: batch of {b['runs']} runs ({b['points']} points x "
+              f"{b['replicates']} replicates): converged fraction "
+              f"{b['converged_fraction']:.3g}"
+              + (f"; not converged: {listed}" if bad else "")
+              + f"; wall time {m['wall_time_s']:.2f} s (summed over workers)")
+    elif "summary" in m:  # ch. 7 ground-station runs report the dissertation's metrics
         print(m["summary"] + f"; wall time {m['wall_time_s']:.2f} s")
         if "convergence" in m:  # a formation flown by the loop (not a bank sweep)
             print(f"  formation: {verdict_line(m)}")
@@ -364,6 +386,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     ds = load_dataset(args.result)
     check_result(ds, "figures", str(args.result))
+    from .batch import is_batch, select_run
+
+    if is_batch(ds):
+        ds = select_run(ds, 0)  # the figures of a [batch] are those of its first run
     out = Path(args.out) if args.out else Path(args.result).parent
     with OutputFolder(out, force=True, staging=False):
         paths = scenario_figures(ds, out, progress=not args.quiet)
@@ -380,7 +406,10 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
 
     ds = load_dataset(args.result)
     check_result(ds, "metrics", str(args.result))
-    print(json.dumps(_clean(compute_metrics(ds)), indent=2))
+    from .batch import batch_result_metrics, is_batch
+
+    metrics = batch_result_metrics(ds) if is_batch(ds) else compute_metrics(ds)
+    print(json.dumps(_clean(metrics), indent=2))
     return 0
 
 
@@ -461,6 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--runs", type=int,
                    help="number of independent runs (batch), overrides fleet.runs")
     s.add_argument("--seed", type=int, help="random seed, overrides fleet.seed")
+    s.add_argument("--workers", type=int,
+                   help="processes a batch ([batch] table or several runs) is split across; "
+                        "default all cores. The result is the same for every count")
     s.add_argument("--plant", choices=("particle", "jsbsim"),
                    help="fly a ground-station scenario on this plant (aircraft.plant; the "
                         "plant's own keys come from [aircraft.<plant>])")

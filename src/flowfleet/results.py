@@ -156,8 +156,12 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
         est = err.get("estimate")
         attrs["integration_error_estimate"] = float("nan") if est is None else float(est)
         attrs["integration_error_json"] = json.dumps(
-            {k: v for k, v in err.items() if k not in ("method", "estimate")},
+            {k: v for k, v in err.items() if k not in ("method", "estimate", "per_run")},
             sort_keys=True, default=float)
+        if err.get("per_run") is not None:
+            data["integration_error"] = _var(np.asarray(err["per_run"], dtype=float), ("run",),
+                                             "1", "RK4 step-doubling global error estimate "
+                                                  "of the run, relative to its scale")
     coords = {
         "time": ("time", traj.time, {"units": "s", "long_name": "time"}),
         "run": ("run", np.arange(traj.r.shape[1])),

@@ -42,6 +42,21 @@ class RunResult:
     attachments: list[Path] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class PreparedBatch:
+    """A batch whose every point was validated (:func:`flowfleet.batch.validate_points`)."""
+
+    points: list[dict]
+    replicates: list[int]
+
+
+def batched(cfg: ScenarioConfig) -> bool:
+    """Whether :func:`run_scenario` runs ``cfg`` as a batch (:func:`flowfleet.batch.run_batch`):
+    a simulator scenario with a ``[batch]`` table or more than one run."""
+    return getattr(cfg, "loop", None) is None and (getattr(cfg, "batch", None) is not None
+                                                     or cfg.fleet.runs > 1)
+
+
 def prepare(cfg: ScenarioConfig) -> Any:
     """Build a scenario's simulation objects and run every check that needs them.
 
@@ -57,6 +72,12 @@ def prepare(cfg: ScenarioConfig) -> Any:
         from .groundstation import prepare_groundstation
 
         return prepare_groundstation(cfg)
+    if getattr(cfg, "batch", None) is not None:  # every point, before any work
+        from .batch import scenario_batch, validate_points
+
+        points, replicates = scenario_batch(cfg)
+        validate_points(cfg, points)
+        return PreparedBatch(points, replicates)
     return build_simulation(cfg)
 
 
@@ -140,6 +161,22 @@ def _result(ds: xr.Dataset) -> RunResult:
     return RunResult(ds, metrics)
 
 
+def _run_batch(cfg: ScenarioConfig, prepared: Any, workers: int, progress: bool) -> RunResult:
+    """A batch through :func:`flowfleet.batch.run_batch`; metrics of a ``[batch]`` per run."""
+    from .batch import batch_result_metrics, run_batch, scenario_batch
+
+    points, replicates = (scenario_batch(cfg) if prepared is None
+                          else (prepared.points, prepared.replicates))
+    result = run_batch(cfg, points, replicates, workers=workers,
+                       progress=progress and workers == 1)
+    if getattr(cfg, "batch", None) is None:  # fleet.runs > 1: the metrics of a batch of seeds
+        return _result(result.dataset)
+    metrics = batch_result_metrics(result.dataset)
+    for message in metrics["warnings"]:
+        warnings.warn(message, IntegrationErrorWarning, stacklevel=3)
+    return RunResult(result.dataset, metrics)
+
+
 def check_output_dir(out: Path, force: bool) -> None:
     """Refuse an output folder that is a file, cannot be created or written, or holds a
     result (unless ``force``); nothing is created (:meth:`OutputFolder.check`)."""
@@ -166,7 +203,8 @@ def _clean(obj: Any) -> Any:
 def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: bool = False,
                  progress: bool = False, figures: bool = True, view: bool = False,
                  on_sample: Callable[[Trajectory], None] | None = None,
-                 runner: Callable[[ScenarioConfig], RunResult] | None = None) -> RunResult:
+                 runner: Callable[[ScenarioConfig], RunResult] | None = None,
+                 workers: int = 1) -> RunResult:
     """Run a scenario and, if ``out`` is given, write ``result.nc``, ``metrics.json`` and PNGs.
 
     Parameters
@@ -190,6 +228,12 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
         Produces the result instead of :func:`run` (``flowfleet fly``: real aircraft),
         inside the locked folder; its :attr:`RunResult.attachments` are published with
         the result.
+    workers : int
+        Processes a batch (a ``[batch]`` table, or ``fleet.runs > 1``) is split across
+        (:func:`flowfleet.batch.run_batch`); the result is the same for every count.
+        A ``[batch]`` result's ``metrics.json`` holds the batch summary and one entry
+        per run (:func:`flowfleet.batch.batch_result_metrics`); its figures are those of
+        run 0.
 
     Raises
     ------
@@ -198,19 +242,27 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
     DivergenceError, FlowSpeedError, VehicleLostError
         The run stopped mid-way (exit 4, 3, 5); nothing is published.
     """
+    as_batch = runner is None and on_sample is None and batched(cfg)
     if out is None:
+        if as_batch:
+            return _run_batch(cfg, None, workers, progress)
         return (run(cfg, progress=progress, on_sample=on_sample) if runner is None
                 else runner(cfg))
     # a scenario refused here leaves no folder behind (a runner builds its own objects)
     prepared = prepare(cfg) if runner is None else None
+    if as_batch and not isinstance(prepared, PreparedBatch):
+        prepared = None  # fleet.runs > 1: run_batch builds each worker's share
     try:
         folder = OutputFolder(out, force).open()
     except BaseException:
         release(prepared)
         raise
     with folder:
-        result = (run(cfg, progress=progress, on_sample=on_sample, prepared=prepared)
-                  if runner is None else runner(cfg))
+        if as_batch:
+            result = _run_batch(cfg, prepared, workers, progress)
+        else:
+            result = (run(cfg, progress=progress, on_sample=on_sample, prepared=prepared)
+                      if runner is None else runner(cfg))
         staging = folder.staging
         names: list[str] = []
         for path in result.attachments:  # copied: the original survives a failed publish
@@ -219,7 +271,12 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
         if figures:
             from .plotting import scenario_figures
 
-            names.extend(p.name for p in scenario_figures(result.dataset, staging,
+            drawn = result.dataset
+            if "batch_json" in drawn.attrs and getattr(cfg, "batch", None) is not None:
+                from .batch import select_run
+
+                drawn = select_run(drawn, 0)  # the figures of the first run
+            names.extend(p.name for p in scenario_figures(drawn, staging,
                                                           progress=progress))
         if view:
             from .plotting.viewer import write_view

@@ -75,27 +75,45 @@ class StepDoubling:
 
     def add(self, full: tuple[NDArray, NDArray, dict], halves: tuple[NDArray, NDArray, dict]
             ) -> None:
-        """Record one sampled step: ``(r, z, est)`` after the full step and the two halves."""
+        """Record one sampled step: ``(r, z, est)`` after the full step and the two halves.
+
+        Each run's error is kept apart (the largest over its vehicles), so a run's estimate
+        does not depend on the other runs simulated with it.
+        """
         r1, z1, e1 = full
         r2, z2, e2 = halves
+        runs = np.shape(r1)[0] if np.ndim(r1) >= 2 else 1
         diffs = {"r": np.abs(r1 - r2), "theta": np.abs(z1 - z2)}
         for key, value in e1.items():
             if key in e2:
                 diffs[key] = np.abs(np.asarray(value) - np.asarray(e2[key]))
         self.sampled += 1
         for key, d in diffs.items():
-            local = float(np.max(d)) * 16.0 / 15.0 / self._scale(key) if d.size else 0.0
-            if not np.isfinite(local):
-                local = float("inf")
+            if d.size == 0:
+                worst = np.zeros(runs)
+            elif d.ndim >= 2 and d.shape[0] == runs:
+                worst = np.max(d.reshape(runs, -1), axis=1)
+            else:  # a state not laid out by run: its largest error counts for every run
+                worst = np.full(runs, np.max(d))
+            local = worst * 16.0 / 15.0 / self._scale(key)
+            local = np.where(np.isfinite(local), local, np.inf)
             self.total[key] = self.total.get(key, 0.0) + local
-            self.peak[key] = max(self.peak.get(key, 0.0), local)
+            self.peak[key] = np.maximum(self.peak.get(key, 0.0), local)
+
+    def per_run(self) -> list[float] | None:
+        """Each run's global error estimate (largest over its states), or None."""
+        if not self.sampled:
+            return None
+        weight = self.n_steps / self.sampled
+        worst = np.max(np.stack([np.asarray(v) for v in self.total.values()]), axis=0)
+        return [float(v) for v in worst * weight]
 
     def components(self) -> dict[str, float]:
         """Global error estimate per state, relative to its scale."""
         if not self.sampled:
             return {}
         weight = self.n_steps / self.sampled
-        return {key: value * weight for key, value in self.total.items()}
+        return {key: float(np.max(value)) * weight for key, value in self.total.items()}
 
     @property
     def estimate(self) -> float | None:
@@ -111,7 +129,9 @@ class StepDoubling:
         return {
             **note,
             "estimate": self.estimate,
-            "max_local": max(self.peak.values()) if self.peak else None,
+            "max_local": (max(float(np.max(v)) for v in self.peak.values()) if self.peak
+                          else None),
+            "per_run": self.per_run(),
             "components": comp,
             "sampled_steps": self.sampled,
             "every": self.every,
