@@ -51,6 +51,10 @@ def test_run_in_batch_equals_run_alone_and_coordinates():
         assert res.metrics[11][key] == alone.metrics[0][key]
     assert res.summary["runs"] == 12
     assert res.summary["points"] == 4
+    # the workers' metrics are those of the Dataset alone (flowfleet metrics result.nc)
+    from flowfleet.batch import batch_metrics
+
+    assert batch_metrics(ds) == res.metrics
 
 
 def test_replicate_equals_fleet_runs_of_the_plain_run():
@@ -123,3 +127,117 @@ def test_failing_run_raises_its_error_naming_run_and_point():
     cfg = _short(t_final=10.0, **{"simulation.runaway_factor": 1e-3})
     with pytest.raises(DivergenceError, match=r"batch run.*point 0"):
         run_batch(cfg, [{"control.gain": 0.1}], [0])
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def _grid_file(tmp_path, batch: str, t_final: float = 20.0):
+    from flowfleet.scenarios import scenario_text
+
+    text = scenario_text("fig3.2").replace("t_final = 2000.0", f"t_final = {t_final}")
+    text = text.replace("runs = 1", "runs = 2")
+    path = tmp_path / "grid.toml"
+    path.write_text(text + "\n[batch]\n" + batch)
+    return path
+
+
+def test_cli_runs_a_batch_and_draws_run_0(tmp_path, capsys):
+    import json
+
+    import xarray as xr
+
+    from flowfleet.cli import main
+
+    path = _grid_file(tmp_path, '"control.gain" = [0.05, 0.1]\n"control.radius" = [10.0, 20.0]\n')
+    out = tmp_path / "out"
+    rc = main(["run", str(path), "--out", str(out), "--workers", "1", "--quiet"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "batch of 8 runs (4 points x 2 replicates)" in printed
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["batch"]["runs"] == 8 and len(metrics["runs"]) == 8
+    assert metrics["runs"][3]["control.radius"] == 20.0
+    assert metrics["runs"][3]["radius"] == 20.0
+    assert (out / "tracks.png").is_file() and (out / "phase_differences.png").is_file()
+    with xr.open_dataset(out / "result.nc") as ds:
+        assert list(ds["control.gain"].values) == [0.05] * 4 + [0.1] * 4
+        assert list(ds["replicate"].values) == [0, 1] * 4
+    assert main(["metrics", str(out / "result.nc")]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["runs"][5]["final_radius_error"] == metrics["runs"][5]["final_radius_error"]
+
+
+def test_cli_bad_point_exits_2_before_any_folder(tmp_path, capsys):
+    from flowfleet.cli import main
+
+    path = _grid_file(tmp_path, '"control.omega0" = [0.1, 0.01]\n')
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "point 1" in err and "control.omega0" in err
+    assert not out.exists()
+    assert main(["run", str(path), "--out", str(out), "--workers", "0", "--quiet"]) == 2
+
+
+def test_bad_batch_tables_refused_at_load():
+    base = _short()
+    for table, needle in [({"control.gian": [1.0]}, "did you mean 'control.gain'"),
+                          ({"fleet.n_vehicles": [3, 4]}, "vehicle axis"),
+                          ({"control.gain": []}, "at least one value"),
+                          ({"control.gain": [True]}, "must be a number"),
+                          ({"control.gain": [0.1, 0.1]}, "twice")]:
+        with pytest.raises(ConfigError, match=needle):
+            base.with_values({"batch": table})
+
+
+def test_memory_estimate_covers_every_point():
+    from flowfleet.memory import available_memory
+
+    avail = available_memory()
+    if avail is None:
+        pytest.skip("the machine does not say how much memory it has")
+    cfg = _short(t_final=2000.0, **{"simulation.sample_dt": 0.5, "fleet.runs": 1000})
+    values = list(np.linspace(0.01, 0.5, 200))
+    needed = cfg.memory_estimate().bytes * len(values) ** 2
+    assume = needed > avail
+    if not assume:
+        pytest.skip("this machine holds even that batch")
+    with pytest.raises(ConfigError, match="more than the"):
+        cfg.with_values({"batch": {"control.gain": values, "control.phase_gain": values}})
+
+
+# --------------------------------------------------------------------------- stacked points
+
+
+@pytest.mark.parametrize("name, table", [
+    ("fig3.1", {"control.gain": [0.05, 0.1], "control.radius": [5.0, 8.0]}),
+    ("fig3.4b", {"fleet.u_max": [0.1, 0.2]}),
+    ("fig4.1", {"estimation.K2": [0.2, 0.3]}),
+    ("fig3.2", {"control.gain": [0.05, 0.1], "control.omega0": [0.1, 0.05]}),
+    ("fig4.2", {"control.radius": [10.0, 12.0]}),
+])
+def test_stacked_parameters_equal_one_point_at_a_time(name, table, monkeypatch):
+    """Points stacked as per-run parameter arrays (runs, 1) give, bit for bit, what
+    simulating each point on its own gives."""
+    import flowfleet.batch as batch
+
+    cfg = load_scenario(name)
+    cfg = cfg.with_values({"simulation.t_final": 40 * cfg.simulation.dt,
+                           "simulation.sample_dt": 4 * cfg.simulation.dt})
+    pts = batch_points(table)
+    assert batch.stacks(cfg, pts)
+    stacked = run_batch(cfg, pts, [0, 2])
+    monkeypatch.setattr(batch, "stacks", lambda c, p: False)
+    apart = run_batch(cfg, pts, [0, 2])
+    _same(stacked.dataset, apart.dataset)
+    assert stacked.metrics == apart.metrics
+
+
+def test_what_stacks():
+    from flowfleet.batch import stacks
+
+    assert stacks(_short(), [{"control.gain": 0.1}])
+    assert stacks(_short(), [{"control.omega0": 0.05}])  # one time-phase table (3.19) per run
+    assert not stacks(_short(), [{"flow.eta0": 0.3}])
+    assert stacks(_short("fig3.1"), [{"control.radius": 5.0, "fleet.u_max": 1.0}])

@@ -24,6 +24,7 @@ each varied path and ``replicate`` as coordinates on ``run``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -31,6 +32,7 @@ import os
 import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any
@@ -208,30 +210,60 @@ def _groups(n_points: int, replicates: Sequence[int], start: int, stop: int,
     return out
 
 
-def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tuple[int, ...], int]],
-                labels: Sequence[str], progress: bool = False) -> list[xr.Dataset]:
-    """Simulate each group (one point, some replicates, vectorized over them)."""
-    from .build import build_simulation
-    from .runner import simulate_dataset
+_ALL_LAWS = ("circular", "prescribed_center", "timesplay", "prescribed_timesplay")
+#: Paths whose values are stacked into per-run arrays of shape (runs, 1), so that the
+#: points of a worker's share are one vectorized simulation: path -> (where the value
+#: lives in the built model, the laws it may vary in; None: every law).
+_STACKED: dict[str, tuple[str, tuple[str, ...] | None]] = {
+    "control.gain": ("controller.gain", None),
+    "control.omega0": ("controller.omega0", _ALL_LAWS),
+    "control.radius": ("controller.omega0", _ALL_LAWS),
+    "control.direction": ("controller.omega0", _ALL_LAWS),
+    "fleet.u_max": ("u_max", None),
+    "estimation.K1": ("estimator.K1", None),
+    "estimation.K2": ("estimator.K2", None),
+}
 
-    out = []
-    for point, reps, first in groups:
-        cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
-        try:
-            ds = simulate_dataset(cfg, prepared=build_simulation(cfg, reps), progress=progress)
-        except FlowfleetError as exc:
-            runs = f"run {first}" if len(reps) == 1 else f"runs {first}-{first + len(reps) - 1}"
-            detail = str(exc)
-            if len(reps) > 1:
-                detail += (f" ('run i' there is batch run {first} + i, replicate "
-                           f"{list(reps)}[i])")
-            raise type(exc)(*_error_args(exc, f"batch {runs} (point {point}: "
-                                              f"{labels[point]}; replicate"
-                                              f"{'s' if len(reps) > 1 else ''} "
-                                              f"{', '.join(map(str, reps))}): {detail}"
-                                         )) from exc
-        out.append(ds)
-    return out
+
+def stacks(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]]) -> bool:
+    """Whether the points' runs can be one vectorized simulation (parameter arrays).
+
+    True when every varied path is one of :data:`_STACKED` for the scenario's law, the
+    integrator is RK4 and the run is not about a moving target; otherwise each point is
+    simulated on its own (vectorized over its replicates). Both give the same numbers.
+    """
+    if cfg.simulation.method != "rk4" or cfg.target is not None or cfg.control is None:
+        return False
+    if cfg.estimation is not None and not cfg.estimation.kind.endswith("_observer"):
+        return False
+    for pt in points:
+        for path in (pt.values if isinstance(pt, BatchPoint) else pt):
+            rule = _STACKED.get(path)
+            if rule is None or (rule[1] is not None and cfg.control.law not in rule[1]):
+                return False
+    return True
+
+
+def _renamed(exc: FlowfleetError, rows: Sequence[tuple[int, int, int]],
+             labels: Sequence[str]) -> FlowfleetError:
+    """The run's error naming its batch run, point and replicate.
+
+    ``rows`` are (batch run, point, replicate) of the simulated runs; the error's "run i"
+    is the i-th of them.
+    """
+    import re
+
+    text = str(exc)
+    found = re.search(r"\brun (\d+)", text)
+    if found is not None and int(found.group(1)) < len(rows):
+        k, point, rep = rows[int(found.group(1))]
+        where = f"batch run {k} (point {point}: {labels[point]}; replicate {rep})"
+        text = text[:found.start()] + f"run {k}" + text[found.end():]
+    else:
+        ks = sorted({r[0] for r in rows})
+        where = (f"batch runs {ks[0]}-{ks[-1]} (points "
+                 f"{', '.join(str(p) for p in sorted({r[1] for r in rows}))})")
+    return type(exc)(*_error_args(exc, f"{where}: {text}"))
 
 
 def _error_args(exc: Exception, message: str) -> tuple:
@@ -241,11 +273,120 @@ def _error_args(exc: Exception, message: str) -> tuple:
     return (message,)
 
 
-def _chunk(cfgs: list[ScenarioConfig], groups: list, labels: list[str]) -> list[xr.Dataset]:
-    """A worker's share of the batch (top level, so that a process pool can call it)."""
+def _rows(groups: Sequence[tuple[int, tuple[int, ...], int]]) -> list[tuple[int, int, int]]:
+    return [(first + i, point, rep) for point, reps, first in groups
+            for i, rep in enumerate(reps)]
+
+
+def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tuple[int, ...], int]],
+                labels: Sequence[str], progress: bool = False,
+                stacked: bool = False) -> list[xr.Dataset]:
+    """Simulate a share of the batch: one Dataset per group (point, replicates).
+
+    ``stacked``: all groups in one vectorized simulation (:func:`stacks`); else each
+    group on its own, vectorized over its replicates.
+    """
+    from .build import build_simulation
+    from .runner import simulate_dataset
+
+    if stacked and len(groups) > 1:
+        return _run_stacked(cfgs, groups, labels, progress)
+    out = []
+    for point, reps, first in groups:
+        cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
+        try:
+            ds = simulate_dataset(cfg, prepared=build_simulation(cfg, reps), progress=progress)
+        except FlowfleetError as exc:
+            raise _renamed(exc, _rows([(point, reps, first)]), labels) from exc
+        out.append(ds)
+    return out
+
+
+def _column(values: Sequence[Any], counts: Sequence[int]) -> Any:
+    """One value per point -> the scalar when all agree, else shape (runs, 1)."""
+    if all(v == values[0] for v in values):
+        return values[0]
+    return np.repeat(np.asarray(values, dtype=float), counts)[:, None]
+
+
+def _run_stacked(cfgs, groups, labels, progress) -> list[xr.Dataset]:
+    """All groups of a share as one simulation with per-run parameter arrays."""
+    from .build import build_simulation
+    from .runner import trajectory_dataset
+    from .simulation import simulate
+
+    counts = [len(reps) for _, reps, _ in groups]
+    every = [j for _, reps, _ in groups for j in reps]
+    built = []
+    for point, reps, _ in groups:
+        cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
+        built.append((cfg, build_simulation(cfg, reps)))
+    head = cfgs[groups[0][0]].with_values({"fleet.runs": len(every)})
+    model, r0, th0, settings, _ = build_simulation(head, every)
+    for where in dict.fromkeys(rule[0] for rule in _STACKED.values()):
+        owner_name, _, attr = where.rpartition(".")
+        owner = getattr(model, owner_name) if owner_name else model
+        if owner is None or not hasattr(owner, attr):
+            continue
+        values = []
+        for _, prepared in built:
+            m = prepared[0]
+            src = getattr(m, owner_name) if owner_name else m
+            values.append(getattr(src, attr))
+        setattr(owner, attr, _column(values, counts))
+    phases = [prepared[0].controller for _, prepared in built]
+    if hasattr(model.controller, "phase") and np.ndim(model.controller.omega0):
+        from .control.phase import StackedTimePhase
+
+        # each run's time-phase table (3.19): omega0 sets T (3.20) and psi
+        model.controller.phase = StackedTimePhase([c.phase for c in phases],
+                                                  np.repeat(np.arange(len(built)), counts))
+        model.controller._tables = [model.controller.phase]
+    try:
+        traj = simulate(model, r0, th0, settings)
+    except FlowfleetError as exc:
+        raise _renamed(exc, _rows(groups), labels) from exc
+    out = []
+    start = 0
+    for (cfg, prepared), n in zip(built, counts, strict=True):
+        piece = _slice_trajectory(traj, start, start + n)
+        out.append(trajectory_dataset(cfg, prepared[0], piece, prepared[4]))
+        start += n
+    return out
+
+
+def _slice_trajectory(traj: Any, a: int, b: int) -> Any:
+    """Runs ``a..b-1`` of a trajectory (its wall time shared out by runs)."""
+    from .simulation import Trajectory
+
+    sl = slice(a, b)
+    n = traj.r.shape[1]
+    err = dict(traj.integration_error)
+    if err.get("per_run") is not None:
+        err["per_run"] = list(err["per_run"][a:b])
+    return Trajectory(
+        time=traj.time, r=traj.r[:, sl], theta=traj.theta[:, sl], nu=traj.nu[:, sl],
+        u=traj.u[:, sl], lyapunov={k: v[:, sl] for k, v in traj.lyapunov.items()},
+        psi=None if traj.psi is None else traj.psi[:, sl],
+        flow=None if traj.flow is None else traj.flow[:, sl],
+        estimator={k: v[:, sl] for k, v in traj.estimator.items()},
+        peak_turn_rate=None if traj.peak_turn_rate is None else traj.peak_turn_rate[sl],
+        wall_time_s=traj.wall_time_s * (b - a) / n, n_steps=traj.n_steps,
+        rhs_evaluations=traj.rhs_evaluations, integration_error=err)
+
+
+def _chunk(cfgs: list[ScenarioConfig], groups: list, labels: list[str], stacked: bool,
+           values: list[dict], progress: bool = False
+           ) -> tuple[list[xr.Dataset], list[dict[str, Any]]]:
+    """A worker's share of the batch and its runs' metrics rows (top level, so that a
+    process pool can call it)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IntegrationErrorWarning)
-        return _run_groups(cfgs, groups, labels)
+        pieces = _run_groups(cfgs, groups, labels, progress, stacked)
+    rows = []
+    for piece, (point, reps, first) in zip(pieces, groups, strict=True):
+        rows.extend(_piece_rows(cfgs[point], piece, values[point], point, reps, first))
+    return pieces, rows
 
 
 def _point_attrs(pieces: Sequence[xr.Dataset], point_of: Sequence[int],
@@ -326,21 +467,28 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     bounds = np.linspace(0, n_runs, workers + 1).round().astype(int)
     shares = [_groups(len(cfgs), reps, int(a), int(b), single)
               for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+    stacked = stacks(cfg, values)
     if workers == 1:
-        pieces = _run_groups(cfgs, shares[0], labels, progress)
+        results = [_chunk(cfgs, shares[0], labels, stacked, values, progress)]
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=_context()) as pool:
-            futures = [pool.submit(_chunk, cfgs, share, labels) for share in shares]
+            futures = [pool.submit(_chunk, cfgs, share, labels, stacked, values)
+                       for share in shares]
             try:
                 results = [f.result() for f in futures]
+            except BrokenProcessPool as exc:
+                raise FlowfleetError(
+                    f"a worker process of the batch ended abruptly ({exc}); nothing was "
+                    "published. Run again with fewer workers (--workers 1 runs in "
+                    "this process)") from None
             except BaseException:
                 for f in futures:
                     f.cancel()
                 raise
-        pieces = [ds for result in results for ds in result]
+    pieces = [ds for result in results for ds in result[0]]
+    metrics = [row for result in results for row in result[1]]
     groups = [g for share in shares for g in share]
     ds = _assemble(cfg, pieces, groups, values, reps)
-    metrics = batch_metrics(ds)
     return BatchResult(ds, metrics, batch_summary(metrics))
 
 
@@ -421,19 +569,36 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     n = int(ds.sizes["run"])
     if isinstance(run, bool) or not isinstance(run, int | np.integer) or not -n <= run < n:
         raise ConfigError("--run", f"must be a run index 0..{n - 1}, got {run!r}")
-    one = ds.isel(run=[int(run)])
+    k = int(run) % n
+    one = ds.isel(run=slice(k, k + 1))
     if "batch_json" not in ds.attrs:
         return one
     points, reps, attrs_by_point = _batch_info(ds)
-    point = int(ds["point"].values[int(run)])
-    one.attrs = {k: v for k, v in ds.attrs.items()
-                 if k not in ("batch_json", "batch_point_attrs_json")}
+    point = int(ds["point"].values[k])
+    one.attrs = {key: v for key, v in ds.attrs.items()
+                 if key not in ("batch_json", "batch_point_attrs_json")}
     one.attrs.update(attrs_by_point[0])
     one.attrs.update(attrs_by_point[point])
+    one.attrs["scenario_json"] = _point_json(ds.attrs["scenario_json"],
+                                             json.dumps(points[point], sort_keys=True))
+    return _one_run_attrs(one)
+
+
+def _one_run_attrs(one: xr.Dataset) -> xr.Dataset:
+    """A one-run Dataset's own counts: ``runs = 1`` and its step-doubling estimate."""
     one.attrs["runs"] = 1
     if "integration_error" in one:
         one.attrs["integration_error_estimate"] = float(one["integration_error"].values[0])
     return one
+
+
+@functools.lru_cache(maxsize=256)
+def _point_json(base_json: str, point_json: str) -> str:
+    """``scenario_json`` of one run of a point: the base scenario with the point's values."""
+    from .schema import parse_scenario
+
+    cfg = _base(parse_scenario(json.loads(base_json)))
+    return cfg.with_values({**json.loads(point_json), "fleet.runs": 1}).to_json()
 
 
 _SCALARS = (bool, int, float, str, type(None))
@@ -444,31 +609,52 @@ def batch_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
 
     Each holds the run's varied values, ``run``, ``point``, ``replicate`` and the
     scalar metrics of :func:`flowfleet.metrics.compute_metrics` of that run alone
-    (``converged``, ``time_to_converge``, ``final_radius_error``, ...).
+    (:func:`select_run`: ``converged``, ``time_to_converge``, ``final_radius_error``, ...).
+    :func:`run_batch` computes the same in its workers.
     """
-    from .metrics import compute_metrics
-
     points, _, _ = _batch_info(ds)
     out = []
+    for k in range(int(ds.sizes["run"])):
+        point = int(ds["point"].values[k])
+        out.append(_run_row(select_run(ds, k), points[point], k, point,
+                            int(ds["replicate"].values[k])))
+    return out
+
+
+_SKIPPED = ("runs", "runs_not_converged", "runs_not_converged_count", "converged_fraction",
+            "wall_time_s", "vehicle_steps_per_s")
+
+
+def _run_row(one: xr.Dataset, values: Mapping[str, Any], k: int, point: int,
+             replicate: int) -> dict[str, Any]:
+    """The metrics row of one run (a one-run Dataset with its point's attributes)."""
+    from .metrics import compute_metrics
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IntegrationErrorWarning)
-        for k in range(int(ds.sizes["run"])):
-            m = compute_metrics(select_run(ds, k))
-            point = int(ds["point"].values[k])
-            row: dict[str, Any] = dict(points[point])
-            row.update({"run": k, "point": point,
-                        "replicate": int(ds["replicate"].values[k])})
-            for key, value in m.items():
-                if key in ("runs", "runs_not_converged", "runs_not_converged_count",
-                           "converged_fraction", "wall_time_s", "vehicle_steps_per_s"):
-                    continue
-                if isinstance(value, _SCALARS):
-                    row[key] = value
-            warning = (m.get("integration_error") or {}).get("warning")
-            if warning:
-                row["integration_error_warning"] = warning
-            out.append(row)
-    return out
+        m = compute_metrics(one)
+    row: dict[str, Any] = dict(values)
+    row.update({"run": k, "point": point, "replicate": replicate})
+    for key, value in m.items():
+        if key not in _SKIPPED and isinstance(value, _SCALARS):
+            row[key] = value
+    warning = (m.get("integration_error") or {}).get("warning")
+    if warning:
+        row["integration_error_warning"] = warning
+    return row
+
+
+def _piece_rows(cfg: ScenarioConfig, piece: xr.Dataset, values: Mapping[str, Any],
+                point: int, reps: Sequence[int], first: int) -> list[dict[str, Any]]:
+    """The metrics rows of a piece's runs, as :func:`batch_metrics` gives them."""
+    scenario = cfg.with_values({"fleet.runs": 1}).to_json()
+    rows = []
+    for i, rep in enumerate(reps):
+        one = piece.isel(run=slice(i, i + 1))
+        one.attrs = dict(piece.attrs)
+        one.attrs["scenario_json"] = scenario
+        rows.append(_run_row(_one_run_attrs(one), values, first + i, point, int(rep)))
+    return rows
 
 
 def batch_summary(metrics: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

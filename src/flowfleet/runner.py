@@ -28,7 +28,7 @@ from .results import save_dataset, to_dataset
 from .simulation import Trajectory, simulate
 
 __all__ = ["RunResult", "prepare", "release", "run", "run_scenario", "check_output_dir",
-           "simulate_dataset", "RESULT_FILES"]
+           "simulate_dataset", "trajectory_dataset", "RESULT_FILES"]
 
 
 @dataclass
@@ -137,6 +137,12 @@ def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
     finally:
         if bar is not None:
             bar.close()
+    return trajectory_dataset(cfg, model, traj, verdict)
+
+
+def trajectory_dataset(cfg: ScenarioConfig, model: Any, traj: Trajectory,
+                       verdict: str) -> xr.Dataset:
+    """The result Dataset of a simulated trajectory of ``cfg`` (built as ``model``)."""
     params = None
     if model.estimator is not None:
         params = model.estimator.to_config()

@@ -67,8 +67,9 @@ class VehicleModel:
         Maps the kinematic state to the inertial steering nu.
     v0 : float
         Speed relative to the flow (1 in ch. 2-6).
-    u_max : float
-        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3).
+    u_max : float or array of shape (n_runs, 1)
+        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3); one per run
+        for a batch whose runs differ in it.
     check_flow : bool
         Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
     estimator : Estimator, optional
@@ -285,7 +286,9 @@ def _rates(t: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
             _, u = _estimated_turn_rate(t, view, s_hat, e_hat, model)
         else:
             u = u_hold
-    thetadot = u if math.isinf(model.u_max) else np.clip(u, -model.u_max, model.u_max)
+    u_max = model.u_max
+    unbounded = math.isinf(u_max) if isinstance(u_max, float) else bool(np.all(np.isinf(u_max)))
+    thetadot = u if unbounded else np.clip(u, -u_max, u_max)
     return rdot, thetadot, u, est_rates
 
 
@@ -478,10 +481,17 @@ def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: Veh
     return r, z, est, u
 
 
-def _length_scale(model: VehicleModel) -> float:
-    """The formation radius 1/|omega0| (the largest one of a sweep), else 1 m."""
+def _length_scale(model: VehicleModel, n_runs: int | None = None) -> float | NDArray:
+    """The formation radius 1/|omega0|, else 1 m; per run (shape (n_runs,)) when given.
+
+    Parameters stacked over a batch's runs (shape (n_runs, 1)) give each run its own.
+    """
     omega0 = np.abs(np.asarray(getattr(model.controller, "omega0", 1.0), dtype=float))
-    return float(np.max(1.0 / omega0)) if np.all(omega0 > 0) else 1.0
+    if not np.all(omega0 > 0):
+        return 1.0 if n_runs is None else np.ones(n_runs)
+    if n_runs is None or omega0.ndim < 2 or omega0.shape[0] != n_runs:
+        return float(np.max(1.0 / omega0))
+    return np.max((1.0 / omega0).reshape(n_runs, -1), axis=1)
 
 
 def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
@@ -500,7 +510,7 @@ def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajec
     rng = model.measurement_rng(r.shape[0])
     est = {} if estimator is None else estimator.initial_state(r, z, rng)
     guard = DivergenceGuard(model, r, dt, settings.runaway_factor)
-    doubling = StepDoubling(n_steps, _length_scale(model), model.v0,
+    doubling = StepDoubling(n_steps, _length_scale(model, r.shape[0]), model.v0,
                             getattr(estimator, "state_units", None))
     full_every = guard.full_every
     bound = guard.bound

@@ -175,19 +175,22 @@ def formation_heading_rate(controller: Any, v0: float, sup_flow: float) -> tuple
         return gain * (weight + informed), "K (P_kk + a_k0)"
     s_hi = v0 + sup_flow
     coupling = gain * s_hi**2 * (weight + informed)
-    phase = controller.phase
-    omega0, Omega = float(phase.omega0), float(phase.Omega)
-    # |omega0 s(gamma') - Omega| over the circle, as in the time-phase integrand (3.18)
-    gamma = 2.0 * np.pi * np.arange(512) / 512
     from .control.phase import rotating_flow_speed
 
-    s = rotating_flow_speed(gamma, phase.eta0, phase.v0)
-    gap = float(np.min(np.abs(omega0 * s - Omega)))
     n = int(controller.coupling.n_vehicles)
     curvature = abs(_splay_curvature(controller.phase_gains, n))
-    period = abs(float(phase.period))
-    phase_rate = (gain * omega0**2 * float(np.max(s)) ** 2 * curvature * 2.0 * np.pi
-                  / (period * gap**2)) if gap > 0 and period > 0 else math.inf
+    gamma = 2.0 * np.pi * np.arange(512) / 512
+    phase_rate = 0.0
+    # the tables of a batch's parameter points (StackedTimePhase), or the one table
+    for phase in getattr(controller.phase, "tables", [controller.phase]):
+        omega0, Omega = float(phase.omega0), float(phase.Omega)
+        # |omega0 s(gamma') - Omega| over the circle, as in the time-phase integrand (3.18)
+        s = rotating_flow_speed(gamma, phase.eta0, phase.v0)
+        gap = float(np.min(np.abs(omega0 * s - Omega)))
+        period = abs(float(phase.period))
+        phase_rate = max(phase_rate, (gain * omega0**2 * float(np.max(s)) ** 2 * curvature
+                                      * 2.0 * np.pi / (period * gap**2))
+                         if gap > 0 and period > 0 else math.inf)
     return (coupling + phase_rate,
             "K s^2 (P_kk + a_k0) + K omega0^2 s^2 U'' (2 pi/|T|) / min|omega0 s - Omega|^2")
 

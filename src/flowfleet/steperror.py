@@ -39,8 +39,9 @@ class StepDoubling:
     ----------
     n_steps : int
         Steps of the run.
-    length : float
-        Length scale (the radius 1/|omega0|, m).
+    length : float or array of shape (n_runs,)
+        Length scale (the radius 1/|omega0|, m), one per run when the runs of a batch
+        have different radii.
     speed : float
         Speed scale (v0, m/s).
     units : dict
@@ -54,7 +55,7 @@ class StepDoubling:
         # a run of fewer than 40 steps is not sampled and reports no estimate
         samples = min(TARGET_SAMPLES, self.n_steps // 40)
         self.every = -(-self.n_steps // samples) if samples else 0
-        self.length = float(length)
+        self.length = np.asarray(length, dtype=float)
         self.speed = float(speed)
         self.units = dict(units or {})
         self.sampled = 0
@@ -135,7 +136,7 @@ class StepDoubling:
             "components": comp,
             "sampled_steps": self.sampled,
             "every": self.every,
-            "length_scale": self.length,
+            "length_scale": float(np.max(self.length)),
             "speed_scale": self.speed,
         }
 

@@ -182,5 +182,9 @@ class TimeSplayController(Controller):
         u = phase_potential(self.time_phase(t, course_dir), self.phase_gains)
         base = out["S_tilde"] if self.prescribed else out["S"]
         out["U"] = u
-        out["V"] = base + float(np.mean(np.abs(self.periods))) / (2 * np.pi) * u
+        periods = np.asarray(getattr(self.phase, "period", 0.0))
+        if self._group is None and periods.ndim == 2:  # a batch's runs, each its own T
+            out["V"] = base + np.abs(periods[:, 0]) / (2 * np.pi) * u
+        else:
+            out["V"] = base + float(np.mean(np.abs(self.periods))) / (2 * np.pi) * u
         return out

@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "rotating_flow_speed",
     "TimePhase",
+    "StackedTimePhase",
     "splay_gains",
     "phase_order_parameters",
     "phase_potential",
@@ -99,6 +100,49 @@ class TimePhase:
         return _TWO_PI / self.period * (np.asarray(nu) - self.Omega) / (
             self.omega0 * np.asarray(s) - self.Omega
         )
+
+
+class StackedTimePhase:
+    """The time-phase tables (3.19) of several parameter points, one per run of a batch.
+
+    Run k uses ``tables[rows[k]]``: its period T (3.20) and its cells, gathered per run,
+    so the runs of a batch that differ in omega0 (or the flow the tables were built for)
+    are evaluated in one vectorized call with the same arithmetic as their own table.
+
+    Parameters
+    ----------
+    tables : sequence of TimePhase
+        One per parameter point (all with the same ``n_grid``).
+    rows : array of int, shape (n_runs,)
+        The table of each run.
+    """
+
+    def __init__(self, tables: list[TimePhase], rows: ArrayLike) -> None:
+        if len({t.n_grid for t in tables}) != 1:
+            raise ValueError("stacked time-phase tables need one n_grid")
+        self.tables = list(tables)
+        self.rows = np.asarray(rows, dtype=np.intp)
+        self.n_grid = tables[0].n_grid
+        self._step = tables[0]._step
+        self._cells = np.stack([t._cells for t in tables])  # (tables, n_grid, 4)
+        self.period = np.array([t.period for t in tables])[self.rows][:, None]  # (runs, 1)
+        self._row_index = self.rows[:, None]
+
+    def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
+        """Time since gamma' = 0 (3.18) for gamma' of shape (n_runs, ...), each run's table."""
+        x = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI)
+        pos = x * (1.0 / self._step)
+        j = np.minimum(pos.astype(np.intp), self.n_grid - 1)
+        j = np.maximum(j, 0)
+        t = pos - j
+        rows = self._row_index.reshape(self.rows.shape + (1,) * (x.ndim - 1))
+        a = self._cells[rows, j]
+        return a[..., 0] + t * (a[..., 1] + t * (a[..., 2] + t * a[..., 3]))
+
+    def time_phase(self, gamma_prime: ArrayLike) -> NDArray:
+        """Time-phase psi in [0, 2 pi) (3.19), each run with its own period."""
+        period = self.period.reshape(self.rows.shape + (1,) * (np.ndim(gamma_prime) - 1))
+        return np.mod(_TWO_PI / period * self.elapsed_time(gamma_prime), _TWO_PI)
 
 
 def splay_gains(n_vehicles: int, gain: float, harmonics: int | None = None) -> NDArray:
