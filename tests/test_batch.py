@@ -241,3 +241,12 @@ def test_what_stacks():
     assert stacks(_short(), [{"control.omega0": 0.05}])  # one time-phase table (3.19) per run
     assert not stacks(_short(), [{"flow.eta0": 0.3}])
     assert stacks(_short("fig3.1"), [{"control.radius": 5.0, "fleet.u_max": 1.0}])
+
+
+def test_automatic_worker_count():
+    from flowfleet.batch import auto_workers, default_workers
+
+    assert auto_workers(_short(), 4) == 1  # 4 x 5 vehicles x 40 steps: no pool
+    big = load_scenario("fig3.2")  # 4 000 steps x 5 vehicles
+    assert auto_workers(big, 1000) == min(default_workers(), 1000)
+    assert auto_workers(big, 1) == 1

@@ -47,7 +47,8 @@ from .schema.render import ScenarioError
 
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
            "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
-           "scenario_batch", "is_batch", "default_workers", "FIXED_PATHS"]
+           "scenario_batch", "is_batch", "default_workers", "auto_workers", "stacks",
+           "FIXED_PATHS", "POOL_MIN_VEHICLE_STEPS"]
 
 @dataclass(frozen=True)
 class BatchPoint:
@@ -96,6 +97,21 @@ def default_workers() -> int:
         except (AttributeError, OSError):
             n = os.cpu_count()
     return max(1, int(n or 1))
+
+
+#: Vehicle-steps below which a batch runs in-process when the worker count is automatic:
+#: a pool's start (a fresh interpreter importing flowfleet, about a second) would cost
+#: more than it saves.
+POOL_MIN_VEHICLE_STEPS = 2_000_000
+
+
+def auto_workers(cfg: ScenarioConfig, n_runs: int) -> int:
+    """Workers for an automatic count: all cores, or 1 for a batch too small for a pool."""
+    sim = cfg.simulation
+    work = n_runs * cfg.fleet.n_vehicles * sim.t_final / sim.dt
+    if n_runs < 2 or work < POOL_MIN_VEHICLE_STEPS:
+        return 1
+    return min(default_workers(), n_runs)
 
 
 def _is_number(value: Any) -> bool:
@@ -411,7 +427,7 @@ def _point_attrs(pieces: Sequence[xr.Dataset], point_of: Sequence[int],
 
 
 def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
-              replicates: Sequence[int], *, workers: int = 1,
+              replicates: Sequence[int], *, workers: int | None = 1,
               progress: bool = False) -> BatchResult:
     """Run every point of a batch ``len(replicates)`` times, split across ``workers``.
 
@@ -425,8 +441,10 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     replicates : sequence of int
         Replicate (seed) indices; replicate j draws from ``SeedSequence(cfg.seed,
         spawn_key=(j,))``.
-    workers : int
-        Processes; 1 runs in this process. Results are identical for every count.
+    workers : int or None
+        Processes; 1 runs in this process. None: all cores, or 1 for a batch of fewer
+        than :data:`POOL_MIN_VEHICLE_STEPS` vehicle-steps (:func:`auto_workers`).
+        Results are identical for every count.
     progress : bool
         Progress bars (in-process runs only).
 
@@ -451,9 +469,12 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     reps = [int(j) for j in replicates]
     if not reps or any(j < 0 for j in reps) or len(set(reps)) != len(reps):
         raise ConfigError("replicates", f"must be distinct integers >= 0, got {list(replicates)}")
-    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+    if workers is not None and (isinstance(workers, bool)
+                                or not isinstance(workers, int | np.integer) or workers < 1):
         raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
     cfgs = validate_points(cfg, points)
+    if workers is None:
+        workers = auto_workers(cfg, len(cfgs) * len(reps))
     values = [dict(p.values if isinstance(p, BatchPoint) else p) for p in points]
     one = cfgs[0].memory_estimate()
     require_memory(run_memory(one.samples, len(cfgs) * len(reps), one.vehicles, one.variables,

@@ -83,12 +83,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workers(value: int | None) -> int:
-    """``--workers``: processes of a batch; default all cores this process may use."""
-    from .batch import default_workers
-
+def _workers(value: int | None) -> int | None:
+    """``--workers``: processes of a batch; None (the default) is all cores, or one for a
+    batch too small to gain from a process pool (:func:`flowfleet.batch.auto_workers`)."""
     if value is None:
-        return default_workers()
+        return None
     if value < 1:
         raise ConfigError("--workers", f"must be an integer >= 1 (processes), got {value}")
     return value
@@ -492,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="random seed, overrides fleet.seed")
     s.add_argument("--workers", type=int,
                    help="processes a batch ([batch] table or several runs) is split across; "
-                        "default all cores. The result is the same for every count")
+                        "default all cores (one for a batch too small to gain from a "
+                        "process pool). The result is the same for every count")
     s.add_argument("--plant", choices=("particle", "jsbsim"),
                    help="fly a ground-station scenario on this plant (aircraft.plant; the "
                         "plant's own keys come from [aircraft.<plant>])")

@@ -167,14 +167,15 @@ def _result(ds: xr.Dataset) -> RunResult:
     return RunResult(ds, metrics)
 
 
-def _run_batch(cfg: ScenarioConfig, prepared: Any, workers: int, progress: bool) -> RunResult:
+def _run_batch(cfg: ScenarioConfig, prepared: Any, workers: int | None,
+               progress: bool) -> RunResult:
     """A batch through :func:`flowfleet.batch.run_batch`; metrics of a ``[batch]`` per run."""
     from .batch import batch_result_metrics, run_batch, scenario_batch
 
     points, replicates = (scenario_batch(cfg) if prepared is None
                           else (prepared.points, prepared.replicates))
     result = run_batch(cfg, points, replicates, workers=workers,
-                       progress=progress and workers == 1)
+                       progress=progress and workers in (1, None))
     if getattr(cfg, "batch", None) is None:  # fleet.runs > 1: the metrics of a batch of seeds
         return _result(result.dataset)
     metrics = batch_result_metrics(result.dataset)
@@ -210,7 +211,7 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
                  progress: bool = False, figures: bool = True, view: bool = False,
                  on_sample: Callable[[Trajectory], None] | None = None,
                  runner: Callable[[ScenarioConfig], RunResult] | None = None,
-                 workers: int = 1) -> RunResult:
+                 workers: int | None = 1) -> RunResult:
     """Run a scenario and, if ``out`` is given, write ``result.nc``, ``metrics.json`` and PNGs.
 
     Parameters
@@ -234,9 +235,10 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
         Produces the result instead of :func:`run` (``flowfleet fly``: real aircraft),
         inside the locked folder; its :attr:`RunResult.attachments` are published with
         the result.
-    workers : int
+    workers : int or None
         Processes a batch (a ``[batch]`` table, or ``fleet.runs > 1``) is split across
-        (:func:`flowfleet.batch.run_batch`); the result is the same for every count.
+        (:func:`flowfleet.batch.run_batch`; None: all cores for a batch large enough to
+        gain from a pool); the result is the same for every count.
         A ``[batch]`` result's ``metrics.json`` holds the batch summary and one entry
         per run (:func:`flowfleet.batch.batch_result_metrics`); its figures are those of
         run 0.
