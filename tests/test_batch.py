@@ -250,3 +250,9 @@ def test_automatic_worker_count():
     big = load_scenario("fig3.2")  # 4 000 steps x 5 vehicles
     assert auto_workers(big, 1000) == min(default_workers(), 1000)
     assert auto_workers(big, 1) == 1
+
+
+def test_sparse_selection_needs_one_replicate():
+    cfg = load_scenario("fig5.6_sparse").with_values({"fleet.runs": 2})
+    with pytest.raises(ConfigError, match="one fleet's survey"):
+        validate_points(cfg, [{"estimation.R": 0.02}])

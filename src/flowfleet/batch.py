@@ -166,6 +166,11 @@ def validate_points(cfg: ScenarioConfig,
     base = _base(cfg)
     problems: list[tuple[str, str]] = []
     out: list[ScenarioConfig] = []
+    est = base.estimation
+    if est is not None and getattr(est, "sparse", None) is not None and base.fleet.runs > 1:
+        problems.append(("estimation.sparse", "the sparse selection is made from one fleet's "
+                                              f"survey; use fleet.runs = 1 (got "
+                                              f"{base.fleet.runs})"))
     for k, point in enumerate(points):
         values = point.values if isinstance(point, BatchPoint) else point
         if not isinstance(values, Mapping):
