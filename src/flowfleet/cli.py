@@ -1,5 +1,5 @@
 """Command-line interface: ``flowfleet list | show | schema | run | feasibility | study-loop
-| plot | view | metrics | aircraft | fly | vehicle``.
+| plot | view | metrics | aircraft | fly | vehicle | sweep | study``.
 
 The CLI only composes library calls; everything it does can be done from Python.
 """
@@ -577,6 +577,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .mavlink.commands import add_parsers
 
     add_parsers(sub)  # fly, vehicle (ch. 7 on MAVLink aircraft)
+    from .study.commands import add_parsers as add_study_parsers
+
+    add_study_parsers(sub)  # sweep, study (parameter studies on Dask)
     return p
 
 
