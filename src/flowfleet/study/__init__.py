@@ -15,8 +15,14 @@ so a killed sweep resumes where it stopped; the per-run metrics form one Parquet
 
 from .grid import Axis, grid_points, parse_values, parse_vary
 from .store import StudyStore
-from .summary import Study, format_summary, load_study, margin_grid, study_summary, \
-    turn_rate_margin
+from .summary import (
+    Study,
+    format_summary,
+    load_study,
+    margin_grid,
+    study_summary,
+    turn_rate_margin,
+)
 from .sweep import SweepPlan, connect, plan_sweep, run_sweep
 from .tasks import DEFAULT_RUNS_PER_TASK, Task, plan_tasks, run_task
 
