@@ -22,7 +22,6 @@ from flowfleet.errors import ConfigError
 from flowfleet.scenarios import load_scenario
 from flowfleet.study import (
     StudyStore,
-    load_study,
     parse_values,
     parse_vary,
     plan_sweep,
@@ -38,7 +37,7 @@ TINY = """
 name = "tiny"
 [fleet]
 n_vehicles = 3
-u_max = 0.5
+u_max = UMAX
 seed = 4
 [fleet.initial]
 spread = 5.0
@@ -60,14 +59,15 @@ dt = 0.25
 sample_dt = 2.0
 """
 
-#: radius 2 is infeasible in flow 0.3 with u_max = 0.5 (smallest feasible radius 3.38)
-VARY = ["control.radius=2,5", "flow.value=0.1,0.3"]
+#: with an unbounded turn rate, gain 30 makes RK4 at dt = 0.25 run away (DivergenceError)
+VARY = ["control.gain=0.1,30", "flow.value=0.1,0.3"]
 SEEDS = 3
 
 
-def _tiny(tmp: Path, allow: bool = False) -> Path:
+def _tiny(tmp: Path, allow: bool = False, u_max: float = 1e9) -> Path:
     path = tmp / "tiny.toml"
-    path.write_text(TINY.replace("ALLOW", "true" if allow else "false"))
+    path.write_text(TINY.replace("ALLOW", "true" if allow else "false")
+                    .replace("UMAX", repr(u_max)))
     return path
 
 
@@ -110,7 +110,7 @@ def test_tasks_cover_every_run_once_in_point_major_order(points, reps, per):
 def test_turn_rate_margin_vanishes_at_the_smallest_feasible_radius(tmp_path):
     """Corollary 2 (3.46): in a steady flow beta the smallest feasible radius is
     (1 + beta)^2 / u_max; the Lemma 2 margin changes sign there."""
-    cfg = load_scenario(_tiny(tmp_path))
+    cfg = load_scenario(_tiny(tmp_path, u_max=0.5))
     r_min = (1 + 0.3) ** 2 / 0.5
     below = turn_rate_margin(cfg.with_values({"control.radius": 0.98 * r_min}))
     above = turn_rate_margin(cfg.with_values({"control.radius": 1.02 * r_min}))
@@ -123,17 +123,18 @@ def test_turn_rate_margin_vanishes_at_the_smallest_feasible_radius(tmp_path):
 
 
 def test_a_failing_run_is_recorded_and_the_rest_of_its_batch_kept(tmp_path):
-    """Radius 2 is refused when its objects are built (Theorem 4, (3.40)); the batch is then
-    run one run at a time and only those runs are lost, each with its message."""
+    """Gain 30 diverges (a runaway, exit 4); the batch is then run one run at a time and
+    only those runs are lost, each with its message."""
     cfg = load_scenario(_tiny(tmp_path))
-    points = [{"control.radius": 2}, {"control.radius": 5}]
-    out = run_task(cfg.to_json(), ["control.radius"], points, [0, 1], [0, 1])
+    points = [{"control.gain": 30}, {"control.gain": 0.1}]
+    out = run_task(cfg.to_json(), ["control.gain"], points, [0, 1], [0, 1])
     rows = out["rows"]
     assert [(r["point"], r["replicate"]) for r in rows] == [(0, 0), (0, 1), (1, 0), (1, 1)]
-    assert [r["status"] for r in rows[:2]] == ["failed (exit 2)"] * 2
-    assert "control.omega0" in rows[0]["error"] and "(3.40)" in rows[0]["error"]
+    assert [r["status"] for r in rows[:2]] == ["failed (exit 4)"] * 2
+    assert "DivergenceError" in rows[0]["error"] and "ran away" in rows[0]["error"]
     assert [r["status"] for r in rows[2:]] == ["ok", "ok"]
     assert len(out["failures"]) == 2 and out["dataset"].sizes["run"] == 2
+    assert list(out["dataset"]["point"].values) == [1, 1]
 
 
 # --------------------------------------------------------------- the Dask sweep (2 workers)
@@ -143,22 +144,22 @@ def test_two_worker_sweep_table(reference):
     cfg, study = reference
     t = study.table
     assert len(t) == 4 * SEEDS
-    assert list(t.columns[:7]) == ["control.radius", "flow.value", "point", "replicate",
+    assert list(t.columns[:7]) == ["control.gain", "flow.value", "point", "replicate",
                                    "seed", "status", "error"]
     assert list(zip(t["point"], t["replicate"], strict=True)) == [
         (p, j) for p in range(4) for j in range(SEEDS)]
     assert (t["seed"] == 4).all()
-    infeasible = t["control.radius"] == 2
-    assert t.loc[infeasible, "status"].str.startswith("failed").all()
-    assert t.loc[infeasible, "error"].str.contains("Theorem 4|3.40").all()
-    assert not t.loc[infeasible, "converged"].any()
-    ok = t[~infeasible]
+    diverged = t["control.gain"] == 30
+    assert (t.loc[diverged, "status"] == "failed (exit 4)").all()
+    assert t.loc[diverged, "error"].str.contains("ran away").all()
+    assert not t.loc[diverged, "converged"].any()
+    ok = t[~diverged]
     assert (ok["status"] == "ok").all() and ok["converged"].all()
     assert np.isfinite(ok["time_to_converge"]).all()
     assert "wall_time_s" not in t  # machine timing is not a result
     # the table file, the records and the per-batch Datasets agree
     assert pd.read_parquet(study.path / "runs.parquet").equals(t)
-    assert len(study.datasets()) == 2  # the batches of the radius-5 points
+    assert len(study.datasets()) == 2  # the batches of the gain-0.1 points
     summary = study_summary(study)
     assert summary["complete"] and summary["runs_failed"] == 2 * SEEDS
     assert summary["converged_fraction"] == pytest.approx(0.5)
@@ -169,9 +170,10 @@ def test_a_run_gives_the_same_numbers_in_any_batch(reference):
     """Replicate j draws from SeedSequence(seed, spawn_key=(j,)): run alone in this
     process it gives the row the two-worker sweep recorded."""
     cfg, study = reference
-    row = study.table.iloc[-1]  # radius 5, flow 0.3, replicate 2
-    alone = run_task(cfg.to_json(), ["control.radius", "flow.value"],
-                     [{"control.radius": 5, "flow.value": 0.3}], [3], [2])["rows"][0]
+    t = study.table
+    row = t[(t["point"] == 1) & (t["replicate"] == 2)].iloc[0]  # gain 0.1, flow 0.3
+    alone = run_task(cfg.to_json(), ["control.gain", "flow.value"],
+                     [{"control.gain": 0.1, "flow.value": 0.3}], [1], [2])["rows"][0]
     for key in ("final_radius_error", "final_center_spread", "time_to_converge"):
         assert alone[key] == row[key]
 
@@ -248,6 +250,15 @@ def test_every_bad_grid_point_is_listed_before_anything_runs(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_an_infeasible_grid_point_is_refused_before_anything_runs(tmp_path, capsys):
+    """Radius 2 breaks Theorem 4 (3.40) with u_max = 0.5 in flow 0.3 (smallest feasible
+    radius 3.38): refused up front unless the scenario allows infeasible runs."""
+    out = tmp_path / "s"
+    _refused(["sweep", str(_tiny(tmp_path, u_max=0.5)), "--vary", "control.radius=2,5,1.5",
+              "--out", str(out)], capsys, "control.radius", "3.40", "point 0", "point 2")
+    assert not out.exists()
+
+
 def test_unreachable_scheduler(tmp_path, capsys):
     with socket.socket() as s:  # a free port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -262,7 +273,7 @@ def test_unreachable_scheduler(tmp_path, capsys):
 def test_out_holding_a_different_study_or_other_files(reference, tmp_path, capsys):
     cfg, study = reference
     before = sorted(p.name for p in (study.path / "batches").iterdir())
-    _refused(["sweep", str(_tiny(tmp_path)), "--vary", "control.radius=2,5", "--out",
+    _refused(["sweep", str(_tiny(tmp_path)), "--vary", "control.gain=0.1,30", "--out",
               str(study.path)], capsys, "holds a different study", "axes")
     assert sorted(p.name for p in (study.path / "batches").iterdir()) == before
     other = tmp_path / "other"
@@ -278,6 +289,8 @@ def test_out_holding_a_different_study_or_other_files(reference, tmp_path, capsy
     (["--vary", "control.gain=1:2"], "a:b:n"),
     (["--vary", "control.gain=0.1", "--vary", "control.gain=0.2"], "varied twice"),
     (["--vary", "fleet.runs=1,2"], "use --seeds"),
+    (["--vary", "fleet.seed=1,2"], "use --seeds"),
+    (["--vary", "fleet.n_vehicles=3,4"], "vehicle axis"),
     (["--vary", "control.gain=0.1", "--runs-per-task", "0"], "--runs-per-task"),
     (["--vary", "control.gain=0.1", "--workers", "0"], "--workers"),
 ])
@@ -290,10 +303,10 @@ def test_other_bad_options(tmp_path, capsys, args, needle):
 
 def test_plan_from_python_mapping(tmp_path):
     cfg = load_scenario(_tiny(tmp_path))
-    plan = plan_sweep(cfg, {"control.gain": [0.05, 0.1], "fleet.seed": [1, 2]}, 5,
+    plan = plan_sweep(cfg, {"control.gain": [0.05, 0.1], "flow.value": [0.1, 0.2]}, 5,
                       runs_per_task=4)
     assert plan.runs == 20 and len(plan.points) == 4
-    assert plan.points[1] == {"control.gain": 0.05, "fleet.seed": 2}
+    assert plan.points[1] == {"control.gain": 0.05, "flow.value": 0.2}
     assert json.loads(json.dumps(plan.identity())) == plan.identity()
     assert parse_scenario(plan.identity()["scenario"]) == cfg
     store = StudyStore(tmp_path / "new", plan.identity())

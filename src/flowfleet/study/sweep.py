@@ -81,6 +81,7 @@ def plan_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | 
         scenario refuses (every bad point listed), ``seeds < 1`` or ``runs_per_task < 1``.
     """
     from ..batch import validate_points
+    from ..schema.batch import fixed_path_reason
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError("--seeds", f"replicates per point must be an integer >= 1, "
@@ -94,9 +95,14 @@ def plan_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | 
                                       "and delay study")
     axes = axes_from(vary)
     for axis in axes:
-        if axis.path in ("fleet.runs",):
-            raise ConfigError(f"--vary {axis.path}", "the runs of a sweep are its replicates; "
-                                                     "use --seeds")
+        if axis.path in ("fleet.runs", "fleet.seed"):
+            raise ConfigError(f"--vary {axis.path}", "the runs of a sweep are replicates "
+                                                     "0..n-1 of the scenario's seed; use "
+                                                     "--seeds n (and --seed for the root seed)")
+        reason = fixed_path_reason(axis.path)
+        if reason is not None:
+            raise ConfigError(f"--vary {axis.path}", f"cannot vary across a sweep's "
+                                                     f"vectorized batches: {reason}")
         check_path(cfg, axis.path, axis.values[0])
     points = grid_points(axes)
     validate_points(cfg, points)
