@@ -72,11 +72,23 @@ def _tiny(tmp: Path, allow: bool = False, u_max: float = 1e9) -> Path:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory):
-    """One uninterrupted sweep on a two-worker LocalCluster (2 x 2 points x 3 replicates)."""
+def cluster():
+    """A two-worker LocalCluster shared by the tests (its workers stay warm)."""
+    import logging
+
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.CRITICAL) as c:
+        yield c.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory, cluster):
+    """One uninterrupted sweep on the two-worker cluster (2 x 2 points x 3 replicates)."""
     tmp = tmp_path_factory.mktemp("sweep")
     cfg = load_scenario(_tiny(tmp))
-    study = run_sweep(cfg, VARY, SEEDS, tmp / "study", workers=2, runs_per_task=4)
+    study = run_sweep(cfg, VARY, SEEDS, tmp / "study", scheduler=cluster, runs_per_task=4)
     return cfg, study
 
 
@@ -181,7 +193,7 @@ def test_a_run_gives_the_same_numbers_in_any_batch(reference):
 def test_resume_records_nothing_again_and_study_command(reference, capsys):
     cfg, study = reference
     before = {p.name: p.stat().st_mtime_ns for p in (study.path / "batches").iterdir()}
-    again = run_sweep(cfg, VARY, SEEDS, study.path, workers=2, runs_per_task=4)
+    again = run_sweep(cfg, VARY, SEEDS, study.path, workers=2, runs_per_task=4)  # no cluster
     assert again.table.equals(study.table)
     assert {p.name: p.stat().st_mtime_ns for p in (study.path / "batches").iterdir()} == before
     assert main(["study", str(study.path)]) == 0
@@ -192,9 +204,10 @@ def test_resume_records_nothing_again_and_study_command(reference, capsys):
         assert (study.path / "figures" / name).stat().st_size > 1000
 
 
-def test_sigkill_then_resume_gives_the_uninterrupted_table(reference, tmp_path):
-    """A sweep killed with SIGKILL mid-way and started again ends with the table of the
-    uninterrupted sweep (here laid out in other batches: one run per task)."""
+def test_sigkill_then_resume_gives_the_uninterrupted_table(reference, cluster, tmp_path):
+    """A sweep (its own embedded LocalCluster, in a subprocess) killed with SIGKILL mid-way
+    and started again ends with the table of the uninterrupted sweep (here laid out in
+    other batches: one run per task)."""
     cfg, study = reference
     scenario = _tiny(tmp_path)
     out = tmp_path / "killed"
@@ -218,7 +231,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_table(reference, tmp_path):
     done = len(list((out / "batches").glob("b*.json")))
     assert 2 <= done < 4 * SEEDS
     assert not (out / "runs.parquet").exists()
-    resumed = run_sweep(cfg, VARY, SEEDS, out, workers=1, runs_per_task=1)
+    resumed = run_sweep(cfg, VARY, SEEDS, out, scheduler=cluster, runs_per_task=1)
     pd.testing.assert_frame_equal(resumed.table, study.table)
     assert not list(out.glob("**/.partial-*"))
 

@@ -23,7 +23,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         cfg = cfg.with_overrides(seed=args.seed)
     study = run_sweep(cfg, args.vary or [], args.seeds, args.out, scheduler=args.scheduler,
                       workers=args.workers, runs_per_task=args.runs_per_task,
-                      progress=not args.quiet, retry_failed=args.retry_failed)
+                      progress=not args.quiet, retry_failed=args.retry_failed,
+                      datasets=not args.no_datasets)
     print(format_summary(study_summary(study), study))
     print(f"table: {study.path / 'runs.parquet'}; plots: flowfleet study {study.path}")
     return 0
@@ -66,6 +67,8 @@ def add_parsers(sub: Any) -> None:
                    help="runs per vectorized batch (default 32; see docs/sweeps.md)")
     s.add_argument("--retry-failed", action="store_true",
                    help="run again the batches a previous sweep recorded as failed")
+    s.add_argument("--no-datasets", action="store_true",
+                   help="keep only the table and the records, not each batch's NetCDF")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)
 

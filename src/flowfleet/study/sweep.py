@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,7 +152,8 @@ def connect(scheduler: str | None = None, workers: int | None = None) -> Iterato
 def run_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | Sequence[Any],
               seeds: int = 1, out: str | Path = "study", *, scheduler: str | None = None,
               workers: int | None = None, runs_per_task: int | None = None,
-              progress: bool = False, retry_failed: bool = False) -> Any:
+              progress: bool = False, retry_failed: bool = False,
+              datasets: bool = True) -> Any:
     """Run (or resume) a sweep into ``out`` and return its :class:`~flowfleet.study.Study`.
 
     Parameters
@@ -169,6 +171,9 @@ def run_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | S
         A progress bar over runs.
     retry_failed : bool
         Run again the batches recorded as failed (by default a resume keeps their record).
+    datasets : bool
+        Keep each batch's Dataset (``batches/b*.nc``); False keeps only the records and
+        the table (what a sweep of millions of runs usually wants, docs/sweeps.md).
 
     Raises
     ------
@@ -186,7 +191,7 @@ def run_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | S
                or (retry_failed and done[t.index]["state"] == "failed")]
     if pending:
         with connect(scheduler, workers) as client, store:
-            _schedule(client, plan, store, pending, progress)
+            _schedule(client, plan, store, pending, progress, datasets)
     else:
         with store:
             pass
@@ -195,13 +200,14 @@ def run_sweep(cfg: ScenarioConfig, vary: Mapping[str, Sequence[float | int]] | S
 
 
 def _schedule(client: Any, plan: SweepPlan, store: StudyStore, pending: list[Task],
-              progress: bool) -> None:
+              progress: bool, datasets: bool = True) -> None:
     """Submit the pending tasks (a bounded number in flight) and record each as it ends."""
     from distributed import as_completed
     from tqdm import tqdm
 
     doc = plan.cfg.to_json()
     paths = plan.paths
+    tag = uuid.uuid4().hex[:8]  # keys unique to this sweep on a shared scheduler
     workers = max(1, len(client.scheduler_info().get("workers", {})) or 1)
     in_flight = 2 * workers + 2
     queue = list(pending)
@@ -212,8 +218,9 @@ def _schedule(client: Any, plan: SweepPlan, store: StudyStore, pending: list[Tas
 
     def submit(task: Task) -> Any:
         future = client.submit(run_task, doc, paths, [plan.points[i] for i in task.points],
-                               list(task.points), list(task.replicates), pure=False,
-                               key=f"flowfleet-batch-{task.index}-{os.getpid()}")
+                               list(task.points), list(task.replicates), datasets,
+                               pure=False,
+                               key=f"flowfleet-batch-{tag}-{task.index}")
         by_key[future.key] = task
         live[future.key] = future
         return future

@@ -117,7 +117,8 @@ def _failed_row(point: Mapping[str, Any], point_id: int, replicate: int, seed: i
 
 
 def run_task(scenario_json: str, paths: Sequence[str], points: Sequence[Mapping[str, Any]],
-             point_ids: Sequence[int], replicates: Sequence[int]) -> dict[str, Any]:
+             point_ids: Sequence[int], replicates: Sequence[int],
+             datasets: bool = True) -> dict[str, Any]:
     """Run one task on a worker: a vectorized batch, or run by run if the batch fails.
 
     Parameters
@@ -132,6 +133,8 @@ def run_task(scenario_json: str, paths: Sequence[str], points: Sequence[Mapping[
         Their indices in the grid.
     replicates : sequence of int
         The replicates of every point.
+    datasets : bool
+        Return the batch's Dataset (False: only the rows, nothing large to ship back).
 
     Returns
     -------
@@ -153,7 +156,7 @@ def run_task(scenario_json: str, paths: Sequence[str], points: Sequence[Mapping[
     seeds = [int(p.get("fleet.seed", cfg.fleet.seed)) for p in points]
     try:
         res = run_batch(cfg, list(points), list(replicates))
-        ds = _label(res.dataset, point_ids, replicates)
+        ds = _label(res.dataset, point_ids, replicates) if datasets else None
         return {"rows": _rows(res.metrics, points, point_ids, replicates, seeds, paths),
                 "dataset": ds, "failures": []}
     except FlowfleetError as exc:
@@ -176,7 +179,8 @@ def run_task(scenario_json: str, paths: Sequence[str], points: Sequence[Mapping[
                                  "error": rows[-1]["error"]})
                 continue
             rows.extend(_rows(res.metrics, [point], [pid], [j], [seeds[p]], paths))
-            parts.append(_label(res.dataset, [pid], [j]))
+            if datasets:
+                parts.append(_label(res.dataset, [pid], [j]))
     ds = (xr.concat(parts, dim="run", combine_attrs="drop_conflicts", data_vars="all")
           if parts else None)
     return {"rows": rows, "dataset": ds, "failures": failures}
