@@ -25,7 +25,7 @@ from ..config import ScenarioConfig
 from ..errors import ConfigError
 from .grid import Axis, axes_from, check_path, grid_points
 from .store import StudyStore
-from .tasks import DEFAULT_RUNS_PER_TASK, Task, plan_tasks, run_task
+from .tasks import DEFAULT_RUNS_PER_TASK, Task, failed_result, plan_tasks, run_task
 
 __all__ = ["SweepPlan", "plan_sweep", "run_sweep", "connect"]
 
@@ -231,7 +231,12 @@ def _schedule(client: Any, plan: SweepPlan, store: StudyStore, pending: list[Tas
         for future in futures:
             task = by_key.pop(future.key)
             live.pop(future.key)
-            result = future.result()  # a bug (not a FlowfleetError) ends the sweep here
+            try:
+                result = future.result()
+            except Exception as exc:  # the worker died (KilledWorker), ran out of memory...
+                result = failed_result(paths, [plan.points[i] for i in task.points],
+                                       task.points, task.replicates, int(plan.cfg.fleet.seed),
+                                       exc)
             future.release()
             store.record(task.index, result, task.runs)
             bar.update(task.runs)

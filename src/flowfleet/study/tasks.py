@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import FlowfleetError, IntegrationErrorWarning
 
-__all__ = ["Task", "plan_tasks", "run_task", "DEFAULT_RUNS_PER_TASK", "TIMING_KEYS"]
+__all__ = ["Task", "plan_tasks", "run_task", "failed_result", "DEFAULT_RUNS_PER_TASK",
+           "TIMING_KEYS"]
 
 #: Runs per task unless the caller says otherwise (see docs/sweeps.md for the sizing).
 DEFAULT_RUNS_PER_TASK = 32
@@ -184,6 +185,18 @@ def run_task(scenario_json: str, paths: Sequence[str], points: Sequence[Mapping[
     ds = (xr.concat(parts, dim="run", combine_attrs="drop_conflicts", data_vars="all")
           if parts else None)
     return {"rows": rows, "dataset": ds, "failures": failures}
+
+
+def failed_result(paths: Sequence[str], points: Sequence[Mapping[str, Any]],
+                  point_ids: Sequence[int], replicates: Sequence[int], seed: int,
+                  exc: BaseException) -> dict[str, Any]:
+    """What :func:`run_task` would return had every run of the task failed with ``exc``
+    (a worker lost, out of memory, ...): one failed row per run."""
+    rows = [_failed_row(point, pid, j, int(point.get("fleet.seed", seed)), paths, exc)
+            for point, pid in zip(points, point_ids, strict=True) for j in replicates]
+    return {"rows": rows, "dataset": None,
+            "failures": [{"point": r["point"], "replicate": r["replicate"],
+                          "error": r["error"]} for r in rows]}
 
 
 def _label(ds: Any, point_ids: Sequence[int], replicates: Sequence[int]) -> Any:
