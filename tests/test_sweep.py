@@ -196,6 +196,10 @@ def test_resume_records_nothing_again_and_study_command(reference, capsys):
     again = run_sweep(cfg, VARY, SEEDS, study.path, workers=2, runs_per_task=4)  # no cluster
     assert again.table.equals(study.table)
     assert {p.name: p.stat().st_mtime_ns for p in (study.path / "batches").iterdir()} == before
+    assert main(["study", str(study.path), "--json", "--no-figures"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["runs_recorded"] == 12 and summary["by_parameter"]["control.gain"][0][
+        "converged_fraction"] == 1.0
     assert main(["study", str(study.path)]) == 0
     out = capsys.readouterr().out
     assert "12 of 12 runs" in out and "converged: 50.0 %" in out
@@ -312,6 +316,18 @@ def test_other_bad_options(tmp_path, capsys, args, needle):
     _refused(["sweep", str(_tiny(tmp_path)), "--out", str(out), *args], capsys, needle)
     if needle != "--workers":
         assert not out.exists()
+
+
+def test_a_task_lost_outside_flowfleet_is_recorded_for_every_run():
+    from flowfleet.study.tasks import failed_result
+
+    out = failed_result(["control.gain"], [{"control.gain": 0.1}, {"control.gain": 0.2}],
+                        [4, 5], [0, 1], 7, MemoryError("worker out of memory"))
+    assert [(r["point"], r["replicate"], r["seed"]) for r in out["rows"]] == [
+        (4, 0, 7), (4, 1, 7), (5, 0, 7), (5, 1, 7)]
+    assert all(r["error"] == "MemoryError: worker out of memory" and not r["converged"]
+               for r in out["rows"])
+    assert len(out["failures"]) == 4 and out["dataset"] is None
 
 
 def test_plan_from_python_mapping(tmp_path):

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -136,7 +135,9 @@ def connect(scheduler: str | None = None, workers: int | None = None) -> Iterato
         finally:
             client.close()
         return
-    n = (os.cpu_count() or 1) if workers is None else workers
+    from ..batch import default_workers
+
+    n = default_workers() if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ConfigError("--workers", f"must be an integer >= 1, not {workers!r}")
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
