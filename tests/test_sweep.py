@@ -168,7 +168,8 @@ def test_two_worker_sweep_table(reference):
     ok = t[~diverged]
     assert (ok["status"] == "ok").all() and ok["converged"].all()
     assert np.isfinite(ok["time_to_converge"]).all()
-    assert "wall_time_s" not in t  # machine timing is not a result
+    assert "wall_time_s" not in t and "run" not in t  # machine timing, batch layout
+    assert np.isfinite(ok["integration_error_estimate"]).all()
     # the table file, the records and the per-batch Datasets agree
     assert pd.read_parquet(study.path / "runs.parquet").equals(t)
     assert len(study.datasets()) == 2  # the batches of the gain-0.1 points

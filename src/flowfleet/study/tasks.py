@@ -28,11 +28,10 @@ DEFAULT_RUNS_PER_TASK = 32
 #: Per-run metrics that measure the machine, not the run: left out of the study table so
 #: that a resumed sweep's table is identical to an uninterrupted one.
 TIMING_KEYS = ("wall_time_s", "vehicle_steps_per_s")
-#: Keys of a batch's metrics that describe the batch, not the run (left out of the rows).
-#: The integration-error estimate is one per group of runs simulated together (the worst
-#: of the group), so it depends on the batch layout; it stays in each batch's Dataset.
-BATCH_KEYS = ("integration_error_estimate", "run", "runs", "converged_fraction",
-              "runs_not_converged", "runs_not_converged_count")
+#: Keys of a batch's metrics that describe the batch, not the run (left out of the rows;
+#: ``run`` is the run's index within its batch, which depends on the task layout).
+BATCH_KEYS = ("run", "runs", "converged_fraction", "runs_not_converged",
+              "runs_not_converged_count")
 
 
 @dataclass(frozen=True)
