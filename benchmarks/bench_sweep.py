@@ -84,7 +84,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer runs and repeats")
     args = p.parse_args()
-    seeds = 8 if args.quick else 16
+    seeds = 32 if args.quick else 64
     repeats = 2 if args.quick else 3
     per_task = 16
     cfg = parse_scenario(SCENARIO)
@@ -100,7 +100,7 @@ def main() -> None:
                 times[str(n)].append(_sweep(cfg, seeds, clusters[n][1].scheduler.address,
                                             tmp, per_task))
                 times[f"peer{n}"].append(_peer(cfg, seeds, n))
-        one_task = _sweep(cfg, 2, clusters[1][1].scheduler.address, tmp, 1) / 12
+        one_task = _sweep(cfg, 1, clusters[1][1].scheduler.address, tmp, 1) / 6
         default_task = statistics.median(times["1"]) / (runs / per_task)
         # sizes for docs/sweeps.md
         from flowfleet.study import run_sweep

@@ -64,7 +64,7 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--workers", type=int, default=None,
                    help="worker processes of the embedded cluster (default: the cores)")
     s.add_argument("--runs-per-task", type=int, default=None,
-                   help="runs per vectorized batch (default 32; see docs/sweeps.md)")
+                   help="runs per vectorized batch (default 128; see docs/sweeps.md)")
     s.add_argument("--retry-failed", action="store_true",
                    help="run again the batches a previous sweep recorded as failed")
     s.add_argument("--no-datasets", action="store_true",

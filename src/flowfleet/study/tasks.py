@@ -24,7 +24,7 @@ __all__ = ["Task", "plan_tasks", "run_task", "failed_result", "DEFAULT_RUNS_PER_
            "TIMING_KEYS"]
 
 #: Runs per task unless the caller says otherwise (see docs/sweeps.md for the sizing).
-DEFAULT_RUNS_PER_TASK = 32
+DEFAULT_RUNS_PER_TASK = 128
 #: Per-run metrics that measure the machine, not the run: left out of the study table so
 #: that a resumed sweep's table is identical to an uninterrupted one.
 TIMING_KEYS = ("wall_time_s", "vehicle_steps_per_s")
