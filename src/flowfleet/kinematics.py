@@ -12,6 +12,7 @@ flow is ``v0`` (unit speed in chapters 2-6, the airspeed in chapter 7).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import FlowSpeedError
@@ -25,6 +26,7 @@ __all__ = [
     "flow_time_derivative",
     "inertial_turn_rate",
     "flow_relative_turn_rate",
+    "turn_rate_kernel",
     "saturate",
     "check_moderate_flow",
 ]
@@ -120,6 +122,14 @@ def flow_relative_turn_rate(
     e = np.asarray(course_dir)
     s = np.asarray(s)
     return (s * np.asarray(nu) - inner(1j * e, fdot)) / (s - inner(e, f))
+
+
+@njit(cache=True)
+def turn_rate_kernel(nu, e, s, f, fdot):
+    """Flow-relative turn rate (2.11) of one vehicle, compiled form of
+    :func:`flow_relative_turn_rate` (same operation order as the simulator's NumPy form)."""
+    num = s * nu - (e.real * fdot.imag - e.imag * fdot.real)
+    return num / (s - (e.real * f.real + e.imag * f.imag))
 
 
 def saturate(u: ArrayLike, u_max: float | ArrayLike) -> NDArray[np.float64]:

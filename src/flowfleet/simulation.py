@@ -109,6 +109,11 @@ class SimulationSettings:
         starting centroid has run away: the run stops with a
         :class:`~flowfleet.errors.DivergenceError`. ``inf`` disables the test (not the
         finiteness test).
+    path : {"auto", "compiled", "numpy"}
+        Which implementation integrates an RK4 run: the compiled loop
+        (:mod:`flowfleet.compiled`, known-flow laws of ch. 3), the NumPy reference, or
+        ``"auto"``: compiled when the model has a compiled form and no ``on_sample`` hook
+        is given, else NumPy.
     """
 
     t_final: float
@@ -120,6 +125,7 @@ class SimulationSettings:
     rtol: float = 1e-9
     atol: float = 1e-9
     runaway_factor: float = DEFAULT_RUNAWAY_FACTOR
+    path: str = "auto"
 
     def steps(self, interval: float, name: str) -> int:
         n = interval / self.dt
@@ -151,6 +157,8 @@ class Trajectory:
     #: Step-doubling error estimate of an RK4 run (:meth:`StepDoubling.summary`), or the
     #: adaptive method's tolerances.
     integration_error: dict = field(default_factory=dict)
+    #: Which implementation ran: ``"numpy"`` or ``"compiled"`` (:mod:`flowfleet.compiled`).
+    path: str = "numpy"
 
 
 _HEAP_TUNED = False
@@ -406,6 +414,24 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
         raise ConfigError("initial", f"positions {r.shape} and headings {theta.shape} differ")
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(theta))):
         raise ConfigError("initial", "initial positions and headings must be finite")
+    if settings.path not in ("auto", "compiled", "numpy"):
+        raise ConfigError("simulation.path", f"unknown path {settings.path!r}; use 'auto', "
+                                             "'compiled' or 'numpy'")
+    if settings.path == "compiled" or (settings.path == "auto" and on_sample is None):
+        from . import compiled
+
+        reason = compiled.unsupported_reason(model, settings, r.shape[0])
+        if reason is None:
+            traj = compiled.simulate_compiled(model, r, theta, settings)
+            if progress is not None:
+                progress(settings.t_final)
+            if on_sample is not None:
+                for i in range(1, traj.time.size + 1):
+                    on_sample(_prefix(traj, i))
+            return traj
+        if settings.path == "compiled":
+            raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; "
+                                                 "use path = 'auto' or 'numpy'")
     _retain_heap_memory()
     start = time.perf_counter()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -418,6 +444,14 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
                               f"unknown method {settings.method!r}; use 'rk4' or 'adaptive'")
     traj.wall_time_s = time.perf_counter() - start
     return traj
+
+
+def _prefix(traj: Trajectory, n: int) -> Trajectory:
+    """The first n samples of a trajectory (views), as an ``on_sample`` hook sees them."""
+    return Trajectory(time=traj.time[:n], r=traj.r[:n], theta=traj.theta[:n], nu=traj.nu[:n],
+                      u=traj.u[:n], lyapunov={k: v[:n] for k, v in traj.lyapunov.items()},
+                      psi=None if traj.psi is None else traj.psi[:n], flow=traj.flow[:n],
+                      path=traj.path)
 
 
 def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,

@@ -82,9 +82,16 @@ class StepDoubling:
         for key, value in e1.items():
             if key in e2:
                 diffs[key] = np.abs(np.asarray(value) - np.asarray(e2[key]))
+        self.add_max({key: float(np.max(d)) if d.size else 0.0 for key, d in diffs.items()})
+
+    def add_max(self, diffs: dict[str, float]) -> None:
+        """Record one sampled step from its largest differences ``max |y1 - y2|`` per state.
+
+        What :meth:`add` does after its reductions; a compiled loop reports these maxima.
+        """
         self.sampled += 1
         for key, d in diffs.items():
-            local = float(np.max(d)) * 16.0 / 15.0 / self._scale(key) if d.size else 0.0
+            local = d * 16.0 / 15.0 / self._scale(key)
             if not np.isfinite(local):
                 local = float("inf")
             self.total[key] = self.total.get(key, 0.0) + local

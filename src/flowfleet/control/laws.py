@@ -9,6 +9,7 @@ Gains may be scalars or arrays broadcastable against a leading run axis, e.g.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ..kinematics import inner
@@ -20,7 +21,50 @@ __all__ = [
     "prescribed_center_potential",
     "timesplay_steering",
     "prescribed_timesplay_steering",
+    "circular_steering_kernel",
+    "prescribed_center_steering_kernel",
+    "timesplay_steering_kernel",
+    "prescribed_timesplay_steering_kernel",
 ]
+
+# Compiled forms (numba, used by flowfleet.compiled): each law for one vehicle k, with
+# e = e^{i gamma_k}, pc = P_k c, c = c_k, a = a_k0 and dudpsi = dU/dpsi_k, scalars.
+# <x, y> = Re(conj(x) y) is written out as x.real y.real + x.imag y.imag.
+
+
+@njit(cache=True)
+def circular_steering_kernel(s, e, pc, omega0, gain):
+    """Circular formation about an arbitrary center, eq. (3.6), for one vehicle."""
+    return omega0 * (s + gain * (pc.real * e.real + pc.imag * e.imag))
+
+
+@njit(cache=True)
+def _center_error_kernel(e, pc, c, c0, a):
+    """<e, P_k c> + a_k0 <e, c_k - c0>, the bracket of (3.9)-(3.10), for one vehicle."""
+    d = c - c0
+    return (e.real * pc.real + e.imag * pc.imag) + a * (e.real * d.real + e.imag * d.imag)
+
+
+@njit(cache=True)
+def prescribed_center_steering_kernel(s, e, pc, c, c0, a, omega0, gain):
+    """Circular formation about a prescribed center c0, eq. (3.10), for one vehicle."""
+    return omega0 * (s + gain * _center_error_kernel(e, pc, c, c0, a))
+
+
+@njit(cache=True)
+def timesplay_steering_kernel(s, e, pc, dudpsi, omega0, Omega, gain):
+    """Time-splay formation in a rotating uniform flow, eq. (3.25), for one vehicle."""
+    ws = omega0 * s
+    bracket = s * (e.real * pc.real + e.imag * pc.imag) - dudpsi * ws / abs(ws - Omega)
+    return omega0 * s * (1.0 + gain * bracket)
+
+
+@njit(cache=True)
+def prescribed_timesplay_steering_kernel(s, e, pc, c, c0, a, dudpsi, omega0, Omega, gain):
+    """Time-splay formation about a prescribed center, eq. (3.31), for one vehicle."""
+    ws = omega0 * s
+    bracket = s * _center_error_kernel(e, pc, c, c0, a) - dudpsi * ws / abs(ws - Omega)
+    return omega0 * s * (1.0 + gain * bracket)
 
 
 def circle_centers(r: ArrayLike, course_dir: ArrayLike, omega0: ArrayLike) -> NDArray:

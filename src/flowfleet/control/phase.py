@@ -9,7 +9,10 @@ uses the exact integrand as the derivative: no quadrature is repeated per step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -19,6 +22,9 @@ __all__ = [
     "phase_order_parameters",
     "phase_potential",
     "phase_potential_gradient",
+    "time_phase_kernel",
+    "phase_potential_kernel",
+    "phase_gradient_kernel",
 ]
 
 _TWO_PI = 2.0 * np.pi
@@ -160,3 +166,56 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
         w = np.conj(e.sum(axis=-2)) * (gains[a:b] / (m * n))  # (..., block)
         grad -= np.matmul(e, w[..., :, None])[..., 0].imag
     return grad
+
+
+# Compiled forms (numba, used by flowfleet.compiled) of the same equations, for one fleet.
+
+@njit(cache=True)
+def time_phase_kernel(gamma_prime, cells, inv_step, period):
+    """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
+
+    ``cells`` is ``TimePhase._cells`` (n_grid, 4), ``inv_step = 1 / TimePhase._step``.
+    """
+    two_pi = 2.0 * math.pi
+    pos = (gamma_prime % two_pi) * inv_step
+    if not math.isfinite(pos):
+        return math.nan
+    n = cells.shape[0]
+    j = min(max(int(pos), 0), n - 1)
+    t = pos - j
+    elapsed = cells[j, 0] + t * (cells[j, 1] + t * (cells[j, 2] + t * cells[j, 3]))
+    return (two_pi / period * elapsed) % two_pi
+
+
+@njit(cache=True)
+def phase_potential_kernel(psi, gains):
+    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,)."""
+    n = psi.size
+    total = 0.0
+    for m in range(1, gains.size + 1):
+        acc = 0j
+        for k in range(n):
+            acc += np.exp(1j * (psi[k] * m))
+        p = acc / (m * n)
+        total += gains[m - 1] * (p.real * p.real + p.imag * p.imag)
+    return 0.5 * n * total
+
+
+@njit(cache=True)
+def phase_gradient_kernel(psi, gains, out, work):
+    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (N,).
+
+    O(N M) work and O(N) memory: one harmonic at a time, as the NumPy form's blocks.
+    """
+    n = psi.size
+    for k in range(n):
+        out[k] = 0.0
+    for m in range(1, gains.size + 1):
+        acc = 0j
+        for k in range(n):
+            e = np.exp(1j * (psi[k] * m))
+            work[k] = e
+            acc += e
+        w = np.conj(acc) * (gains[m - 1] / (m * n))
+        for k in range(n):
+            out[k] -= (work[k] * w).imag

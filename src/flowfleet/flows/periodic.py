@@ -17,12 +17,27 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
 
 from .base import Flow, FlowSample
 from .uniform import _finite_real
 
-__all__ = ["PeriodicFlow"]
+__all__ = ["PeriodicFlow", "periodic_flow_kernel"]
+
+
+@njit(cache=True)
+def periodic_flow_kernel(x, y, t, p):
+    """Flow of Fig. 3.1 and its derivatives at one point (§3.1.1), compiled form of
+    :meth:`PeriodicFlow.evaluate`; ``p = [amplitude, time_freq, space_freq, phase]``."""
+    k = 2.0 * math.pi * p[2]
+    a = p[0] * math.sin(p[1] * t)
+    a_dot = p[0] * p[1] * math.cos(p[1] * t)
+    ax = k * x - p[3]
+    ay = k * y - p[3]
+    shape = complex(math.sin(ax), math.cos(ay))
+    return a * shape, complex(a * k * math.cos(ax), 0.0), -1j * (a * k) * math.sin(ay), \
+        a_dot * shape
 
 
 class PeriodicFlow(Flow):
@@ -88,6 +103,10 @@ class PeriodicFlow(Flow):
             dfdy=(-1j * a * k) * np.sin(ay),
             dfdt=a_dot * shape,
         )
+
+    def kernel_params(self) -> NDArray:
+        """Parameters of :func:`periodic_flow_kernel`, in the order of :attr:`PARAMS`."""
+        return np.array([float(getattr(self, name)) for name in self.PARAMS])
 
     def sup_speed(self) -> float:
         """Exact supremum of ``|f|``: ``|A| sqrt(2)`` (attained); degenerate cases handled.

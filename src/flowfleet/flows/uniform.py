@@ -13,12 +13,51 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
 from .base import Flow, FlowSample
 
-__all__ = ["UniformFlow", "TimeVaryingUniformFlow", "RotatingFlow"]
+__all__ = [
+    "UniformFlow",
+    "TimeVaryingUniformFlow",
+    "RotatingFlow",
+    "uniform_flow_kernel",
+    "time_varying_flow_kernel",
+    "rotating_flow_kernel",
+]
+
+
+# Compiled forms (numba, used by flowfleet.compiled): the same equations as the classes'
+# ``uniform_value``, at one point, with the parameters of ``kernel_params()`` in ``p``.
+# All flow kernels share one signature, (x, y, t, p) -> (f, df/dx, df/dy, df/dt).
+
+@njit(cache=True)
+def uniform_flow_kernel(x, y, t, p):  # noqa: ARG001 - the common kernel signature
+    """Steady uniform flow f = beta, df/dt = 0 (§3.2.1); ``p = [Re beta, Im beta]``."""
+    return complex(p[0], p[1]), 0j, 0j, 0j
+
+
+@njit(cache=True)
+def time_varying_flow_kernel(x, y, t, p):  # noqa: ARG001
+    """f(t) = eta(t) e^{i xi(t)} and df/dt (Example 1, §2.2, above (2.16)); ``p`` as PARAMS."""
+    arg_eta = p[2] * t + p[3]
+    eta = p[0] + p[1] * math.sin(arg_eta)
+    eta_dot = p[1] * p[2] * math.cos(arg_eta)
+    arg_xi = p[7] * t + p[8]
+    xi = p[4] + p[5] * t + p[6] * math.sin(arg_xi)
+    xi_dot = p[5] + p[6] * p[7] * math.cos(arg_xi)
+    e = complex(math.cos(xi), math.sin(xi))
+    return eta * e, 0j, 0j, (eta_dot + 1j * eta * xi_dot) * e
+
+
+@njit(cache=True)
+def rotating_flow_kernel(x, y, t, p):  # noqa: ARG001
+    """f = eta0 e^{i(Omega t + xi0)}, df/dt = i Omega f (§3.1.3); ``p = [eta0, Omega, xi0]``."""
+    phase = p[1] * t + p[2]
+    f = p[0] * complex(math.cos(phase), math.sin(phase))
+    return f, 0j, 0j, 1j * p[1] * f
 
 
 def _finite_real(value: Any, field: str) -> float:
@@ -106,6 +145,10 @@ class UniformFlow(Flow):
     def uniform_value(self, t: float) -> tuple[complex, complex]:
         """``(f, df/dt) = (beta, 0)``."""
         return self.value, 0j
+
+    def kernel_params(self) -> NDArray:
+        """Parameters of :func:`uniform_flow_kernel`: ``[Re beta, Im beta]``."""
+        return np.array([self.value.real, self.value.imag])
 
     def sup_speed(self) -> float:
         """Exact supremum of ``|f|``: ``|beta|``."""
@@ -213,6 +256,10 @@ class TimeVaryingUniformFlow(Flow):
         e = complex(math.cos(xi), math.sin(xi))
         return eta * e, (eta_dot + 1j * eta * xi_dot) * e
 
+    def kernel_params(self) -> NDArray:
+        """Parameters of :func:`time_varying_flow_kernel`, in the order of :attr:`PARAMS`."""
+        return np.array([float(getattr(self, name)) for name in self.PARAMS])
+
     def sup_speed(self) -> float:
         """Exact supremum of ``|f| = |eta(t)|``: ``|eta0| + |eta_amp|`` (``|eta(0)|`` if steady)."""
         if self.eta_freq == 0.0:
@@ -285,6 +332,10 @@ class RotatingFlow(Flow):
     def direction(self, t: float) -> float:
         """Direction ``Omega t + xi0`` of ``eta0 e^{i(...)}`` at time ``t`` (rad, not wrapped)."""
         return self.Omega * float(t) + self.xi0
+
+    def kernel_params(self) -> NDArray:
+        """Parameters of :func:`rotating_flow_kernel`: ``[eta0, Omega, xi0]``."""
+        return np.array([self.eta0, self.Omega, self.xi0])
 
     def sup_speed(self) -> float:
         """Exact supremum of ``|f|``: ``|eta0|``."""

@@ -103,6 +103,12 @@ class SimulationTable(Table):
                     "run stops with exit 4; > 0, inf disables the runaway test (never the "
                     "finiteness test)")
 
+    path: Literal["auto", "compiled", "numpy"] = Field(
+        "auto", description="implementation of the RK4 loop: 'compiled' (numba; known-flow "
+                            "laws (3.6), (3.10), (3.25), (3.31) with uniform, time-varying "
+                            "uniform, rotating or periodic flows, all-to-all coupling), "
+                            "'numpy' (the reference), or 'auto' = compiled when supported")
+
     @model_validator(mode="after")
     def _held_control(self) -> SimulationTable:
         refuse_all(conditions.held_control_needs_rk4(self.method, self.control_dt))
@@ -113,7 +119,7 @@ class SimulationTable(Table):
         return SimulationSettings(self.t_final, self.dt,
                                   self.sample_dt if self.sample_dt is not None else self.dt,
                                   self.control_dt, self.method, self.adaptive_method,
-                                  self.rtol, self.atol, self.runaway_factor)
+                                  self.rtol, self.atol, self.runaway_factor, self.path)
 
 
 class ChecksTable(Table):
