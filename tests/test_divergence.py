@@ -170,9 +170,9 @@ def test_guard_names_the_vehicle_of_a_batch():
             nu[1, 2] = np.nan
         return nu
 
-    controller.steer = poisoned
+    controller.steer = poisoned  # a Python-level poison: only the NumPy path calls steer
     with pytest.raises(DivergenceError) as info:
-        simulate(model, r0, th0, SimulationSettings(10.0, 0.5, 5.0))
+        simulate(model, r0, th0, SimulationSettings(10.0, 0.5, 5.0, path="numpy"))
     text = str(info.value)
     assert "t = 5 s (in the step from 4.5 s), run 1, vehicle 2" in text
     assert "non-finite" in text

@@ -102,7 +102,8 @@ def test_to_dataset_layout_and_attrs():
     assert parse_scenario(recorded) == parse_scenario(scenario("prescribed_timesplay"))
     assert recorded["simulation"] == {**scenario("prescribed_timesplay")["simulation"],
                                       "method": "rk4", "adaptive_method": "DOP853",
-                                      "rtol": 1e-9, "atol": 1e-9, "runaway_factor": 100.0}
+                                      "rtol": 1e-9, "atol": 1e-9, "runaway_factor": 100.0,
+                                      "path": "auto"}
 
 
 @pytest.mark.parametrize("flow", [0j, 0.4 + 0.2j])

@@ -577,7 +577,7 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     for q in range(n_dbl):
         doubling.add_max({"r": float(np.max(dbl[q, :, 0])),
                           "theta": float(np.max(dbl[q, :, 1]))})
-    time_axis = np.arange(n_samples) * (every * dt)
+    time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
     time_axis[-1] = n_steps * dt
     names = ["S"]
     if p.law in (1, 3):

@@ -11,9 +11,11 @@ from .laws import (
 )
 from .phase import (
     TimePhase,
+    phase_gradient_kernel,
     phase_order_parameters,
     phase_potential,
     phase_potential_gradient,
+    phase_potential_kernel,
     rotating_flow_speed,
     splay_gains,
 )
@@ -34,4 +36,6 @@ __all__ = [
     "phase_order_parameters",
     "phase_potential",
     "phase_potential_gradient",
+    "phase_potential_kernel",
+    "phase_gradient_kernel",
 ]

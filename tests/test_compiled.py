@@ -1,0 +1,203 @@
+"""The compiled RK4 loop (flowfleet.compiled) against the NumPy reference of simulation.py."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from _scenarios import short
+
+from flowfleet import compiled
+from flowfleet.build import build_simulation
+from flowfleet.config import parse_scenario
+from flowfleet.control import phase_gradient_kernel, phase_potential, phase_potential_gradient
+from flowfleet.control.phase import TimePhase, time_phase_kernel
+from flowfleet.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
+from flowfleet.runner import run
+from flowfleet.simulation import simulate
+
+# every ch. 3 scenario the compiled loop covers, shortened; (name, t_final, edits)
+CASES = [
+    ("fig3.1", 3.0, {}),
+    ("fig3.2", 200.0, {}),
+    ("fig3.3", 60.0, {}),
+    ("fig3.4a", 200.0, {}),
+    ("fig3.4b", 200.0, {}),
+    ("fig3.2", 100.0, {"control.law": "prescribed_timesplay", "control.center": [0.0, 0.0],
+                       "control.informed": "all"}),
+    ("fig3.3", 40.0, {"flow": {"kind": "time_varying_uniform", "eta0": 0.3, "eta_amp": 0.2,
+                               "eta_freq": 0.5, "xi_rate": 0.05, "xi_amp": 0.3,
+                               "xi_freq": 0.2}}),
+]
+
+
+def _both(src: dict):
+    model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
+    fast = simulate(model, r0, th0, dataclasses.replace(settings, path="compiled"))
+    ref = simulate(model, r0, th0, dataclasses.replace(settings, path="numpy"))
+    return fast, ref
+
+
+def _edit(name, t_final, edits, runs=1):
+    src = short(name, t_final=t_final)
+    for key, value in edits.items():
+        table, _, leaf = key.rpartition(".")
+        if not table:
+            src[key] = value
+        else:
+            src.setdefault(table, {})[leaf] = value
+    src["fleet"]["runs"] = runs
+    return src
+
+
+def _close(a, b, rel=1e-10):
+    scale = max(float(np.max(np.abs(b))), 1e-300)
+    assert float(np.max(np.abs(a - b))) <= rel * scale
+
+
+@pytest.mark.parametrize("name,t_final,edits", CASES,
+                         ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
+def test_compiled_and_numpy_give_the_same_trajectories(name, t_final, edits):
+    fast, ref = _both(_edit(name, t_final, edits, runs=2))
+    assert fast.path == "compiled" and ref.path == "numpy"
+    np.testing.assert_array_equal(fast.time, ref.time)
+    for key in ("r", "nu", "u", "flow"):
+        _close(getattr(fast, key), getattr(ref, key))
+    # headings wrapped to (-pi, pi]: compare as unit vectors
+    _close(np.exp(1j * fast.theta), np.exp(1j * ref.theta))
+    if ref.psi is not None:
+        _close(np.exp(1j * fast.psi), np.exp(1j * ref.psi))
+    assert fast.lyapunov.keys() == ref.lyapunov.keys()
+    for key in ref.lyapunov:
+        _close(fast.lyapunov[key], ref.lyapunov[key], 1e-9)
+    _close(fast.peak_turn_rate, ref.peak_turn_rate)
+    assert fast.rhs_evaluations == ref.rhs_evaluations
+    ef, er = fast.integration_error, ref.integration_error
+    assert ef["sampled_steps"] == er["sampled_steps"] and ef["every"] == er["every"]
+    if er["estimate"] is not None:
+        # a difference of nearly equal states: equal to round-off of the states (~1e-15)
+        assert ef["estimate"] == pytest.approx(er["estimate"], rel=1e-6, abs=1e-12)
+
+
+def test_auto_picks_compiled_and_the_result_says_which_path_ran():
+    res = run(parse_scenario(short("fig3.2", t_final=50.0)))
+    assert res.dataset.attrs["integrator_path"] == "compiled"
+    src = short("fig3.2", t_final=50.0, **{"simulation.path": "numpy"})
+    assert run(parse_scenario(src)).dataset.attrs["integrator_path"] == "numpy"
+
+
+def test_unsupported_models_fall_back_or_are_refused():
+    # an estimator (ch. 4) runs on the NumPy path under auto ...
+    res = run(parse_scenario(short("fig4.1", t_final=20.0)))
+    assert res.dataset.attrs["integrator_path"] == "numpy"
+    # ... and is refused, before anything runs, when compiled is asked for
+    src = short("fig4.1", t_final=20.0, **{"simulation.path": "compiled"})
+    with pytest.raises(ConfigError) as info:
+        run(parse_scenario(src))
+    assert info.value.field == "simulation.path" and "estimator" in info.value.message
+    held = short("fig3.2", t_final=20.0, **{"simulation.control_dt": 1.0})
+    assert run(parse_scenario(held)).dataset.attrs["integrator_path"] == "numpy"
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(short("fig3.2", **{"simulation.path": "fast"}))
+    assert info.value.field == "simulation.path"
+
+
+def test_a_diverging_gain_raises_the_same_error_on_both_paths():
+    # K = 5 at dt = 0.5 is far beyond RK4's stability limit for (3.25)
+    src = short("fig3.2", t_final=200.0, **{"control.gain": 5.0})
+    messages = []
+    for path in ("numpy", "compiled"):
+        src["simulation"]["path"] = path
+        with pytest.raises(DivergenceError) as info:
+            run(parse_scenario(src))
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+    assert "diverged" in messages[0] or "run away" in messages[0]
+
+
+def test_a_fast_flow_raises_flow_speed_error_on_both_paths():
+    src = short("fig3.2", t_final=20.0, **{"checks.flow_check": True})
+    model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
+    model.flow = RotatingFlow(1.2, 0.01)  # past the build-time check, |f| >= v0
+    for path in ("numpy", "compiled"):
+        with pytest.raises(FlowSpeedError):
+            simulate(model, r0, th0, dataclasses.replace(settings, path=path))
+
+
+def test_runs_with_their_own_parameters_match_separate_runs():
+    """A (K, omega0) grid in one compiled call equals each point run alone."""
+    base = short("fig3.2", t_final=100.0)
+    models, r0s, th0s, singles = [], [], [], []
+    for gain, omega0 in ((0.05, 0.1), (0.1, 0.1), (0.05, 0.08)):
+        src = _edit("fig3.2", 100.0, {"control.gain": gain, "control.omega0": omega0})
+        model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
+        models.append(model)
+        r0s.append(r0[0])
+        th0s.append(th0[0])
+        singles.append(simulate(model, r0, th0, dataclasses.replace(settings, path="numpy")))
+    assert base["control"]["gain"] == 0.05
+    grid = compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+    assert grid.r.shape == (singles[0].time.size, 3, 5)
+    for j, ref in enumerate(singles):
+        _close(grid.r[:, j], ref.r[:, 0])
+        _close(grid.lyapunov["V"][:, j], ref.lyapunov["V"][:, 0], 1e-9)
+
+
+def test_a_failing_run_of_a_grid_names_itself():
+    models, r0s, th0s = [], [], []
+    for gain in (0.05, 5.0):
+        src = _edit("fig3.2", 200.0, {"control.gain": gain})
+        model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
+        models.append(model)
+        r0s.append(r0[0])
+        th0s.append(th0[0])
+    with pytest.raises(DivergenceError, match="run 1 of the batch"):
+        compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+
+
+@pytest.mark.parametrize("flow", [UniformFlow(0.3 - 0.2j), RotatingFlow(0.5, -0.02, 0.3),
+                                  TimeVaryingUniformFlow(0.4, eta_amp=0.1, eta_freq=0.3,
+                                                         xi_rate=0.1, xi_amp=0.2, xi_freq=0.7),
+                                  PeriodicFlow(0.6, 10.0, 1.0, 10.0)])
+def test_flow_kernels_equal_the_numpy_flows(flow):
+    kernel = {0: compiled._FLOW_CODES}[0][type(flow)]
+    r = np.array([0.3 + 0.7j, -2.1 + 4.0j])
+    for t in (0.0, 1.3, 47.0):
+        sample = flow.evaluate(r, t)
+        for k, rk in enumerate(r):
+            got = compiled._flow(kernel, rk.real, rk.imag, t, flow.kernel_params())
+            want = (sample.f[k], sample.dfdx[k], sample.dfdy[k], sample.dfdt[k])
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+
+
+def test_phase_kernels_equal_the_numpy_forms():
+    rng = np.random.default_rng(4)
+    psi = rng.uniform(0, 2 * np.pi, 7)
+    gains = np.array([1.0, 0.5, 1.0, 0.2, 1.0, 1.0, -1.0])
+    out = np.empty(7)
+    phase_gradient_kernel(psi, gains, out, np.empty(7, complex))
+    np.testing.assert_allclose(out, phase_potential_gradient(psi, gains), atol=1e-14)
+    from flowfleet.control import phase_potential_kernel
+
+    assert phase_potential_kernel(psi, gains) == pytest.approx(phase_potential(psi, gains))
+    table = TimePhase(0.1, 0.5, 0.01)
+    for g in (-3.0, 0.0, 1.0, 6.2, 40.0):
+        got = time_phase_kernel(g, table._cells, 1.0 / table._step, table.period)
+        assert got == pytest.approx(float(table.time_phase(np.array(g))), abs=1e-12)
+    assert math.isnan(time_phase_kernel(math.nan, table._cells, 1.0, table.period))
+
+
+def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):
+    folder = compiled._cache_dir()
+    if folder is None:
+        pytest.skip("numba keeps no cache locator here")
+    stamp = folder / "compiled.kernels.sha256"
+    stamp.write_text("an older kernel source")
+    marker = folder / "compiled._integrate-0.py0.nbi"
+    marker.write_bytes(b"")
+    compiled._refresh_cache()
+    assert not marker.exists()
+    assert stamp.read_text() == compiled._kernel_stamp()
