@@ -1,71 +1,280 @@
-"""Speed and memory of the vectorized simulator (known-flow formation control, ch. 3).
+"""Speed of the formation simulator (ch. 3) against a competent peer, and its memory.
 
-Prints vehicle-steps per second for circular and time-splay control at N = 10, 1 000 and
-100 000 vehicles and for batches of runs; the Fig. 3.2 run against the same run done the
-straightforward way (the whole state stacked in one vector and integrated by
-``scipy.integrate.solve_ivp`` RK45 with tight tolerances, the time-phase integral (3.19)
-evaluated by quadrature for each vehicle at every right-hand-side call, as one would
-write it in MATLAB), alone and for a batch of 100 seeds; memory against N x runs; and
-the O(N M) cost of the phase-potential gradient. Each figure is printed beside its
-target. Run: ``python benchmarks/bench_formation.py [--quick]``.
+Prints, each figure beside its target (issue 8):
 
-Timings are wall-clock on whatever machine runs this; run it on an idle machine.
+* first-call compile time of the compiled loop in a fresh process with an empty cache,
+  and its load time from the on-disk cache in another fresh process;
+* Fig. 3.2 (N = 5, t = 0..2000), one run: flowfleet (compiled, and the NumPy reference)
+  against the **competent peer**: the state stacked in one vector for
+  ``scipy.integrate.solve_ivp`` RK45, the period T (3.20) and the time-phase (3.19)
+  tabulated once (a periodic cubic spline of the integrand and its antiderivative) and
+  interpolated, at the loosest tolerance whose final splay error is no larger than
+  flowfleet's. A second, labelled line is the quadrature peer (the time-phase integral
+  by ``quad`` for every vehicle at every right-hand-side call) at the same tolerance;
+* a 100-seed batch of Fig. 3.2 per run against the same peer;
+* circular control, vehicle-steps per second at N = 5 (one run) and N = 1e5 (one core);
+* a 10 x 10 grid of (K, omega0) x 10 seeds of Fig. 3.2 (1 000 runs) on all cores;
+* bytes per vehicle of a run.
+
+Timed pairs alternate in one process and report the median of the repeats. The machine
+load (``os.getloadavg``) is printed with the figures: on a shared machine they move.
+Run: ``python benchmarks/bench_formation.py [--quick] [--part ...]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
+import dataclasses
 import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
 import time
 import tracemalloc
 
+import numba
 import numpy as np
 from scipy.integrate import quad, solve_ivp
+from scipy.interpolate import CubicSpline
 
+from flowfleet import compiled
+from flowfleet.build import build_simulation, initial_conditions
 from flowfleet.config import parse_scenario
-from flowfleet.control import (
-    CircularController,
-    TimeSplayController,
-    phase_potential_gradient,
-    splay_gains,
-)
-from flowfleet.flows import RotatingFlow, UniformFlow
+from flowfleet.control import CircularController, splay_gains
+from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
-from flowfleet.runner import run
 from flowfleet.scenarios import load_scenario
 from flowfleet.simulation import SimulationSettings, VehicleModel, simulate
 
-TARGET_STEPS = 1e7  # vehicle-steps/s, circular control, N = 1e5, one core
-TARGET_SINGLE = 10.0  # x faster than the stacked solve_ivp version, Fig. 3.2, one run
-TARGET_BATCH = 100.0  # x faster per run, batch of 100 seeds
+TARGET_SINGLE = 30.0  # x the competent peer, Fig. 3.2, one run, equal final splay error
+TARGET_BATCH = 100.0  # x the competent peer per run, batch of 100 seeds
+TARGET_STEPS_N5 = 5e6  # vehicle-steps/s, circular control, N = 5, one run
+TARGET_STEPS_N1E5 = 3e7  # vehicle-steps/s, circular control, N = 1e5, one core
+TARGET_GRID_S = 10.0  # s, 10 x 10 (K, omega0) x 10 seeds of Fig. 3.2 on 2 cores
+TWO_PI = 2 * np.pi
 
 
 def _row(label: str, value: str, target: str = "", verdict: str = "") -> None:
-    print(f"  {label:<52s} {value:>16s}   {target:>14s} {verdict}")
+    print(f"  {label:<56s} {value:>16s}   {target:>14s} {verdict}")
 
 
 def _ok(flag: bool) -> str:
     return "MET" if flag else "NOT MET"
 
 
-def _model(law: str, n: int, harmonics: int | None = None) -> VehicleModel:
-    if law == "circular":
-        return VehicleModel(UniformFlow(0.5), CircularController(0.1, 0.1, AllToAll(n)))
-    gains = splay_gains(n, 1.0, harmonics)
-    ctrl = TimeSplayController(0.1, 0.05, AllToAll(n), eta0=0.5, Omega=0.01,
-                               phase_gains=gains)
-    return VehicleModel(RotatingFlow(0.5, 0.01), ctrl)
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} CPUs"
 
 
-def vehicle_steps_per_second(law: str, n: int, runs: int, steps: int,
-                             harmonics: int | None = None) -> float:
-    """Best of three timed RK4 runs, recording only the first and last states."""
-    model = _model(law, n, harmonics)
+def _median_alternating(fns: dict, repeats: int) -> dict[str, float]:
+    """Wall time of each callable, alternating them, median of ``repeats`` rounds."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for key, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - start)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def _splay_error(psi: np.ndarray) -> float:
+    """max |consecutive time-phase gap - 2 pi/N| of one fleet (as flowfleet's metric)."""
+    p = np.sort(np.mod(psi, TWO_PI))
+    gaps = np.diff(np.append(p, p[0] + TWO_PI))
+    return float(np.max(np.abs(gaps - TWO_PI / p.size)))
+
+
+# --------------------------------------------------------------------------- the peers
+
+class CompetentPeerFig32:
+    """Fig. 3.2 as a careful user writes it with SciPy: stacked state [x, y, theta],
+    the integrand of (3.18) tabulated once on a periodic grid as a cubic spline whose
+    antiderivative gives the elapsed time (3.18), the period T (3.20) and the time-phase
+    (3.19) by interpolation; control (3.25) with the splay potential (3.30) vectorized."""
+
+    def __init__(self, n: int, omega0: float, eta0: float, Omega: float, gain: float,
+                 phase_gain: float, n_grid: int = 2048) -> None:
+        self.n, self.w0, self.eta0, self.Om, self.K = n, omega0, eta0, Omega, gain
+        self.Km = splay_gains(n, phase_gain)
+        self.m = np.arange(1, n + 1)
+        g = np.linspace(0.0, TWO_PI, n_grid + 1)
+        spline = CubicSpline(g, self._integrand(g), bc_type="periodic")
+        self.elapsed = spline.antiderivative()
+        self.T = float(self.elapsed(TWO_PI))
+
+    def _integrand(self, g):
+        s = self.eta0 * np.cos(g) + np.sqrt(1 - (self.eta0 * np.sin(g)) ** 2)
+        return 1.0 / (self.w0 * s - self.Om)
+
+    def psi(self, gamma_prime):
+        return TWO_PI / self.T * self.elapsed(np.mod(gamma_prime, TWO_PI))
+
+    def rhs(self, t, y):
+        n = self.n
+        r = y[:n] + 1j * y[n:2 * n]
+        f = self.eta0 * np.exp(1j * self.Om * t)
+        rdot = np.exp(1j * y[2 * n:]) + f
+        s = np.abs(rdot)
+        e = rdot / s
+        pc = r + 1j * e / self.w0
+        pc -= pc.mean()
+        psi = self.psi(np.angle(e) - self.Om * t)
+        h = np.exp(1j * np.outer(psi, self.m))  # (N, M)
+        p = h.sum(axis=0) / (self.m * n)
+        grad = (self.Km * (np.conj(p) * 1j * h).real).sum(axis=1)
+        ws = self.w0 * s
+        nu = ws * (1 + self.K * (s * (e.conj() * pc).real - grad * ws / abs(ws - self.Om)))
+        u = (s * nu - (np.conj(1j * e) * (1j * self.Om * f)).real) / (s - (e.conj() * f).real)
+        return np.concatenate([rdot.real, rdot.imag, u])
+
+    def final_splay_error(self, y, t):
+        n = self.n
+        rdot = np.exp(1j * y[2 * n:]) + self.eta0 * np.exp(1j * self.Om * t)
+        return _splay_error(self.psi(np.angle(rdot) - self.Om * t))
+
+    def run(self, y0, t_final, rtol):
+        sol = solve_ivp(self.rhs, (0.0, t_final), y0, method="RK45", rtol=rtol,
+                        atol=rtol)
+        return sol.y[:, -1], sol.nfev
+
+
+class QuadraturePeerFig32(CompetentPeerFig32):
+    """The same, with the time-phase integral (3.19) by ``quad`` for every vehicle at every
+    right-hand-side call (what the earlier benchmark compared against)."""
+
+    def psi(self, gamma_prime):
+        g = np.mod(gamma_prime, TWO_PI)
+        return np.array([TWO_PI / self.T * quad(self._integrand, 0.0, x, epsabs=1e-12,
+                                                epsrel=1e-12)[0] for x in g])
+
+
+def _peer(cls, cfg):
+    c, flow = cfg.control, cfg.flow
+    return cls(cfg.fleet.n_vehicles, c.omega0, flow.eta0, flow.Omega, c.gain, c.phase_gain)
+
+
+def _y0(cfg, j=0):
+    r0, th0 = initial_conditions(cfg)
+    return np.concatenate([r0[j].real, r0[j].imag, th0[j]])
+
+
+# --------------------------------------------------------------------------- parts
+
+def bench_compile() -> None:
+    print("\nCompile time of the compiled loop (fresh processes, own empty cache)")
+    code = textwrap.dedent("""
+        import time, dataclasses
+        t0 = time.perf_counter()
+        from flowfleet.scenarios import load_scenario
+        from flowfleet.build import build_simulation
+        from flowfleet.simulation import simulate
+        model, r0, th0, st, _ = build_simulation(load_scenario("fig3.2"))
+        st = dataclasses.replace(st, t_final=10.0, path="compiled")
+        t1 = time.perf_counter()
+        simulate(model, r0, th0, st)
+        t2 = time.perf_counter()
+        print(t2 - t1)
+    """)
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        first = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                     capture_output=True, text=True).stdout.split()[-1])
+        again = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                     capture_output=True, text=True).stdout.split()[-1])
+    _row("first call, empty cache (compiles) [s]", f"{first:.2f}")
+    _row("first call of a new process, cached [s]", f"{again:.3f}")
+
+
+def bench_fig32(quick: bool) -> None:
+    cfg = load_scenario("fig3.2")
+    model, r0, th0, settings, _ = build_simulation(cfg)
+    fast = dataclasses.replace(settings, path="compiled")
+    ref = dataclasses.replace(settings, path="numpy")
+    simulate(model, r0, th0, fast)  # compile or load from the cache
+    traj = simulate(model, r0, th0, fast)
+    ours_err = _splay_error(traj.psi[-1, 0])
+    peer = _peer(CompetentPeerFig32, cfg)
+    y0 = _y0(cfg)
+    t_final = cfg.simulation.t_final
+    print(f"\nFig. 3.2 (N = 5, t = 0..{t_final:g}) one run; {_load()}")
+    # The final splay error is the formation's residual at t_final (both converge to the
+    # same one), plus each integrator's error: the peer runs at the loosest rtol whose
+    # final splay error is within 10 % of flowfleet's.
+    chosen = None
+    for rtol in (1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9, 1e-9):
+        y, _ = peer.run(y0, t_final, rtol)
+        err = peer.final_splay_error(y, t_final)
+        if abs(err - ours_err) <= 0.1 * ours_err:
+            chosen = (rtol, err)
+            break
+    if chosen is None:
+        chosen = (1e-9, err)
+    rtol, peer_err = chosen
+    _, nfev = peer.run(y0, t_final, rtol)
+    repeats = 3 if quick else 7
+    times = _median_alternating({
+        "compiled": lambda: simulate(model, r0, th0, fast),
+        "peer": lambda: peer.run(y0, t_final, rtol),
+    }, repeats)
+    numpy_wall = _median_alternating({"numpy": lambda: simulate(model, r0, th0, ref)},
+                                     1 if quick else 3)["numpy"]
+    steps = settings.steps(settings.t_final, "t_final")
+    _row("flowfleet compiled RK4 dt = 0.5 [s]", f"{times['compiled']:.4f}")
+    _row("  per RK4 step (incl. samples, step doubling) [us]",
+         f"{times['compiled'] / steps * 1e6:.2f}")
+    _row("flowfleet NumPy reference RK4 dt = 0.5 [s]", f"{numpy_wall:.3f}")
+    _row(f"competent peer solve_ivp RK45 rtol = {rtol:g} [s]", f"{times['peer']:.3f}")
+    _row("  (its right-hand-side evaluations)", f"{nfev}")
+    _row("final splay error: flowfleet / competent peer", f"{ours_err:.2e} / {peer_err:.2e}")
+    ratio = times["peer"] / times["compiled"]
+    _row("speed-up over the competent peer, one run", f"{ratio:.1f}x",
+         f">= {TARGET_SINGLE:.0f}x", _ok(ratio >= TARGET_SINGLE))
+    _row("NumPy reference against the competent peer", f"{times['peer'] / numpy_wall:.2f}x")
+    if not quick:
+        quad_peer = _peer(QuadraturePeerFig32, cfg)
+        start = time.perf_counter()
+        quad_peer.run(y0, t_final, rtol)
+        wall = time.perf_counter() - start
+        _row(f"quadrature peer (quad per vehicle per call), rtol {rtol:g} [s]", f"{wall:.2f}")
+        _row("  speed-up over the quadrature peer (one run)", f"{wall / times['compiled']:.0f}x")
+
+    runs = 100
+    batch = cfg.with_overrides(runs=runs)
+    bmodel, br0, bth0, bset, _ = build_simulation(batch)
+    bfast = dataclasses.replace(bset, path="compiled")
+    n_peer = 2 if quick else 5
+    peer_runs = [(_y0(batch, j)) for j in range(n_peer)]
+    times = _median_alternating({
+        "batch": lambda: simulate(bmodel, br0, bth0, bfast),
+        "peer": lambda: [peer.run(y, t_final, rtol) for y in peer_runs],
+    }, 2 if quick else 3)
+    btraj = simulate(bmodel, br0, bth0, bfast)
+    tol = cfg.metrics.splay_tolerance
+    within = np.mean([_splay_error(btraj.psi[-1, j]) < tol for j in range(runs)])
+    per_run = times["batch"] / runs
+    peer_per_run = times["peer"] / n_peer
+    print(f"\nFig. 3.2, batch of {runs} seeds in one call on {numba.get_num_threads()} threads "
+          f"(peer timed on {n_peer} seeds); {_load()}")
+    _row("flowfleet batch wall time [s]", f"{times['batch']:.3f}")
+    _row("flowfleet per run [s]", f"{per_run:.5f}")
+    _row("competent peer per run [s]", f"{peer_per_run:.3f}")
+    _row(f"runs with final splay error < {tol:g} (the scenario's tolerance)", f"{within:.0%}")
+    ratio = peer_per_run / per_run
+    _row("speed-up per run, batch of 100", f"{ratio:.0f}x", f">= {TARGET_BATCH:.0f}x",
+         _ok(ratio >= TARGET_BATCH))
+
+
+def _circular(n: int, runs: int, steps: int, path: str) -> float:
+    model = VehicleModel(UniformFlow(0.5), CircularController(0.1, 0.1, AllToAll(n)))
     rng = np.random.default_rng(0)
     r0 = 20 * (rng.uniform(size=(runs, n)) + 1j * rng.uniform(size=(runs, n)))
-    th0 = rng.uniform(0, 2 * np.pi, size=(runs, n))
-    settings = SimulationSettings(t_final=steps * 0.5, dt=0.5, sample_dt=steps * 0.5)
+    th0 = rng.uniform(0, TWO_PI, size=(runs, n))
+    settings = SimulationSettings(t_final=steps * 0.5, dt=0.5, sample_dt=steps * 0.5,
+                                  path=path)
+    simulate(model, r0, th0, settings)
     best = np.inf
     for _ in range(3):
         start = time.perf_counter()
@@ -74,190 +283,94 @@ def vehicle_steps_per_second(law: str, n: int, runs: int, steps: int,
     return n * runs * steps / best
 
 
-class StraightforwardFig32:
-    """Fig. 3.2 written the straightforward way: stacked state [x, y, theta] for solve_ivp,
-    the period T (3.20) by quadrature once, the time-phase (3.19) by quadrature for every
-    vehicle at every call, and the control (3.25) with the phase potential (3.30)."""
-
-    def __init__(self, n: int, omega0: float, eta0: float, Omega: float, gain: float,
-                 phase_gain: float) -> None:
-        self.n, self.w0, self.eta0, self.Om, self.K = n, omega0, eta0, Omega, gain
-        self.Km = splay_gains(n, phase_gain)
-        self.T = quad(self._integrand, 0.0, 2 * np.pi, epsabs=1e-13, epsrel=1e-13)[0]
-
-    def _speed(self, g):
-        return self.eta0 * np.cos(g) + np.sqrt(1 - (self.eta0 * np.sin(g)) ** 2)
-
-    def _integrand(self, g):
-        return 1.0 / (self.w0 * self._speed(g) - self.Om)
-
-    def rhs(self, t, y):
-        n = self.n
-        r = y[:n] + 1j * y[n:2 * n]
-        theta = y[2 * n:]
-        f = self.eta0 * np.exp(1j * self.Om * t)
-        fdot = 1j * self.Om * f
-        rdot = np.exp(1j * theta) + f
-        s = np.abs(rdot)
-        e = rdot / s
-        c = r + 1j * e / self.w0
-        pc = c - c.mean()
-        gp = np.mod(np.angle(e) - self.Om * t, 2 * np.pi)
-        psi = np.array([2 * np.pi / self.T * quad(self._integrand, 0.0, g, epsabs=1e-12,
-                                                  epsrel=1e-12)[0] for g in gp])
-        grad = np.zeros(n)
-        for m, km in enumerate(self.Km, start=1):
-            p = np.exp(1j * m * psi).sum() / (m * n)
-            grad += km * np.real(np.conj(p) * 1j * np.exp(1j * m * psi))
-        ws = self.w0 * s
-        inner_pc = (e.conj() * pc).real
-        nu = ws * (1 + self.K * (s * inner_pc - grad * ws / (ws - self.Om)))
-        u = (s * nu - (np.conj(1j * e) * fdot).real) / (s - (e.conj() * f).real)
-        return np.concatenate([rdot.real, rdot.imag, u])
-
-    def final_splay_error(self, y):
-        n = self.n
-        rdot = np.exp(1j * y[2 * n:]) + self.eta0 * np.exp(1j * self.Om * 2000.0)
-        gp = np.mod(np.angle(rdot) - self.Om * 2000.0, 2 * np.pi)
-        psi = np.sort([2 * np.pi / self.T * quad(self._integrand, 0, g, epsabs=1e-12,
-                                                 epsrel=1e-12)[0] for g in gp])
-        gaps = np.diff(np.append(psi, psi[0] + 2 * np.pi))
-        return float(np.max(np.abs(gaps - 2 * np.pi / n)))
-
-
-def straightforward_run(cfg, seed_index: int = 0, rtol: float = 1e-10):
-    """One Fig. 3.2 run the straightforward way; returns (wall time, final splay error, y)."""
-    from flowfleet.build import initial_conditions
-
-    c = cfg.control
-    flow = cfg.flow
-    ref = StraightforwardFig32(cfg.fleet.n_vehicles, c.omega0, flow.eta0, flow.Omega,
-                               c.gain, c.phase_gain)
-    r0, th0 = initial_conditions(cfg)
-    y0 = np.concatenate([r0[seed_index].real, r0[seed_index].imag, th0[seed_index]])
-    start = time.perf_counter()
-    sol = solve_ivp(ref.rhs, (0.0, cfg.simulation.t_final), y0, method="RK45", rtol=rtol,
-                    atol=rtol)
-    wall = time.perf_counter() - start
-    return wall, ref.final_splay_error(sol.y[:, -1]), sol.y[:, -1], sol.nfev
-
-
-def bench_fig32(quick: bool) -> None:
-    cfg = load_scenario("fig3.2")
-    print("\nFig. 3.2 (N = 5, t = 0..2000): flowfleet RK4 vs the stacked solve_ivp version")
-    res = run(cfg)
-    ours = res.metrics["wall_time_s"]
-    ours_err = res.metrics["final_splay_error"]
-    wall, base_err, y_base, nfev = straightforward_run(cfg)
-    n = cfg.fleet.n_vehicles
-    r_ours = res.dataset["x"].values[-1, 0] + 1j * res.dataset["y"].values[-1, 0]
-    r_base = y_base[:n] + 1j * y_base[n:2 * n]
-    _row("flowfleet RK4 dt = 0.5, wall time [s]", f"{ours:.3f}")
-    _row("stacked solve_ivp RK45 rtol = atol = 1e-10 [s]", f"{wall:.3f}")
-    _row("  (its right-hand-side evaluations)", f"{nfev}")
-    _row("final splay error: flowfleet / stacked", f"{ours_err:.3e} / {base_err:.3e}")
-    _row("final position difference max_k |r_k| [m]", f"{np.max(np.abs(r_ours - r_base)):.2e}")
-    ratio = wall / ours
-    _row("speed-up, one run", f"{ratio:.1f}x", f">= {TARGET_SINGLE:.0f}x",
-         _ok(ratio >= TARGET_SINGLE))
-
-    # Same run with flowfleet's own vectorized RHS and tabulated time-phase under solve_ivp:
-    src = copy.deepcopy(cfg.to_document())
-    src["simulation"].update(method="adaptive", adaptive_method="RK45", rtol=1e-10, atol=1e-10)
-    adaptive = run(parse_scenario(src)).metrics
-    _row("(for reference) flowfleet's RHS under solve_ivp RK45 [s]",
-         f"{adaptive['wall_time_s']:.3f}")
-    _row("(for reference) RK4 speed-up over it", f"{adaptive['wall_time_s'] / ours:.1f}x")
-
-    runs = 100
-    batch = cfg.with_overrides(runs=runs)
-    bres = run(batch)
-    per_run = bres.metrics["wall_time_s"] / runs
-    n_base = 1 if quick else 3
-    base_walls = [straightforward_run(batch, j)[0] for j in range(n_base)]
-    base_per_run = float(np.mean(base_walls))
-    print(f"\nFig. 3.2, batch of {runs} seeds in one call (stacked version timed on "
-          f"{n_base} of the seeds, per run)")
-    _row("flowfleet batch wall time [s]", f"{bres.metrics['wall_time_s']:.3f}")
-    _row("flowfleet per run [s]", f"{per_run:.4f}")
-    _row("stacked solve_ivp per run [s]", f"{base_per_run:.3f}")
-    _row("runs converged to the time-splay formation",
-         f"{bres.metrics['converged_fraction']:.0%}")
-    _row("worst final splay error over the batch", f"{bres.metrics['final_splay_error']:.2e}")
-    ratio = base_per_run / per_run
-    _row("speed-up per run, batch of 100", f"{ratio:.0f}x", f">= {TARGET_BATCH:.0f}x",
-         _ok(ratio >= TARGET_BATCH))
-
-
 def bench_throughput(quick: bool) -> None:
-    print("\nThroughput, RK4, vehicle-steps per second (one process)")
-    _row("case", "vehicle-steps/s", "target")
-    for law in ("circular", "timesplay"):
-        for n, runs, steps in ((10, 1, 2000), (1000, 1, 200), (100_000, 1, 20),
-                               (10, 1000, 50), (1000, 100, 10)):
-            if quick and n * runs * steps > 2e6:
-                steps = max(2, int(2e6 / (n * runs)))
-            # Time-splay with M = N harmonics costs O(N^2) per step; at N = 1e5 use M = 8.
-            harm = None if (law == "circular" or n <= 1000) else 8
-            label = f"{law:9s} N = {n:>6d}, runs = {runs:>4d}" + (
-                f", M = {harm}" if harm else (", M = N" if law == "timesplay" else ""))
-            rate = vehicle_steps_per_second(law, n, runs, steps, harm)
-            if law == "circular" and n == 100_000:
-                _row(label, f"{rate:.3g}", f">= {TARGET_STEPS:.0e}", _ok(rate >= TARGET_STEPS))
-            else:
-                _row(label, f"{rate:.3g}")
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    print(f"\nCircular control (3.6), RK4, vehicle-steps per second, one core; {_load()}")
+    try:
+        for n, steps, target in ((5, 20_000 if quick else 100_000, TARGET_STEPS_N5),
+                                 (100_000, 10 if quick else 40, TARGET_STEPS_N1E5)):
+            fast = _circular(n, 1, steps, "compiled")
+            slow = _circular(n, 1, max(2, steps // 50), "numpy")
+            _row(f"N = {n:>6d}, compiled", f"{fast:.3g}", f">= {target:.0e}",
+                 _ok(fast >= target))
+            _row(f"N = {n:>6d}, NumPy reference", f"{slow:.3g}")
+    finally:
+        numba.set_num_threads(threads)
+
+
+def bench_grid(quick: bool) -> None:
+    """10 x 10 (K, omega0) x 10 seeds of Fig. 3.2: 1 000 runs with their own parameters."""
+    base = load_scenario("fig3.2")
+    gains = np.linspace(0.02, 0.1, 10)
+    omegas = np.linspace(0.05, 0.2, 10)  # radius 5..20; Lemma 1 holds for all
+    seeds = 4 if quick else 10
+    print(f"\nGrid of (K, omega0) = 10 x 10 x {seeds} seeds of Fig. 3.2 "
+          f"({100 * seeds} runs) on {numba.get_num_threads()} threads; {_load()}")
+    start = time.perf_counter()
+    models, r0s, th0s = [], [], []
+    doc = base.to_document()
+    for gain in gains:
+        for omega0 in omegas:
+            src = {k: dict(v) if isinstance(v, dict) else v for k, v in doc.items()}
+            src["control"] = {**doc["control"], "gain": float(gain), "omega0": float(omega0)}
+            src["fleet"] = {**doc["fleet"], "runs": seeds}
+            model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
+            models += [model] * seeds
+            r0s.append(r0)
+            th0s.append(th0)
+    built = time.perf_counter()
+    settings = dataclasses.replace(settings, path="compiled")
+    traj = compiled.simulate_runs(models, np.concatenate(r0s), np.concatenate(th0s), settings)
+    done = time.perf_counter()
+    errors = np.array([_splay_error(traj.psi[-1, j]) for j in range(traj.psi.shape[1])])
+    _row("building the 100 validated points [s]", f"{built - start:.2f}")
+    _row("integrating the runs in one compiled call [s]", f"{done - built:.2f}")
+    total = done - start
+    target = TARGET_GRID_S * seeds / 10
+    _row("total [s]", f"{total:.2f}", f"< {target:.0f} s", _ok(total < target))
+    _row("runs with final splay error < 0.05", f"{np.mean(errors < 0.05):.0%}")
 
 
 def bench_memory() -> None:
-    print("\nPeak memory of a run (tracemalloc, NumPy arrays), circular control, 20 steps")
+    print("\nMemory of a compiled run, circular control, 20 steps, two samples")
     peaks = {}
     for n, runs in ((10_000, 1), (100_000, 1), (10_000, 10)):
-        model = _model("circular", n)
+        model = VehicleModel(UniformFlow(0.5), CircularController(0.1, 0.1, AllToAll(n)))
         rng = np.random.default_rng(1)
         r0 = rng.uniform(size=(runs, n)) * 20 + 0j
         th0 = rng.uniform(0, 6, size=(runs, n))
+        settings = SimulationSettings(t_final=10.0, dt=0.5, sample_dt=10.0, path="compiled")
+        simulate(model, r0, th0, settings)
         tracemalloc.start()
-        simulate(model, r0, th0, SimulationSettings(t_final=10.0, dt=0.5, sample_dt=10.0))
+        simulate(model, r0, th0, settings)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         peaks[(n, runs)] = peak
-        _row(f"N = {n}, runs = {runs}", f"{peak / 2**20:.1f} MiB",
-             f"{peak / (n * runs):.0f} B/vehicle")
+        # the loop's own work rows (numba's allocator, unseen by tracemalloc)
+        work = 16 * 16 + 11 * 8 + 4 * 16
+        _row(f"N = {n}, runs = {runs}: Python-side peak", f"{peak / 2**20:.1f} MiB",
+             f"{peak / (n * runs) + work:.0f} B/vehicle")
+    print("  (B/vehicle = recorded samples and state + 408 B of work rows per vehicle in the"
+          " loop; each recorded sample adds 64 B/vehicle)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 
 
-def bench_phase_gradient() -> None:
-    print("\nPhase-potential gradient (3.30) with M = N harmonics: O(N M) work")
-    times = {}
-    for n in (500, 1000, 2000):
-        psi = np.random.default_rng(2).uniform(0, 2 * np.pi, size=(1, n))
-        gains = splay_gains(n, 1.0)
-        best = np.inf
-        for _ in range(3):
-            start = time.perf_counter()
-            phase_potential_gradient(psi, gains)
-            best = min(best, time.perf_counter() - start)
-        times[n] = best
-        _row(f"N = M = {n}", f"{best * 1e3:.1f} ms", f"{n * n / best:.3g} terms/s")
-    _row("time(2000) / time(1000)", f"{times[2000] / times[1000]:.1f}", "~4 (O(N M))")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="smaller problem sizes")
-    parser.add_argument("--part", choices=("all", "throughput", "memory", "gradient", "fig3.2"),
-                        default="all", help="run one part only")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, smaller sizes")
+    parser.add_argument("--part", default="all",
+                        choices=("all", "compile", "fig3.2", "throughput", "grid", "memory"))
     args = parser.parse_args()
-    print(f"flowfleet formation benchmark (pid {os.getpid()}, {os.cpu_count()} CPUs visible)")
-    if args.part in ("all", "throughput"):
-        bench_throughput(args.quick)
-    if args.part in ("all", "memory"):
-        bench_memory()
-    if args.part in ("all", "gradient"):
-        bench_phase_gradient()
-    if args.part in ("all", "fig3.2"):
-        bench_fig32(args.quick)
+    print(f"flowfleet formation benchmark (numba {numba.__version__}, "
+          f"{numba.get_num_threads()} threads); {_load()}")
+    parts = {"compile": lambda: bench_compile(), "fig3.2": lambda: bench_fig32(args.quick),
+             "throughput": lambda: bench_throughput(args.quick),
+             "grid": lambda: bench_grid(args.quick), "memory": bench_memory}
+    for name, fn in parts.items():
+        if args.part in ("all", name):
+            fn()
 
 
 if __name__ == "__main__":

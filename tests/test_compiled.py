@@ -19,8 +19,10 @@ from flowfleet.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, 
 from flowfleet.runner import run
 from flowfleet.simulation import simulate
 
-# every ch. 3 scenario the compiled loop covers, shortened; (name, t_final, edits)
+# every ch. 3-4 scenario the compiled loop covers, shortened; (name, t_final, edits)
 CASES = [
+    ("fig4.1", 60.0, {}),
+    ("fig4.2", 100.0, {}),
     ("fig3.1", 3.0, {}),
     ("fig3.2", 200.0, {}),
     ("fig3.3", 60.0, {}),
@@ -73,6 +75,9 @@ def test_compiled_and_numpy_give_the_same_trajectories(name, t_final, edits):
     assert fast.lyapunov.keys() == ref.lyapunov.keys()
     for key in ref.lyapunov:
         _close(fast.lyapunov[key], ref.lyapunov[key], 1e-9)
+    assert fast.estimator.keys() == ref.estimator.keys()
+    for key in ref.estimator:
+        _close(fast.estimator[key], ref.estimator[key])
     _close(fast.peak_turn_rate, ref.peak_turn_rate)
     assert fast.rhs_evaluations == ref.rhs_evaluations
     ef, er = fast.integration_error, ref.integration_error
@@ -90,14 +95,16 @@ def test_auto_picks_compiled_and_the_result_says_which_path_ran():
 
 
 def test_unsupported_models_fall_back_or_are_refused():
-    # an estimator (ch. 4) runs on the NumPy path under auto ...
-    res = run(parse_scenario(short("fig4.1", t_final=20.0)))
+    # a noisy observer (4.25) runs on the NumPy path under auto ...
+    res = run(parse_scenario(short("fig4.3", t_final=20.0)))
     assert res.dataset.attrs["integrator_path"] == "numpy"
     # ... and is refused, before anything runs, when compiled is asked for
-    src = short("fig4.1", t_final=20.0, **{"simulation.path": "compiled"})
+    src = short("fig4.3", t_final=20.0, **{"simulation.path": "compiled"})
     with pytest.raises(ConfigError) as info:
         run(parse_scenario(src))
     assert info.value.field == "simulation.path" and "estimator" in info.value.message
+    assert run(parse_scenario(short("fig4.1", t_final=20.0))).dataset.attrs[
+        "integrator_path"] == "compiled"
     held = short("fig3.2", t_final=20.0, **{"simulation.control_dt": 1.0})
     assert run(parse_scenario(held)).dataset.attrs["integrator_path"] == "numpy"
     with pytest.raises(ConfigError) as info:
@@ -178,7 +185,7 @@ def test_phase_kernels_equal_the_numpy_forms():
     psi = rng.uniform(0, 2 * np.pi, 7)
     gains = np.array([1.0, 0.5, 1.0, 0.2, 1.0, 1.0, -1.0])
     out = np.empty(7)
-    phase_gradient_kernel(psi, gains, out, np.empty(7, complex))
+    phase_gradient_kernel(psi, gains, out, np.empty((2, 7), complex))
     np.testing.assert_allclose(out, phase_potential_gradient(psi, gains), atol=1e-14)
     from flowfleet.control import phase_potential_kernel
 

@@ -82,6 +82,27 @@ _OK, _DIVERGED, _FLOW = 0, 1, 2
 
 # --------------------------------------------------------------------------- kernels
 
+# Per-run scalar parameters, one row of ``q`` per run:
+_Q_V0, _Q_OMEGA0, _Q_GAIN, _Q_TS_OMEGA, _Q_TS_XI0, _Q_UMAX, _Q_INV_STEP, _Q_PERIOD = range(8)
+_Q_K1, _Q_K2, _Q_EST_OMEGA, _Q_C0_RE, _Q_C0_IM = range(8, 13)
+_NQ = 13
+
+# Work rows of one run: complex ``bc`` and float ``bf``. Stage 1 of a step keeps its own
+# rows (what a sample records); stages 2-4 share theirs.
+_KR = 0  # 0..3 r_dot of the stages
+_FL1, _C1 = 4, 5  # true flow, centers (stage 1)
+_WORK = 6  # 6..7 harmonics of the phase gradient
+_RS, _ZS, _FLS, _CS = 8, 9, 10, 11  # stage state r, z; flow and centers of stages 2-4
+_KZ = 12  # 12..14 z_dot of stages 1-3
+_FD, _EV, _FU = 15, 16, 17  # flow rate, course direction, flow used by the law
+_KRH, _KFH = 18, 22  # 18..21, 22..25 estimator rates of the stages
+_RHS, _FHS = 26, 27  # stage estimator state
+_BC_ROWS = 28
+_W = 0  # 0..3 theta_dot of the stages
+_U1, _NU1, _PSI1, _GRAD, _US, _NUS, _PSIS, _SV = 4, 5, 6, 7, 8, 9, 10, 11
+_BF_ROWS = 12
+
+
 @njit(cache=True)
 def _flow(kind, x, y, t, p):
     """Dispatch to the flow kernel of ``kind`` (codes of ``_FLOW_CODES``)."""
@@ -95,27 +116,49 @@ def _flow(kind, x, y, t, p):
 
 
 @njit(cache=True)
-def _rhs(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omega, ts_xi0,
-         cells, inv_step, period, gains, u_max, rdot, w, u, nu, fl, psi, c, grad, work, fd):
-    """(2.1) with (2.11) and the law for one run at time t; fills rdot, w = theta_dot, u, nu,
-    the flow fl and psi (time-splay). Returns a status code (0 ok, 1 diverged, 2 |f| >= v0)."""
+def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+         rdot, w, u, nu, fl, psi, c, rhd, fhd, bc, bf):
+    """(2.1) with (2.11) and the law for one run at time t: fills rdot, w = theta_dot, u,
+    nu, the true flow fl, psi (time-splay), the centers c and, with an observer (est = 1),
+    its rates rhd, fhd ((4.2), (4.16)); the law then steers with the estimated kinematics
+    (4.1) and centers (4.6). Returns a status code (0 ok, 1 diverged, 2 |f| >= v0)."""
     n = r.size
+    v0 = q[_Q_V0]
+    omega0 = q[_Q_OMEGA0]
+    ev, fu, fd, sv = bc[_EV], bc[_FU], bc[_FD], bf[_SV]
     csum = 0j
     status = 0
+    uniform = fkind != 3
+    if uniform:  # a spatially uniform flow: one evaluation for the fleet
+        f, fx, fy, ft = _flow(fkind, 0.0, 0.0, t, fp)
     for k in range(n):
-        f, fx, fy, ft = _flow(fkind, r[k].real, r[k].imag, t, fp)
+        if not uniform:
+            f, fx, fy, ft = _flow(fkind, r[k].real, r[k].imag, t, fp)
         if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
             status = 2
         rd = v0 * z[k] + f
-        s = abs(rd)
-        e = rd * (1.0 / s)
-        fl[k] = f
         rdot[k] = rd
-        # keep f_dot (2.10) in u until the steering is known
-        u[k] = 0.0
-        nu[k] = s
-        fd[k] = fx * rd.real + fy * rd.imag + ft if fkind == 3 else ft
-        ck = r[k] + e * (1j / omega0)
+        fl[k] = f
+        if est:
+            innovation = rh[k] - r[k]
+            rhd[k] = v0 * z[k] + fh[k] - q[_Q_K1] * innovation
+            fhd[k] = -q[_Q_K2] * innovation
+            if q[_Q_EST_OMEGA] != 0.0:
+                fhd[k] = fhd[k] + 1j * q[_Q_EST_OMEGA] * fh[k]
+            vh = v0 * z[k] + fh[k]
+            s = abs(vh)
+            e = vh * (1.0 / s)
+            fu[k] = fh[k]
+            fd[k] = fhd[k]
+            ck = rh[k] + e * (1j / omega0)
+        else:
+            s = abs(rd)
+            e = rd * (1.0 / s)
+            fu[k] = f
+            fd[k] = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
+            ck = r[k] + e * (1j / omega0)
+        sv[k] = s
+        ev[k] = e
         c[k] = ck
         csum += ck
     if status:
@@ -124,15 +167,20 @@ def _rhs(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omeg
                 return 1
         return 2
     mean = csum * (1.0 / n)
+    gain = q[_Q_GAIN]
+    ts_omega = q[_Q_TS_OMEGA]
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
+    grad = bf[_GRAD]
     if law >= 2:
         for k in range(n):
-            e = rdot[k] * (1.0 / nu[k])
-            psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * t - ts_xi0,
-                                       cells, inv_step, period)
-        phase_gradient_kernel(psi, gains, grad, work)
+            e = ev[k]
+            psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * t
+                                       - q[_Q_TS_XI0], cells, q[_Q_INV_STEP], q[_Q_PERIOD])
+        phase_gradient_kernel(psi, gains, grad, bc[_WORK:_WORK + 2])
+    u_max = q[_Q_UMAX]
     for k in range(n):
-        s = nu[k]
-        e = rdot[k] * (1.0 / s)
+        s = sv[k]
+        e = ev[k]
         pc = c[k] - mean
         if law == 0:
             steer = circular_steering_kernel(s, e, pc, omega0, gain)
@@ -145,105 +193,108 @@ def _rhs(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omeg
             steer = prescribed_timesplay_steering_kernel(s, e, pc, c[k], c0, informed[k],
                                                          grad[k], omega0, ts_omega, gain)
         nu[k] = steer
-        uk = turn_rate_kernel(steer, e, s, fl[k], fd[k])
+        uk = turn_rate_kernel(steer, e, s, fu[k], fd[k])
         u[k] = uk
         w[k] = uk if math.isinf(u_max) else min(max(uk, -u_max), u_max)  # (2.2)
     return status
 
 
 @njit(cache=True)
-def _lyapunov(c, law, c0, informed, psi, gains, period, out):
-    """S (3.4), S_tilde (3.8), U (3.30) and V (3.22) of one run into ``out`` (4,)."""
+def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
+    """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
+    of one run into ``out`` (5,); with an observer all but U include the observer term."""
     n = c.size
     mean = 0j
     for k in range(n):
         mean += c[k]
     mean = mean * (1.0 / n)
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
     s_val = 0.0
     s0 = 0.0
+    obs = 0.0
     for k in range(n):
         pc = c[k] - mean
         s_val += c[k].real * pc.real + c[k].imag * pc.imag
         d = c[k] - c0
         s0 += informed[k] * (d.real * d.real + d.imag * d.imag)
+        if est:
+            obs += abs(rh[k] - r[k]) ** 2 + abs(fh[k] - fl[k]) ** 2
+    extra = 0.5 * obs if est else 0.0
+    out[4] = extra
     out[0] = 0.5 * s_val
     out[1] = out[0] + 0.5 * s0
     if law >= 2:
         out[2] = phase_potential_kernel(psi, gains)
         base = out[1] if law == 3 else out[0]
-        out[3] = base + abs(period) / (2.0 * math.pi) * out[2]
-
-
-#: Rows of the work buffers of one run: complex ``bc`` and float ``bf``.
-_BC_ROWS, _BF_ROWS = 15, 11
-_FL1, _C1 = 4, 14  # bc rows of stage 1: flow, centers
-_U1, _NU1, _PSI1 = 4, 5, 6  # bf rows of stage 1: turn rate, steering, time-phase
+        out[3] = base + abs(q[_Q_PERIOD]) / (2.0 * math.pi) * out[2] + extra
+    out[0] += extra
+    out[1] += extra
 
 
 @njit(cache=True)
-def _stage1(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omega,
-            ts_xi0, cells, inv_step, period, gains, u_max, bc, bf):
+def _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains, bc, bf):
     """The right-hand side at (t, r, z) into the stage-1 rows (what a sample records)."""
-    return _rhs(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omega,
-                ts_xi0, cells, inv_step, period, gains, u_max, bc[0], bf[0], bf[_U1],
-                bf[_NU1], bc[_FL1], bf[_PSI1], bc[_C1], bf[7], bc[6], bc[13])
+    return _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+                bc[_KR], bf[_W], bf[_U1], bf[_NU1], bc[_FL1], bf[_PSI1], bc[_C1], bc[_KRH],
+                bc[_KFH], bc, bf)
 
 
 @njit(cache=True)
-def _rk4_step(t, dt, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omega,
-              ts_xi0, cells, inv_step, period, gains, u_max, bc, bf, r_out, z_out):
-    """One classical RK4 step (as ``simulation._rk4_step``) into r_out, z_out; bc, bf hold
-    the work rows (stage 1's values stay in the stage-1 rows). Returns the stages' status."""
+def _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+              bc, bf, r_out, z_out, rh_out, fh_out):
+    """One classical RK4 step (as ``simulation._rk4_step``) of the vehicles and the observer
+    states into the ``*_out`` arrays. Returns the status of its four stages."""
     half = 0.5 * dt
     sixth = dt / 6.0
     n = r.size
-    k1r, k2r, k3r, k4r = bc[0], bc[1], bc[2], bc[3]
-    c_s, work, rs, zs, fl_s = bc[5], bc[6], bc[7], bc[8], bc[9]
-    k1z, k2z, k3z, fd = bc[10], bc[11], bc[12], bc[13]
-    w1, w2, w3, w4 = bf[0], bf[1], bf[2], bf[3]
-    grad, u_s, nu_s, psi_s = bf[7], bf[8], bf[9], bf[10]
-    st = _stage1(t, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed, ts_omega,
-                 ts_xi0, cells, inv_step, period, gains, u_max, bc, bf)
+    rs, zs, rhs_, fhs = bc[_RS], bc[_ZS], bc[_RHS], bc[_FHS]
+    st = _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+                 bc, bf)
+    for stage in range(1, 4):
+        if st:
+            return st
+        h = dt if stage == 3 else half
+        kz = bc[_KZ + stage - 1]
+        zb = z if stage == 1 else zs
+        w = bf[_W + stage - 1]
+        kr = bc[_KR + stage - 1]
+        for k in range(n):
+            kz[k] = 1j * w[k] * zb[k]
+            zs[k] = z[k] + h * kz[k]
+            rs[k] = r[k] + h * kr[k]
+        if est:
+            krh = bc[_KRH + stage - 1]
+            kfh = bc[_KFH + stage - 1]
+            for k in range(n):
+                rhs_[k] = rh[k] + h * krh[k]
+                fhs[k] = fh[k] + h * kfh[k]
+        st = _rhs(t + h, rs, zs, rhs_, fhs, law, fkind, check, est, fp, q, informed, cells,
+                  gains, bc[_KR + stage], bf[_W + stage], bf[_US], bf[_NUS], bc[_FLS],
+                  bf[_PSIS], bc[_CS], bc[_KRH + stage], bc[_KFH + stage], bc, bf)
     if st:
         return st
-    for k in range(n):
-        k1z[k] = 1j * w1[k] * z[k]
-        zs[k] = z[k] + half * k1z[k]
-        rs[k] = r[k] + half * k1r[k]
-    st = _rhs(t + half, rs, zs, law, fkind, fp, check, v0, omega0, gain, c0, informed,
-              ts_omega, ts_xi0, cells, inv_step, period, gains, u_max, k2r, w2, u_s, nu_s,
-              fl_s, psi_s, c_s, grad, work, fd)
-    if st:
-        return st
-    for k in range(n):
-        k2z[k] = 1j * w2[k] * zs[k]
-        zs[k] = z[k] + half * k2z[k]
-        rs[k] = r[k] + half * k2r[k]
-    st = _rhs(t + half, rs, zs, law, fkind, fp, check, v0, omega0, gain, c0, informed,
-              ts_omega, ts_xi0, cells, inv_step, period, gains, u_max, k3r, w3, u_s, nu_s,
-              fl_s, psi_s, c_s, grad, work, fd)
-    if st:
-        return st
-    for k in range(n):
-        k3z[k] = 1j * w3[k] * zs[k]
-        zs[k] = z[k] + dt * k3z[k]
-        rs[k] = r[k] + dt * k3r[k]
-    st = _rhs(t + dt, rs, zs, law, fkind, fp, check, v0, omega0, gain, c0, informed,
-              ts_omega, ts_xi0, cells, inv_step, period, gains, u_max, k4r, w4, u_s, nu_s,
-              fl_s, psi_s, c_s, grad, work, fd)
-    if st:
-        return st
+    k1r, k2r, k3r, k4r = bc[_KR], bc[_KR + 1], bc[_KR + 2], bc[_KR + 3]
+    k1z, k2z, k3z = bc[_KZ], bc[_KZ + 1], bc[_KZ + 2]
+    w4 = bf[_W + 3]
     for k in range(n):
         k4z = 1j * w4[k] * zs[k]
         r_out[k] = r[k] + (((k2r[k] + k3r[k]) * 2.0 + k1r[k]) + k4r[k]) * sixth
         zn = z[k] + (((k2z[k] + k3z[k]) * 2.0 + k1z[k]) + k4z) * sixth
         z_out[k] = zn * (1.0 / abs(zn))
+    if est:
+        for k in range(n):
+            rh_out[k] = rh[k] + sixth * (bc[_KRH, k] + 2.0 * (bc[_KRH + 1, k]
+                                                               + bc[_KRH + 2, k])
+                                         + bc[_KRH + 3, k])
+            fh_out[k] = fh[k] + sixth * (bc[_KFH, k] + 2.0 * (bc[_KFH + 1, k]
+                                                               + bc[_KFH + 2, k])
+                                         + bc[_KFH + 3, k])
     return 0
 
 
 @njit(cache=True)
-def _record(i, j, r, z, law, c0, informed, gains, period, bc, bf, lyap, rec_r, rec_theta,
-            rec_nu, rec_u, rec_f, rec_psi, rec_lyap):
+def _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
+            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
     """Sample i of run j from the stage-1 rows (as ``simulation._Recorder.record``)."""
     for k in range(r.size):
         rec_r[i, j, k] = r[k]
@@ -252,64 +303,72 @@ def _record(i, j, r, z, law, c0, informed, gains, period, bc, bf, lyap, rec_r, r
         rec_u[i, j, k] = bf[_U1, k]
         rec_f[i, j, k] = bc[_FL1, k]
         rec_psi[i, j, k] = bf[_PSI1, k]
-    _lyapunov(bc[_C1], law, c0, informed, bf[_PSI1], gains, period, lyap)
-    for q in range(4):
-        rec_lyap[i, j, q] = lyap[q]
+        if est:  # r_hat, f_hat, r_measured, z1, z2 of ObserverEstimator.diagnostics
+            rec_est[0, i, j, k] = rh[k]
+            rec_est[1, i, j, k] = fh[k]
+            rec_est[2, i, j, k] = r[k]
+            rec_est[3, i, j, k] = rh[k] - r[k]
+            rec_est[4, i, j, k] = fh[k] - bc[_FL1, k]
+    _lyapunov(bc[_C1], r, rh, fh, bc[_FL1], law, est, q, informed, bf[_PSI1], gains, lyap)
+    for m in range(5):
+        rec_lyap[i, j, m] = lyap[m]
 
 
 @njit(cache=True)
-def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, fp, check, v0, omega0,
-         gain, c0, informed, ts_omega, ts_xi0, cells, inv_step, period, gains, u_max,
-         rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status):
+def _fail(status, j, code, step):
+    status[j, 0] = code
+    status[j, 1] = step
+
+
+@njit(cache=True)
+def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
+         q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+         rec_lyap, rec_est, peak, dbl, status):
     """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the end."""
     n = r0.shape[1]
     bc = np.zeros((_BC_ROWS, n), dtype=np.complex128)
     bf = np.zeros((_BF_ROWS, n))
     r = r0[j].copy()
     z = z0[j].copy()
-    r1 = np.empty(n, np.complex128)
-    z1 = np.empty(n, np.complex128)
-    ra = np.empty(n, np.complex128)
-    za = np.empty(n, np.complex128)
-    lyap = np.zeros(4)
+    rh = est0[0, j].copy()
+    fh = est0[1, j].copy()
+    nxt = np.empty((8, n), np.complex128)  # the step's result and the two half steps'
+    r1, z1, rh1, fh1, ra, za, rha, fha = (nxt[0], nxt[1], nxt[2], nxt[3], nxt[4], nxt[5],
+                                          nxt[6], nxt[7])
+    lyap = np.zeros(5)
     i = 0
     top = 0.0
     for step in range(n_steps):
         t = step * dt
-        st = _rk4_step(t, dt, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed,
-                       ts_omega, ts_xi0, cells, inv_step, period, gains, u_max, bc, bf, r1,
-                       z1)
+        st = _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
+                       gains, bc, bf, r1, z1, rh1, fh1)
         if step % every == 0 and st == 0:  # stage 1 of the step holds the sample at t
-            _record(i, j, r, z, law, c0, informed, gains, period, bc, bf, lyap, rec_r,
-                    rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap)
+            _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
+                    rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
             i += 1
         if st:
-            status[j, 0] = st
-            status[j, 1] = step
+            _fail(status, j, st, step)
             return
         for k in range(n):
             a = abs(bf[_U1, k])
             if not a <= top:
                 top = a if math.isfinite(a) else math.inf
         if dbl_every > 0 and step % dbl_every == 0:
-            st = _rk4_step(t, 0.5 * dt, r, z, law, fkind, fp, check, v0, omega0, gain, c0,
-                           informed, ts_omega, ts_xi0, cells, inv_step, period, gains, u_max,
-                           bc, bf, ra, za)
+            st = _rk4_step(t, 0.5 * dt, r, z, rh, fh, law, fkind, check, est, fp, q,
+                           informed, cells, gains, bc, bf, ra, za, rha, fha)
             if st == 0:
-                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, ra, za, law, fkind, fp, check, v0,
-                               omega0, gain, c0, informed, ts_omega, ts_xi0, cells, inv_step,
-                               period, gains, u_max, bc, bf, ra, za)
+                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, ra, za, rha, fha, law, fkind, check,
+                               est, fp, q, informed, cells, gains, bc, bf, ra, za, rha, fha)
             if st:
-                status[j, 0] = st
-                status[j, 1] = step
+                _fail(status, j, st, step)
                 return
-            dr = 0.0
-            dz = 0.0
+            row = step // dbl_every
             for k in range(n):
-                dr = max(dr, abs(r1[k] - ra[k]))
-                dz = max(dz, abs(z1[k] - za[k]))
-            dbl[step // dbl_every, j, 0] = dr
-            dbl[step // dbl_every, j, 1] = dz
+                dbl[row, j, 0] = max(dbl[row, j, 0], abs(r1[k] - ra[k]))
+                dbl[row, j, 1] = max(dbl[row, j, 1], abs(z1[k] - za[k]))
+                if est:
+                    dbl[row, j, 2] = max(dbl[row, j, 2], abs(rh1[k] - rha[k]))
+                    dbl[row, j, 3] = max(dbl[row, j, 3], abs(fh1[k] - fha[k]))
         ok = math.isfinite(top)
         for k in range(n):
             r[k] = r1[k]
@@ -320,34 +379,34 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, fp, check,
                 ok = False
             if not (math.isfinite(z1[k].real) and math.isfinite(z1[k].imag)):
                 ok = False
+            if est:
+                rh[k] = rh1[k]
+                fh[k] = fh1[k]
+                if not (math.isfinite(rh[k].real) and math.isfinite(rh[k].imag)
+                        and math.isfinite(fh[k].real) and math.isfinite(fh[k].imag)):
+                    ok = False
         if not ok:
-            status[j, 0] = 1
-            status[j, 1] = step
+            _fail(status, j, 1, step)
             return
     peak[j] = top
-    t_end = n_steps * dt
-    st = _stage1(t_end, r, z, law, fkind, fp, check, v0, omega0, gain, c0, informed,
-                 ts_omega, ts_xi0, cells, inv_step, period, gains, u_max, bc, bf)
+    st = _stage1(n_steps * dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
+                 gains, bc, bf)
     if st:
-        status[j, 0] = st
-        status[j, 1] = n_steps
+        _fail(status, j, st, n_steps)
         return
-    _record(i, j, r, z, law, c0, informed, gains, period, bc, bf, lyap, rec_r, rec_theta,
-            rec_nu, rec_u, rec_f, rec_psi, rec_lyap)
+    _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r, rec_theta,
+            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
 
 
 @njit(cache=True, parallel=True)
-def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, fp, check, v0,
-               omega0, gain, c0, informed, ts_omega, ts_xi0, tables, inv_steps, periods,
-               table_of_run, gains, u_max, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
-               rec_lyap, peak, dbl, status):
+def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, check, est,
+               fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
+               rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status):
     """All runs, in parallel threads over the run axis (runs are independent)."""
     for j in prange(r0.shape[0]):
-        q = table_of_run[j]
-        _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, law, fkind, fp[j], check,
-             v0[j], omega0[j], gain[j], c0[j], informed[j], ts_omega[j], ts_xi0[j],
-             tables[q], inv_steps[q], periods[q], gains[j], u_max[j], rec_r, rec_theta,
-             rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
+        _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind, check,
+             est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+             rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
 
 
 # --------------------------------------------------------------------------- cache
@@ -423,8 +482,9 @@ def unsupported_reason(model, settings, runs: int = 1) -> str | None:
         return "the compiled loop is RK4 (simulation.method = 'rk4')"
     if settings.control_dt is not None:
         return "a held control rate (simulation.control_dt) runs on the NumPy path"
-    if model.estimator is not None:
-        return "flow estimators (ch. 4-6) run on the NumPy path"
+    if model.estimator is not None and _observer(model) is None:
+        return ("of the estimators only the noise-free observers (4.2), (4.16) are "
+                "compiled; this one runs on the NumPy path")
     if type(model.flow) not in _FLOW_CODES:
         return (f"flow kind {model.flow.kind!r} has no compiled kernel (compiled: uniform, "
                 "time_varying_uniform, rotating, periodic)")
@@ -447,20 +507,21 @@ class _Packed:
     law: int
     fkind: int
     check: bool
-    fp: NDArray
-    v0: NDArray
-    omega0: NDArray
-    gain: NDArray
-    c0: NDArray
-    informed: NDArray
-    ts_omega: NDArray
-    ts_xi0: NDArray
-    tables: NDArray
-    inv_steps: NDArray
-    periods: NDArray
-    table_of_run: NDArray
-    gains: NDArray
-    u_max: NDArray
+    est: bool
+    fp: NDArray  # (runs, P) flow parameters
+    q: NDArray  # (runs, _NQ) scalar parameters
+    informed: NDArray  # (runs, N)
+    tables: NDArray  # (n_tables, n_grid, 4) time-phase tables
+    table_of_run: NDArray  # (runs,)
+    gains: NDArray  # (runs, M) phase gains
+
+
+def _observer(model):
+    """The noise-free ObserverEstimator of the model, or None."""
+    from .estimation.estimators import ObserverEstimator
+
+    est = model.estimator
+    return est if type(est) is ObserverEstimator and est.noise is None else None
 
 
 def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
@@ -468,61 +529,64 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
     first = models[0]
     law = _LAW_CODES[first.controller.law]
     fkind = _FLOW_CODES[type(first.flow)]
+    est = first.estimator is not None
     runs = int(sum(counts))
-    fps, v0, om, gain, c0, inf, tso, tsx, gains_l, umax, tor = ([] for _ in range(11))
+    q = np.zeros((runs, _NQ))
+    fps, inf, gains_l, tor = [], [], [], []
     tables: list[NDArray] = []
-    inv_steps: list[float] = []
-    periods: list[float] = []
     table_ids: dict[int, int] = {}
+    a = 0
     for model, count in zip(models, counts, strict=True):
         ctrl = model.controller
         if _LAW_CODES.get(ctrl.law) != law or _FLOW_CODES.get(type(model.flow)) != fkind \
-                or bool(model.check_flow) != bool(first.check_flow):
+                or bool(model.check_flow) != bool(first.check_flow) \
+                or (model.estimator is not None) != est:
             raise ConfigError("batch", "runs of one compiled call share the law, the flow "
-                                       "kind and checks.flow_check")
+                                       "kind, the estimator kind and checks.flow_check")
+        rows = slice(a, a + count)
+        a += count
         fps += [model.flow.kernel_params()] * count
-        v0 += [float(model.v0)] * count
-        om.append(_per_run(ctrl.omega0, count))
-        gain.append(_per_run(ctrl.gain, count))
-        c0 += [complex(ctrl.center) if ctrl.center is not None else 0j] * count
+        q[rows, _Q_V0] = float(model.v0)
+        q[rows, _Q_OMEGA0] = _per_run(ctrl.omega0, count)
+        q[rows, _Q_GAIN] = _per_run(ctrl.gain, count)
+        q[rows, _Q_UMAX] = float(model.u_max)
+        if ctrl.center is not None:
+            q[rows, _Q_C0_RE] = complex(ctrl.center).real
+            q[rows, _Q_C0_IM] = complex(ctrl.center).imag
         inf += [np.zeros(n) if ctrl.informed is None else np.asarray(ctrl.informed, float)
                 ] * count
-        umax += [float(model.u_max)] * count
+        observer = model.estimator
+        if observer is not None:
+            q[rows, _Q_K1] = observer.K1
+            q[rows, _Q_K2] = observer.K2
+            q[rows, _Q_EST_OMEGA] = observer.Omega
         if isinstance(ctrl, TimeSplayController):
             table = ctrl.phase
-            key = id(table)
-            if key not in table_ids:
-                table_ids[key] = len(tables)
+            if id(table) not in table_ids:
+                table_ids[id(table)] = len(tables)
                 tables.append(table._cells)
-                inv_steps.append(1.0 / table._step)
-                periods.append(table.period)
-            tor += [table_ids[key]] * count
-            tso += [ctrl.Omega] * count
-            tsx += [ctrl.xi0] * count
+            tor += [table_ids[id(table)]] * count
+            q[rows, _Q_TS_OMEGA] = ctrl.Omega
+            q[rows, _Q_TS_XI0] = ctrl.xi0
+            q[rows, _Q_INV_STEP] = 1.0 / table._step
+            q[rows, _Q_PERIOD] = table.period
             gains_l += [ctrl.phase_gains] * count
         else:
             tor += [0] * count
-            tso += [0.0] * count
-            tsx += [0.0] * count
+            q[rows, _Q_INV_STEP] = q[rows, _Q_PERIOD] = 1.0
             gains_l += [np.zeros(0)] * count
     if not tables:
-        tables, inv_steps, periods = [np.zeros((1, 4))], [1.0], [1.0]
+        tables = [np.zeros((1, 4))]
     m = max(g.size for g in gains_l)
-    gains_arr = np.zeros((runs, m))
-    for j, g in enumerate(gains_l):
-        if g.size != m:
-            raise ConfigError("control.harmonics", "runs of one compiled call share the "
-                                                   "number of phase harmonics M")
-        gains_arr[j] = g
-    grid = {t.shape for t in tables}
-    if len(grid) != 1:
+    if any(g.size != m for g in gains_l):
+        raise ConfigError("control.harmonics", "runs of one compiled call share the number "
+                                               "of phase harmonics M")
+    if len({t.shape for t in tables}) != 1:
         raise ConfigError("batch", "time-phase tables of one compiled call share their grid")
-    return _Packed(law, fkind, bool(first.check_flow), np.array(fps, dtype=float),
-                   np.array(v0), np.concatenate(om), np.concatenate(gain),
-                   np.array(c0, dtype=complex), np.array(inf, dtype=float).reshape(runs, n),
-                   np.array(tso), np.array(tsx), np.ascontiguousarray(np.stack(tables)),
-                   np.array(inv_steps), np.array(periods), np.array(tor, dtype=np.int64),
-                   gains_arr, np.array(umax))
+    return _Packed(law, fkind, bool(first.check_flow), est, np.array(fps, dtype=float), q,
+                   np.array(inf, dtype=float).reshape(runs, n),
+                   np.ascontiguousarray(np.stack(tables)), np.array(tor, dtype=np.int64),
+                   np.array(gains_l, dtype=float).reshape(runs, m))
 
 
 # --------------------------------------------------------------------------- drivers
@@ -549,34 +613,39 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     n_steps = settings.steps(settings.t_final, "t_final")
     every = settings.steps(settings.sample_dt, "sample_dt")
     n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
-    packed = _pack(models, counts, n)
-    doubling = StepDoubling(n_steps, max(_length_scale(m) for m in models),
-                            float(models[0].v0))
+    p = _pack(models, counts, n)
+    first = models[0]
+    doubling = StepDoubling(n_steps, max(_length_scale(m) for m in models), float(first.v0),
+                            getattr(first.estimator, "state_units", None))
     dbl_every = doubling.every
     n_dbl = (n_steps - 1) // dbl_every + 1 if dbl_every else 0
-    rec_r = np.zeros((n_samples, runs, n), complex)
-    rec_theta = np.zeros((n_samples, runs, n))
-    rec_nu = np.zeros((n_samples, runs, n))
-    rec_u = np.zeros((n_samples, runs, n))
-    rec_f = np.zeros((n_samples, runs, n), complex)
-    rec_psi = np.zeros((n_samples, runs, n))
-    rec_lyap = np.zeros((n_samples, runs, 4))
+    shape = (n_samples, runs, n)
+    rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
+    rec_theta, rec_nu, rec_u, rec_psi = (np.zeros(shape) for _ in range(4))
+    rec_lyap = np.zeros((n_samples, runs, 5))
+    rec_est = np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex)
     peak = np.zeros(runs)
-    dbl = np.zeros((n_dbl, runs, 2))
+    dbl = np.zeros((n_dbl, runs, 4))
     status = np.zeros((runs, 2), dtype=np.int64)
     bounds = _bounds(models, counts, r, dt, settings.runaway_factor, joint)
     z0 = np.exp(1j * theta)
-    p = packed
-    _integrate(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, p.law,
-               p.fkind, p.fp, p.check, p.v0, p.omega0, p.gain, p.c0, p.informed, p.ts_omega,
-               p.ts_xi0, p.tables, p.inv_steps, p.periods, p.table_of_run, p.gains, p.u_max,
-               rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
+    est0 = np.zeros((2, runs, n), complex)
+    if p.est:  # ObserverEstimator.initial_state without noise: r_hat = r, f_hat = f_hat(0)
+        est0[0] = r
+        a = 0
+        for model, count in zip(models, counts, strict=True):
+            est0[1, a:a + count] = model.estimator.initial_flow
+            a += count
+    _integrate(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+               p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
+               p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+               rec_lyap, rec_est, peak, dbl, status)
     failed = np.flatnonzero(status[:, 0])
     if failed.size:
         return None, int(failed[np.argmin(status[failed, 1])])
-    for q in range(n_dbl):
-        doubling.add_max({"r": float(np.max(dbl[q, :, 0])),
-                          "theta": float(np.max(dbl[q, :, 1]))})
+    keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
+    for row in range(n_dbl):
+        doubling.add_max({key: float(np.max(dbl[row, :, c])) for c, key in enumerate(keys)})
     time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
     time_axis[-1] = n_steps * dt
     names = ["S"]
@@ -585,11 +654,17 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     if p.law >= 2:
         names += ["U", "V"]
     index = {"S": 0, "S_tilde": 1, "U": 2, "V": 3}
-    lyap = {name: rec_lyap[:, :, index[name]].copy() for name in names}
+    suffix = "_hat" if p.est else ""
+    lyap = {name + suffix: rec_lyap[:, :, index[name]].copy() for name in names}
+    estimator = {}
+    if p.est:
+        estimator = {name: rec_est[q] for q, name in
+                     enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
     traj = Trajectory(
         time=time_axis, r=rec_r, theta=rec_theta, nu=rec_nu, u=rec_u, lyapunov=lyap,
-        psi=rec_psi if p.law >= 2 else None, flow=rec_f, peak_turn_rate=peak,
-        n_steps=n_steps, rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
+        psi=rec_psi if p.law >= 2 else None, flow=rec_f, estimator=estimator,
+        peak_turn_rate=peak, n_steps=n_steps,
+        rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
         integration_error={"method": "rk4 step doubling", **doubling.summary()},
         path="compiled")
     return traj, -1

@@ -189,13 +189,19 @@ def time_phase_kernel(gamma_prime, cells, inv_step, period):
 
 @njit(cache=True)
 def phase_potential_kernel(psi, gains):
-    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,)."""
+    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,).
+
+    The harmonics e^{i m psi_k} are built by the recurrence e^{i (m+1) psi} = e^{i m psi}
+    e^{i psi} (one exp per vehicle; round-off grows as m eps)."""
     n = psi.size
     total = 0.0
+    harmonic = np.ones(n, np.complex128)
+    base = np.exp(1j * psi)
     for m in range(1, gains.size + 1):
         acc = 0j
         for k in range(n):
-            acc += np.exp(1j * (psi[k] * m))
+            harmonic[k] *= base[k]
+            acc += harmonic[k]
         p = acc / (m * n)
         total += gains[m - 1] * (p.real * p.real + p.imag * p.imag)
     return 0.5 * n * total
@@ -203,19 +209,23 @@ def phase_potential_kernel(psi, gains):
 
 @njit(cache=True)
 def phase_gradient_kernel(psi, gains, out, work):
-    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (N,).
+    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (2, N).
 
-    O(N M) work and O(N) memory: one harmonic at a time, as the NumPy form's blocks.
+    O(N M) work, O(N) memory and one exp per vehicle: the harmonics by the recurrence of
+    :func:`phase_potential_kernel`.
     """
     n = psi.size
+    harmonic = work[0]
+    base = work[1]
     for k in range(n):
         out[k] = 0.0
+        harmonic[k] = 1.0
+        base[k] = complex(math.cos(psi[k]), math.sin(psi[k]))
     for m in range(1, gains.size + 1):
         acc = 0j
         for k in range(n):
-            e = np.exp(1j * (psi[k] * m))
-            work[k] = e
-            acc += e
+            harmonic[k] *= base[k]
+            acc += harmonic[k]
         w = np.conj(acc) * (gains[m - 1] / (m * n))
         for k in range(n):
-            out[k] -= (work[k] * w).imag
+            out[k] -= (harmonic[k] * w).imag
