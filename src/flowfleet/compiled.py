@@ -645,7 +645,7 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
         return None, int(failed[np.argmin(status[failed, 1])])
     keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
     for row in range(n_dbl):
-        doubling.add_max({key: float(np.max(dbl[row, :, c])) for c, key in enumerate(keys)})
+        doubling.add_max({key: dbl[row, :, c] for c, key in enumerate(keys)})
     time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
     time_axis[-1] = n_steps * dt
     names = ["S"]
