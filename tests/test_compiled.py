@@ -208,3 +208,30 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
     compiled._refresh_cache()
     assert not marker.exists()
     assert stamp.read_text() == compiled._kernel_stamp()
+
+
+def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monkeypatch):
+    from flowfleet.batch import run_batch
+    from flowfleet.runner import simulate_dataset
+
+    calls = []
+    fused = compiled.simulate_groups
+
+    def spy(models, counts, *args):
+        out = fused(models, counts, *args)
+        calls.append((list(counts), out is not None))
+        return out
+
+    monkeypatch.setattr(compiled, "simulate_groups", spy)
+    cfg = parse_scenario(short("fig3.2", t_final=60.0))
+    points = [{"control.gain": 0.05}, {"control.gain": 0.1, "control.omega0": 0.08}]
+    res = run_batch(cfg, points, [0, 3])
+    assert calls == [([2, 2], True)]
+    ds = res.dataset
+    assert list(ds["control.gain"].values) == [0.05, 0.05, 0.1, 0.1]
+    assert list(ds["replicate"].values) == [0, 3, 0, 3]
+    for k, point in enumerate(points):
+        one = cfg.with_values({**point, "fleet.runs": 2, "simulation.path": "numpy"})
+        ref = simulate_dataset(one, prepared=build_simulation(one, (0, 3)))
+        for name in ("x", "y", "nu"):
+            _close(ds[name].values[:, 2 * k:2 * k + 2], ref[name].values)

@@ -214,6 +214,9 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
     from .build import build_simulation
     from .runner import simulate_dataset
 
+    fused = None if progress or len(groups) < 2 else _compiled_groups(cfgs, groups)
+    if fused is not None:
+        return fused
     out = []
     for point, reps, first in groups:
         cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
@@ -232,6 +235,32 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
                                          )) from exc
         out.append(ds)
     return out
+
+
+def _compiled_groups(cfgs: Sequence[ScenarioConfig],
+                     groups: Sequence[tuple[int, tuple[int, ...], int]]) -> list | None:
+    """All groups in one call of the compiled loop, with parameter arrays over the run
+    axis (:func:`flowfleet.compiled.simulate_groups`); None when they cannot share one
+    (then each group runs alone, and a failing run raises its own error)."""
+    from . import compiled
+    from .build import build_simulation
+    from .runner import dataset_of
+
+    prepared = []
+    for point, reps, _ in groups:
+        cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
+        prepared.append((cfg, build_simulation(cfg, reps)))
+    settings = prepared[0][1][3]
+    if any(p[1][3] != settings for p in prepared):
+        return None
+    trajs = compiled.simulate_groups(
+        [p[1][0] for p in prepared], [len(g[1]) for g in groups],
+        np.concatenate([p[1][1] for p in prepared]),
+        np.concatenate([p[1][2] for p in prepared]), settings)
+    if trajs is None:
+        return None
+    return [dataset_of(traj, cfg, prep) for traj, (cfg, prep) in
+            zip(trajs, prepared, strict=True)]
 
 
 def _error_args(exc: Exception, message: str) -> tuple:

@@ -66,7 +66,8 @@ from .graphs import AllToAll
 from .kinematics import turn_rate_kernel
 from .steperror import StepDoubling
 
-__all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "clear_cache",
+__all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
+           "clear_cache",
            "KERNEL_MODULES"]
 
 #: Flow classes of the compiled path and their kind codes.
@@ -592,20 +593,21 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
 # --------------------------------------------------------------------------- drivers
 
 def _bounds(models: Sequence, counts: Sequence[int], r: NDArray, dt: float,
-            factor: float, joint: bool) -> NDArray:
-    if joint:
-        return np.full(r.shape[0], DivergenceGuard(models[0], r, dt, factor).bound)
+            factor: float) -> NDArray:
+    """The runaway box of each run: that of its group of runs (one model), as
+    :class:`~flowfleet.divergence.DivergenceGuard` draws it for the group run alone."""
     out = np.empty(r.shape[0])
     a = 0
     for model, count in zip(models, counts, strict=True):
-        for j in range(a, a + count):
-            out[j] = DivergenceGuard(model, r[j:j + 1], dt, factor).bound
+        out[a:a + count] = DivergenceGuard(model, r[a:a + count], dt, factor).bound
         a += count
     return out
 
 
-def _integrate_packed(models, counts, r, theta, settings, joint):
-    """Run the compiled loop; returns (trajectory or None on failure, first failing run)."""
+def _integrate_packed(models, counts, r, theta, settings):
+    """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
+
+    Returns (one trajectory per group, or None on a failure; the first failing run)."""
     from .simulation import Trajectory, _length_scale
 
     runs, n = r.shape
@@ -613,11 +615,9 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     n_steps = settings.steps(settings.t_final, "t_final")
     every = settings.steps(settings.sample_dt, "sample_dt")
     n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
+    start = time.perf_counter()
     p = _pack(models, counts, n)
-    first = models[0]
-    doubling = StepDoubling(n_steps, max(_length_scale(m) for m in models), float(first.v0),
-                            getattr(first.estimator, "state_units", None))
-    dbl_every = doubling.every
+    dbl_every = StepDoubling(n_steps, 1.0, 1.0).every
     n_dbl = (n_steps - 1) // dbl_every + 1 if dbl_every else 0
     shape = (n_samples, runs, n)
     rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
@@ -627,7 +627,7 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     peak = np.zeros(runs)
     dbl = np.zeros((n_dbl, runs, 4))
     status = np.zeros((runs, 2), dtype=np.int64)
-    bounds = _bounds(models, counts, r, dt, settings.runaway_factor, joint)
+    bounds = _bounds(models, counts, r, dt, settings.runaway_factor)
     z0 = np.exp(1j * theta)
     est0 = np.zeros((2, runs, n), complex)
     if p.est:  # ObserverEstimator.initial_state without noise: r_hat = r, f_hat = f_hat(0)
@@ -643,9 +643,8 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
     failed = np.flatnonzero(status[:, 0])
     if failed.size:
         return None, int(failed[np.argmin(status[failed, 1])])
+    wall = time.perf_counter() - start
     keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
-    for row in range(n_dbl):
-        doubling.add_max({key: dbl[row, :, c] for c, key in enumerate(keys)})
     time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
     time_axis[-1] = n_steps * dt
     names = ["S"]
@@ -655,19 +654,29 @@ def _integrate_packed(models, counts, r, theta, settings, joint):
         names += ["U", "V"]
     index = {"S": 0, "S_tilde": 1, "U": 2, "V": 3}
     suffix = "_hat" if p.est else ""
-    lyap = {name + suffix: rec_lyap[:, :, index[name]].copy() for name in names}
-    estimator = {}
-    if p.est:
-        estimator = {name: rec_est[q] for q, name in
-                     enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
-    traj = Trajectory(
-        time=time_axis, r=rec_r, theta=rec_theta, nu=rec_nu, u=rec_u, lyapunov=lyap,
-        psi=rec_psi if p.law >= 2 else None, flow=rec_f, estimator=estimator,
-        peak_turn_rate=peak, n_steps=n_steps,
-        rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
-        integration_error={"method": "rk4 step doubling", **doubling.summary()},
-        path="compiled")
-    return traj, -1
+    out = []
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        g = slice(a, a + count)
+        a += count
+        doubling = StepDoubling(n_steps, _length_scale(model), float(model.v0),
+                                getattr(model.estimator, "state_units", None))
+        for row in range(n_dbl):
+            doubling.add_max({key: dbl[row, g, c] for c, key in enumerate(keys)})
+        estimator = {}
+        if p.est:
+            estimator = {name: rec_est[q, :, g] for q, name in
+                         enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
+        out.append(Trajectory(
+            time=time_axis.copy(), r=rec_r[:, g], theta=rec_theta[:, g], nu=rec_nu[:, g],
+            u=rec_u[:, g],
+            lyapunov={name + suffix: rec_lyap[:, g, index[name]] for name in names},
+            psi=rec_psi[:, g] if p.law >= 2 else None, flow=rec_f[:, g],
+            estimator=estimator, peak_turn_rate=peak[g], n_steps=n_steps,
+            rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
+            integration_error={"method": "rk4 step doubling", **doubling.summary()},
+            wall_time_s=wall * count / runs, path="compiled"))
+    return out, -1
 
 
 def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
@@ -685,15 +694,13 @@ def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
     if reason is not None:
         raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; use "
                                              "path = 'auto' or 'numpy'")
-    start = time.perf_counter()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        traj, _ = _integrate_packed([model], [r.shape[0]], r, theta, settings, joint=True)
-    if traj is None:  # the reference path raises the run's error with its diagnosis
+        trajs, _ = _integrate_packed([model], [r.shape[0]], r, theta, settings)
+    if trajs is None:  # the reference path raises the run's error with its diagnosis
         traj = simulate(model, r, theta, _numpy_settings(settings))
         traj.path = "numpy (replay of a compiled run that failed its checks)"
         return traj
-    traj.wall_time_s = time.perf_counter() - start
-    return traj
+    return trajs[0]
 
 
 def _numpy_settings(settings):
@@ -702,15 +709,43 @@ def _numpy_settings(settings):
     return replace(settings, path="numpy")
 
 
+def simulate_groups(models: Sequence, counts: Sequence[int], r0: NDArray, theta0: NDArray,
+                    settings) -> list | None:
+    """Groups of runs with their own parameters in one compiled call.
+
+    Group g is ``counts[g]`` consecutive runs of ``models[g]`` (e.g. the replicates of one
+    parameter point); its trajectory equals ``simulate(models[g], ...)`` of those runs
+    alone (same runaway box, same step-doubling estimate). Returns one
+    :class:`~flowfleet.simulation.Trajectory` per group, or None when a model has no
+    compiled form, the groups cannot share one call (law, flow kind, estimator, number
+    of phase harmonics differ) or a run fails a check: the caller then runs the groups
+    one by one, which raises the failing run's error.
+    """
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if settings.path == "numpy" or sum(counts) != r.shape[0]:
+        return None
+    if any(unsupported_reason(m, settings, c) is not None
+           for m, c in zip(models, counts, strict=True)):
+        return None
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            trajs, _ = _integrate_packed(list(models), list(counts), r, theta, settings)
+    except ConfigError:  # groups that cannot share a call
+        return None
+    return trajs
+
+
 def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
     """Runs with their own parameters in one compiled call: run j follows ``models[j]``.
 
     Parameters
     ----------
     models : sequence of VehicleModel
-        One per run (length ``n_runs``), sharing the law, the flow kind and the number of
-        phase harmonics; gains, radius, flow parameters, u_max, center, informed set may
-        differ. Every model must be supported (:func:`unsupported_reason`).
+        One per run (length ``n_runs``), sharing the law, the flow kind, the estimator
+        kind and the number of phase harmonics; gains, radius, flow parameters, u_max,
+        center, informed set, observer gains may differ. Every model must be supported
+        (:func:`unsupported_reason`).
     r0 : ndarray of complex, shape (n_runs, n_vehicles)
     theta0 : ndarray of float, shape (n_runs, n_vehicles)
     settings : SimulationSettings
@@ -718,11 +753,11 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
     Returns
     -------
     Trajectory
-        Arrays ``(n_samples, n_runs, n_vehicles)``. Each run has its own runaway box (as
-        if it ran alone). A failing run is replayed alone by the NumPy reference, whose
-        error (message prefixed with the run's index) is raised.
+        Arrays ``(n_samples, n_runs, n_vehicles)``; each run has its own runaway box and
+        step-doubling estimate (as if it ran alone). A failing run is replayed alone by the
+        NumPy reference, whose error (message prefixed with the run's index) is raised.
     """
-    from .simulation import simulate
+    from .simulation import Trajectory, simulate
 
     r = np.array(r0, dtype=complex, ndmin=2)
     theta = np.array(theta0, dtype=float, ndmin=2)
@@ -733,11 +768,9 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
         if reason is not None:
             raise ConfigError("simulation.path", f"run {j}: 'compiled' is not available: "
                                                  f"{reason}")
-    start = time.perf_counter()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        traj, bad = _integrate_packed(list(models), [1] * len(models), r, theta, settings,
-                                      joint=False)
-    if traj is None:
+        trajs, bad = _integrate_packed(list(models), [1] * len(models), r, theta, settings)
+    if trajs is None:
         try:
             simulate(models[bad], r[bad:bad + 1], theta[bad:bad + 1], _numpy_settings(settings))
         except (ConfigError, ArithmeticError, RuntimeError) as exc:
@@ -746,5 +779,21 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
             raise
         raise RuntimeError(f"run {bad} failed the compiled loop's checks but not the NumPy "
                            "reference's; rerun with simulation.path = 'numpy'")
-    traj.wall_time_s = time.perf_counter() - start
-    return traj
+    first = trajs[0]
+    cat = np.concatenate
+    errors = [t.integration_error for t in trajs]
+    per_run = [e["per_run"][0] if e.get("per_run") else None for e in errors]
+    merged = dict(errors[0])
+    merged["per_run"] = None if per_run[0] is None else per_run
+    merged["estimate"] = None if per_run[0] is None else max(per_run)
+    return Trajectory(
+        time=first.time, r=cat([t.r for t in trajs], axis=1),
+        theta=cat([t.theta for t in trajs], axis=1), nu=cat([t.nu for t in trajs], axis=1),
+        u=cat([t.u for t in trajs], axis=1),
+        lyapunov={k: cat([t.lyapunov[k] for t in trajs], axis=1) for k in first.lyapunov},
+        psi=None if first.psi is None else cat([t.psi for t in trajs], axis=1),
+        flow=cat([t.flow for t in trajs], axis=1),
+        estimator={k: cat([t.estimator[k] for t in trajs], axis=1) for k in first.estimator},
+        peak_turn_rate=cat([t.peak_turn_rate for t in trajs]), n_steps=first.n_steps,
+        rhs_evaluations=first.rhs_evaluations, integration_error=merged,
+        wall_time_s=sum(t.wall_time_s for t in trajs), path="compiled")

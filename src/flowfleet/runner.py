@@ -137,6 +137,13 @@ def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
     finally:
         if bar is not None:
             bar.close()
+    return dataset_of(traj, cfg, (model, r0, th0, settings, verdict))
+
+
+def dataset_of(traj: Trajectory, cfg: ScenarioConfig, prepared: Any) -> xr.Dataset:
+    """The result Dataset of a simulated trajectory (what :func:`simulate_dataset` does
+    after the integration); ``prepared`` is the tuple of ``build_simulation``."""
+    model, _, _, _, verdict = prepared
     params = None
     if model.estimator is not None:
         params = model.estimator.to_config()
