@@ -39,9 +39,7 @@ import numpy as np
 from scipy.integrate import quad, solve_ivp
 from scipy.interpolate import CubicSpline
 
-from flowfleet import compiled
 from flowfleet.build import build_simulation, initial_conditions
-from flowfleet.config import parse_scenario
 from flowfleet.control import CircularController, splay_gains
 from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
@@ -300,36 +298,26 @@ def bench_throughput(quick: bool) -> None:
 
 
 def bench_grid(quick: bool) -> None:
-    """10 x 10 (K, omega0) x 10 seeds of Fig. 3.2: 1 000 runs with their own parameters."""
+    """10 x 10 (K, omega0) x 10 seeds of Fig. 3.2 through run_batch on all cores."""
+    from flowfleet.batch import batch_points, default_workers, run_batch
+
     base = load_scenario("fig3.2")
-    gains = np.linspace(0.02, 0.1, 10)
-    omegas = np.linspace(0.05, 0.2, 10)  # radius 5..20; Lemma 1 holds for all
+    table = {"control.gain": [round(float(k), 4) for k in np.linspace(0.02, 0.1, 10)],
+             "control.omega0": [round(float(w), 4) for w in np.linspace(0.05, 0.2, 10)]}
     seeds = 4 if quick else 10
-    print(f"\nGrid of (K, omega0) = 10 x 10 x {seeds} seeds of Fig. 3.2 "
-          f"({100 * seeds} runs) on {numba.get_num_threads()} threads; {_load()}")
+    workers = default_workers()
+    print(f"\nGrid of (K, omega0) = 10 x 10 x {seeds} seeds of Fig. 3.2 ({100 * seeds} runs), "
+          f"run_batch on {workers} workers; {_load()}")
     start = time.perf_counter()
-    models, r0s, th0s = [], [], []
-    doc = base.to_document()
-    for gain in gains:
-        for omega0 in omegas:
-            src = {k: dict(v) if isinstance(v, dict) else v for k, v in doc.items()}
-            src["control"] = {**doc["control"], "gain": float(gain), "omega0": float(omega0)}
-            src["fleet"] = {**doc["fleet"], "runs": seeds}
-            model, r0, th0, settings, _ = build_simulation(parse_scenario(src))
-            models += [model] * seeds
-            r0s.append(r0)
-            th0s.append(th0)
-    built = time.perf_counter()
-    settings = dataclasses.replace(settings, path="compiled")
-    traj = compiled.simulate_runs(models, np.concatenate(r0s), np.concatenate(th0s), settings)
-    done = time.perf_counter()
-    errors = np.array([_splay_error(traj.psi[-1, j]) for j in range(traj.psi.shape[1])])
-    _row("building the 100 validated points [s]", f"{built - start:.2f}")
-    _row("integrating the runs in one compiled call [s]", f"{done - built:.2f}")
-    total = done - start
+    res = run_batch(base, batch_points(table), list(range(seeds)), workers=workers)
+    total = time.perf_counter() - start
     target = TARGET_GRID_S * seeds / 10
-    _row("total [s]", f"{total:.2f}", f"< {target:.0f} s", _ok(total < target))
-    _row("runs with final splay error < 0.05", f"{np.mean(errors < 0.05):.0%}")
+    _row("integrator path", res.dataset.attrs["integrator_path"])
+    _row("run_batch wall time, validation to per-run metrics [s]", f"{total:.2f}",
+         f"< {target:.0f} s", _ok(total < target))
+    _row("  of which integration (sum over workers) [s]",
+         f"{res.dataset.attrs['wall_time_s']:.2f}")
+    _row("runs converged", f"{res.summary['converged_fraction']:.0%}")
 
 
 def bench_memory() -> None:

@@ -104,7 +104,7 @@ _U1, _NU1, _PSI1, _GRAD, _US, _NUS, _PSIS, _SV = 4, 5, 6, 7, 8, 9, 10, 11
 _BF_ROWS = 12
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _flow(kind, x, y, t, p):
     """Dispatch to the flow kernel of ``kind`` (codes of ``_FLOW_CODES``)."""
     if kind == 0:
@@ -116,7 +116,7 @@ def _flow(kind, x, y, t, p):
     return periodic_flow_kernel(x, y, t, p)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
          rdot, w, u, nu, fl, psi, c, rhd, fhd, bc, bf):
     """(2.1) with (2.11) and the law for one run at time t: fills rdot, w = theta_dot, u,
@@ -126,6 +126,7 @@ def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
     n = r.size
     v0 = q[_Q_V0]
     omega0 = q[_Q_OMEGA0]
+    i_over_omega0 = 1j / omega0  # of (3.1), once per stage as the NumPy form
     ev, fu, fd, sv = bc[_EV], bc[_FU], bc[_FD], bf[_SV]
     csum = 0j
     status = 0
@@ -151,13 +152,13 @@ def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
             e = vh * (1.0 / s)
             fu[k] = fh[k]
             fd[k] = fhd[k]
-            ck = rh[k] + e * (1j / omega0)
+            ck = rh[k] + e * i_over_omega0
         else:
             s = abs(rd)
             e = rd * (1.0 / s)
             fu[k] = f
             fd[k] = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
-            ck = r[k] + e * (1j / omega0)
+            ck = r[k] + e * i_over_omega0
         sv[k] = s
         ev[k] = e
         c[k] = ck
@@ -200,7 +201,7 @@ def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
     """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
     of one run into ``out`` (5,); with an observer all but U include the observer term."""
@@ -232,7 +233,7 @@ def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
     out[1] += extra
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains, bc, bf):
     """The right-hand side at (t, r, z) into the stage-1 rows (what a sample records)."""
     return _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
@@ -240,7 +241,7 @@ def _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gai
                 bc[_KFH], bc, bf)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
               bc, bf, r_out, z_out, rh_out, fh_out):
     """One classical RK4 step (as ``simulation._rk4_step``) of the vehicles and the observer
@@ -293,7 +294,7 @@ def _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cell
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
             rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
     """Sample i of run j from the stage-1 rows (as ``simulation._Recorder.record``)."""
@@ -315,13 +316,13 @@ def _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_
         rec_lyap[i, j, m] = lyap[m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fail(status, j, code, step):
     status[j, 0] = code
     status[j, 1] = step
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
          q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
          rec_lyap, rec_est, peak, dbl, status):
@@ -399,7 +400,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
             rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, check, est,
                fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
                rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status):

@@ -124,7 +124,7 @@ def flow_relative_turn_rate(
     return (s * np.asarray(nu) - inner(1j * e, fdot)) / (s - inner(e, f))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def turn_rate_kernel(nu, e, s, f, fdot):
     """Flow-relative turn rate (2.11) of one vehicle, compiled form of
     :func:`flow_relative_turn_rate` (same operation order as the simulator's NumPy form)."""

@@ -170,7 +170,7 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
 
 # Compiled forms (numba, used by flowfleet.compiled) of the same equations, for one fleet.
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def time_phase_kernel(gamma_prime, cells, inv_step, period):
     """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
 
@@ -187,7 +187,7 @@ def time_phase_kernel(gamma_prime, cells, inv_step, period):
     return (two_pi / period * elapsed) % two_pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def phase_potential_kernel(psi, gains):
     """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,).
 
@@ -207,7 +207,7 @@ def phase_potential_kernel(psi, gains):
     return 0.5 * n * total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def phase_gradient_kernel(psi, gains, out, work):
     """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (2, N).
 

@@ -26,7 +26,7 @@ from .uniform import _finite_real
 __all__ = ["PeriodicFlow", "periodic_flow_kernel"]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def periodic_flow_kernel(x, y, t, p):
     """Flow of Fig. 3.1 and its derivatives at one point (§3.1.1), compiled form of
     :meth:`PeriodicFlow.evaluate`; ``p = [amplitude, time_freq, space_freq, phase]``."""

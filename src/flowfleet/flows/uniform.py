@@ -33,13 +33,13 @@ __all__ = [
 # ``uniform_value``, at one point, with the parameters of ``kernel_params()`` in ``p``.
 # All flow kernels share one signature, (x, y, t, p) -> (f, df/dx, df/dy, df/dt).
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uniform_flow_kernel(x, y, t, p):  # noqa: ARG001 - the common kernel signature
     """Steady uniform flow f = beta, df/dt = 0 (§3.2.1); ``p = [Re beta, Im beta]``."""
     return complex(p[0], p[1]), 0j, 0j, 0j
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def time_varying_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f(t) = eta(t) e^{i xi(t)} and df/dt (Example 1, §2.2, above (2.16)); ``p`` as PARAMS."""
     arg_eta = p[2] * t + p[3]
@@ -52,7 +52,7 @@ def time_varying_flow_kernel(x, y, t, p):  # noqa: ARG001
     return eta * e, 0j, 0j, (eta_dot + 1j * eta * xi_dot) * e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotating_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f = eta0 e^{i(Omega t + xi0)}, df/dt = i Omega f (§3.1.3); ``p = [eta0, Omega, xi0]``."""
     phase = p[1] * t + p[2]
