@@ -335,12 +335,10 @@ def bench_memory() -> None:
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         peaks[(n, runs)] = peak
-        # the loop's own work rows (numba's allocator, unseen by tracemalloc)
-        work = 16 * 16 + 11 * 8 + 4 * 16
-        _row(f"N = {n}, runs = {runs}: Python-side peak", f"{peak / 2**20:.1f} MiB",
-             f"{peak / (n * runs) + work:.0f} B/vehicle")
-    print("  (B/vehicle = recorded samples and state + 408 B of work rows per vehicle in the"
-          " loop; each recorded sample adds 64 B/vehicle)")
+        _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
+             f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
+    print("  (tracemalloc sees the arrays the loop returns; the loop adds 672 B/vehicle of"
+          " work rows per thread; each recorded sample is 64 B/vehicle)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 
