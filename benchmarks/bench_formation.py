@@ -67,14 +67,23 @@ def _load() -> str:
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} CPUs"
 
 
+#: CPU seconds of this process per call, filled by :func:`_median_alternating` (on a
+#: shared machine wall time moves with the load; CPU time much less).
+CPU: dict[str, float] = {}
+
+
 def _median_alternating(fns: dict, repeats: int) -> dict[str, float]:
-    """Wall time of each callable, alternating them, median of ``repeats`` rounds."""
+    """Wall time of each callable, alternating them, median of ``repeats`` rounds (the
+    median CPU time goes to :data:`CPU`)."""
     times: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeats):
         for key, fn in fns.items():
-            start = time.perf_counter()
+            start, c0 = time.perf_counter(), time.process_time()
             fn()
             times[key].append(time.perf_counter() - start)
+            cpu[key].append(time.process_time() - c0)
+    CPU.update({k: statistics.median(v) for k, v in cpu.items()})
     return {k: statistics.median(v) for k, v in times.items()}
 
 
@@ -230,6 +239,9 @@ def bench_fig32(quick: bool) -> None:
     ratio = times["peer"] / times["compiled"]
     _row("speed-up over the competent peer, one run", f"{ratio:.1f}x",
          f">= {TARGET_SINGLE:.0f}x", _ok(ratio >= TARGET_SINGLE))
+    cpu_ratio = CPU["peer"] / CPU["compiled"]
+    _row(f"  same in CPU time ({CPU['compiled'] * 1e3:.1f} ms / {CPU['peer']:.2f} s)",
+         f"{cpu_ratio:.1f}x", f">= {TARGET_SINGLE:.0f}x", _ok(cpu_ratio >= TARGET_SINGLE))
     _row("NumPy reference against the competent peer", f"{times['peer'] / numpy_wall:.2f}x")
     if not quick:
         quad_peer = _peer(QuadraturePeerFig32, cfg)
@@ -263,6 +275,9 @@ def bench_fig32(quick: bool) -> None:
     ratio = peer_per_run / per_run
     _row("speed-up per run, batch of 100", f"{ratio:.0f}x", f">= {TARGET_BATCH:.0f}x",
          _ok(ratio >= TARGET_BATCH))
+    cpu_ratio = (CPU["peer"] / n_peer) / (CPU["batch"] / runs)
+    _row("  same in CPU time (all threads' CPU per run)", f"{cpu_ratio:.0f}x",
+         f">= {TARGET_BATCH:.0f}x", _ok(cpu_ratio >= TARGET_BATCH))
 
 
 def _circular(n: int, runs: int, steps: int, path: str) -> float:
@@ -273,11 +288,13 @@ def _circular(n: int, runs: int, steps: int, path: str) -> float:
     settings = SimulationSettings(t_final=steps * 0.5, dt=0.5, sample_dt=steps * 0.5,
                                   path=path)
     simulate(model, r0, th0, settings)
-    best = np.inf
+    best, best_cpu = np.inf, np.inf
     for _ in range(3):
-        start = time.perf_counter()
+        start, c0 = time.perf_counter(), time.process_time()
         simulate(model, r0, th0, settings)
         best = min(best, time.perf_counter() - start)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    CPU[f"circular {n} {path}"] = n * runs * steps / best_cpu
     return n * runs * steps / best
 
 
@@ -292,6 +309,9 @@ def bench_throughput(quick: bool) -> None:
             slow = _circular(n, 1, max(2, steps // 50), "numpy")
             _row(f"N = {n:>6d}, compiled", f"{fast:.3g}", f">= {target:.0e}",
                  _ok(fast >= target))
+            by_cpu = CPU[f"circular {n} compiled"]
+            _row(f"N = {n:>6d}, compiled, per CPU second", f"{by_cpu:.3g}",
+                 f">= {target:.0e}", _ok(by_cpu >= target))
             _row(f"N = {n:>6d}, NumPy reference", f"{slow:.3g}")
     finally:
         numba.set_num_threads(threads)
@@ -337,8 +357,8 @@ def bench_memory() -> None:
         peaks[(n, runs)] = peak
         _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
              f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
-    print("  (tracemalloc sees the arrays the loop returns; the loop adds 672 B/vehicle of"
-          " work rows per thread; each recorded sample is 64 B/vehicle)")
+    print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's"
+          " 672 B/vehicle of work rows per thread)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 
