@@ -14,8 +14,11 @@ from flowfleet.outdir import LOCK_NAME, OutputFolder
 
 
 def small(tmp_path: Path, t_final: str = "100.0") -> Path:
+    """fig3.2 with 3 vehicles on the NumPy path: a long t_final is a run that lasts
+    (the compiled loop would finish 20 000 s before a second run starts)."""
     path = tmp_path / "small.toml"
-    path.write_text(toml_text("fig3.2", n_vehicles="3", t_final=t_final))
+    path.write_text(toml_text("fig3.2", n_vehicles="3", t_final=t_final,
+                              method='"rk4"\npath = "numpy"'))
     return path
 
 
