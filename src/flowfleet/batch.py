@@ -287,6 +287,32 @@ def _renamed(exc: FlowfleetError, rows: Sequence[tuple[int, int, int]],
     return type(exc)(*_error_args(exc, f"{where}: {text}"))
 
 
+def _compiled_groups(cfgs: Sequence[ScenarioConfig],
+                     groups: Sequence[tuple[int, tuple[int, ...], int]]) -> list | None:
+    """All groups in one call of the compiled loop, with parameter arrays over the run
+    axis (:func:`flowfleet.compiled.simulate_groups`); None when they cannot share one
+    (then each group runs alone, and a failing run raises its own error)."""
+    from . import compiled
+    from .build import build_simulation
+    from .runner import trajectory_dataset
+
+    prepared = []
+    for point, reps, _ in groups:
+        cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
+        prepared.append((cfg, build_simulation(cfg, reps)))
+    settings = prepared[0][1][3]
+    if any(p[1][3] != settings for p in prepared):
+        return None
+    trajs = compiled.simulate_groups(
+        [p[1][0] for p in prepared], [len(g[1]) for g in groups],
+        np.concatenate([p[1][1] for p in prepared]),
+        np.concatenate([p[1][2] for p in prepared]), settings)
+    if trajs is None:
+        return None
+    return [trajectory_dataset(cfg, prep[0], traj, prep[4]) for traj, (cfg, prep) in
+            zip(trajs, prepared, strict=True)]
+
+
 def _error_args(exc: Exception, message: str) -> tuple:
     """Constructor arguments of ``type(exc)`` carrying ``message``."""
     if isinstance(exc, ConfigError):
@@ -310,6 +336,10 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
     from .build import build_simulation
     from .runner import simulate_dataset
 
+    if not progress and len(groups) > 1:
+        fused = _compiled_groups(cfgs, groups)   # None: not one compiled call
+        if fused is not None:
+            return fused
     if stacked and len(groups) > 1:
         return _run_stacked(cfgs, groups, labels, progress)
     out = []

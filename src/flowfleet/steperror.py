@@ -88,15 +88,23 @@ class StepDoubling:
         for key, value in e1.items():
             if key in e2:
                 diffs[key] = np.abs(np.asarray(value) - np.asarray(e2[key]))
-        self.sampled += 1
+        worst = {}
         for key, d in diffs.items():
             if d.size == 0:
-                worst = np.zeros(runs)
+                worst[key] = np.zeros(runs)
             elif d.ndim >= 2 and d.shape[0] == runs:
-                worst = np.max(d.reshape(runs, -1), axis=1)
+                worst[key] = np.max(d.reshape(runs, -1), axis=1)
             else:  # a state not laid out by run: its largest error counts for every run
-                worst = np.full(runs, np.max(d))
-            local = worst * 16.0 / 15.0 / self._scale(key)
+                worst[key] = np.full(runs, np.max(d))
+        self.add_max(worst)
+
+    def add_max(self, worst: dict[str, NDArray]) -> None:
+        """Record one sampled step from each run's largest ``|y1 - y2|`` per state, arrays
+        of shape (n_runs,): what :meth:`add` does after its reductions (a compiled loop
+        reports these maxima)."""
+        self.sampled += 1
+        for key, d in worst.items():
+            local = np.asarray(d, dtype=float) * 16.0 / 15.0 / self._scale(key)
             local = np.where(np.isfinite(local), local, np.inf)
             self.total[key] = self.total.get(key, 0.0) + local
             self.peak[key] = np.maximum(self.peak.get(key, 0.0), local)

@@ -9,7 +9,10 @@ uses the exact integrand as the derivative: no quadrature is repeated per step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -20,6 +23,9 @@ __all__ = [
     "phase_order_parameters",
     "phase_potential",
     "phase_potential_gradient",
+    "time_phase_kernel",
+    "phase_potential_kernel",
+    "phase_gradient_kernel",
 ]
 
 _TWO_PI = 2.0 * np.pi
@@ -204,3 +210,66 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
         w = np.conj(e.sum(axis=-2)) * (gains[a:b] / (m * n))  # (..., block)
         grad -= np.matmul(e, w[..., :, None])[..., 0].imag
     return grad
+
+
+# Compiled forms (numba, used by flowfleet.compiled) of the same equations, for one fleet.
+
+@njit(cache=True, error_model="numpy")
+def time_phase_kernel(gamma_prime, cells, inv_step, period):
+    """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
+
+    ``cells`` is ``TimePhase._cells`` (n_grid, 4), ``inv_step = 1 / TimePhase._step``.
+    """
+    two_pi = 2.0 * math.pi
+    pos = (gamma_prime % two_pi) * inv_step
+    if not math.isfinite(pos):
+        return math.nan
+    n = cells.shape[0]
+    j = min(max(int(pos), 0), n - 1)
+    t = pos - j
+    elapsed = cells[j, 0] + t * (cells[j, 1] + t * (cells[j, 2] + t * cells[j, 3]))
+    return (two_pi / period * elapsed) % two_pi
+
+
+@njit(cache=True, error_model="numpy")
+def phase_potential_kernel(psi, gains):
+    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,).
+
+    The harmonics e^{i m psi_k} are built by the recurrence e^{i (m+1) psi} = e^{i m psi}
+    e^{i psi} (one exp per vehicle; round-off grows as m eps)."""
+    n = psi.size
+    total = 0.0
+    harmonic = np.ones(n, np.complex128)
+    base = np.exp(1j * psi)
+    for m in range(1, gains.size + 1):
+        acc = 0j
+        for k in range(n):
+            harmonic[k] *= base[k]
+            acc += harmonic[k]
+        p = acc / (m * n)
+        total += gains[m - 1] * (p.real * p.real + p.imag * p.imag)
+    return 0.5 * n * total
+
+
+@njit(cache=True, error_model="numpy")
+def phase_gradient_kernel(psi, gains, out, work):
+    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (2, N).
+
+    O(N M) work, O(N) memory and one exp per vehicle: the harmonics by the recurrence of
+    :func:`phase_potential_kernel`.
+    """
+    n = psi.size
+    harmonic = work[0]
+    base = work[1]
+    for k in range(n):
+        out[k] = 0.0
+        harmonic[k] = 1.0
+        base[k] = complex(math.cos(psi[k]), math.sin(psi[k]))
+    for m in range(1, gains.size + 1):
+        acc = 0j
+        for k in range(n):
+            harmonic[k] *= base[k]
+            acc += harmonic[k]
+        w = np.conj(acc) * (gains[m - 1] / (m * n))
+        for k in range(n):
+            out[k] -= (harmonic[k] * w).imag

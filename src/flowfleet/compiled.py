@@ -1,0 +1,800 @@
+"""Compiled RK4 loop (numba) for the known-flow formation laws of ch. 3.
+
+The same integration as :func:`flowfleet.simulation.simulate` with ``method = "rk4"``,
+written as one compiled loop over runs (in parallel threads), steps and vehicles. It holds
+no equation of its own: it dispatches, by integer kind codes, to the kernels that live
+beside the NumPy form of each equation,
+
+* flows: :func:`~flowfleet.flows.uniform.uniform_flow_kernel`,
+  :func:`~flowfleet.flows.uniform.time_varying_flow_kernel`,
+  :func:`~flowfleet.flows.uniform.rotating_flow_kernel` and
+  :func:`~flowfleet.flows.periodic.periodic_flow_kernel` (ch. 2-3);
+* laws: the kernels of :mod:`flowfleet.control.laws`, (3.6), (3.10), (3.25), (3.31);
+* the time-phase (3.19) and the phase potential (3.30) of :mod:`flowfleet.control.phase`;
+* the turn rate (2.11) of :mod:`flowfleet.kinematics`.
+
+Parameters are arrays over runs (omega0, K, u_max, flow parameters, phase gains, center,
+informed vehicles, time-phase tables), so a grid of parameters x seeds is one call
+(:func:`simulate_runs`).
+
+Guarantees kept from the NumPy loop: the per-step runaway box of
+:class:`~flowfleet.divergence.DivergenceGuard` (plus finiteness of headings and turn rates
+at every step), the moderate-flow check at every stage, step doubling on the same sampled
+steps (:class:`~flowfleet.steperror.StepDoubling`), and the same recorded samples. When a
+run fails any test, the loop stops and the batch is replayed by the NumPy reference
+(:mod:`flowfleet.simulation`), which raises the error with its full diagnosis (time, run,
+vehicle, quantity, step limit), so both paths fail with the same error and message.
+
+numba's on-disk cache tracks the source file of the cached function only; the loop below
+calls kernels from other files. At import this module hashes those files and, when they
+changed, deletes its own cache entries so that the loop is recompiled against them
+(:func:`clear_cache` does it by hand).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit, prange
+from numpy.typing import NDArray
+
+from . import kinematics as _kinematics
+from .control import CircularController, TimeSplayController
+from .control import laws as _laws
+from .control import phase as _phase
+from .control.laws import (
+    circular_steering_kernel,
+    prescribed_center_steering_kernel,
+    prescribed_timesplay_steering_kernel,
+    timesplay_steering_kernel,
+)
+from .control.phase import phase_gradient_kernel, phase_potential_kernel, time_phase_kernel
+from .divergence import DivergenceGuard
+from .errors import ConfigError
+from .flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
+from .flows import periodic as _periodic
+from .flows import uniform as _uniform
+from .flows.periodic import periodic_flow_kernel
+from .flows.uniform import rotating_flow_kernel, time_varying_flow_kernel, uniform_flow_kernel
+from .graphs import AllToAll
+from .kinematics import turn_rate_kernel
+from .steperror import StepDoubling
+
+__all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
+           "clear_cache",
+           "KERNEL_MODULES"]
+
+#: Flow classes of the compiled path and their kind codes.
+_FLOW_CODES = {UniformFlow: 0, TimeVaryingUniformFlow: 1, RotatingFlow: 2, PeriodicFlow: 3}
+#: Law codes: circular (3.6), prescribed center (3.10), time-splay (3.25), (3.31).
+_LAW_CODES = {"circular": 0, "prescribed_center": 1, "timesplay": 2, "prescribed_timesplay": 3}
+
+#: Modules whose kernels the loop calls (their changes invalidate the loop's cache).
+KERNEL_MODULES = (_laws, _phase, _uniform, _periodic, _kinematics)
+
+_OK, _DIVERGED, _FLOW = 0, 1, 2
+
+
+# --------------------------------------------------------------------------- kernels
+
+# Per-run scalar parameters, one row of ``q`` per run:
+_Q_V0, _Q_OMEGA0, _Q_GAIN, _Q_TS_OMEGA, _Q_TS_XI0, _Q_UMAX, _Q_INV_STEP, _Q_PERIOD = range(8)
+_Q_K1, _Q_K2, _Q_EST_OMEGA, _Q_C0_RE, _Q_C0_IM = range(8, 13)
+_NQ = 13
+
+# Work rows of one run: complex ``bc`` and float ``bf``. Stage 1 of a step keeps its own
+# rows (what a sample records); stages 2-4 share theirs.
+_KR = 0  # 0..3 r_dot of the stages
+_FL1, _C1 = 4, 5  # true flow, centers (stage 1)
+_WORK = 6  # 6..7 harmonics of the phase gradient
+_RS, _ZS, _FLS, _CS = 8, 9, 10, 11  # stage state r, z; flow and centers of stages 2-4
+_KZ = 12  # 12..14 z_dot of stages 1-3
+_FD, _EV, _FU = 15, 16, 17  # flow rate, course direction, flow used by the law
+_KRH, _KFH = 18, 22  # 18..21, 22..25 estimator rates of the stages
+_RHS, _FHS = 26, 27  # stage estimator state
+_BC_ROWS = 28
+_W = 0  # 0..3 theta_dot of the stages
+_U1, _NU1, _PSI1, _GRAD, _US, _NUS, _PSIS, _SV = 4, 5, 6, 7, 8, 9, 10, 11
+_BF_ROWS = 12
+
+
+@njit(cache=True, error_model="numpy")
+def _flow(kind, x, y, t, p):
+    """Dispatch to the flow kernel of ``kind`` (codes of ``_FLOW_CODES``)."""
+    if kind == 0:
+        return uniform_flow_kernel(x, y, t, p)
+    if kind == 1:
+        return time_varying_flow_kernel(x, y, t, p)
+    if kind == 2:
+        return rotating_flow_kernel(x, y, t, p)
+    return periodic_flow_kernel(x, y, t, p)
+
+
+@njit(cache=True, error_model="numpy")
+def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+         rdot, w, u, nu, fl, psi, c, rhd, fhd, bc, bf):
+    """(2.1) with (2.11) and the law for one run at time t: fills rdot, w = theta_dot, u,
+    nu, the true flow fl, psi (time-splay), the centers c and, with an observer (est = 1),
+    its rates rhd, fhd ((4.2), (4.16)); the law then steers with the estimated kinematics
+    (4.1) and centers (4.6). Returns a status code (0 ok, 1 diverged, 2 |f| >= v0)."""
+    n = r.size
+    v0 = q[_Q_V0]
+    omega0 = q[_Q_OMEGA0]
+    i_over_omega0 = 1j / omega0  # of (3.1), once per stage as the NumPy form
+    ev, fu, fd, sv = bc[_EV], bc[_FU], bc[_FD], bf[_SV]
+    csum = 0j
+    status = 0
+    uniform = fkind != 3
+    if uniform:  # a spatially uniform flow: one evaluation for the fleet
+        f, fx, fy, ft = _flow(fkind, 0.0, 0.0, t, fp)
+    for k in range(n):
+        if not uniform:
+            f, fx, fy, ft = _flow(fkind, r[k].real, r[k].imag, t, fp)
+        if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
+            status = 2
+        rd = v0 * z[k] + f
+        rdot[k] = rd
+        fl[k] = f
+        if est:
+            innovation = rh[k] - r[k]
+            rhd[k] = v0 * z[k] + fh[k] - q[_Q_K1] * innovation
+            fhd[k] = -q[_Q_K2] * innovation
+            if q[_Q_EST_OMEGA] != 0.0:
+                fhd[k] = fhd[k] + 1j * q[_Q_EST_OMEGA] * fh[k]
+            vh = v0 * z[k] + fh[k]
+            s = abs(vh)
+            e = vh * (1.0 / s)
+            fu[k] = fh[k]
+            fd[k] = fhd[k]
+            ck = rh[k] + e * i_over_omega0
+        else:
+            s = abs(rd)
+            e = rd * (1.0 / s)
+            fu[k] = f
+            fd[k] = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
+            ck = r[k] + e * i_over_omega0
+        sv[k] = s
+        ev[k] = e
+        c[k] = ck
+        csum += ck
+    if status:
+        for k in range(n):
+            if not (math.isfinite(r[k].real) and math.isfinite(r[k].imag)):
+                return 1
+        return 2
+    mean = csum * (1.0 / n)
+    gain = q[_Q_GAIN]
+    ts_omega = q[_Q_TS_OMEGA]
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
+    grad = bf[_GRAD]
+    if law >= 2:
+        for k in range(n):
+            e = ev[k]
+            psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * t
+                                       - q[_Q_TS_XI0], cells, q[_Q_INV_STEP], q[_Q_PERIOD])
+        phase_gradient_kernel(psi, gains, grad, bc[_WORK:_WORK + 2])
+    u_max = q[_Q_UMAX]
+    for k in range(n):
+        s = sv[k]
+        e = ev[k]
+        pc = c[k] - mean
+        if law == 0:
+            steer = circular_steering_kernel(s, e, pc, omega0, gain)
+        elif law == 1:
+            steer = prescribed_center_steering_kernel(s, e, pc, c[k], c0, informed[k],
+                                                      omega0, gain)
+        elif law == 2:
+            steer = timesplay_steering_kernel(s, e, pc, grad[k], omega0, ts_omega, gain)
+        else:
+            steer = prescribed_timesplay_steering_kernel(s, e, pc, c[k], c0, informed[k],
+                                                         grad[k], omega0, ts_omega, gain)
+        nu[k] = steer
+        uk = turn_rate_kernel(steer, e, s, fu[k], fd[k])
+        u[k] = uk
+        w[k] = uk if math.isinf(u_max) else min(max(uk, -u_max), u_max)  # (2.2)
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
+    """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
+    of one run into ``out`` (5,); with an observer all but U include the observer term."""
+    n = c.size
+    mean = 0j
+    for k in range(n):
+        mean += c[k]
+    mean = mean * (1.0 / n)
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
+    s_val = 0.0
+    s0 = 0.0
+    obs = 0.0
+    for k in range(n):
+        pc = c[k] - mean
+        s_val += c[k].real * pc.real + c[k].imag * pc.imag
+        d = c[k] - c0
+        s0 += informed[k] * (d.real * d.real + d.imag * d.imag)
+        if est:
+            obs += abs(rh[k] - r[k]) ** 2 + abs(fh[k] - fl[k]) ** 2
+    extra = 0.5 * obs if est else 0.0
+    out[4] = extra
+    out[0] = 0.5 * s_val
+    out[1] = out[0] + 0.5 * s0
+    if law >= 2:
+        out[2] = phase_potential_kernel(psi, gains)
+        base = out[1] if law == 3 else out[0]
+        out[3] = base + abs(q[_Q_PERIOD]) / (2.0 * math.pi) * out[2] + extra
+    out[0] += extra
+    out[1] += extra
+
+
+@njit(cache=True, error_model="numpy")
+def _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains, bc, bf):
+    """The right-hand side at (t, r, z) into the stage-1 rows (what a sample records)."""
+    return _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+                bc[_KR], bf[_W], bf[_U1], bf[_NU1], bc[_FL1], bf[_PSI1], bc[_C1], bc[_KRH],
+                bc[_KFH], bc, bf)
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+              bc, bf, r_out, z_out, rh_out, fh_out):
+    """One classical RK4 step (as ``simulation._rk4_step``) of the vehicles and the observer
+    states into the ``*_out`` arrays. Returns the status of its four stages."""
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    n = r.size
+    rs, zs, rhs_, fhs = bc[_RS], bc[_ZS], bc[_RHS], bc[_FHS]
+    st = _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
+                 bc, bf)
+    for stage in range(1, 4):
+        if st:
+            return st
+        h = dt if stage == 3 else half
+        kz = bc[_KZ + stage - 1]
+        zb = z if stage == 1 else zs
+        w = bf[_W + stage - 1]
+        kr = bc[_KR + stage - 1]
+        for k in range(n):
+            kz[k] = 1j * w[k] * zb[k]
+            zs[k] = z[k] + h * kz[k]
+            rs[k] = r[k] + h * kr[k]
+        if est:
+            krh = bc[_KRH + stage - 1]
+            kfh = bc[_KFH + stage - 1]
+            for k in range(n):
+                rhs_[k] = rh[k] + h * krh[k]
+                fhs[k] = fh[k] + h * kfh[k]
+        st = _rhs(t + h, rs, zs, rhs_, fhs, law, fkind, check, est, fp, q, informed, cells,
+                  gains, bc[_KR + stage], bf[_W + stage], bf[_US], bf[_NUS], bc[_FLS],
+                  bf[_PSIS], bc[_CS], bc[_KRH + stage], bc[_KFH + stage], bc, bf)
+    if st:
+        return st
+    k1r, k2r, k3r, k4r = bc[_KR], bc[_KR + 1], bc[_KR + 2], bc[_KR + 3]
+    k1z, k2z, k3z = bc[_KZ], bc[_KZ + 1], bc[_KZ + 2]
+    w4 = bf[_W + 3]
+    for k in range(n):
+        k4z = 1j * w4[k] * zs[k]
+        r_out[k] = r[k] + (((k2r[k] + k3r[k]) * 2.0 + k1r[k]) + k4r[k]) * sixth
+        zn = z[k] + (((k2z[k] + k3z[k]) * 2.0 + k1z[k]) + k4z) * sixth
+        z_out[k] = zn * (1.0 / abs(zn))
+    if est:
+        for k in range(n):
+            rh_out[k] = rh[k] + sixth * (bc[_KRH, k] + 2.0 * (bc[_KRH + 1, k]
+                                                               + bc[_KRH + 2, k])
+                                         + bc[_KRH + 3, k])
+            fh_out[k] = fh[k] + sixth * (bc[_KFH, k] + 2.0 * (bc[_KFH + 1, k]
+                                                               + bc[_KFH + 2, k])
+                                         + bc[_KFH + 3, k])
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
+def _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
+            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
+    """Sample i of run j from the stage-1 rows (as ``simulation._Recorder.record``)."""
+    for k in range(r.size):
+        rec_r[i, j, k] = r[k]
+        rec_theta[i, j, k] = math.atan2(z[k].imag, z[k].real)
+        rec_nu[i, j, k] = bf[_NU1, k]
+        rec_u[i, j, k] = bf[_U1, k]
+        rec_f[i, j, k] = bc[_FL1, k]
+        rec_psi[i, j, k] = bf[_PSI1, k]
+        if est:  # r_hat, f_hat, r_measured, z1, z2 of ObserverEstimator.diagnostics
+            rec_est[0, i, j, k] = rh[k]
+            rec_est[1, i, j, k] = fh[k]
+            rec_est[2, i, j, k] = r[k]
+            rec_est[3, i, j, k] = rh[k] - r[k]
+            rec_est[4, i, j, k] = fh[k] - bc[_FL1, k]
+    _lyapunov(bc[_C1], r, rh, fh, bc[_FL1], law, est, q, informed, bf[_PSI1], gains, lyap)
+    for m in range(5):
+        rec_lyap[i, j, m] = lyap[m]
+
+
+@njit(cache=True, error_model="numpy")
+def _fail(status, j, code, step):
+    status[j, 0] = code
+    status[j, 1] = step
+
+
+@njit(cache=True, error_model="numpy")
+def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
+         q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+         rec_lyap, rec_est, peak, dbl, status):
+    """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the end."""
+    n = r0.shape[1]
+    bc = np.zeros((_BC_ROWS, n), dtype=np.complex128)
+    bf = np.zeros((_BF_ROWS, n))
+    r = r0[j].copy()
+    z = z0[j].copy()
+    rh = est0[0, j].copy()
+    fh = est0[1, j].copy()
+    nxt = np.empty((8, n), np.complex128)  # the step's result and the two half steps'
+    r1, z1, rh1, fh1, ra, za, rha, fha = (nxt[0], nxt[1], nxt[2], nxt[3], nxt[4], nxt[5],
+                                          nxt[6], nxt[7])
+    lyap = np.zeros(5)
+    i = 0
+    top = 0.0
+    for step in range(n_steps):
+        t = step * dt
+        st = _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
+                       gains, bc, bf, r1, z1, rh1, fh1)
+        if step % every == 0 and st == 0:  # stage 1 of the step holds the sample at t
+            _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
+                    rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+            i += 1
+        if st:
+            _fail(status, j, st, step)
+            return
+        for k in range(n):
+            a = abs(bf[_U1, k])
+            if not a <= top:
+                top = a if math.isfinite(a) else math.inf
+        if dbl_every > 0 and step % dbl_every == 0:
+            st = _rk4_step(t, 0.5 * dt, r, z, rh, fh, law, fkind, check, est, fp, q,
+                           informed, cells, gains, bc, bf, ra, za, rha, fha)
+            if st == 0:
+                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, ra, za, rha, fha, law, fkind, check,
+                               est, fp, q, informed, cells, gains, bc, bf, ra, za, rha, fha)
+            if st:
+                _fail(status, j, st, step)
+                return
+            row = step // dbl_every
+            for k in range(n):
+                dbl[row, j, 0] = max(dbl[row, j, 0], abs(r1[k] - ra[k]))
+                dbl[row, j, 1] = max(dbl[row, j, 1], abs(z1[k] - za[k]))
+                if est:
+                    dbl[row, j, 2] = max(dbl[row, j, 2], abs(rh1[k] - rha[k]))
+                    dbl[row, j, 3] = max(dbl[row, j, 3], abs(fh1[k] - fha[k]))
+        ok = math.isfinite(top)
+        for k in range(n):
+            r[k] = r1[k]
+            z[k] = z1[k]
+            x = r1[k].real
+            y = r1[k].imag
+            if not (x <= bound and x >= -bound and y <= bound and y >= -bound):
+                ok = False
+            if not (math.isfinite(z1[k].real) and math.isfinite(z1[k].imag)):
+                ok = False
+            if est:
+                rh[k] = rh1[k]
+                fh[k] = fh1[k]
+                if not (math.isfinite(rh[k].real) and math.isfinite(rh[k].imag)
+                        and math.isfinite(fh[k].real) and math.isfinite(fh[k].imag)):
+                    ok = False
+        if not ok:
+            _fail(status, j, 1, step)
+            return
+    peak[j] = top
+    st = _stage1(n_steps * dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
+                 gains, bc, bf)
+    if st:
+        _fail(status, j, st, n_steps)
+        return
+    _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r, rec_theta,
+            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, check, est,
+               fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
+               rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status):
+    """All runs, in parallel threads over the run axis (runs are independent)."""
+    for j in prange(r0.shape[0]):
+        _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind, check,
+             est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+             rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
+
+
+# --------------------------------------------------------------------------- cache
+
+def _kernel_stamp() -> str:
+    digest = hashlib.sha256()
+    for module in KERNEL_MODULES:
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()
+
+
+def _cache_dir() -> Path | None:
+    try:
+        return Path(_integrate._cache._cache_path)  # numba's locator (private API)
+    except AttributeError:
+        return None
+
+
+def clear_cache() -> int:
+    """Delete this module's compiled-loop cache files; returns how many were removed."""
+    folder = _cache_dir()
+    if folder is None or not folder.is_dir():
+        return 0
+    removed = 0
+    for path in folder.glob("compiled.*.nb[ic]"):
+        try:
+            path.unlink()
+            removed += 1
+        except OSError:
+            pass
+    return removed
+
+
+def _refresh_cache() -> None:
+    """Drop the loop's cache when a kernel module changed since it was compiled."""
+    folder = _cache_dir()
+    if folder is None:
+        return
+    stamp_file = folder / "compiled.kernels.sha256"
+    stamp = _kernel_stamp()
+    try:
+        if stamp_file.read_text() == stamp:
+            return
+    except OSError:
+        pass
+    clear_cache()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        stamp_file.write_text(stamp)
+    except OSError:
+        pass
+
+
+_refresh_cache()
+
+
+# --------------------------------------------------------------------------- packing
+
+def _per_run(value, runs: int) -> NDArray | None:
+    """A scalar or (runs,)/(runs, 1) parameter as a (runs,) array; None if per vehicle."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return np.full(runs, float(a))
+    if a.shape in ((runs,), (runs, 1)):
+        return a.reshape(runs).copy()
+    return None
+
+
+def unsupported_reason(model, settings, runs: int = 1) -> str | None:
+    """Why the compiled loop cannot run ``model`` with ``settings``, or None if it can."""
+    ctrl = model.controller
+    if settings.method != "rk4":
+        return "the compiled loop is RK4 (simulation.method = 'rk4')"
+    if settings.control_dt is not None:
+        return "a held control rate (simulation.control_dt) runs on the NumPy path"
+    if model.estimator is not None and _observer(model) is None:
+        return ("of the estimators only the noise-free observers (4.2), (4.16) are "
+                "compiled; this one runs on the NumPy path")
+    if type(model.flow) not in _FLOW_CODES:
+        return (f"flow kind {model.flow.kind!r} has no compiled kernel (compiled: uniform, "
+                "time_varying_uniform, rotating, periodic)")
+    if type(ctrl) not in (CircularController, TimeSplayController):
+        return f"controller {type(ctrl).__name__} has no compiled kernel"
+    if not isinstance(ctrl.coupling, AllToAll):
+        return "only all-to-all coupling (3.3) is compiled; a graph runs on the NumPy path"
+    if ctrl.law not in _LAW_CODES:
+        return f"law {ctrl.law!r} has no compiled kernel"
+    if np.ndim(model.v0) or _per_run(ctrl.omega0, runs) is None \
+            or _per_run(ctrl.gain, runs) is None or np.ndim(model.u_max):
+        return "per-vehicle speeds, radii, gains or turn-rate bounds run on the NumPy path"
+    if isinstance(ctrl, TimeSplayController) and ctrl._group is not None:
+        return "one speed per vehicle runs on the NumPy path"
+    return None
+
+
+@dataclass
+class _Packed:
+    law: int
+    fkind: int
+    check: bool
+    est: bool
+    fp: NDArray  # (runs, P) flow parameters
+    q: NDArray  # (runs, _NQ) scalar parameters
+    informed: NDArray  # (runs, N)
+    tables: NDArray  # (n_tables, n_grid, 4) time-phase tables
+    table_of_run: NDArray  # (runs,)
+    gains: NDArray  # (runs, M) phase gains
+
+
+def _observer(model):
+    """The noise-free ObserverEstimator of the model, or None."""
+    from .estimation.estimators import ObserverEstimator
+
+    est = model.estimator
+    return est if type(est) is ObserverEstimator and est.noise is None else None
+
+
+def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
+    """Parameter arrays over runs from models covering ``counts`` runs each."""
+    first = models[0]
+    law = _LAW_CODES[first.controller.law]
+    fkind = _FLOW_CODES[type(first.flow)]
+    est = first.estimator is not None
+    runs = int(sum(counts))
+    q = np.zeros((runs, _NQ))
+    fps, inf, gains_l, tor = [], [], [], []
+    tables: list[NDArray] = []
+    table_ids: dict[int, int] = {}
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        ctrl = model.controller
+        if _LAW_CODES.get(ctrl.law) != law or _FLOW_CODES.get(type(model.flow)) != fkind \
+                or bool(model.check_flow) != bool(first.check_flow) \
+                or (model.estimator is not None) != est:
+            raise ConfigError("batch", "runs of one compiled call share the law, the flow "
+                                       "kind, the estimator kind and checks.flow_check")
+        rows = slice(a, a + count)
+        a += count
+        fps += [model.flow.kernel_params()] * count
+        q[rows, _Q_V0] = float(model.v0)
+        q[rows, _Q_OMEGA0] = _per_run(ctrl.omega0, count)
+        q[rows, _Q_GAIN] = _per_run(ctrl.gain, count)
+        q[rows, _Q_UMAX] = float(model.u_max)
+        if ctrl.center is not None:
+            q[rows, _Q_C0_RE] = complex(ctrl.center).real
+            q[rows, _Q_C0_IM] = complex(ctrl.center).imag
+        inf += [np.zeros(n) if ctrl.informed is None else np.asarray(ctrl.informed, float)
+                ] * count
+        observer = model.estimator
+        if observer is not None:
+            q[rows, _Q_K1] = observer.K1
+            q[rows, _Q_K2] = observer.K2
+            q[rows, _Q_EST_OMEGA] = observer.Omega
+        if isinstance(ctrl, TimeSplayController):
+            table = ctrl.phase
+            if id(table) not in table_ids:
+                table_ids[id(table)] = len(tables)
+                tables.append(table._cells)
+            tor += [table_ids[id(table)]] * count
+            q[rows, _Q_TS_OMEGA] = ctrl.Omega
+            q[rows, _Q_TS_XI0] = ctrl.xi0
+            q[rows, _Q_INV_STEP] = 1.0 / table._step
+            q[rows, _Q_PERIOD] = table.period
+            gains_l += [ctrl.phase_gains] * count
+        else:
+            tor += [0] * count
+            q[rows, _Q_INV_STEP] = q[rows, _Q_PERIOD] = 1.0
+            gains_l += [np.zeros(0)] * count
+    if not tables:
+        tables = [np.zeros((1, 4))]
+    m = max(g.size for g in gains_l)
+    if any(g.size != m for g in gains_l):
+        raise ConfigError("control.harmonics", "runs of one compiled call share the number "
+                                               "of phase harmonics M")
+    if len({t.shape for t in tables}) != 1:
+        raise ConfigError("batch", "time-phase tables of one compiled call share their grid")
+    return _Packed(law, fkind, bool(first.check_flow), est, np.array(fps, dtype=float), q,
+                   np.array(inf, dtype=float).reshape(runs, n),
+                   np.ascontiguousarray(np.stack(tables)), np.array(tor, dtype=np.int64),
+                   np.array(gains_l, dtype=float).reshape(runs, m))
+
+
+# --------------------------------------------------------------------------- drivers
+
+def _bounds(models: Sequence, counts: Sequence[int], r: NDArray, dt: float,
+            factor: float) -> NDArray:
+    """The runaway box of each run: that of its group of runs (one model), as
+    :class:`~flowfleet.divergence.DivergenceGuard` draws it for the group run alone."""
+    out = np.empty(r.shape[0])
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        out[a:a + count] = DivergenceGuard(model, r[a:a + count], dt, factor).bound
+        a += count
+    return out
+
+
+def _integrate_packed(models, counts, r, theta, settings):
+    """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
+
+    Returns (one trajectory per group, or None on a failure; the first failing run)."""
+    from .simulation import Trajectory, _length_scale
+
+    runs, n = r.shape
+    dt = settings.dt
+    n_steps = settings.steps(settings.t_final, "t_final")
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
+    start = time.perf_counter()
+    p = _pack(models, counts, n)
+    dbl_every = StepDoubling(n_steps, 1.0, 1.0).every
+    n_dbl = (n_steps - 1) // dbl_every + 1 if dbl_every else 0
+    shape = (n_samples, runs, n)
+    rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
+    rec_theta, rec_nu, rec_u, rec_psi = (np.zeros(shape) for _ in range(4))
+    rec_lyap = np.zeros((n_samples, runs, 5))
+    rec_est = np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex)
+    peak = np.zeros(runs)
+    dbl = np.zeros((n_dbl, runs, 4))
+    status = np.zeros((runs, 2), dtype=np.int64)
+    bounds = _bounds(models, counts, r, dt, settings.runaway_factor)
+    z0 = np.exp(1j * theta)
+    est0 = np.zeros((2, runs, n), complex)
+    if p.est:  # ObserverEstimator.initial_state without noise: r_hat = r, f_hat = f_hat(0)
+        est0[0] = r
+        a = 0
+        for model, count in zip(models, counts, strict=True):
+            est0[1, a:a + count] = model.estimator.initial_flow
+            a += count
+    _integrate(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+               p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
+               p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+               rec_lyap, rec_est, peak, dbl, status)
+    failed = np.flatnonzero(status[:, 0])
+    if failed.size:
+        return None, int(failed[np.argmin(status[failed, 1])])
+    wall = time.perf_counter() - start
+    keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
+    time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
+    time_axis[-1] = n_steps * dt
+    names = ["S"]
+    if p.law in (1, 3):
+        names.append("S_tilde")
+    if p.law >= 2:
+        names += ["U", "V"]
+    index = {"S": 0, "S_tilde": 1, "U": 2, "V": 3}
+    suffix = "_hat" if p.est else ""
+    out = []
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        g = slice(a, a + count)
+        a += count
+        doubling = StepDoubling(n_steps, _length_scale(model), float(model.v0),
+                                getattr(model.estimator, "state_units", None))
+        for row in range(n_dbl):
+            doubling.add_max({key: dbl[row, g, c] for c, key in enumerate(keys)})
+        estimator = {}
+        if p.est:
+            estimator = {name: rec_est[q, :, g] for q, name in
+                         enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
+        out.append(Trajectory(
+            time=time_axis.copy(), r=rec_r[:, g], theta=rec_theta[:, g], nu=rec_nu[:, g],
+            u=rec_u[:, g],
+            lyapunov={name + suffix: rec_lyap[:, g, index[name]] for name in names},
+            psi=rec_psi[:, g] if p.law >= 2 else None, flow=rec_f[:, g],
+            estimator=estimator, peak_turn_rate=peak[g], n_steps=n_steps,
+            rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
+            integration_error={"method": "rk4 step doubling", **doubling.summary()},
+            wall_time_s=wall * count / runs, path="compiled"))
+    return out, -1
+
+
+def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
+    """:func:`flowfleet.simulation.simulate` on the compiled loop (RK4, known flow).
+
+    Same arguments and result as ``simulate``; raises :class:`ConfigError` naming
+    ``simulation.path`` when the model has no compiled form (:func:`unsupported_reason`).
+    A failing run is replayed by the NumPy reference, which raises its error.
+    """
+    from .simulation import simulate
+
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    reason = unsupported_reason(model, settings, r.shape[0])
+    if reason is not None:
+        raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; use "
+                                             "path = 'auto' or 'numpy'")
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        trajs, _ = _integrate_packed([model], [r.shape[0]], r, theta, settings)
+    if trajs is None:  # the reference path raises the run's error with its diagnosis
+        traj = simulate(model, r, theta, _numpy_settings(settings))
+        traj.path = "numpy (replay of a compiled run that failed its checks)"
+        return traj
+    return trajs[0]
+
+
+def _numpy_settings(settings):
+    from dataclasses import replace
+
+    return replace(settings, path="numpy")
+
+
+def simulate_groups(models: Sequence, counts: Sequence[int], r0: NDArray, theta0: NDArray,
+                    settings) -> list | None:
+    """Groups of runs with their own parameters in one compiled call.
+
+    Group g is ``counts[g]`` consecutive runs of ``models[g]`` (e.g. the replicates of one
+    parameter point); its trajectory equals ``simulate(models[g], ...)`` of those runs
+    alone (same runaway box, same step-doubling estimate). Returns one
+    :class:`~flowfleet.simulation.Trajectory` per group, or None when a model has no
+    compiled form, the groups cannot share one call (law, flow kind, estimator, number
+    of phase harmonics differ) or a run fails a check: the caller then runs the groups
+    one by one, which raises the failing run's error.
+    """
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if settings.path == "numpy" or sum(counts) != r.shape[0]:
+        return None
+    if any(unsupported_reason(m, settings, c) is not None
+           for m, c in zip(models, counts, strict=True)):
+        return None
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            trajs, _ = _integrate_packed(list(models), list(counts), r, theta, settings)
+    except ConfigError:  # groups that cannot share a call
+        return None
+    return trajs
+
+
+def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
+    """Runs with their own parameters in one compiled call: run j follows ``models[j]``.
+
+    Parameters
+    ----------
+    models : sequence of VehicleModel
+        One per run (length ``n_runs``), sharing the law, the flow kind, the estimator
+        kind and the number of phase harmonics; gains, radius, flow parameters, u_max,
+        center, informed set, observer gains may differ. Every model must be supported
+        (:func:`unsupported_reason`).
+    r0 : ndarray of complex, shape (n_runs, n_vehicles)
+    theta0 : ndarray of float, shape (n_runs, n_vehicles)
+    settings : SimulationSettings
+
+    Returns
+    -------
+    Trajectory
+        Arrays ``(n_samples, n_runs, n_vehicles)``; each run has its own runaway box and
+        step-doubling estimate (as if it ran alone). A failing run is replayed alone by the
+        NumPy reference, whose error (message prefixed with the run's index) is raised.
+    """
+    from .simulation import Trajectory, simulate
+
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if len(models) != r.shape[0]:
+        raise ConfigError("batch", f"{len(models)} models for {r.shape[0]} runs")
+    for j, model in enumerate(models):
+        reason = unsupported_reason(model, settings)
+        if reason is not None:
+            raise ConfigError("simulation.path", f"run {j}: 'compiled' is not available: "
+                                                 f"{reason}")
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        trajs, bad = _integrate_packed(list(models), [1] * len(models), r, theta, settings)
+    if trajs is None:
+        try:
+            simulate(models[bad], r[bad:bad + 1], theta[bad:bad + 1], _numpy_settings(settings))
+        except (ConfigError, ArithmeticError, RuntimeError) as exc:
+            exc.args = (f"run {bad} of the batch: {exc.args[0]}",) + exc.args[1:] \
+                if exc.args else exc.args
+            raise
+        raise RuntimeError(f"run {bad} failed the compiled loop's checks but not the NumPy "
+                           "reference's; rerun with simulation.path = 'numpy'")
+    first = trajs[0]
+    cat = np.concatenate
+    errors = [t.integration_error for t in trajs]
+    per_run = [e["per_run"][0] if e.get("per_run") else None for e in errors]
+    merged = dict(errors[0])
+    merged["per_run"] = None if per_run[0] is None else per_run
+    merged["estimate"] = None if per_run[0] is None else max(per_run)
+    return Trajectory(
+        time=first.time, r=cat([t.r for t in trajs], axis=1),
+        theta=cat([t.theta for t in trajs], axis=1), nu=cat([t.nu for t in trajs], axis=1),
+        u=cat([t.u for t in trajs], axis=1),
+        lyapunov={k: cat([t.lyapunov[k] for t in trajs], axis=1) for k in first.lyapunov},
+        psi=None if first.psi is None else cat([t.psi for t in trajs], axis=1),
+        flow=cat([t.flow for t in trajs], axis=1),
+        estimator={k: cat([t.estimator[k] for t in trajs], axis=1) for k in first.estimator},
+        peak_turn_rate=cat([t.peak_turn_rate for t in trajs]), n_steps=first.n_steps,
+        rhs_evaluations=first.rhs_evaluations, integration_error=merged,
+        wall_time_s=sum(t.wall_time_s for t in trajs), path="compiled")
