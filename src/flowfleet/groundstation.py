@@ -26,6 +26,7 @@ from .aircraft.bank import check_bank_feasible, turn_rate_from_bank
 from .build import build_controller, initial_conditions
 from .config import ScenarioConfig
 from .control import TimeSplayController, splay_gains
+from .control.phase import equal_period_curvatures
 from .errors import ConfigError, FeasibilityError
 from .flows import Flow, UniformFlow
 from .graphs import coupling_from_config
@@ -163,11 +164,18 @@ def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray
         except FeasibilityError as exc:
             raise FeasibilityError(exc.field, f"aircraft {k} (airspeed {v0:g} m/s): "
                                               f"{exc.message}") from None
+    omega0: float | NDArray = c.omega0
+    if _gs(cfg).loop.splay_radii == "equal_periods":
+        # beyond the dissertation: each on the radius of the fastest one's period (3.20)
+        try:
+            omega0 = equal_period_curvatures(c.omega0, eta0, omega_flow, airspeeds)
+        except ValueError as exc:
+            raise FeasibilityError("loop.splay_radii", str(exc)) from None
     informed = None
     if c.center is not None:
         informed = np.zeros(n)
         informed[list(cfg.informed)] = 1.0
-    return TimeSplayController(c.omega0, c.gain, coupling_from_config(graph_spec(c.graph), n,
+    return TimeSplayController(omega0, c.gain, coupling_from_config(graph_spec(c.graph), n,
                                                                       "control.graph"),
                                eta0=eta0, Omega=omega_flow, xi0=xi0,
                                phase_gains=splay_gains(n, c.phase_gain, c.harmonics),
@@ -289,7 +297,8 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
     tv = ("time", "run", "vehicle")
     gamma, speed = cube("gamma"), cube("speed")
     e = np.exp(1j * gamma)
-    c = r + 1j * e / cfg.control.omega0                                     # (3.1)
+    omega0 = run.station.curvatures0.reshape(runs, n)                      # per vehicle
+    c = r + 1j * e / omega0                                                 # (3.1)
     ds["gamma"] = _var(gamma, tv, "rad", "inertial course gamma (2.7)")
     ds["speed"] = _var(speed, tv, "m s-1", "ground speed s (7.2)")
     ds["center_x"] = _var(c.real, tv, "m", "circle center c, east (3.1)")

@@ -194,6 +194,8 @@ class PacketQueue:
         self.next_arrival = math.inf      # earliest arrival in flight (skip empty pops)
         self.last_seq = np.full(self.n, -1, dtype=np.int64)
         self.overflow = np.zeros(self.n, dtype=np.int64)
+        #: arrival times (s) of the packets the last :meth:`pop` delivered (NaN: none)
+        self.last_arrival = np.full(self.n, np.nan)
         self._cols = np.arange(self.n)
 
     def push(self, which: NDArray[np.bool_], seq: NDArray, send_time: float,
@@ -235,6 +237,7 @@ class PacketQueue:
         out_of_order = np.sum(arrived & (self.seq < self.last_seq), axis=0)
         superseded = np.sum(arrived & (self.seq > self.last_seq), axis=0) - new
         send = self.send_time[best, self._cols]
+        self.last_arrival = np.where(new, self.arrival[best, self._cols], np.nan)
         payload = {name: v[best, self._cols] for name, v in self.payload.items()}
         self.last_seq = np.where(new, best_seq, self.last_seq)
         self.arrival[arrived] = np.inf
@@ -254,7 +257,8 @@ class Reception:
     fresh : ndarray of bool
         True where a new packet arrived since the previous reception.
     receive_time : ndarray
-        When the newest packet was received (s; NaN: never).
+        When the newest packet reached the ground station (s, its own clock; NaN:
+        never), which may be before the tick that reads it.
     send_time : ndarray
         When it was sent, by the ground-truth clock (s; NaN: never), for diagnostics.
     """
@@ -412,7 +416,8 @@ class TelemetryLink:
         late = new & (t - send > self.config.period + 1e-9)
         self.counters["late"] += late
         self._have |= new
-        self._recv = np.where(new, t, self._recv)
+        # the station stamps each packet on arrival, not when its tick reads it
+        self._recv = np.where(new, np.minimum(self.down.last_arrival, t), self._recv)
         self._sent_at = np.where(new, send, self._sent_at)
         return Reception(self._telemetry(), new, self._recv.copy(), self._sent_at.copy())
 

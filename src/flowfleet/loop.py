@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from .aircraft.bank import bank_from_turn_rate
 from .aircraft.pid import PIDGains, TurnRatePID
 from .control import Controller, TimeSplayController
+from .control.phase import equal_period_curvatures
 from .errors import ConfigError, DivergenceError
 from .flows import Flow, RotatingFlow
 from .kinematics import flow_relative_turn_rate
@@ -50,11 +51,13 @@ from .link import Reception, TelemetryLink
 from .plants.base import GRAVITY, Plant, Telemetry
 
 __all__ = ["ObserverSettings", "LoopConfig", "GroundStation", "LoopRecord", "run_loop",
-           "WIND_SOURCES", "STALE_POLICIES", "COMPENSATIONS"]
+           "WIND_SOURCES", "STALE_POLICIES", "COMPENSATIONS", "PHASE_AT", "SPLAY_RADII"]
 
 WIND_SOURCES = ("known", "autopilot", "observer")
 STALE_POLICIES = ("hold", "level")
 COMPENSATIONS = ("none", "predict")
+PHASE_AT = ("tick", "packet")
+SPLAY_RADII = ("prescribed", "equal_periods")
 
 
 @dataclass(frozen=True)
@@ -107,6 +110,15 @@ class LoopConfig:
     retabulate : float
         Seconds between recomputations of the time-phase tables from the measured
         airspeeds and wind (§7.2); 0 keeps the nominal tables.
+    phase_at : {"tick", "packet"}
+        Time-splay: compare the vehicles' time-phases (3.19) at the tick, each advanced
+        by its report's age on its reference circle (2 pi age / T_k), or at their
+        packets' own (different) times, as the reports come.
+    splay_radii : {"prescribed", "equal_periods"}
+        Time-splay with different airspeeds: every vehicle on the prescribed circle, or
+        each on the radius that gives it the fastest one's period (3.20)
+        (:func:`~flowfleet.control.phase.equal_period_curvatures`; recomputed with the
+        tables).
     """
 
     rate: float = 3.0
@@ -124,6 +136,8 @@ class LoopConfig:
     uplink_delay: float = 0.0
     bank_lag: float = 0.5
     retabulate: float = 10.0
+    phase_at: str = "tick"
+    splay_radii: str = "prescribed"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate) and self.rate > 0):
@@ -148,6 +162,12 @@ class LoopConfig:
         if not self.loiter_after >= self.stale_after:
             raise ConfigError("loop.loiter_after", f"must be >= loop.stale_after = "
                                                    f"{self.stale_after} s, got {self.loiter_after}")
+        if self.phase_at not in PHASE_AT:
+            raise ConfigError("loop.phase_at", f"must be one of {list(PHASE_AT)}, got "
+                                               f"{self.phase_at!r}")
+        if self.splay_radii not in SPLAY_RADII:
+            raise ConfigError("loop.splay_radii", f"must be one of {list(SPLAY_RADII)}, got "
+                                                  f"{self.splay_radii!r}")
         for name in ("stamp_tolerance", "uplink_delay", "bank_lag", "retabulate"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -282,12 +302,24 @@ class GroundStation:
             "stale": np.zeros(n, dtype=bool), "released": np.zeros(n, dtype=bool),
             "at_limit": np.zeros(n, dtype=bool),
         }
+        # the prescribed circle's signed curvature (rad/m); of per-vehicle ones
+        # (equal periods) the fastest vehicle's, which keeps it
+        w = np.asarray(controller.omega0, dtype=float).reshape(-1)
+        self.omega0 = float(w[0] if w.size == 1 else
+                            w[int(np.argmax(self.airspeeds[:self.N]))])
+        #: each vehicle's design curvature (rad/m), flat: the centers (3.1) of the metrics
+        self.curvatures0 = self.curvatures()
         self._next_table = config.retabulate
         self._sum_va = np.zeros(n)
         self._sum_w = np.zeros(n, dtype=complex)
         self._count = np.zeros(n)
 
     # ------------------------------------------------------------------ helpers
+
+    def curvatures(self) -> NDArray:
+        """Each vehicle's circle curvature omega0_k (rad/m), flat ``(runs * N,)``."""
+        w = np.asarray(self.controller.omega0, dtype=float)
+        return np.full(self.n, float(w)) if w.ndim == 0 else np.tile(w, self.runs)
 
     def _shape(self, a: NDArray) -> NDArray:
         return a.reshape(self.runs, self.N)
@@ -339,8 +371,14 @@ class GroundStation:
             return
         if np.any(eta0 >= speeds):
             return
+        omega0 = self.omega0
+        if self.config.splay_radii == "equal_periods":
+            try:
+                omega0 = equal_period_curvatures(self.omega0, eta0, ctrl.Omega, speeds)
+            except ValueError:
+                return
         self.controller = TimeSplayController(
-            ctrl.omega0, ctrl.gain, ctrl.coupling, eta0=eta0, Omega=ctrl.Omega, xi0=xi0,
+            omega0, ctrl.gain, ctrl.coupling, eta0=eta0, Omega=ctrl.Omega, xi0=xi0,
             phase_gains=ctrl.phase_gains, v0=speeds, center=ctrl.center,
             informed=ctrl.informed)
 
@@ -348,7 +386,7 @@ class GroundStation:
         """Vehicles never heard from sit at the mean center of the others (no pull on them)."""
         if have.all():
             return r, e, s
-        omega0 = float(np.asarray(self.controller.omega0).reshape(-1)[0])
+        omega0 = self.curvatures()
         c = r + 1j * e / omega0
         hv = self._shape(have)
         cs = self._shape(np.where(have, c, 0))
@@ -397,14 +435,21 @@ class GroundStation:
             theta = np.angle(s * e - f)                      # (2.5)-(2.6)
         self._retabulate(t, va, f, have)
         ri, ei, si = self._impute(have, r, e, s)
-        nu = self.controller.steer(t, self._shape(ri), self._shape(ei),
-                                   self._shape(si)).reshape(-1)
+        # age of each report by the vehicle's clock where its stamp is plausible
+        lag = t - np.where(np.isfinite(stamp) & (stamp <= t + 1e-9)
+                           & (t - stamp < cfg.loiter_after), stamp, seen.receive_time)
+        ctrl = self.controller
+        if isinstance(ctrl, TimeSplayController) and cfg.phase_at == "tick" \
+                and cfg.compensation != "predict":
+            # the time-phases (3.19) of reports of different ages, compared at the tick
+            lead = self._shape(np.where(have, lag, 0.0))
+            nu = ctrl.steer(t, self._shape(ri), self._shape(ei), self._shape(si),
+                            lead=lead).reshape(-1)
+        else:
+            nu = ctrl.steer(t, self._shape(ri), self._shape(ei), self._shape(si)).reshape(-1)
         u = flow_relative_turn_rate(nu, ei, si, f, fdot)                        # (2.11)
         u_law = u
         if cfg.compensation == "predict":
-            # age of the packet by the vehicle's clock where its stamp is plausible
-            lag = t - np.where(np.isfinite(stamp) & (stamp <= t + 1e-9)
-                               & (t - stamp < cfg.loiter_after), stamp, seen.receive_time)
             # stale vehicles keep their last report: the center (3.1) of a vehicle on its
             # circle does not move, a long extrapolation would
             tau = (np.where(have & ~stale, lag, 0.0) + cfg.uplink_delay + 0.5 * cfg.period
@@ -426,12 +471,16 @@ class GroundStation:
             bank = np.where(have, np.asarray(tel.bank, dtype=float), 0.0)
             z = GRAVITY * np.tan(bank) / va - turn
         prev = self.last_command
-        freeze = None
-        if cfg.anti_windup:
-            sat = np.abs(prev) >= cfg.bank_max - 1e-12
-            freeze = np.isfinite(prev) & sat & (np.sign(z) == np.sign(prev))
-        phi_p = self.pid.update(z, stamp, seen.receive_time, fresh & active, freeze,  # (7.8)
-                                measured=turn)
+        saturation = None
+        if cfg.anti_windup:   # the PID stops integrating an error that pushes into the limit
+            sat = np.isfinite(prev) & (np.abs(prev) >= cfg.bank_max - 1e-12)
+            saturation = np.where(sat, np.sign(np.where(sat, prev, 0.0)), 0.0)
+        # (7.8) on the mean heading rate over each packet interval (measurement =
+        # "interval") or on the packet's rate; predict: on the (7.6) model error z
+        phi_p = self.pid.update(z, stamp, seen.receive_time, fresh & active,
+                                measured=turn, heading=theta,
+                                desired=None if cfg.compensation == "predict" else u_law,
+                                saturation=saturation)
         phi_c = phi_a + phi_p                                                    # (7.9)
         at_limit = np.abs(phi_c) >= cfg.bank_max
         phi_c = np.clip(phi_c, -cfg.bank_max, cfg.bank_max)

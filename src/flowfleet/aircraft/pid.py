@@ -26,11 +26,32 @@ Two forms of the derivative term (docs/aircraft.md, "The PID's derivative"):
   smoothing" may mean (docs/errata.md, ch. 7). The dissertation does not give alpha;
   the default is 0.5.
 
+Two measurements of the turn rate u~ (docs/aircraft.md, "What limits the flight-like
+runs"):
+
+- ``measurement = "interval"`` (the default): the mean rate of the flow-relative heading
+  theta over each packet interval, ``u~_k = wrap(theta_k - theta_ref) / dt_k``, from the
+  headings the packets report (or (2.5)-(2.6) from course, ground speed and wind). The
+  integral of (7.8) is then exact, ``int z = int u dtau - (theta - theta_0)``: the
+  heading error, whatever the rate does between packets. A rate sampled at ~3 Hz is not:
+  each sample counts for a whole interval, so fast content in the rate (a 6-DOF
+  aircraft's yaw and sideslip transient at every change of bank) is aliased into the
+  integral, and with the loop's own bank steps at the tick phase-locked to the samples
+  it biases it.
+- ``measurement = "sample"``: the rate the packet carries, as (7.8) prints it ("the
+  measured turn-rate as given by the autopilot").
+
 The derivative and the integral use the time between the vehicle's own time stamps of
 consecutive packets. A stamp that is missing (NaN), does not increase, or disagrees with
 the ground station's receive times by more than ``stamp_tolerance`` seconds is not
 trusted: the interval falls back to the receive times and the fallback is counted (the
-dissertation's first flight days failed on unpopulated stamps, §7.3).
+dissertation's first flight days failed on unpopulated stamps, §7.3). The interval
+measurement keeps one clock per stretch of packets, since ``int u dt - delta theta``
+does not cancel a clock error the way ``z dt`` does on a circle: a packet without a
+trusted stamp that follows a stamped one holds the last rate and leaves its heading
+change to the next stamped interval (bridged on the vehicle's clock); after
+``stamp_tolerance`` seconds without a trusted stamp, or when there were none, the
+receive times are the clock.
 
 Everything is vectorized over vehicles: arrays of shape ``(n_vehicles,)``.
 """
@@ -57,6 +78,7 @@ __all__ = [
 
 SMOOTHING = ("printed", "exponential")
 DERIVATIVES = ("filtered", "printed")
+MEASUREMENTS = ("interval", "sample")
 
 
 @dataclass(frozen=True)
@@ -80,6 +102,9 @@ class PIDGains:
         printed difference quotient of the smoothed error.
     derivative_time : float or None
         tau_d (s) of the filtered derivative; None: K_D / K_P (or 1 s when K_P = 0).
+    measurement : {"interval", "sample"}
+        The measured turn rate: the mean over each packet interval from the change of
+        the flow-relative heading, or the rate the packet carries.
     """
 
     K_P: float = 0.2
@@ -89,6 +114,7 @@ class PIDGains:
     smoothing: str = "printed"
     derivative: str = "filtered"
     derivative_time: float | None = None
+    measurement: str = "interval"
 
     def __post_init__(self) -> None:
         for name in ("K_P", "K_D", "K_I"):
@@ -105,6 +131,10 @@ class PIDGains:
         if self.derivative not in DERIVATIVES:
             raise ConfigError("loop.pid.derivative", f"unknown derivative {self.derivative!r}; "
                                                      f"admissible: {list(DERIVATIVES)}")
+        if self.measurement not in MEASUREMENTS:
+            raise ConfigError("loop.pid.measurement", f"unknown turn-rate measurement "
+                                                      f"{self.measurement!r}; admissible: "
+                                                      f"{list(MEASUREMENTS)}")
         tau = self.derivative_time
         if tau is not None and not (isinstance(tau, int | float) and math.isfinite(tau)
                                     and tau > 0):
@@ -165,6 +195,19 @@ def packet_interval(stamp: ArrayLike, previous_stamp: ArrayLike, receive_time: A
     return np.where(ok, ds, dr), ~ok
 
 
+def _frozen(z: NDArray, freeze: ArrayLike | None, saturation: ArrayLike | None
+            ) -> NDArray[np.bool_]:
+    """Where the integral of (7.8) stops: ``freeze``, or a saturated command whose sign the
+    error shares (integrating would push it further into the limit)."""
+    out = np.zeros(np.shape(z), dtype=bool)
+    if freeze is not None:
+        out |= np.asarray(freeze, dtype=bool)
+    if saturation is not None:
+        sat = np.asarray(saturation, dtype=float)
+        out |= (sat != 0) & (np.sign(z) == sat)
+    return out
+
+
 class TurnRatePID:
     """The PID of (7.8) for every vehicle, updated on each new packet.
 
@@ -204,6 +247,14 @@ class TurnRatePID:
         self._stamp = np.full(n, np.nan)
         self._recv = np.full(n, np.nan)
         self._has = np.zeros(n, dtype=bool)
+        # interval measurement: the packet its open interval started at (heading,
+        # stamp on the vehicle's clock or NaN, receive time), and the last mean rate
+        self._ref_theta = np.full(n, np.nan)
+        self._ref_stamp = np.full(n, np.nan)
+        self._ref_recv = np.full(n, np.nan)
+        self._rate = np.full(n, np.nan)
+        self._ref_u = np.full(n, np.nan)
+        self._dzs = np.zeros(n)        # the printed derivative held while bridging
 
     def reset(self, which: ArrayLike) -> None:
         """Forget the history (derivative, integral, output) of the selected vehicles."""
@@ -217,10 +268,18 @@ class TurnRatePID:
         self._stamp[w] = np.nan
         self._recv[w] = np.nan
         self._has[w] = False
+        self._ref_theta[w] = np.nan
+        self._ref_stamp[w] = np.nan
+        self._ref_recv[w] = np.nan
+        self._rate[w] = np.nan
+        self._ref_u[w] = np.nan
+        self._dzs[w] = 0.0
 
     def update(self, z: ArrayLike, stamp: ArrayLike, receive_time: ArrayLike,
                fresh: ArrayLike, freeze_integral: ArrayLike | None = None,
-               measured: ArrayLike | None = None) -> NDArray:
+               measured: ArrayLike | None = None, heading: ArrayLike | None = None,
+               desired: ArrayLike | None = None,
+               saturation: ArrayLike | None = None) -> NDArray:
         """Advance the PID of the vehicles with a new packet; return phi_P for all.
 
         Parameters
@@ -238,8 +297,21 @@ class TurnRatePID:
         measured : array_like, optional
             The measured turn rate u~ (rad/s) that the filtered derivative acts on;
             without it, the filtered derivative acts on -z.
+        heading, desired : array_like, optional
+            The packets' flow-relative headings theta (rad) and the desired turn rate u
+            (rad/s): with both and ``measurement = "interval"`` the PID measures u~ as
+            the mean heading rate over each packet interval and ``z = u - u~``
+            (``z`` and ``measured`` are then used only for a vehicle's first packet).
+        saturation : array_like, optional
+            Sign (+1, -1; 0 where not) of a command saturated at the bank limit: the
+            integral stops where the error z the PID measures has that sign
+            (anti-windup), in addition to ``freeze_integral``.
         """
         g = self.gains
+        if g.measurement == "interval" and heading is not None and desired is not None:
+            return self._update_interval(np.asarray(z, dtype=float), stamp, receive_time,
+                                         fresh, freeze_integral, measured, heading, desired,
+                                         saturation)
         fresh = np.asarray(fresh, dtype=bool)
         z = np.where(fresh, np.asarray(z, dtype=float), self._z)
         stamp = np.asarray(stamp, dtype=float)
@@ -263,12 +335,83 @@ class TurnRatePID:
         else:
             with np.errstate(divide="ignore", invalid="ignore"):
                 dzs = np.where(step > 0, (zs - self._zs) / np.where(step > 0, step, 1.0), 0.0)
-        grow = prev if freeze_integral is None else prev & ~np.asarray(freeze_integral, bool)
+        grow = prev & ~_frozen(z, freeze_integral, saturation)
         self.integral = np.where(grow, self.integral + z * step, self.integral)
         out = pid_bank_correction(z, dzs, self.integral, g)
         self.output = np.where(fresh, out, self.output)
         self._z = np.where(fresh, z, self._z)
         self._zs = np.where(fresh, zs, self._zs)
+        self._stamp = np.where(fresh, stamp, self._stamp)
+        self._recv = np.where(fresh, recv, self._recv)
+        self._has |= fresh
+        return self.output.copy()
+
+    def _update_interval(self, z0: NDArray, stamp: ArrayLike, receive_time: ArrayLike,
+                         fresh: ArrayLike, freeze_integral: ArrayLike | None,
+                         measured: ArrayLike | None, heading: ArrayLike,
+                         desired: ArrayLike, saturation: ArrayLike | None) -> NDArray:
+        """(7.8) on the mean heading rate over each packet interval (``measurement = "interval"``)."""
+        g = self.gains
+        tol = self.stamp_tolerance
+        fresh = np.asarray(fresh, dtype=bool)
+        stamp = np.asarray(stamp, dtype=float)
+        recv = np.asarray(receive_time, dtype=float)
+        theta = np.asarray(heading, dtype=float)
+        u = np.asarray(desired, dtype=float)
+        sample = (-z0 + u) if measured is None else np.asarray(measured, dtype=float)
+        ref = fresh & np.isfinite(self._ref_theta) & np.isfinite(theta)
+        ds = stamp - self._ref_stamp
+        dr = recv - self._ref_recv
+        with np.errstate(invalid="ignore"):
+            on_stamps = ref & np.isfinite(ds) & (ds > 0.0) & (np.abs(ds - dr) <= tol)
+            # no trusted stamp now: bridge a short gap on the vehicle's clock (hold the
+            # last rate, keep the interval open), else measure on the receive clock
+            bridge = (ref & ~on_stamps & np.isfinite(self._ref_stamp)
+                      & np.isfinite(self._rate) & (dr <= tol))
+            on_recv = ref & ~on_stamps & ~bridge & (dr > 0.0)
+        close = on_stamps | on_recv
+        self.stamp_fallbacks += ref & ~on_stamps
+        dt = np.where(on_stamps, ds, np.where(on_recv, dr, 0.0))
+        dtheta = np.angle(np.exp(1j * (theta - self._ref_theta)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mean = np.where(close, dtheta / np.where(close, dt, 1.0), np.nan)
+        # the rate this packet stands for: a closed interval's mean, the held rate while
+        # bridging, the packet's own rate for a vehicle's first packet
+        rate = np.where(close, mean, np.where(bridge, self._rate, sample))
+        z = np.where(fresh, u - rate, self._z)
+        if g.derivative == "filtered":
+            # on the interval means only: the first one starts the derivative at 0
+            with np.errstate(invalid="ignore"):
+                d = np.where(close, np.where(np.isfinite(self._y), filtered_derivative(
+                    rate, self._y, self._d, np.where(close, dt, 1.0), g.tau_d), 0.0),
+                    self._d)
+            d = np.where(ref, d, 0.0)
+            dzs = -d
+        else:
+            base = self._z if g.smoothing == "printed" else self._zs
+            zs = np.where(ref, smoothed_error(z, base, g.alpha), z)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dzs = np.where(close, (zs - self._zs) / np.where(close, dt, 1.0),
+                               np.where(ref, self._dzs, 0.0))
+            self._zs = np.where(fresh, zs, self._zs)
+            self._dzs = np.where(fresh, dzs, self._dzs)
+        grow = close & ~_frozen(z, freeze_integral, saturation)
+        # int z over the interval, (7.8): int u~ is the heading change (exact), int u the
+        # trapezoid of the desired rates at the interval's ends (the same interval)
+        ubar = np.where(np.isfinite(self._ref_u), 0.5 * (u + self._ref_u), u)
+        self.integral = np.where(grow, self.integral + ubar * dt - dtheta, self.integral)
+        out = pid_bank_correction(z, dzs, self.integral, g)
+        self.output = np.where(fresh, out, self.output)
+        self._z = np.where(fresh, z, self._z)
+        if g.derivative == "filtered":
+            self._d = np.where(fresh, d, self._d)
+            self._y = np.where(close, rate, np.where(fresh & ~ref, np.nan, self._y))
+        self._rate = np.where(close, mean, self._rate)
+        opened = fresh & np.isfinite(theta) & (close | ~ref)
+        self._ref_theta = np.where(opened, theta, self._ref_theta)
+        self._ref_stamp = np.where(opened, stamp, self._ref_stamp)
+        self._ref_recv = np.where(opened, recv, self._ref_recv)
+        self._ref_u = np.where(opened, u, self._ref_u)
         self._stamp = np.where(fresh, stamp, self._stamp)
         self._recv = np.where(fresh, recv, self._recv)
         self._has |= fresh

@@ -110,35 +110,46 @@ class TimeSplayController(Controller):
     v0 : float or array of shape (n_vehicles,)
         Vehicle speed relative to the flow; one per vehicle for aircraft flying at
         different airspeeds (§7.2, Fig. 7.13). Each vehicle's time-phase (3.19) then uses
-        the period of its own speed; vehicles of equal speed share one table.
+        the period of its own speed (and curvature); vehicles alike share one table.
+
+    ``omega0`` may also be one curvature per vehicle (shape ``(n_vehicles,)``), e.g. the
+    equal-period radii of :func:`~flowfleet.control.phase.equal_period_curvatures`; the
+    centers (3.1) and the law then use each vehicle's own.
     """
 
     law = "timesplay"
     lyapunov_name = "V"
 
-    def __init__(self, omega0: float, gain: float, coupling: Coupling, *, eta0: float,
-                 Omega: float, xi0: float = 0.0, phase_gains: ArrayLike,
+    def __init__(self, omega0: float | ArrayLike, gain: float, coupling: Coupling, *,
+                 eta0: float, Omega: float, xi0: float = 0.0, phase_gains: ArrayLike,
                  v0: float | ArrayLike = 1.0, center: complex | None = None,
                  informed: ArrayLike | None = None) -> None:
-        super().__init__(float(omega0), float(gain), coupling, center, informed)
+        curv = np.asarray(omega0, dtype=float)
+        super().__init__(float(curv) if curv.ndim == 0 else curv.copy(), float(gain),
+                         coupling, center, informed)
         if self.prescribed:
             self.law = "prescribed_timesplay"
         self.eta0, self.Omega, self.xi0 = float(eta0), float(Omega), float(xi0)
         self.phase_gains = np.asarray(phase_gains, dtype=float)
         speeds = np.asarray(v0, dtype=float)
-        if speeds.ndim == 0:
-            self.phase = TimePhase(self.omega0, self.eta0, self.Omega, float(speeds))
+        n = coupling.n_vehicles
+        for name, what, a in (("v0", "speed", speeds), ("omega0", "curvature", curv)):
+            if a.ndim and a.shape != (n,):
+                raise ValueError(f"{name} must be a scalar or one {what} per vehicle, shape "
+                                 f"({n},); got shape {a.shape}")
+        if speeds.ndim == 0 and curv.ndim == 0:
+            self.phase = TimePhase(float(curv), self.eta0, self.Omega, float(speeds))
             self._tables: list[TimePhase] = [self.phase]
             self._group: NDArray | None = None
         else:
-            if speeds.shape != (coupling.n_vehicles,):
-                raise ValueError(f"v0 must be a scalar or one speed per vehicle, shape "
-                                 f"({coupling.n_vehicles},); got shape {speeds.shape}")
-            unique, self._group = np.unique(speeds, return_inverse=True)
-            self._tables = [TimePhase(self.omega0, self.eta0, self.Omega, float(v))
-                            for v in unique]
-            self.phase = self._tables[0] if unique.size == 1 else TimePhase(
-                self.omega0, self.eta0, self.Omega, float(np.mean(speeds)))
+            pairs = np.stack(np.broadcast_arrays(np.broadcast_to(speeds, (n,)),
+                                                 np.broadcast_to(curv, (n,))), axis=-1)
+            unique, self._group = np.unique(pairs, axis=0, return_inverse=True)
+            self._group = np.asarray(self._group).reshape(-1)
+            self._tables = [TimePhase(float(w), self.eta0, self.Omega, float(v))
+                            for v, w in unique]
+            self.phase = self._tables[0] if len(unique) == 1 else TimePhase(
+                float(np.mean(curv)), self.eta0, self.Omega, float(np.mean(speeds)))
         self.v0 = speeds
 
     @property
@@ -147,21 +158,33 @@ class TimeSplayController(Controller):
         periods = np.array([table.period for table in self._tables])
         return periods if self._group is None else periods[self._group]
 
-    def time_phase(self, t: float, course_dir: NDArray) -> NDArray:
-        """Time-phase psi_k (3.19) from the rotated course gamma' = gamma - Omega t - xi0."""
+    def time_phase(self, t: float, course_dir: NDArray, lead: NDArray | None = None
+                   ) -> NDArray:
+        """Time-phase psi_k (3.19) from the rotated course gamma' = gamma - Omega t - xi0.
+
+        ``lead`` (s, per vehicle) advances each phase by 2 pi lead / T_k, its motion on
+        the reference circle in that time: phases of reports of different ages compared
+        at one instant.
+        """
         gamma_prime = np.angle(course_dir) - self.Omega * t - self.xi0
         if self._group is None:
-            return self.phase.time_phase(gamma_prime)
-        out = np.empty(gamma_prime.shape)
-        for g, table in enumerate(self._tables):  # one vectorized call per distinct speed
-            cols = self._group == g
-            out[..., cols] = table.time_phase(gamma_prime[..., cols])
-        return out
+            psi = self.phase.time_phase(gamma_prime)
+        else:
+            psi = np.empty(gamma_prime.shape)
+            for g, table in enumerate(self._tables):  # one vectorized call per table
+                cols = self._group == g
+                psi[..., cols] = table.time_phase(gamma_prime[..., cols])
+        if lead is None:
+            return psi
+        return np.mod(psi + 2 * np.pi * np.asarray(lead) / self.periods, 2 * np.pi)
 
-    def steer(self, t: float, r: NDArray, course_dir: NDArray, s: NDArray) -> NDArray:
+    def steer(self, t: float, r: NDArray, course_dir: NDArray, s: NDArray,
+              lead: NDArray | None = None) -> NDArray:
+        """Inertial steering nu of (3.25)/(3.31); ``lead`` as in :meth:`time_phase`."""
         c = self.centers(r, course_dir)
         pc = self.coupling.apply(c)
-        dudpsi = phase_potential_gradient(self.time_phase(t, course_dir), self.phase_gains)
+        dudpsi = phase_potential_gradient(self.time_phase(t, course_dir, lead),
+                                          self.phase_gains)
         if self.prescribed:
             return laws.prescribed_timesplay_steering(
                 s, course_dir, pc, c, self.center, self.informed, dudpsi,

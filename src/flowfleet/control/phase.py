@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "rotating_flow_speed",
     "TimePhase",
+    "equal_period_curvatures",
     "splay_gains",
     "phase_order_parameters",
     "phase_potential",
@@ -96,6 +97,68 @@ class TimePhase:
         return _TWO_PI / self.period * (np.asarray(nu) - self.Omega) / (
             self.omega0 * np.asarray(s) - self.Omega
         )
+
+
+def equal_period_curvatures(omega0: float, eta0: float, Omega: float, speeds: ArrayLike,
+                            n_grid: int = 1024, tol: float = 1e-12) -> NDArray:
+    """Per-vehicle curvatures omega0_k that give vehicles of different speeds one period.
+
+    Beyond the dissertation (§7.2: "to maintain the splay state, the slower vehicle steers
+    to a smaller circle radius"): the fastest vehicle keeps ``omega0`` (the prescribed
+    radius); every other one gets the ``omega0_k`` whose period T (3.20) at its own speed
+    equals the fastest one's, so that the time-splay state of (3.25)/(3.31) is an
+    equilibrium with every vehicle on its own circle. For Omega = 0, T = (2 pi / omega0)
+    mean(1 / s) and ``omega0_k = omega0 mean(1/s_k) / mean(1/s_fast)`` exactly; otherwise
+    Newton's method on T(omega0_k) from that start (T is monotone in omega0 where Lemma 1
+    (3.15) holds).
+
+    Parameters
+    ----------
+    omega0 : float
+        Signed curvature of the prescribed circle (rad/m).
+    eta0, Omega : float
+        Flow magnitude (m/s) and rotation rate (rad/s) of (3.13).
+    speeds : array_like, shape (n,)
+        Speeds relative to the flow (m/s), each above ``eta0``.
+    n_grid : int
+        Nodes of the periodic quadrature (as :class:`TimePhase`).
+    tol : float
+        Relative tolerance on the period.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        omega0_k, with the sign of ``omega0``.
+
+    Raises
+    ------
+    ValueError
+        A speed not above the flow, or no curvature that satisfies Lemma 1 for it.
+    """
+    v = np.asarray(speeds, dtype=float).reshape(-1)
+    if not (np.all(np.isfinite(v)) and np.all(v > abs(eta0))):
+        raise ValueError(f"every speed must exceed the flow speed {abs(eta0):g} m/s (2.4), "
+                         f"got {v.tolist()}")
+    g = _TWO_PI * np.arange(n_grid) / n_grid
+    fast = float(np.max(v))
+    target = TimePhase(omega0, eta0, Omega, fast, n_grid).period
+    out = np.empty(v.size)
+    for k, vk in enumerate(v):
+        sk = rotating_flow_speed(g, eta0, vk)
+        w = omega0 * np.mean(1.0 / sk) / np.mean(1.0 / rotating_flow_speed(g, eta0, fast))
+        for _ in range(50):
+            den = w * sk - Omega
+            if not (np.all(den > 0) or np.all(den < 0)):
+                raise ValueError(f"no circle for speed {vk:g} m/s with the period "
+                                 f"{target:g} s: omega0 s - Omega changes sign (Lemma 1, "
+                                 f"(3.15))")
+            period = _TWO_PI * np.mean(1.0 / den)
+            step = (period - target) / (-_TWO_PI * np.mean(sk / den**2))
+            w -= step
+            if abs(period - target) <= tol * abs(target):
+                break
+        out[k] = w
+    return out
 
 
 def splay_gains(n_vehicles: int, gain: float, harmonics: int | None = None) -> NDArray:

@@ -365,6 +365,12 @@ class PIDTable(Table):
                                 "derivative_time, from the packets' stamps; \"printed\": "
                                 "the difference quotient of the smoothed error, as (7.8) "
                                 "prints it")
+    measurement: Literal["interval", "sample"] = Field(
+        "interval", description="the measured turn rate u~ of (7.8): \"interval\", the "
+                                "mean over each packet interval from the change of the "
+                                "flow-relative heading (2.5)-(2.6), which makes the "
+                                "integral exact; \"sample\", the rate the packet "
+                                "carries, as printed")
     derivative_time: Positive | None = Field(
         None, description="time constant tau_d (s) of the filtered derivative; default "
                           "K_D / K_P (1 s for the dissertation's gains)")
@@ -374,7 +380,7 @@ class PIDTable(Table):
         from ..aircraft.pid import PIDGains
 
         return PIDGains(self.K_P, self.K_D, self.K_I, self.alpha, self.smoothing,
-                        self.derivative, self.derivative_time)
+                        self.derivative, self.derivative_time, self.measurement)
 
 
 class ObserverTable(Table):
@@ -436,6 +442,15 @@ class LoopTable(Table):
     bank_lag: NonNegative = Field(0.5, description="bank lag the predictor assumes (s)")
     retabulate: NonNegative = Field(10.0, description="seconds between recomputations of the "
                                                       "time-phase tables (section 7.2); 0: never")
+    phase_at: Literal["tick", "packet"] = Field(
+        "tick", description="time-splay: compare the time-phases (3.19) at the tick, each "
+                            "advanced by its report's age (2 pi age / T), or at the "
+                            "packets' own times")
+    splay_radii: Literal["prescribed", "equal_periods"] = Field(
+        "prescribed", description="time-splay with different airspeeds: all on the "
+                                  "prescribed circle, or each on the radius that gives it "
+                                  "the fastest one's period (3.20) (beyond the "
+                                  "dissertation; the slower fly smaller circles)")
     metrics_after: NonNegative = Field(100.0, description="metrics are means after this time "
                                                           "(s), section 7.2")
     reconverge_tolerance: Positive = Field(0.05, description="re-converged: center error "
@@ -482,7 +497,8 @@ class LoopTable(Table):
             stamp_tolerance=self.stamp_tolerance, stale_after=self.stale_after,
             loiter_after=self.loiter_after, on_stale=self.on_stale,
             loiter_mode=self.loiter_mode, compensation=self.compensation,
-            uplink_delay=uplink_delay, bank_lag=self.bank_lag, retabulate=self.retabulate)
+            uplink_delay=uplink_delay, bank_lag=self.bank_lag, retabulate=self.retabulate,
+            phase_at=self.phase_at, splay_radii=self.splay_radii)
 
 
 _ = Count  # value type of other tables
