@@ -1,5 +1,5 @@
 """Command-line interface: ``flowfleet list | show | schema | run | feasibility | study-loop
-| plot | view | metrics | aircraft``.
+| plot | view | metrics | aircraft | fly | vehicle``.
 
 The CLI only composes library calls; everything it does can be done from Python.
 """
@@ -7,17 +7,21 @@ The CLI only composes library calls; everything it does can be done from Python.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
+import signal
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from . import __version__
-from .errors import ConfigError, FlowfleetError
+from .errors import ConfigError, FlowfleetError, IntegrationErrorWarning
 
 __all__ = ["main", "build_parser"]
 
@@ -71,28 +75,48 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg = with_track(cfg, args.track, args.fix_rate)
     if args.live:
         return _run_live(cfg, args)
-    result = run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
-                          figures=not args.no_figures, view=args.view)
-    _print_run(cfg, result)
+    with _run_warnings() as caught:
+        result = run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
+                              figures=not args.no_figures, view=args.view)
+    _print_run(cfg, result, caught)
     return 0
 
 
-def _print_run(cfg, result) -> None:
+@contextlib.contextmanager
+def _run_warnings():
+    """Collect the run's integration-error warnings (printed after its verdict)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", IntegrationErrorWarning)
+        yield caught
+
+
+def _print_run(cfg, result, caught=()) -> None:
     m = result.metrics
     if "summary" in m:  # ch. 7 ground-station runs report the dissertation's metrics
         print(m["summary"] + f"; wall time {m['wall_time_s']:.2f} s")
-        for path in result.files:
-            print(f"  wrote {path}")
-        return 0
-    verdict = "converged" if m["converged"] else "did NOT converge"
-    ttc = m["time_to_converge"]
-    print(f"{cfg.name}: {verdict}" + (f" at t = {ttc:g}" if ttc is not None else "")
-          + f"; Lyapunov {m['lyapunov_function']} non-increasing: {m['lyapunov_nonincreasing']}"
-          + f"; wall time {m['wall_time_s']:.2f} s")
+        if "convergence" in m:  # a formation flown by the loop (not a bank sweep)
+            print(f"  formation: {verdict_line(m)}")
+    else:
+        print(f"{cfg.name}: {verdict_line(m)}"
+              + f"; Lyapunov {m['lyapunov_function']} non-increasing: "
+                f"{m['lyapunov_nonincreasing']}"
+              + f"; wall time {m['wall_time_s']:.2f} s")
+    if "convergence" in m:
+        ladder = m["convergence"]["ladder"]
+        print("  tolerance ladder: " + "; ".join(_ladder_entry(e) for e in ladder))
+    est = m.get("integration_error_estimate")
+    if est is not None:
+        tol = m["integration_error"]["tolerance"]
+        print(f"  integration error estimate {est:.3g} (tolerance {tol:.3g})")
     if "target" in m:
         from .targets.metrics import summary_line
 
         print(summary_line(m["target"], cfg.simulation.t_final))
+    for w in caught:
+        if issubclass(w.category, IntegrationErrorWarning):
+            print(f"flowfleet: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     for path in result.files:
         print(f"  wrote {path}")
 
@@ -115,8 +139,10 @@ def _run_live(cfg, args: argparse.Namespace) -> int:
                   "visible to other machines on that network", file=sys.stderr)
         print(f"live page: {server.url}", flush=True)
         try:
-            result = run_scenario(cfg, args.out, force=args.force, progress=not args.quiet,
-                                  figures=not args.no_figures, view=args.view, on_sample=feed)
+            with _run_warnings() as caught:
+                result = run_scenario(cfg, args.out, force=args.force,
+                                      progress=not args.quiet, figures=not args.no_figures,
+                                      view=args.view, on_sample=feed)
         except FlowfleetError as exc:
             feed.finish("stopped", str(exc))
             raise
@@ -124,7 +150,7 @@ def _run_live(cfg, args: argparse.Namespace) -> int:
             feed.finish("stopped", "interrupted")
             raise
         feed.finish("finished", "the result is published; the live page shows its end")
-        _print_run(cfg, result)
+        _print_run(cfg, result, caught)
         try:  # the result is published: Ctrl-C now only stops serving
             if args.live_linger is None:
                 print(f"live page still at {server.url}; Ctrl-C to stop serving", flush=True)
@@ -215,6 +241,32 @@ def _cmd_bank_feasibility(args: argparse.Namespace) -> int:
     return 0
 
 
+def verdict_line(m: dict[str, Any]) -> str:
+    """The convergence verdict in words: at the scenario's tolerances, with the window."""
+    conv = m["convergence"]
+    window = f"{conv['window_s']:.4g} s window"
+    runs = m.get("runs", 1)
+    if m["converged"]:
+        return f"converged at t = {m['time_to_converge']:g} (held over the last {window})"
+    first = conv["ladder"][0]
+    if runs > 1:
+        bad = m["runs_not_converged"]
+        listed = ", ".join(str(j) for j in bad[:10]) + (" ..." if len(bad) > 10 else "")
+        return (f"did NOT converge in {m['runs_not_converged_count']} of {runs} runs "
+                f"(runs {listed}; converged fraction {m['converged_fraction']:.3g}, "
+                f"{window})")
+    entered = first["within_tolerance_from"]
+    if entered is None:
+        return f"did NOT converge (outside tolerance at the end; {window})"
+    return (f"did NOT converge (within tolerance only from t = {entered:g}, after the start "
+            f"t = {conv['window_start']:g} of the last {window})")
+
+
+def _ladder_entry(entry: dict[str, Any]) -> str:
+    t = entry["time_to_converge"]
+    return f"{entry['level']}: " + (f"t = {t:g}" if entry["converged"] else "not converged")
+
+
 def _cmd_feasibility(args: argparse.Namespace) -> int:
     from .feasibility import feasibility_report
 
@@ -270,13 +322,12 @@ def _floats(text: str, flag: str) -> list[float]:
 
 
 def _cmd_study_loop(args: argparse.Namespace) -> int:
-    from .loopstudy import loop_study, summarize, write_study
+    from .loopstudy import STUDY_FILES, loop_study, summarize, write_study
+    from .outdir import OutputFolder
     from .scenarios import load_scenario
 
     out = Path(args.out)
-    if (out / "loop_study.csv").exists() and not args.force:
-        raise ConfigError("--out", f"{out} already holds a study (loop_study.csv); choose "
-                                   "another folder or pass --force to overwrite")
+    OutputFolder(out, args.force, result_files=STUDY_FILES).check()
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
     if args.t_final is not None and not args.t_final > 0:
@@ -284,11 +335,16 @@ def _cmd_study_loop(args: argparse.Namespace) -> int:
     scenarios = [load_scenario(name) for name in args.scenarios]
     scenarios = [c if c.loop is None or c.aircraft is None or c.aircraft.plant == args.plant
                  else c.with_value("aircraft.plant", args.plant) for c in scenarios]
-    rows = loop_study(scenarios, _floats(args.rates, "--rates"), _floats(args.delays, "--delays"),
-                      [c.strip() for c in args.compensation.split(",") if c.strip()],
-                      runs=args.runs, seed=args.seed, t_final=args.t_final,
-                      tolerance=args.tolerance, progress=not args.quiet)
-    paths = write_study(rows, out)
+    rates, delays = _floats(args.rates, "--rates"), _floats(args.delays, "--delays")
+    # the study is published like a run: folder checked and locked before any flight,
+    # files staged and moved into place only when all of them exist
+    with OutputFolder(out, args.force, result_files=STUDY_FILES) as folder:
+        rows = loop_study(scenarios, rates, delays,
+                          [c.strip() for c in args.compensation.split(",") if c.strip()],
+                          runs=args.runs, seed=args.seed, t_final=args.t_final,
+                          tolerance=args.tolerance, progress=not args.quiet)
+        write_study(rows, folder.staging)
+        paths = folder.publish(list(STUDY_FILES))
     for item in summarize(rows):
         rate = item["slowest_converging_rate_hz"]
         delay = item["largest_converging_delay_s"]
@@ -301,22 +357,30 @@ def _cmd_study_loop(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    from .outdir import OutputFolder
     from .plotting import scenario_figures
+    from .requirements import check_result
     from .results import load_dataset
 
     ds = load_dataset(args.result)
+    check_result(ds, "figures", str(args.result))
     out = Path(args.out) if args.out else Path(args.result).parent
-    for path in scenario_figures(ds, out):
+    with OutputFolder(out, force=True, staging=False):
+        paths = scenario_figures(ds, out, progress=not args.quiet)
+    for path in paths:
         print(f"  wrote {path}")
     return 0
 
 
 def _cmd_metrics(args: argparse.Namespace) -> int:
     from .metrics import compute_metrics
+    from .requirements import check_result
     from .results import load_dataset
     from .runner import _clean
 
-    print(json.dumps(_clean(compute_metrics(load_dataset(args.result))), indent=2))
+    ds = load_dataset(args.result)
+    check_result(ds, "metrics", str(args.result))
+    print(json.dumps(_clean(compute_metrics(ds)), indent=2))
     return 0
 
 
@@ -477,6 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("plot", help="draw the figures of a saved result.nc")
     s.add_argument("result")
     s.add_argument("--out", help="folder for the PNGs (default: beside the result)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_plot)
 
     s = sub.add_parser("view", help="write an interactive, self-contained page (view.html) "
@@ -508,13 +573,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="east wind speeds (m/s), one test each")
     s.add_argument("--out", help="folder for bank_step.png and turn_rate_vs_bank.png")
     s.set_defaults(func=_cmd_aircraft)
+
+    from .mavlink.commands import add_parsers
+
+    add_parsers(sub)  # fly, vehicle (ch. 7 on MAVLink aircraft)
     return p
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into an interrupt so that the same cleanup runs as for Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``flowfleet`` console command; returns the exit status."""
+    """Entry point of the ``flowfleet`` console command; returns the exit status.
+
+    Exit status: 0 success, 2 invalid input (scenario, option, output folder, file read
+    back), 3 flow as fast as the vehicles, 4 diverged, 5 vehicle lost, 130 interrupted
+    (Ctrl-C or SIGTERM: one line on stderr, nothing published); see
+    :mod:`flowfleet.errors`.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous = None
     try:
         return int(args.func(args))
     except ConfigError as exc:
@@ -532,9 +620,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except KeyboardInterrupt:
-        print("flowfleet: interrupted; nothing was published", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+        tail = "; nothing was published" if args.command == "run" else ""
+        print(f"flowfleet: {what}{tail}", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,7 +11,13 @@ Pure functions of the result Dataset of :func:`flowfleet.groundstation.run_groun
   2 pi / N, in % of 2 pi / N (Fig. 7.13(d));
 - the fraction of ticks at the bank limit;
 - the link: packets sent, lost, late, out of order, stamp fallbacks, stale ticks, outage
-  (stale-data) intervals and the re-convergence time after each.
+  (stale-data) intervals and the re-convergence time after each;
+- the verdict on the center error: converged only if it stays within
+  ``reconverge_tolerance`` x radius over the trailing window of
+  :func:`flowfleet.convergence.convergence_window` (the longer of one orbit and 10 % of
+  the run), never because one sample did; a vehicle has re-converged after an outage
+  only if its error is back within tolerance for the rest of the run and that rest
+  covers the same window.
 
 Batch results report the worst run for each vehicle.
 """
@@ -33,6 +39,9 @@ __all__ = [
     "phase_errors",
     "stale_intervals",
     "reconvergence_times",
+    "hold_window",
+    "center_error_verdict",
+    "center_error_means",
     "flight_metrics",
     "bank_sweep_metrics",
     "MAX_INTERVALS",
@@ -115,14 +124,37 @@ def stale_intervals(ds: xr.Dataset) -> list[dict[str, Any]]:
     return out
 
 
+def hold_window(ds: xr.Dataset) -> float:
+    """How long (s) a center error must stay within tolerance to count as converged.
+
+    :func:`flowfleet.convergence.convergence_window` of the result (the scenario's
+    ``metrics.convergence_window``, else the longer of one orbit and 10 % of the run);
+    0 for a Dataset without the ground speed it needs (a hand-built one).
+    """
+    from .convergence import convergence_window
+
+    if "speed" not in ds and ds.attrs.get("metrics_convergence_window") is None:
+        return 0.0
+    return convergence_window(ds)
+
+
 def reconvergence_times(ds: xr.Dataset, intervals: list[dict[str, Any]],
-                        tolerance: float | None = None) -> list[float | None]:
+                        tolerance: float | None = None, window: float | None = None
+                        ) -> list[float | None]:
     """Time from the end of each stale interval until the vehicle's center error is back
-    within ``tolerance`` x radius for good (samples with stale data aside); None if never."""
+    within ``tolerance`` x radius for good (samples with stale data aside); None if never.
+
+    "For good" means to the end of the run and over at least ``window`` seconds
+    (default :func:`hold_window`): a vehicle back within tolerance only in the last
+    samples has not shown that it re-converged (None). An outage that never disturbed
+    the vehicle (its error within tolerance at every sample from the outage's start to
+    the end of the run) has re-converged at once (0).
+    """
     err = center_errors(ds)
     t = ds["time"].values
     stale = _cube(ds, "stale") > 0.5
     tol = float(ds.attrs.get("reconverge_tolerance", 0.05)) if tolerance is None else tolerance
+    hold = hold_window(ds) if window is None else float(window)
     bound = tol * float(ds.attrs["radius"])
     out: list[float | None] = []
     for item in intervals:
@@ -130,16 +162,56 @@ def reconvergence_times(ds: xr.Dataset, intervals: list[dict[str, Any]],
         if not item["ended"]:
             out.append(None)
             continue
+        if np.all(err[t >= item["start"], j, k] <= bound):  # never disturbed
+            out.append(0.0)
+            continue
         sel = t >= item["end"]
         bad = np.flatnonzero(~(err[sel, j, k] <= bound) & ~stale[sel, j, k])
         times = t[sel]
-        if bad.size == 0:
-            out.append(0.0)
-        elif bad[-1] == times.size - 1:
+        back = times[0] if bad.size == 0 else (times[bad[-1] + 1]
+                                               if bad[-1] < times.size - 1 else None)
+        if back is None or t[-1] - back < hold - 1e-9 * max(1.0, hold):
             out.append(None)
         else:
-            out.append(float(times[bad[-1] + 1] - item["end"]))
+            out.append(float(back - item["end"]))
     return out
+
+
+def center_error_verdict(ds: xr.Dataset, tolerance: float | None = None,
+                         window: float | None = None) -> dict[str, Any]:
+    """Whether the center error has converged: within ``tolerance`` x radius (default
+    ``reconverge_tolerance``) at every sample of the trailing ``window`` (default
+    :func:`hold_window`), for every vehicle, per run.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``tolerance`` (fraction of the radius), ``window_s``, ``converged``
+        (every run), ``converged_fraction``, ``runs_not_converged`` and
+        ``within_tolerance_from`` (the worst run's time after which the error stays
+        within; None if it ends outside).
+    """
+    from .convergence import MAX_LISTED_RUNS, time_within_tolerance
+
+    t = ds["time"].values
+    tol = float(ds.attrs.get("reconverge_tolerance", 0.05)) if tolerance is None else tolerance
+    hold = hold_window(ds) if window is None else float(window)
+    err = center_errors(ds)
+    ratio = np.max(err, axis=-1) / (tol * float(ds.attrs["radius"]))      # (time, run)
+    ratio = np.where(np.isnan(err).any(axis=-1), np.inf, ratio)
+    within = time_within_tolerance(t, ratio)
+    start = max(float(t[-1]) - hold, float(t[0]))
+    converged = np.isfinite(within) & (within <= start + 1e-9 * max(1.0, abs(start)))
+    bad = np.flatnonzero(~converged)
+    return {
+        "tolerance": tol,
+        "window_s": hold,
+        "converged": bool(np.all(converged)),
+        "converged_fraction": float(np.mean(converged)),
+        "runs_not_converged": [int(j) for j in bad[:MAX_LISTED_RUNS]],
+        "within_tolerance_from": (float(np.max(within)) if np.all(np.isfinite(within))
+                                  else None),
+    }
 
 
 def _worst_per_vehicle(x: NDArray) -> list[float | None]:
@@ -151,6 +223,15 @@ def _worst_per_vehicle(x: NDArray) -> list[float | None]:
 
 def _final(ds: xr.Dataset, name: str) -> NDArray:
     return _cube(ds, name)[-1]
+
+
+def center_error_means(ds: xr.Dataset) -> dict[str, list[float | None]]:
+    """Mean center error after ``metrics_after`` per vehicle, worst run: ``_m`` (metres)
+    and ``_percent`` (of the radius), as ``metrics.json`` and ``center_error.png`` show."""
+    radius = float(ds.attrs["radius"])
+    mean_err = mean_after(ds, center_errors(ds), float(ds.attrs.get("metrics_after", 100.0)))
+    return {"center_error_mean_m": _worst_per_vehicle(mean_err),
+            "center_error_mean_percent": _worst_per_vehicle(100.0 * mean_err / radius)}
 
 
 def flight_metrics(ds: xr.Dataset) -> dict[str, Any]:
@@ -165,12 +246,12 @@ def flight_metrics(ds: xr.Dataset) -> dict[str, Any]:
         "metrics_after": after,
         "center_error_reference": ("distance to the prescribed center c0" if prescribed else
                                    "distance between the instantaneous centers (3.1)"),
-        "center_error_mean_m": _worst_per_vehicle(mean_err),
-        "center_error_mean_percent": _worst_per_vehicle(100.0 * mean_err / radius),
+        **center_error_means(ds),
     }
     with _quiet():
         out["center_error_fleet_percent"] = float(np.nanmax(np.nanmean(100 * mean_err / radius,
                                                                        axis=-1)))
+    out["center_error_verdict"] = verdict = center_error_verdict(ds)
     if "psi" in ds:
         pe = mean_after(ds, phase_errors(ds), after)
         out["phase_error_mean_percent"] = float(np.nanmax(100.0 * pe))
@@ -204,10 +285,17 @@ def flight_metrics(ds: xr.Dataset) -> dict[str, Any]:
              + ", ".join(f"{m:.3g} m ({p:.3g} %)" for m, p in
                          zip(out["center_error_mean_m"], pct, strict=True) if m is not None)
              + f" of the {radius:g} m radius ({out['center_error_reference']})"]
+    within = verdict["within_tolerance_from"]
+    parts.append(f"center error within {100 * verdict['tolerance']:g} % "
+                 + (f"over the last {verdict['window_s']:.4g} s: converged"
+                    if verdict["converged"] else
+                    f"NOT held over the last {verdict['window_s']:.4g} s" +
+                    (f" (only from t = {within:g})" if within is not None else "")))
     if "phase_error_mean_percent" in out:
         parts.append(f"phase error {out['phase_error_mean_percent']:.3g} %")
     if intervals:
-        parts.append(f"{len(intervals)} outage(s), re-converged "
+        parts.append(f"{len(intervals)} outage(s), re-converged (held "
+                     f"{verdict['window_s']:.4g} s) "
                      + ("all" if link["reconverged_all"] else "NOT all")
                      + (f" within {link['reconvergence_time_max']:.3g} s" if done else ""))
     out["summary"] = f"{a.get('scenario', '')}: " + "; ".join(parts)

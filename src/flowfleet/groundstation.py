@@ -14,6 +14,7 @@ and compares the measured turn rate with (7.6).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,18 +28,26 @@ from .build import build_controller, initial_conditions
 from .config import ScenarioConfig
 from .control import TimeSplayController, splay_gains
 from .control.phase import equal_period_curvatures
-from .errors import ConfigError, FeasibilityError
+from .divergence import LoopGuard
+from .errors import ConfigError, DivergenceError, FeasibilityError
 from .flows import Flow, UniformFlow
 from .graphs import coupling_from_config
 from .gsconfig import GroundStationConfig
 from .link import TelemetryLink
-from .loop import GroundStation, LoopRecord, loop_attrs, run_loop, wind_parameters
+from .loop import (
+    OBSERVER_SUBSTEP,
+    GroundStation,
+    LoopRecord,
+    loop_attrs,
+    run_loop,
+    wind_parameters,
+)
 from .plants.base import GRAVITY, Plant
 from .plants.particle import ParticleAircraft, ParticlePlant
 from .schema.control import graph_spec
 
-__all__ = ["GroundStationRun", "build_groundstation", "build_plant", "run_groundstation",
-           "run_bank_sweep"]
+__all__ = ["GroundStationRun", "build_groundstation", "build_plant", "prepare_groundstation",
+           "run_groundstation", "run_bank_sweep", "loop_guard"]
 
 
 @dataclass
@@ -51,6 +60,7 @@ class GroundStationRun:
     flow: Flow
     verdict: str
     airspeeds: NDArray[np.float64]     # (N,)
+    guard: LoopGuard | None = None
 
 
 def _gs(cfg: ScenarioConfig) -> GroundStationConfig:
@@ -79,7 +89,7 @@ def _wind_bound(flow: Flow, r0: NDArray) -> tuple[float, str]:
 
 
 def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
-                runs: int | None = None) -> Plant:
+                runs: int | None = None, vehicles: NDArray | None = None) -> Plant:
     """The plant ``aircraft.plant`` names, with ``runs * N`` vehicles (flat arrays).
 
     ``r0`` and ``theta0`` are the initial positions and headings relative to the air,
@@ -89,6 +99,8 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
     and the loop sees them in the scenario's units. Each run's noise (the particle's
     wander and telemetry noise, JSBSim's turbulence seeds) comes from its own stream
     (:mod:`flowfleet.streams`), so run j is the same whatever the batch size.
+    ``vehicles`` (flat indices) builds only those vehicles (a simulated MAVLink vehicle
+    flies one of a scenario's aircraft).
     """
     from .streams import PLANT, TURBULENCE, RunStreams, run_seeds
 
@@ -96,11 +108,13 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
     a = gs.aircraft
     runs = cfg.fleet.runs if runs is None else int(runs)
     n = cfg.fleet.n_vehicles
-    r = np.asarray(r0, dtype=complex).reshape(-1)
-    theta = np.asarray(theta0, dtype=float).reshape(-1)
+    sel = slice(None) if vehicles is None else np.asarray(vehicles, dtype=int)
+    per_run = n if vehicles is None else len(sel)
+    r = np.asarray(r0, dtype=complex).reshape(-1)[sel]
+    theta = np.asarray(theta0, dtype=float).reshape(-1)[sel]
 
     def tile(values: tuple[float, ...]) -> NDArray:
-        return np.tile(np.asarray(values, dtype=float), runs)
+        return np.tile(np.asarray(values, dtype=float), runs)[sel]
 
     if a.plant == "jsbsim":
         try:
@@ -119,10 +133,12 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
                       Turbulence(t.turbulence.kind, k * t.turbulence.wind_at_20ft,
                                  t.turbulence.severity))
         seeds = np.concatenate([s.generate_state(n) for s in
-                                run_seeds(cfg.fleet.seed, runs, TURBULENCE)])
+                                run_seeds(cfg.fleet.seed, runs, TURBULENCE)])[sel]
         ap = t.autopilot
         designs = (None if ap is None else
                    [d.build() for d in ap] * runs if isinstance(ap, list) else ap.build())
+        if isinstance(designs, list):
+            designs = [designs[i] for i in np.arange(len(designs))[sel]]
         inner = JSBSimPlant(k**2 * r, course, k * v, tile(a.altitude),
                             flow=flow if k == 1.0 else ScaledFlow(flow, k), aircraft=t.model,
                             bank_limit=a.bank_limit, turbulence=turbulence,
@@ -140,7 +156,7 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
         position_noise=tile(a.position_noise), loiter_radius=a.loiter_radius,
         loiter_gain=a.loiter_gain)
     return ParticlePlant(flow, r, theta, params, dt=cfg.simulation.dt,
-                         rng=RunStreams(run_seeds(cfg.fleet.seed, runs, PLANT), n),
+                         rng=RunStreams(run_seeds(cfg.fleet.seed, runs, PLANT), per_run),
                          check_flow=cfg.checks.flow_check)
 
 
@@ -182,8 +198,15 @@ def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray
                                v0=airspeeds, center=c.center, informed=informed)
 
 
-def build_groundstation(cfg: ScenarioConfig) -> GroundStationRun:
+def build_groundstation(cfg: ScenarioConfig,
+                        plant_factory: Callable[[], Plant] | None = None,
+                        link_factory: Callable[[Plant], Any] | None = None
+                        ) -> GroundStationRun:
     """Check the scenario's ch. 7 conditions and build plant, link and station.
+
+    ``plant_factory`` and ``link_factory`` (called after every check passed) replace the
+    scenario's plant and its modelled link, e.g. by real aircraft over MAVLink
+    (:mod:`flowfleet.mavlink`).
 
     Raises
     ------
@@ -220,7 +243,7 @@ def build_groundstation(cfg: ScenarioConfig) -> GroundStationRun:
             raise
         verdict = "(7.11) violated: run anyway (checks.allow_infeasible = true)"
     controller = _controller(cfg, flow, airspeeds, r0)
-    plant = build_plant(cfg, flow, r0, th0)
+    plant = build_plant(cfg, flow, r0, th0) if plant_factory is None else plant_factory()
     try:
         limit = getattr(plant, "bank_limit", None)
         if limit is not None and gs.loop.bank_max > limit + 1e-12:
@@ -239,11 +262,54 @@ def build_groundstation(cfg: ScenarioConfig) -> GroundStationRun:
     from .streams import LINK, RunStreams, run_seeds
 
     runs, n = cfg.fleet.runs, cfg.fleet.n_vehicles
-    link = TelemetryLink(gs.link, runs * n,
-                         RunStreams(run_seeds(cfg.fleet.seed, runs, LINK), n),
-                         vehicles_per_run=n)
+    if link_factory is not None:
+        link = link_factory(plant)
+    else:
+        link = TelemetryLink(gs.link, runs * n,
+                             RunStreams(run_seeds(cfg.fleet.seed, runs, LINK), n),
+                             vehicles_per_run=n)
     station = GroundStation(controller, gs.loop, runs, n, flow, np.tile(airspeeds, runs))
-    return GroundStationRun(plant, link, station, flow, verdict, airspeeds)
+    guard = loop_guard(cfg, r0, gs)
+    return GroundStationRun(plant, link, station, flow, verdict, airspeeds, guard)
+
+
+def loop_guard(cfg: ScenarioConfig, r0: NDArray, gs: GroundStationConfig | None = None
+               ) -> LoopGuard:
+    """The divergence guard of a ground-station run, with the likely causes it can name.
+
+    The box is ``simulation.runaway_factor`` formation scales about each run's start; the
+    hints quote the RK4 stability limit (:mod:`flowfleet.stability`) of the per-vehicle
+    observer (4.3)/(4.17), integrated between packets in substeps of up to
+    :data:`~flowfleet.loop.OBSERVER_SUBSTEP` s, when its gains pass it.
+    """
+    from .stability import observer_step_limit
+
+    gs = _gs(cfg) if gs is None else gs
+    c = cfg.control
+    hints = {
+        "runaway": "Likely cause: the loop no longer steers it (stale data with loop.on_stale "
+                   "= \"level\" and no loiter hand-off, loop.loiter_after = inf, or commands "
+                   "lost), or a law the aircraft cannot follow at this bank limit.",
+        "command": "Likely cause: a wind, position or speed the law cannot use (check the "
+                   "telemetry the plant reports) or gains that make (2.11) or (7.7) overflow.",
+    }
+    obs = gs.loop.observer
+    if gs.loop.wind == "observer" and obs is not None:
+        limit, eig = observer_step_limit(obs.K1, obs.K2, obs.Omega)
+        text = ", ".join(f"{complex(e).real:.4g}{complex(e).imag:+.4g}i" for e in eig)
+        if math.isfinite(limit) and limit < OBSERVER_SUBSTEP:
+            hints["observer"] = (
+                f"Likely cause: observer error dynamics (4.3) with K1 = {obs.K1:.4g}, K2 = "
+                f"{obs.K2:.4g} (eigenvalues {text}) are integrated stably by RK4 only for "
+                f"steps <= {limit:.4g} s, and the ground station integrates them between "
+                f"packets in steps of up to {OBSERVER_SUBSTEP:g} s: use gentler gains "
+                "(loop.observer.K2).")
+        else:
+            hints["observer"] = (f"The observer's RK4 limit holds (steps <= {limit:.4g} s, "
+                                 f"eigenvalues {text}); check the packets it is fed.")
+    return LoopGuard(np.asarray(r0).reshape(-1), cfg.fleet.n_vehicles, 1.0 / abs(c.omega0),
+                     center=c.center, runaway_factor=cfg.simulation.runaway_factor,
+                     hints=hints)
 
 
 def _var(data, dims, units: str, long_name: str) -> xr.Variable:
@@ -292,7 +358,9 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
                       lyapunov=rec.lyapunov,
                       psi=None if rec.psi is None else rec.psi.reshape(shp),
                       flow=cube("flow"), wall_time_s=rec.wall_time_s, n_steps=rec.n_steps,
-                      rhs_evaluations=rec.n_steps)
+                      rhs_evaluations=rec.n_steps,
+                      peak_turn_rate=(None if rec.peak_turn_rate is None else
+                                      rec.peak_turn_rate.reshape(runs, n).max(axis=1)))
     ds = to_dataset(traj, cfg, run.verdict)
     tv = ("time", "run", "vehicle")
     gamma, speed = cube("gamma"), cube("speed")
@@ -330,18 +398,44 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
     return ds
 
 
-def run_groundstation(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
-    """Fly a ground-station scenario (or its bank sweep) and return the result Dataset."""
+def prepare_groundstation(cfg: ScenarioConfig) -> GroundStationRun | None:
+    """Every check of a ground-station scenario that comes before any work (exit 2).
+
+    Returns the built :class:`GroundStationRun` (its plant open: fly it with
+    :func:`run_groundstation` or close it), or None for a bank sweep, whose checks need
+    no plant.
+    """
+    gs = _gs(cfg)
+    if gs.experiment == "bank_sweep":
+        _check_bank_sweep(cfg, gs)
+        return None
+    return build_groundstation(cfg)
+
+
+def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
+                      prepared: GroundStationRun | None = None) -> xr.Dataset:
+    """Fly a ground-station scenario (or its bank sweep) and return the result Dataset.
+
+    ``prepared`` is the output of :func:`prepare_groundstation` when the caller built it
+    already (its plant is closed here, whatever happens).
+
+    Raises
+    ------
+    DivergenceError
+        A non-finite state, estimate or command, or an aircraft that ran away (exit 4).
+    FlowSpeedError, VehicleLostError
+        A wind as fast as an aircraft (exit 3), a lost aircraft (exit 5).
+    """
     gs = _gs(cfg)
     if gs.experiment == "bank_sweep":
         return run_bank_sweep(cfg, progress)
-    run = build_groundstation(cfg)
+    run = build_groundstation(cfg) if prepared is None else prepared
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
     try:
         rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                        sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
-                       flow=run.flow, progress=callback)
+                       flow=run.flow, progress=callback, guard=run.guard)
     finally:
         _close(run.plant)
         if bar is not None:
@@ -375,22 +469,10 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
 
     gs = _gs(cfg)
     n = cfg.fleet.n_vehicles
-    banks = np.linspace(gs.sweep_banks[0], gs.sweep_banks[1], n)
+    banks = _check_bank_sweep(cfg, gs)
     sim = cfg.simulation
     steps = max(1, round(sim.t_final / sim.dt))
     every = max(1, round((sim.sample_dt if sim.sample_dt is not None else sim.dt) / sim.dt))
-    airspeeds = np.asarray(gs.aircraft.airspeeds)
-    for w in gs.sweep_winds:
-        if abs(w) >= np.min(airspeeds):
-            raise ConfigError("loop.sweep_winds", f"wind {abs(w):g} m/s is not below the "
-                                                  f"slowest airspeed {np.min(airspeeds):g} "
-                                                  "m/s (2.4)")
-    limit = gs.aircraft.bank_limit
-    if limit is not None and np.any(np.abs(banks) > limit):
-        raise ConfigError("loop.sweep_banks", f"banks up to "
-                                              f"{math.degrees(np.max(np.abs(banks))):g} deg "
-                                              "exceed the aircraft's bank limit "
-                                              f"{math.degrees(limit):g} deg (aircraft.bank_max)")
     series: dict[str, list[NDArray]] = {k: [] for k in ("x", "y", "theta", "gamma", "bank",
                                                         "turn_rate", "airspeed", "altitude")}
     start = time.perf_counter()
@@ -416,6 +498,7 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
                         rows["theta"].append(np.angle(tel.ground_speed * np.exp(1j * gamma) - w))
                     for key in ("bank", "turn_rate", "airspeed", "altitude"):
                         rows[key].append(np.asarray(getattr(tel, key), dtype=float))
+                    _sweep_finite(k * sim.dt, w, rows)
         finally:
             _close(plant)
         for key in series:
@@ -448,6 +531,36 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
     coords = {"time": ("time", time_axis, {"units": "s", "long_name": "time"}),
               "run": ("run", np.arange(winds.size)), "vehicle": ("vehicle", np.arange(n))}
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _check_bank_sweep(cfg: ScenarioConfig, gs: GroundStationConfig) -> NDArray:
+    """The bank sweep's conditions (exit 2 before any work); returns its banks (rad)."""
+    n = cfg.fleet.n_vehicles
+    banks = np.linspace(gs.sweep_banks[0], gs.sweep_banks[1], n)
+    airspeeds = np.asarray(gs.aircraft.airspeeds)
+    for w in gs.sweep_winds:
+        if abs(w) >= np.min(airspeeds):
+            raise ConfigError("loop.sweep_winds", f"wind {abs(w):g} m/s is not below the "
+                                                  f"slowest airspeed {np.min(airspeeds):g} "
+                                                  "m/s (2.4)")
+    limit = gs.aircraft.bank_limit
+    if limit is not None and np.any(np.abs(banks) > limit):
+        raise ConfigError("loop.sweep_banks", f"banks up to "
+                                              f"{math.degrees(np.max(np.abs(banks))):g} deg "
+                                              "exceed the aircraft's bank limit "
+                                              f"{math.degrees(limit):g} deg (aircraft.bank_max)")
+    return banks
+
+
+def _sweep_finite(t: float, wind: complex, rows: dict[str, list[NDArray]]) -> None:
+    """The newest sample of a bank sweep is finite; else DivergenceError (exit 4)."""
+    for key, values in rows.items():
+        bad = ~np.isfinite(values[-1])
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise DivergenceError(f"the bank sweep diverged at t = {t:.6g} s in the "
+                                  f"{abs(wind):g} m/s wind, aircraft {k}: {key} became "
+                                  "non-finite. Nothing was published.")
 
 
 def _sweep_attrs(cfg: ScenarioConfig, gs: GroundStationConfig, winds: NDArray, wall: float,

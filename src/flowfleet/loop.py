@@ -27,6 +27,16 @@ excite.
 
 The same code runs against every :class:`~flowfleet.plants.base.Plant`. Vehicles of all
 runs of a batch are one flat plant of ``runs * N`` vehicles; the station reshapes.
+
+A :class:`~flowfleet.divergence.LoopGuard` passed to :func:`run_loop` tests, at every
+tick, what the station computed for the vehicles it commands (wind, nu, u, banks,
+observer states) before any command is sent, and at every recorded sample the plant's
+true state (finite, no vehicle run away; the plants test their own states every step);
+a failure stops the run with a :class:`~flowfleet.errors.DivergenceError` naming the
+time, run, vehicle and quantity.
+A plant's own :class:`~flowfleet.errors.DivergenceError` or
+:class:`~flowfleet.errors.VehicleLostError` naming an aircraft is re-raised with the
+run and vehicle that aircraft is.
 """
 
 from __future__ import annotations
@@ -44,7 +54,8 @@ from .aircraft.bank import bank_from_turn_rate
 from .aircraft.pid import PIDGains, TurnRatePID
 from .control import Controller, TimeSplayController
 from .control.phase import equal_period_curvatures
-from .errors import ConfigError, DivergenceError
+from .divergence import LoopGuard
+from .errors import ConfigError, DivergenceError, VehicleLostError
 from .flows import Flow, RotatingFlow
 from .kinematics import flow_relative_turn_rate
 from .link import Reception, TelemetryLink
@@ -54,6 +65,8 @@ __all__ = ["ObserverSettings", "LoopConfig", "GroundStation", "LoopRecord", "run
            "WIND_SOURCES", "STALE_POLICIES", "COMPENSATIONS", "PHASE_AT", "SPLAY_RADII"]
 
 WIND_SOURCES = ("known", "autopilot", "observer")
+#: Longest RK4 substep (s) of the per-vehicle observer between two packets.
+OBSERVER_SUBSTEP = 0.1
 STALE_POLICIES = ("hold", "level")
 COMPENSATIONS = ("none", "predict")
 PHASE_AT = ("tick", "packet")
@@ -225,7 +238,7 @@ class _Observer:
         if go.any():
             span = np.where(go, t_meas - self._t, 0.0)
             span = np.where(np.isfinite(span) & (span > 0), span, 0.0)
-            n_sub = int(min(200, max(1, math.ceil(float(np.max(span)) / 0.1))))
+            n_sub = int(min(200, max(1, math.ceil(float(np.max(span)) / OBSERVER_SUBSTEP))))
             h = 1.0 / n_sub
             r0, r1 = self._r, r_meas
             w0, w1 = self._w, air_velocity
@@ -251,6 +264,11 @@ class _Observer:
         self._r = np.where(fresh, r_meas, self._r)
         self._w = np.where(fresh, air_velocity, self._w)
 
+    @property
+    def seen_time(self) -> NDArray:
+        """Time of each vehicle's last packet the observer used (NaN before the first)."""
+        return self._t
+
 
 class GroundStation:
     """The ground station of Fig. 7.4 for N vehicles in each of ``runs`` runs.
@@ -273,7 +291,8 @@ class GroundStation:
     diagnostics : dict of ndarray
         Per-vehicle values of the last tick: ``nu``, ``u``, ``bank_approx``,
         ``bank_pid``, ``bank_command``, ``wind`` (complex), ``data_age``, ``stale``,
-        ``released``, ``at_limit``.
+        ``released``, ``at_limit``, and the masks ``have`` (heard from) and ``active``
+        (commanded by the law at this tick; the others hold NaN).
     counters : dict of ndarray
         Cumulative per vehicle: ``stale_ticks``, ``ticks_at_limit``, ``releases``,
         ``reengagements``, ``ticks``.
@@ -300,7 +319,8 @@ class GroundStation:
             "bank_pid": nan.copy(), "bank_command": nan.copy(),
             "wind": np.full(n, np.nan, dtype=complex), "data_age": nan.copy(),
             "stale": np.zeros(n, dtype=bool), "released": np.zeros(n, dtype=bool),
-            "at_limit": np.zeros(n, dtype=bool),
+            "at_limit": np.zeros(n, dtype=bool), "have": np.zeros(n, dtype=bool),
+            "active": np.zeros(n, dtype=bool),
         }
         # the prescribed circle's signed curvature (rad/m); of per-vehicle ones
         # (equal periods) the fastest vehicle's, which keeps it
@@ -500,6 +520,7 @@ class GroundStation:
         d["wind"] = np.where(have, f, np.nan)
         d["data_age"] = np.where(have, age, np.nan)
         d["stale"], d["released"], d["at_limit"] = stale, self.released.copy(), active & at_limit
+        d["have"], d["active"] = have, active
         return TickOutput(command, release)
 
 
@@ -519,6 +540,8 @@ class LoopRecord:
     link_counters: dict[str, NDArray]
     station_counters: dict[str, NDArray]
     stamp_fallbacks: NDArray
+    #: Largest |u| (2.11) the station commanded at any tick, per vehicle (rad/s).
+    peak_turn_rate: NDArray | None = None
 
 
 def _steps(interval: float, dt: float, name: str) -> int:
@@ -532,7 +555,8 @@ def _steps(interval: float, dt: float, name: str) -> int:
 
 def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
              dt: float, sample_dt: float, flow: Flow,
-             progress: Callable[[float], None] | None = None) -> LoopRecord:
+             progress: Callable[[float], None] | None = None,
+             guard: LoopGuard | None = None) -> LoopRecord:
     """Fly the plant under the ground station through the link from 0 to ``t_final``.
 
     Parameters
@@ -549,11 +573,32 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
         The true wind, recorded at each vehicle.
     progress : callable, optional
         Called with the simulated time.
+    guard : LoopGuard, optional
+        The divergence test: the station's outputs at every tick, the plant's true state
+        at every sample (without one, only the recorded positions are tested for
+        finiteness).
 
     Returns
     -------
     LoopRecord
+
+    Raises
+    ------
+    DivergenceError
+        A non-finite state, estimate or command, or a vehicle that ran away (exit 4).
+    VehicleLostError
+        The plant lost an aircraft (exit 5).
     """
+    # floating-point warnings are silenced: the guard reports what they would
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _fly(plant, link, station, t_final=t_final, dt=dt, sample_dt=sample_dt,
+                    flow=flow, progress=progress, guard=guard)
+
+
+def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
+         dt: float, sample_dt: float, flow: Flow, progress: Callable[[float], None] | None,
+         guard: LoopGuard | None) -> LoopRecord:
+    """The loop of :func:`run_loop`."""
     n_steps = _steps(t_final, dt, "t_final")
     every = _steps(sample_dt, dt, "sample_dt")
     n_samples = n_steps // every + 1
@@ -569,17 +614,25 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
     ctrl0 = station.controller
     psi = np.empty((n_samples, n)) if isinstance(ctrl0, TimeSplayController) else None
     times = np.empty(n_samples)
+    peak = np.zeros(n)
     next_tick = 0.0
     start = _time.perf_counter()
     i = 0
     for k in range(n_steps + 1):
         t = k * dt
         if k:
-            plant.advance(t)
+            try:
+                plant.advance(t)
+            except (DivergenceError, VehicleLostError) as exc:
+                _reraise_for_vehicle(exc, station.N)
+                raise
         if link.due(t):
             link.send(plant.telemetry(), t)
         if t >= next_tick - 1e-9:
             out = station.tick(t, link.receive(t))
+            if guard is not None:  # before anything is sent
+                guard.check_station(t, station)
+            np.fmax(peak, np.abs(station.diagnostics["u"]), out=peak)  # NaN: not commanded
             if out.release.any():
                 plant.release(out.release, station.config.loiter_mode)
             link.uplink(out.command, t)
@@ -591,7 +644,9 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
             continue
         tel = truth()
         r = np.asarray(tel.position, dtype=complex)
-        if not np.all(np.isfinite(r)):
+        if guard is not None:
+            guard.check_state(t, tel)
+        elif not np.all(np.isfinite(r)):
             raise DivergenceError(f"a vehicle's position became non-finite at t = {t:.6g} s")
         gamma = np.asarray(tel.course, dtype=float)
         s = np.asarray(tel.ground_speed, dtype=float)
@@ -629,7 +684,23 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
     wall = _time.perf_counter() - start
     values.update({f"count_{k}": v for k, v in counters.items()})
     return LoopRecord(times, values, lyap, psi, n_steps, wall, dict(link.counters),
-                      dict(station.counters), station.pid.stamp_fallbacks.copy())
+                      dict(station.counters), station.pid.stamp_fallbacks.copy(), peak)
+
+
+def _reraise_for_vehicle(exc: Exception, n_vehicles: int) -> None:
+    """Re-raise a plant's error about flat aircraft ``exc.aircraft`` naming its run and
+    vehicle (a no-op when the plant did not say which aircraft)."""
+    k = getattr(exc, "aircraft", None)
+    if k is None:
+        return
+    run, vehicle = divmod(int(k), int(n_vehicles))
+    detail, when = getattr(exc, "detail", None), getattr(exc, "time", None)
+    if detail is not None and when is not None and isinstance(exc, DivergenceError):
+        new = type(exc)(f"the run diverged at t = {when:.6g} s, run {run}, vehicle {vehicle}: "
+                        f"{detail} Nothing was published.")
+    else:
+        new = type(exc)(f"run {run}, vehicle {vehicle}: {exc}. Nothing was published.")
+    raise new from None
 
 
 def loop_attrs(config: LoopConfig) -> dict[str, Any]:

@@ -1,16 +1,17 @@
 """Run a scenario end to end: config -> simulation -> Dataset -> metrics and figures on disk.
 
-Nothing is written until the simulation has finished; each file is written to a
-temporary name and renamed when complete, so a failed run leaves no file that looks
-like a result.
+The scenario is validated and its objects built first, then the output folder is
+checked, created and locked (:class:`flowfleet.outdir.OutputFolder`), then the run is
+simulated, and only a complete run is published: its files are written into a staging
+folder and moved into place at the end, so a failed, diverged or interrupted run leaves
+no file that looks like a result.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,15 +21,14 @@ import xarray as xr
 
 from .build import build_simulation
 from .config import ScenarioConfig
-from .errors import ConfigError
+from .errors import IntegrationErrorWarning
 from .metrics import compute_metrics
-from .results import publish_file, save_dataset, to_dataset
+from .outdir import RESULT_FILES, OutputFolder
+from .results import save_dataset, to_dataset
 from .simulation import Trajectory, simulate
 
-__all__ = ["RunResult", "run", "run_scenario", "check_output_dir", "RESULT_FILES"]
-
-#: Files whose presence marks a directory as holding a result.
-RESULT_FILES = ("result.nc", "metrics.json")
+__all__ = ["RunResult", "prepare", "release", "run", "run_scenario", "check_output_dir",
+           "RESULT_FILES"]
 
 
 @dataclass
@@ -38,21 +38,56 @@ class RunResult:
     dataset: xr.Dataset
     metrics: dict[str, Any]
     files: list[Path] = field(default_factory=list)
+    #: Finished files made during the run (e.g. a flight's tlog), published with it.
+    attachments: list[Path] = field(default_factory=list)
+
+
+def prepare(cfg: ScenarioConfig) -> Any:
+    """Build a scenario's simulation objects and run every check that needs them.
+
+    All refusals a scenario can meet before any work (exit 2: feasibility, gains, the
+    ch. 7 envelope and bank conditions) happen here, so :func:`run_scenario` calls it
+    before it touches the output folder. Returns what :func:`run` takes as ``prepared``:
+    the tuple of :func:`flowfleet.build.build_simulation`, or for a ground-station
+    scenario the :class:`~flowfleet.groundstation.GroundStationRun` (None for a bank
+    sweep, whose checks need no plant); release one that is not run with
+    :func:`release`.
+    """
+    if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
+        from .groundstation import prepare_groundstation
+
+        return prepare_groundstation(cfg)
+    return build_simulation(cfg)
+
+
+def release(prepared: Any) -> None:
+    """Free what :func:`prepare` built and :func:`run` did not fly (a JSBSim plant)."""
+    plant = getattr(prepared, "plant", None)
+    close = getattr(plant, "close", None)
+    if close is not None:
+        close()
 
 
 def run(cfg: ScenarioConfig, *, progress: bool = False,
-        on_sample: Callable[[Trajectory], None] | None = None) -> RunResult:
+        on_sample: Callable[[Trajectory], None] | None = None,
+        prepared: Any = None) -> RunResult:
     """Simulate a validated scenario in memory (no files).
 
     ``on_sample`` is passed to :func:`~flowfleet.simulation.simulate` (called with the
-    trajectory so far after each recorded sample, e.g. by the live page).
+    trajectory so far after each recorded sample, e.g. by the live page). ``prepared``
+    is the output of :func:`prepare` when the caller built it already. A ground-station
+    scenario (a ``[loop]`` table, ch. 7) is flown by the loop
+    (:func:`flowfleet.groundstation.run_groundstation`). A run whose integration-error
+    estimate exceeds its tolerance emits an
+    :class:`~flowfleet.errors.IntegrationErrorWarning` (also listed under ``warnings``
+    in the metrics).
     """
     if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
         from .groundstation import run_groundstation
 
-        ds = run_groundstation(cfg, progress=progress)
-        return RunResult(ds, compute_metrics(ds))
-    model, r0, th0, settings, verdict = build_simulation(cfg)
+        ds = run_groundstation(cfg, progress=progress, prepared=prepared)
+        return _result(ds)
+    model, r0, th0, settings, verdict = build_simulation(cfg) if prepared is None else prepared
     bar = None
     callback = None
     if progress:
@@ -82,23 +117,21 @@ def run(cfg: ScenarioConfig, *, progress: bool = False,
 
         tracker = params if cfg.target.tracker is not None else None
         ds = add_target_frames(ds, model.flow, cfg, tracker)
-    return RunResult(ds, compute_metrics(ds))
+    return _result(ds)
+
+
+def _result(ds: xr.Dataset) -> RunResult:
+    """The metrics of a finished run; its integration-error warnings as warnings too."""
+    metrics = compute_metrics(ds)
+    for message in metrics.get("warnings", []):
+        warnings.warn(message, IntegrationErrorWarning, stacklevel=3)
+    return RunResult(ds, metrics)
 
 
 def check_output_dir(out: Path, force: bool) -> None:
-    """Refuse an output directory that already holds a result, unless ``force``."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"{out} exists and is not a directory")
-    parent = out
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError("--out", f"{out} cannot be created: {parent} is not a writable "
-                                   "directory")
-    existing = [name for name in RESULT_FILES if (out / name).exists()]
-    if existing and not force:
-        raise ConfigError("--out", f"{out} already holds a result ({', '.join(existing)}); "
-                                   "choose another folder or pass --force to overwrite")
+    """Refuse an output folder that is a file, cannot be created or written, or holds a
+    result (unless ``force``); nothing is created (:meth:`OutputFolder.check`)."""
+    OutputFolder(out, force).check()
 
 
 def _write_json(data: dict, path: Path) -> None:
@@ -120,7 +153,8 @@ def _clean(obj: Any) -> Any:
 
 def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: bool = False,
                  progress: bool = False, figures: bool = True, view: bool = False,
-                 on_sample: Callable[[Trajectory], None] | None = None) -> RunResult:
+                 on_sample: Callable[[Trajectory], None] | None = None,
+                 runner: Callable[[ScenarioConfig], RunResult] | None = None) -> RunResult:
     """Run a scenario and, if ``out`` is given, write ``result.nc``, ``metrics.json`` and PNGs.
 
     Parameters
@@ -128,34 +162,53 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
     cfg : ScenarioConfig
         Validated scenario (see :func:`flowfleet.scenarios.load_scenario`).
     out : path, optional
-        Output folder; refused if it already holds a result unless ``force``.
+        Output folder; refused if it already holds a result (unless ``force``), cannot
+        be written, or is in use by another run. Checked and locked before simulating.
     force : bool
         Overwrite an existing result.
     progress : bool
-        Show a progress bar.
+        Show progress bars (simulation and figures).
     figures : bool
         Also draw the scenario's figures.
     view : bool
         Also write the interactive page ``view.html`` (:mod:`flowfleet.plotting.viewer`).
     on_sample : callable, optional
         Called after each recorded sample with the trajectory so far (see :func:`run`).
+    runner : callable, optional
+        Produces the result instead of :func:`run` (``flowfleet fly``: real aircraft),
+        inside the locked folder; its :attr:`RunResult.attachments` are published with
+        the result.
+
+    Raises
+    ------
+    ConfigError
+        Invalid scenario, or an output folder that cannot be used (exit 2).
+    DivergenceError, FlowSpeedError, VehicleLostError
+        The run stopped mid-way (exit 4, 3, 5); nothing is published.
     """
-    out_path = Path(out) if out is not None else None
-    if out_path is not None:
-        check_output_dir(out_path, force)
-    result = run(cfg, progress=progress, on_sample=on_sample)
-    if out_path is None:
-        return result
-    out_path.mkdir(parents=True, exist_ok=True)
-    # Everything is written into a staging folder first and moved into place only when all
-    # of it exists, result.nc last of all: an interrupted write leaves no partial result.
-    staging = Path(tempfile.mkdtemp(prefix=".partial-", dir=out_path))
+    if out is None:
+        return (run(cfg, progress=progress, on_sample=on_sample) if runner is None
+                else runner(cfg))
+    # a scenario refused here leaves no folder behind (a runner builds its own objects)
+    prepared = prepare(cfg) if runner is None else None
     try:
-        names = []
+        folder = OutputFolder(out, force).open()
+    except BaseException:
+        release(prepared)
+        raise
+    with folder:
+        result = (run(cfg, progress=progress, on_sample=on_sample, prepared=prepared)
+                  if runner is None else runner(cfg))
+        staging = folder.staging
+        names: list[str] = []
+        for path in result.attachments:  # copied: the original survives a failed publish
+            shutil.copy2(path, staging / path.name)
+            names.append(path.name)
         if figures:
             from .plotting import scenario_figures
 
-            names.extend(p.name for p in scenario_figures(result.dataset, staging))
+            names.extend(p.name for p in scenario_figures(result.dataset, staging,
+                                                          progress=progress))
         if view:
             from .plotting.viewer import write_view
 
@@ -163,24 +216,5 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
         result.metrics["files"] = sorted(names + list(RESULT_FILES))
         _write_json(_clean(result.metrics), staging / "metrics.json")
         save_dataset(result.dataset, staging / "result.nc")
-        _remove_previous(out_path)
-        for name in names + ["metrics.json", "result.nc"]:
-            publish_file(staging / name, out_path / name)
-            result.files.append(out_path / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        result.files.extend(folder.publish(names + ["metrics.json", "result.nc"]))
     return result
-
-
-def _remove_previous(out: Path) -> None:
-    """Before overwriting (``force``), remove the files the previous run listed as its own."""
-    old = out / "metrics.json"
-    if not old.exists():
-        return
-    try:
-        files = json.loads(old.read_text()).get("files", [])
-    except (OSError, ValueError):
-        files = []
-    for name in [*files, "view.html"]:  # and a page `flowfleet view` drew of the old result
-        if isinstance(name, str) and "/" not in name and not name.startswith("."):
-            (out / name).unlink(missing_ok=True)

@@ -350,7 +350,7 @@ class TurnRatePID:
                          fresh: ArrayLike, freeze_integral: ArrayLike | None,
                          measured: ArrayLike | None, heading: ArrayLike,
                          desired: ArrayLike, saturation: ArrayLike | None) -> NDArray:
-        """(7.8) on the mean heading rate over each packet interval (``measurement = "interval"``)."""
+        """(7.8) on the mean heading rate over each packet interval (interval measurement)."""
         g = self.gains
         tol = self.stamp_tolerance
         fresh = np.asarray(fresh, dtype=bool)

@@ -59,6 +59,7 @@ __all__ = [
     "plot_flow_comparison",
     "plot_flow_percent_error",
     "scenario_figures",
+    "scenario_figure_jobs",
     "max_required_turn_rate",
     "TRACKS_START_FRACTION",
     "DPI",
@@ -80,46 +81,17 @@ def _save_png(fig: Figure, path: Path, dpi: int) -> Path:
     return path
 
 
-def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
-                     run: int = 0, dpi: int = DPI) -> list[Path]:
-    """Write the PNG panels of the dissertation's figure for this Dataset's law.
+def scenario_figure_jobs(ds: xr.Dataset, run: int = 0) -> list[tuple[str, Any]]:
+    """The figures :func:`scenario_figures` writes, as ``(file name, make)`` pairs.
 
-    Always ``tracks.png`` (whole run), ``tracks_start.png`` (first 10 % of the run, the
-    initial convergence of Fig. 3.2(a)), ``tracks_end.png`` (the last ``2 pi R / v0``
-    seconds, about one revolution, Fig. 3.2(b)), ``turn_rate.png`` (Fig. 3.3(b)),
-    ``lyapunov.png`` and ``convergence.png``; ``phase_differences.png`` (Fig. 3.2(c))
-    when the Dataset holds time phases; ``max_turn_rate_vs_radius.png`` (Fig. 3.3(a))
-    for steady uniform flows, with the ``u_max`` bound when it is finite. Runs with an
-    estimator add ``estimated_tracks.png``, ``estimated_tracks_start.png`` and
-    ``estimator_errors.png``; runs with a basis-function flow estimator (variable
-    ``a_hat_re``, ch. 5) add ``coefficient_errors.png`` (Figs. 5.2(b), 5.3(b), 5.5(b)),
-    ``flow_comparison.png`` (Fig. 5.6(a)) and ``flow_percent_error.png`` (Fig. 5.6(b)),
-    all for the last vehicle at the final time. Each file is written to a
-    ``.partial-*`` temporary in ``out_dir`` and renamed when complete.
-
-    Parameters
-    ----------
-    ds : xarray.Dataset
-        A result Dataset.
-    out_dir : path
-        Folder for the PNGs (created if missing).
-    run : int, optional
-        Which run of a batch to draw. Default 0.
-    dpi : int, optional
-        Resolution. Default :data:`DPI`.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The files written, in the order above.
+    ``make()`` returns the :class:`~matplotlib.figure.Figure`; nothing is drawn until it
+    is called (the tests draw them without writing files).
     """
     _check_ds(ds)
     if ds.attrs.get("method") == "groundstation":  # ch. 7: see plotting.aircraft
-        from .aircraft import aircraft_figures
+        from .aircraft import aircraft_figure_jobs
 
-        return aircraft_figures(ds, out_dir, run, dpi)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+        return aircraft_figure_jobs(ds, run)
     time = ds["time"].values
     t0, t1 = float(time[0]), float(time[-1])
     radius = float(ds.attrs["radius"])
@@ -165,9 +137,82 @@ def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
         jobs.append(("max_turn_rate_vs_radius.png", lambda: plot_max_turn_rate_vs_radius(
             beta, radii, v0=v0, u_max=u_max if math.isfinite(u_max) else None,
             mark_radius=radius)))
+    return jobs
+
+
+def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
+                     run: int = 0, dpi: int = DPI, progress: bool = False) -> list[Path]:
+    """Write the PNG panels of the dissertation's figure for this Dataset's law.
+
+    Always ``tracks.png`` (whole run), ``tracks_start.png`` (first 10 % of the run, the
+    initial convergence of Fig. 3.2(a)), ``tracks_end.png`` (the last ``2 pi R / v0``
+    seconds, about one revolution, Fig. 3.2(b)), ``turn_rate.png`` (Fig. 3.3(b)),
+    ``lyapunov.png`` and ``convergence.png``; ``phase_differences.png`` (Fig. 3.2(c))
+    when the Dataset holds time phases; ``max_turn_rate_vs_radius.png`` (Fig. 3.3(a))
+    for steady uniform flows, with the ``u_max`` bound when it is finite. Runs with an
+    estimator add ``estimated_tracks.png``, ``estimated_tracks_start.png`` and
+    ``estimator_errors.png``; runs with a basis-function flow estimator (variable
+    ``a_hat_re``, ch. 5) add ``coefficient_errors.png`` (Figs. 5.2(b), 5.3(b), 5.5(b)),
+    ``flow_comparison.png`` (Fig. 5.6(a)) and ``flow_percent_error.png`` (Fig. 5.6(b)),
+    all for the last vehicle at the final time. Runs about a moving target (ch. 6) add
+    their target panels and animation (:mod:`flowfleet.plotting.targets`); a
+    ground-station run (ch. 7) has the figures of :mod:`flowfleet.plotting.aircraft`
+    instead. Each file is written to a ``.partial-*`` temporary in ``out_dir`` and
+    renamed when complete.
+
+    Every number in a legend or title comes from the functions that write
+    ``metrics.json`` (:mod:`flowfleet.metrics`, :mod:`flowfleet.convergence`) or from
+    the scenario. Fleets larger than
+    :data:`~flowfleet.plotting.common.MAX_DRAWN_VEHICLES` draw an evenly spaced subset
+    of the vehicles (the legend says how many) with a density or the range of all.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result Dataset.
+    out_dir : path
+        Folder for the PNGs (created if missing).
+    run : int, optional
+        Which run of a batch to draw. Default 0.
+    dpi : int, optional
+        Resolution. Default :data:`DPI`.
+    progress : bool, optional
+        Show a progress bar over the figures (on a terminal).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in the order above.
+
+    Raises
+    ------
+    ConfigError
+        If the Dataset lacks a variable or attribute a figure needs
+        (:mod:`flowfleet.requirements`).
+    """
+    from ..requirements import check_result
+
+    _check_ds(ds)
+    check_result(ds, "figures")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = scenario_figure_jobs(ds, run)
     paths = []
-    for name, make in jobs:
-        paths.append(_save_png(make(), out / name, dpi))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), unit="figure", desc="figures", leave=False, disable=None)
+    try:
+        for name, make in jobs:
+            if bar is not None:
+                bar.set_postfix_str(name, refresh=False)
+            paths.append(_save_png(make(), out / name, dpi))
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     if "target_x" in ds:
         from .targets import write_target_animation
 

@@ -45,6 +45,7 @@ __all__ = [
     "plot_bank",
     "plot_turn_rate_vs_bank",
     "plot_bank_feasibility",
+    "aircraft_figure_jobs",
     "aircraft_figures",
 ]
 
@@ -136,7 +137,7 @@ def plot_turn_rates(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Fig
 def plot_center_error(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figure | Axes:
     """Center error vs time (Figs. 7.9(c)-7.20(c)): between instantaneous centers (3.1) or to
     the prescribed center, with the radius and the start of the metrics window marked."""
-    from ..flight_metrics import center_errors
+    from ..flight_metrics import center_error_means, center_error_verdict, center_errors
 
     _check_ds(ds)
     sub = _one_run(ds, run)
@@ -150,7 +151,23 @@ def plot_center_error(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> F
         ax.plot(t, err[:, k], color=colors[k], lw=1.0, label=f"aircraft {k}")
     ax.axhline(radius, color="0.5", ls="--", lw=0.8, label=f"radius {radius:g} m")
     after = float(ds.attrs.get("metrics_after", 100.0))
-    ax.axvline(after, color="0.5", ls=":", lw=0.8, label=f"metrics after {after:g} s")
+    means = center_error_means(ds)["center_error_mean_m"]  # as in metrics.json
+    text = ", ".join(f"{m:.3g}" for m in means if m is not None)
+    ax.axvline(after, color="0.5", ls=":", lw=0.8,
+               label=f"metrics after {after:g} s (mean {text} m, worst run)")
+    verdict = center_error_verdict(ds)
+    tol = verdict["tolerance"]
+    window = verdict["window_s"]
+    ax.axhline(tol * radius, color="tab:green", ls="-.", lw=0.8,
+               label=f"tolerance {100 * tol:g} % of the radius")
+    if window > 0 and t.size:
+        ax.axvspan(max(t[0], t[-1] - window), t[-1], color="tab:green", alpha=0.08)
+    within = verdict["within_tolerance_from"]
+    ax.plot([], [], " ", label=(f"converged: held over the last {window:.4g} s" if
+                                verdict["converged"] else
+                                f"NOT converged over the last {window:.4g} s"
+                                + (f" (within only from t = {within:.4g} s)"
+                                   if within is not None else "")))
     if "link_down" in sub:
         _shade(ax, t, np.any(_values(sub, "link_down") > 0.5, axis=1), "tab:red", "link down")
     ax.set_yscale("log")
@@ -299,31 +316,36 @@ def plot_bank_feasibility(airspeed: float = 14.0, wind: float = 5.0,
     return _out(fig, ax)
 
 
+def aircraft_figure_jobs(ds: xr.Dataset, run: int = 0) -> list[tuple[str, Any]]:
+    """The ch. 7 figures of a ground-station Dataset, as ``(file name, make)`` pairs.
+
+    A bank sweep has ``turn_rate_vs_bank.png`` (Fig. 7.6). A formation run has
+    ``tracks.png``, ``turn_rate.png``, ``center_error.png``, ``bank.png``,
+    ``link_events.png`` and, for time-splay, ``phase_differences.png``. Nothing is drawn
+    until ``make()`` is called.
+    """
+    _check_ds(ds)
+    if ds.attrs.get("experiment") == "bank_sweep":
+        return [("turn_rate_vs_bank.png", lambda: plot_turn_rate_vs_bank(ds))]
+    jobs: list[tuple[str, Any]] = [
+        ("tracks.png", lambda: plot_map_tracks(ds, run)),
+        ("turn_rate.png", lambda: plot_turn_rates(ds, run)),
+        ("center_error.png", lambda: plot_center_error(ds, run)),
+        ("bank.png", lambda: plot_bank(ds, run)),
+        ("link_events.png", lambda: plot_link_events(ds, run)),
+    ]
+    if "psi" in ds:
+        jobs.append(("phase_differences.png", lambda: plot_phase_gap(ds, run)))
+    return jobs
+
+
 def aircraft_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str], run: int = 0,
                      dpi: int | None = None) -> list[Path]:
-    """Write the ch. 7 PNGs of a ground-station Dataset, each atomically.
-
-    A bank sweep writes ``turn_rate_vs_bank.png`` (Fig. 7.6). A formation run writes
-    ``tracks.png``, ``turn_rate.png``, ``center_error.png``, ``bank.png``,
-    ``link_events.png`` and, for time-splay, ``phase_differences.png``.
-    """
+    """Write the ch. 7 PNGs of a ground-station Dataset (:func:`aircraft_figure_jobs`),
+    each atomically."""
     from . import DPI, _save_png
 
-    _check_ds(ds)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dpi = DPI if dpi is None else dpi
-    jobs: list[tuple[str, Any]]
-    if ds.attrs.get("experiment") == "bank_sweep":
-        jobs = [("turn_rate_vs_bank.png", lambda: plot_turn_rate_vs_bank(ds))]
-    else:
-        jobs = [
-            ("tracks.png", lambda: plot_map_tracks(ds, run)),
-            ("turn_rate.png", lambda: plot_turn_rates(ds, run)),
-            ("center_error.png", lambda: plot_center_error(ds, run)),
-            ("bank.png", lambda: plot_bank(ds, run)),
-            ("link_events.png", lambda: plot_link_events(ds, run)),
-        ]
-        if "psi" in ds:
-            jobs.append(("phase_differences.png", lambda: plot_phase_gap(ds, run)))
-    return [_save_png(make(), out / name, dpi) for name, make in jobs]
+    return [_save_png(make(), out / name, dpi) for name, make in aircraft_figure_jobs(ds, run)]

@@ -38,6 +38,7 @@ __all__ = [
     "positions_measurement_needs_noise",
     "cosine_modes_resolved",
     "estimator_needs_rk4",
+    "sparse_warmup_before_end",
     "held_control_needs_rk4",
     "basis_fits_in_memory",
     "scenario_memory",
@@ -171,11 +172,36 @@ def cosine_modes_resolved(basis: Any, resolution: int) -> Problems:
     return out
 
 
-def estimator_needs_rk4(has_estimator: bool, method: str) -> Problems:
-    """The estimator states of ch. 4-5 are integrated by the fixed-step RK4 only."""
-    if has_estimator and method != "rk4":
-        return [("simulation.method", "an [estimation] table needs method = 'rk4' (the "
-                                      "adaptive method does not integrate estimator states)")]
+def estimator_needs_rk4(kind: str | None, method: str) -> Problems:
+    """The ch. 5 filters are discrete-time: a measurement and an update every dt.
+
+    The ch. 4 observers (4.2), (4.16) are continuous and the adaptive method integrates
+    them; the information and consensus filters (Tables 5.1-5.3) need fixed steps.
+    """
+    if kind in ("information", "consensus") and method != "rk4":
+        return [("simulation.method", f"the {kind} filter (ch. 5) is discrete-time: a "
+                                      "measurement and a consensus update every "
+                                      "simulation.dt (Tables 5.1-5.3), which an adaptive step "
+                                      "cannot honour; use method = 'rk4' (metrics.json "
+                                      "reports its integration-error estimate)")]
+    return []
+
+
+def sparse_warmup_before_end(kind: str | None, sparse: Any, t_final: float) -> Problems:
+    """The sparse dictionary's terms are picked at ``warmup``: it must come before the end.
+
+    Before the warmup the filter runs on the whole cosine dictionary; orthogonal matching
+    pursuit then keeps ``n_terms`` of them. A run that ends first has no sparse estimate
+    to report (its coefficients would not match the dictionary's basis).
+    """
+    if sparse is None or kind not in ("information", "consensus"):
+        return []
+    warmup = float(sparse.warmup)
+    if not warmup < t_final:
+        return [("estimation.sparse.warmup",
+                 f"the sparse terms are picked at warmup = {warmup:g} s, which is not before "
+                 f"the end of the run simulation.t_final = {t_final:g} s; admissible: warmup "
+                 f"< {t_final:g} s (or a longer simulation.t_final)")]
     return []
 
 

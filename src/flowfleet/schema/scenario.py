@@ -139,7 +139,12 @@ class ScenarioConfig(Table):
         est = self.estimation
         if est is not None and est.kind == "consensus":
             problems += conditions.consensus_graph_on_fleet(est.graph, n)
-        problems += conditions.estimator_needs_rk4(est is not None, self.simulation.method)
+        problems += conditions.estimator_needs_rk4(None if est is None else est.kind,
+                                                   self.simulation.method)
+        if est is not None:
+            problems += conditions.sparse_warmup_before_end(est.kind, getattr(est, "sparse",
+                                                                               None),
+                                                            self.simulation.t_final)
         target = self.target
         if target is not None:  # ch. 6
             tracker = target.tracker is not None
