@@ -1,17 +1,21 @@
 """The HIL tests and flights of ch. 7 on JSBSim, against the dissertation and issue 10's targets.
 
 Flies ``hil7.9``-``hil7.13`` and ``fly7.16``-``fly7.20`` as bundled (JSBSim, the
-Aerosonde at dynamically similar conditions) and, with ``--plant particle`` or ``both``,
-on the kinematic particle plant, and prints each metric beside the dissertation's
-figure and the target. The metrics are ``metrics.json``'s: the mean center error after
-``loop.metrics_after`` (distance between the instantaneous centers (3.1), or to the
-prescribed center) in % of the radius, per aircraft, and for splay the phase error.
+Aerosonde at dynamically similar conditions), ``hil7.13+eq`` (hil7.13 with
+``loop.splay_radii = "equal_periods"``, beyond the dissertation) and, with
+``--plant particle`` or ``both``, on the kinematic particle plant, and prints each
+metric beside the dissertation's figure and the target. The metrics are
+``metrics.json``'s: the mean center error after ``loop.metrics_after`` (distance
+between the instantaneous centers (3.1), or to the prescribed center) in % of the
+radius, per aircraft, and for splay the phase error.
 
 Targets (issue 10): <= 1 % of the radius without wind, <= 2 % in wind, splay phase error
 <= 1 %, and in the flight-like runs "well under the flights' 13-43 %", read here as under
 the best flight's 13 %. The targets are bounds to beat: no run here is tuned to them.
 
 Run: ``python benchmarks/bench_hil.py [--plant jsbsim|particle|both] [--only hil7.9 ...]``.
+``--measurement sample`` flies every run with the packets' sampled turn rate in (7.8)
+(``loop.pid.measurement``), the form that leaves the flight-like runs at 20-50 % on JSBSim.
 """
 
 from __future__ import annotations
@@ -35,14 +39,21 @@ TABLE = {
     "fly7.18": ("center", (13.0,), 13.0, "flights: well under 13-43 %"),
     "fly7.19": ("center", (17.0, 28.0), 13.0, "flights: well under 13-43 %"),
     "fly7.20": ("phase", (14.0,), 13.0, "flights: well under 13-43 %"),
+    "hil7.13+eq": ("phase", (3.0,), 1.0, "splay phase: <= 1 %"),
 }
+#: variants: a bundled scenario with keys changed (beyond the dissertation)
+VARIANTS = {"hil7.13+eq": ("hil7.13", {"loop.splay_radii": "equal_periods"})}
 #: splay runs also report their center errors (dissertation: 12, 14 % and 43, 53 %)
-CENTERS_OF_SPLAY = {"hil7.13": (12.0, 14.0), "fly7.20": (43.0, 53.0)}
+CENTERS_OF_SPLAY = {"hil7.13": (12.0, 14.0), "fly7.20": (43.0, 53.0),
+                    "hil7.13+eq": (12.0, 14.0)}
 
 
-def measure(name: str, plant: str) -> dict:
-    """Fly one scenario on one plant; its metrics and wall time."""
-    cfg = load_scenario(name)
+def measure(name: str, plant: str, measurement: str | None = None) -> dict:
+    """Fly one scenario (or variant) on one plant; its metrics and wall time."""
+    base, changes = VARIANTS.get(name, (name, {}))
+    cfg = load_scenario(base).with_values(changes) if changes else load_scenario(base)
+    if measurement is not None:
+        cfg = cfg.with_value("loop.pid.measurement", measurement)
     if plant != cfg.aircraft.plant:
         cfg = cfg.with_value("aircraft.plant", plant)
     t0 = time.perf_counter()
@@ -60,6 +71,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plant", choices=("jsbsim", "particle", "both"), default="both")
     ap.add_argument("--only", nargs="*", help="scenarios to fly (default all)")
+    ap.add_argument("--measurement", choices=("interval", "sample"), default=None,
+                    help="override loop.pid.measurement in every run")
     args = ap.parse_args()
     plants = ("particle", "jsbsim") if args.plant == "both" else (args.plant,)
     names = args.only or list(TABLE)
@@ -69,7 +82,7 @@ def main() -> int:
         kind, diss, bound, reads = TABLE[name]
         got, centers = {}, {}
         for p in plants:
-            m = measure(name, p)
+            m = measure(name, p, args.measurement)
             if kind == "phase":
                 got[p] = (m["phase_error_mean_percent"],)
                 centers[p] = tuple(m["center_error_mean_percent"])
