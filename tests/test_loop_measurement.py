@@ -158,3 +158,32 @@ def test_equal_period_radii_hold_the_splay_state_with_two_airspeeds():
     assert pe[late].mean() < 1.0
     r = np.hypot(ds["x"].values, ds["y"].values)[late, 0]    # distance to the center
     assert r[:, 0].mean() < r[:, 1].mean() - 1.0              # the slower: smaller circle
+
+
+def test_jsbsim_flight_like_run_on_interval_rates():
+    """fly7.16 on the JSBSim Aerosonde (similar conditions), shortened, ideal link, steady
+    wind: the loop on interval-mean turn rates holds the 60 m circle within a few %."""
+    from flowfleet.flight_metrics import center_errors
+    from flowfleet.groundstation import run_groundstation
+    from flowfleet.scenarios import load_scenario
+
+    ideal = {"link.latency": 0.0, "link.jitter": 0.0, "link.loss": {"kind": "none"},
+             "link.stamp_missing": 0.0, "link.outages": []}
+    cfg = load_scenario("fly7.16").with_values({
+        **ideal, "flow": {"kind": "uniform", "value": [0.57, 1.39]},
+        "aircraft.turbulence": None, "simulation.t_final": 120.0})
+    assert cfg.groundstation.loop.pid.measurement == "interval"
+    ds = run_groundstation(cfg)
+    t = ds["time"].values
+    err = 100 * center_errors(ds)[t > 60, 0, 0] / 60.0
+    assert ds.attrs["plant"] == "jsbsim"
+    assert np.nanmean(err) < 8.0
+
+
+@pytest.mark.parametrize("path, value", [("loop.pid.measurement", "kalman"),
+                                         ("loop.phase_at", "now"),
+                                         ("loop.splay_radii", 2.0)])
+def test_scenario_keys_refused_with_their_field(path, value):
+    with pytest.raises(ConfigError) as info:
+        scenario({path: value})
+    assert info.value.field == path and info.value.exit_code == 2
