@@ -63,6 +63,23 @@ def measure(name: str, plant: str, measurement: str | None = None) -> dict:
     return m
 
 
+def verdict_words(m: dict) -> str:
+    """The center-error verdict of one run in words (as the README's verdict table)."""
+    v, link = m["center_error_verdict"], m["link"]
+    if v["converged"]:
+        out = f"from {v['within_tolerance_from']:g} s"
+    elif v["within_tolerance_from"] is not None:
+        out = f"not converged: within only from {v['within_tolerance_from']:g} s"
+    else:
+        out = "not converged (outside at the end)"
+    if link["outage_count"]:
+        done = link["reconvergence_time_max"]
+        out += (f"; {link['outage_count']} stale-data intervals, "
+                + ("all" if link["reconverged_all"] else "not all") + " re-converged"
+                + (f" (within {done:.4g} s)" if done is not None else ""))
+    return out
+
+
 def _fmt(values) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
@@ -80,9 +97,10 @@ def main() -> int:
           + " ".join(f"{p:>14}" for p in plants) + f"  {'target':>7}  verdict")
     for name in names:
         kind, diss, bound, reads = TABLE[name]
-        got, centers = {}, {}
+        got, centers, verdicts = {}, {}, {}
         for p in plants:
             m = measure(name, p, args.measurement)
+            verdicts[p] = verdict_words(m)
             if kind == "phase":
                 got[p] = (m["phase_error_mean_percent"],)
                 centers[p] = tuple(m["center_error_mean_percent"])
@@ -97,6 +115,9 @@ def main() -> int:
         if name in CENTERS_OF_SPLAY:
             print(f"{'':<9} {'center %':<7} {_fmt(CENTERS_OF_SPLAY[name]):>13} "
                   + " ".join(f"{_fmt(centers[p]):>14}" for p in plants), flush=True)
+        for p in plants:
+            tol = 100 * m["center_error_verdict"]["tolerance"]
+            print(f"{'':<9} verdict at {tol:g} %, {p}: {verdicts[p]}", flush=True)
     return 0
 
 
