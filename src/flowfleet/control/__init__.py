@@ -11,6 +11,7 @@ from .laws import (
 )
 from .phase import (
     TimePhase,
+    equal_period_curvatures,
     phase_order_parameters,
     phase_potential,
     phase_potential_gradient,
@@ -29,6 +30,7 @@ __all__ = [
     "timesplay_steering",
     "prescribed_timesplay_steering",
     "TimePhase",
+    "equal_period_curvatures",
     "rotating_flow_speed",
     "splay_gains",
     "phase_order_parameters",
