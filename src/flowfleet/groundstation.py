@@ -413,11 +413,14 @@ def prepare_groundstation(cfg: ScenarioConfig) -> GroundStationRun | None:
 
 
 def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
-                      prepared: GroundStationRun | None = None) -> xr.Dataset:
+                      prepared: GroundStationRun | None = None,
+                      on_sample: Callable[[Any], None] | None = None) -> xr.Dataset:
     """Fly a ground-station scenario (or its bank sweep) and return the result Dataset.
 
     ``prepared`` is the output of :func:`prepare_groundstation` when the caller built it
-    already (its plant is closed here, whatever happens).
+    already (its plant is closed here, whatever happens). ``on_sample`` is called after
+    each recorded sample of the loop with a :class:`flowfleet.live.LoopSamples` of the
+    samples so far (e.g. the live page).
 
     Raises
     ------
@@ -432,10 +435,13 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     run = build_groundstation(cfg) if prepared is None else prepared
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
+    from .live import loop_hook
+
     try:
         rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                        sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
-                       flow=run.flow, progress=callback, guard=run.guard)
+                       flow=run.flow, progress=callback, guard=run.guard,
+                       on_sample=loop_hook(on_sample, cfg, run))
     finally:
         _close(run.plant)
         if bar is not None:

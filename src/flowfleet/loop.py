@@ -556,7 +556,8 @@ def _steps(interval: float, dt: float, name: str) -> int:
 def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
              dt: float, sample_dt: float, flow: Flow,
              progress: Callable[[float], None] | None = None,
-             guard: LoopGuard | None = None) -> LoopRecord:
+             guard: LoopGuard | None = None,
+             on_sample: Callable[[LoopRecord], None] | None = None) -> LoopRecord:
     """Fly the plant under the ground station through the link from 0 to ``t_final``.
 
     Parameters
@@ -577,6 +578,10 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
         The divergence test: the station's outputs at every tick, the plant's true state
         at every sample (without one, only the recorded positions are tested for
         finiteness).
+    on_sample : callable, optional
+        Called after each recorded sample with a :class:`LoopRecord` of the samples so far
+        (``time`` holds them; rows ``:len(time)`` of the other arrays, which are views of
+        the loop's own, no copy), e.g. by the live page (:mod:`flowfleet.live`).
 
     Returns
     -------
@@ -592,12 +597,13 @@ def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_fin
     # floating-point warnings are silenced: the guard reports what they would
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         return _fly(plant, link, station, t_final=t_final, dt=dt, sample_dt=sample_dt,
-                    flow=flow, progress=progress, guard=guard)
+                    flow=flow, progress=progress, guard=guard, on_sample=on_sample)
 
 
 def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
          dt: float, sample_dt: float, flow: Flow, progress: Callable[[float], None] | None,
-         guard: LoopGuard | None) -> LoopRecord:
+         guard: LoopGuard | None,
+         on_sample: Callable[[LoopRecord], None] | None = None) -> LoopRecord:
     """The loop of :func:`run_loop`."""
     n_steps = _steps(t_final, dt, "t_final")
     every = _steps(sample_dt, dt, "sample_dt")
@@ -679,6 +685,11 @@ def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: 
             psi[i] = ctrl.time_phase(t, e.reshape(shp)).reshape(-1)
         times[i] = t
         i += 1
+        if on_sample is not None:  # the samples so far: rows :i (views, no copy)
+            on_sample(LoopRecord(times[:i], {**values, **{f"count_{c}": v for c, v in
+                                                          counters.items()}}, lyap, psi, k,
+                                 _time.perf_counter() - start, link.counters,
+                                 station.counters, station.pid.stamp_fallbacks, peak))
         if progress is not None:
             progress(t)
     wall = _time.perf_counter() - start

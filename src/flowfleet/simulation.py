@@ -50,6 +50,7 @@ from .estimation.base import Estimator
 from .flows import Flow
 from .kinematics import check_moderate_flow
 from .steperror import StepDoubling
+from .streams import RunGenerators
 
 __all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
 
@@ -66,15 +67,19 @@ class VehicleModel:
         Maps the kinematic state to the inertial steering nu.
     v0 : float
         Speed relative to the flow (1 in ch. 2-6).
-    u_max : float
-        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3).
+    u_max : float or array of shape (n_runs, 1)
+        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3); one per run
+        for a batch whose runs differ in it.
     check_flow : bool
         Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
     estimator : Estimator, optional
         What the vehicles know of the flow when it is not given (ch. 4-5); ``None`` means
         the controller uses the true flow (ch. 3).
     seed : int
-        Seed of the measurement-noise stream of the estimator.
+        The scenario's seed: run k's measurement noise is drawn from replicate
+        ``replicates[k]``'s stream (:class:`~flowfleet.streams.RunGenerators`).
+    replicates : tuple of int, optional
+        Replicate index of each run; default ``0, 1, ..., n_runs - 1``.
     """
 
     flow: Flow
@@ -84,6 +89,18 @@ class VehicleModel:
     check_flow: bool = True
     estimator: Estimator | None = None
     seed: int = 0
+    replicates: tuple[int, ...] | None = None
+
+    def measurement_rng(self, n_runs: int) -> RunGenerators | None:
+        """The measurement-noise generator of the runs: row k from replicate k's stream.
+
+        None without an estimator (nothing is measured)."""
+        if self.estimator is None:
+            return None
+        reps = self.replicates if self.replicates is not None else tuple(range(n_runs))
+        if len(reps) != n_runs:
+            raise ConfigError("fleet.runs", f"{len(reps)} replicates for {n_runs} runs")
+        return RunGenerators(self.seed, reps)
 
 
 @dataclass
@@ -269,7 +286,9 @@ def _rates(t: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
             _, u = _estimated_turn_rate(t, view, s_hat, e_hat, model)
         else:
             u = u_hold
-    thetadot = u if math.isinf(model.u_max) else np.clip(u, -model.u_max, model.u_max)
+    u_max = model.u_max
+    unbounded = math.isinf(u_max) if isinstance(u_max, float) else bool(np.all(np.isinf(u_max)))
+    thetadot = u if unbounded else np.clip(u, -u_max, u_max)
     return rdot, thetadot, u, est_rates
 
 
@@ -462,10 +481,17 @@ def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: Veh
     return r, z, est, u
 
 
-def _length_scale(model: VehicleModel) -> float:
-    """The formation radius 1/|omega0| (the largest one of a sweep), else 1 m."""
+def _length_scale(model: VehicleModel, n_runs: int | None = None) -> float | NDArray:
+    """The formation radius 1/|omega0|, else 1 m; per run (shape (n_runs,)) when given.
+
+    Parameters stacked over a batch's runs (shape (n_runs, 1)) give each run its own.
+    """
     omega0 = np.abs(np.asarray(getattr(model.controller, "omega0", 1.0), dtype=float))
-    return float(np.max(1.0 / omega0)) if np.all(omega0 > 0) else 1.0
+    if not np.all(omega0 > 0):
+        return 1.0 if n_runs is None else np.ones(n_runs)
+    if n_runs is None or omega0.ndim < 2 or omega0.shape[0] != n_runs:
+        return float(np.max(1.0 / omega0))
+    return np.max((1.0 / omega0).reshape(n_runs, -1), axis=1)
 
 
 def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
@@ -481,10 +507,10 @@ def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajec
     u_hold = None
     z = np.exp(1j * theta)
     estimator = model.estimator
-    rng = np.random.default_rng(np.random.SeedSequence([model.seed, 0xE57]))
+    rng = model.measurement_rng(r.shape[0])
     est = {} if estimator is None else estimator.initial_state(r, z, rng)
     guard = DivergenceGuard(model, r, dt, settings.runaway_factor)
-    doubling = StepDoubling(n_steps, _length_scale(model), model.v0,
+    doubling = StepDoubling(n_steps, _length_scale(model, r.shape[0]), model.v0,
                             getattr(estimator, "state_units", None))
     full_every = guard.full_every
     bound = guard.bound
@@ -581,7 +607,7 @@ def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> T
     if t_eval[-1] < settings.t_final:
         t_eval = np.append(t_eval, settings.t_final)
     t_eval[-1] = min(t_eval[-1], settings.t_final)
-    rng = np.random.default_rng(np.random.SeedSequence([model.seed, 0xE57]))
+    rng = model.measurement_rng(r.shape[0])
     z0 = np.exp(1j * theta)
     est0 = {} if estimator is None else estimator.initial_state(r, z0, rng)
     names = tuple(est0)
