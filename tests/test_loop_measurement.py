@@ -187,3 +187,16 @@ def test_scenario_keys_refused_with_their_field(path, value):
     with pytest.raises(ConfigError) as info:
         scenario({path: value})
     assert info.value.field == path and info.value.exit_code == 2
+
+
+def test_auto_measurement_is_interval_in_simulation_and_sample_over_mavlink():
+    from flowfleet.mavlink.flight import with_mavlink_measurement
+    from flowfleet.scenarios import load_scenario
+
+    cfg = load_scenario("hil7.9").with_values({"simulation.t_final": 10.0})
+    assert cfg.loop.pid.measurement == "auto"          # an override keeps the default
+    assert cfg.loop.pid.build().measurement == "interval"
+    flown = with_mavlink_measurement(cfg)
+    assert flown.loop.pid.build().measurement == "sample"
+    chosen = cfg.with_values({"loop.pid.measurement": "interval"})
+    assert with_mavlink_measurement(chosen).loop.pid.build().measurement == "interval"

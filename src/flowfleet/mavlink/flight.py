@@ -89,6 +89,18 @@ def _origin(cfg: ScenarioConfig, settings: FlySettings) -> tuple[float, float, f
     return DEFAULT_ORIGIN
 
 
+def with_mavlink_measurement(cfg: ScenarioConfig) -> ScenarioConfig:
+    """``cfg`` with ``loop.pid.measurement = "auto"`` resolved for MAVLink: ``"sample"``.
+
+    A MAVLink packet is composed of separate messages (ATTITUDE, GLOBAL_POSITION_INT), so
+    its heading is not taken at its stamp, which the interval turn rate of (7.8) needs;
+    a scenario that sets ``"interval"`` (or ``"sample"``) keeps it.
+    """
+    if cfg.loop is not None and cfg.loop.pid.measurement == "auto":
+        return cfg.with_value("loop.pid.measurement", "sample")
+    return cfg
+
+
 def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | None = None,
                status: Any = None, quiet: bool = False, keys: bool = True,
                on_sample: Any = None) -> RunResult:
@@ -121,12 +133,8 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     if gs is None or gs.experiment != "formation":
         raise ConfigError("loop", "flowfleet fly flies a ground-station formation scenario "
                                   "(a [loop] table, not a bank sweep), e.g. hil7.9")
-    if cfg.loop is not None and "measurement" not in cfg.loop.pid.model_fields_set:
-        # a MAVLink packet is composed of separate messages (ATTITUDE, GLOBAL_POSITION_INT),
-        # so its heading is not taken at its stamp, which the interval turn rate of (7.8)
-        # needs: fly uses the rate the packet carries unless the scenario says otherwise
-        cfg = cfg.with_value("loop.pid.measurement", "sample")
-        gs = cfg.groundstation
+    cfg = with_mavlink_measurement(cfg)
+    gs = cfg.groundstation
     n = cfg.fleet.n_vehicles
     if cfg.fleet.runs != 1:
         raise ConfigError("fleet.runs", f"real aircraft fly one run, got {cfg.fleet.runs}")

@@ -365,12 +365,15 @@ class PIDTable(Table):
                                 "derivative_time, from the packets' stamps; \"printed\": "
                                 "the difference quotient of the smoothed error, as (7.8) "
                                 "prints it")
-    measurement: Literal["interval", "sample"] = Field(
-        "interval", description="the measured turn rate u~ of (7.8): \"interval\", the "
-                                "mean over each packet interval from the change of the "
-                                "flow-relative heading (2.5)-(2.6), which makes the "
-                                "integral exact; \"sample\", the rate the packet "
-                                "carries, as printed")
+    measurement: Literal["auto", "interval", "sample"] = Field(
+        "auto", description="the measured turn rate u~ of (7.8): \"interval\", the "
+                            "mean over each packet interval from the change of the "
+                            "flow-relative heading (2.5)-(2.6), which makes the integral "
+                            "exact; \"sample\", the rate the packet carries, as printed; "
+                            "\"auto\": interval on the simulated plants, whose packets "
+                            "carry the heading at their stamp, sample over MAVLink "
+                            "(flowfleet fly), whose packets are assembled from separate "
+                            "messages")
     derivative_time: Positive | None = Field(
         None, description="time constant tau_d (s) of the filtered derivative; default "
                           "K_D / K_P (1 s for the dissertation's gains)")
@@ -379,8 +382,9 @@ class PIDTable(Table):
         """The :class:`flowfleet.aircraft.pid.PIDGains`."""
         from ..aircraft.pid import PIDGains
 
+        measurement = "interval" if self.measurement == "auto" else self.measurement
         return PIDGains(self.K_P, self.K_D, self.K_I, self.alpha, self.smoothing,
-                        self.derivative, self.derivative_time, self.measurement)
+                        self.derivative, self.derivative_time, measurement)
 
 
 class ObserverTable(Table):
