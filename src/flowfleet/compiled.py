@@ -88,20 +88,17 @@ _Q_V0, _Q_OMEGA0, _Q_GAIN, _Q_TS_OMEGA, _Q_TS_XI0, _Q_UMAX, _Q_INV_STEP, _Q_PERI
 _Q_K1, _Q_K2, _Q_EST_OMEGA, _Q_C0_RE, _Q_C0_IM = range(8, 13)
 _NQ = 13
 
-# Work rows of one run: complex ``bc`` and float ``bf``. Stage 1 of a step keeps its own
-# rows (what a sample records); stages 2-4 share theirs.
-_KR = 0  # 0..3 r_dot of the stages
-_FL1, _C1 = 4, 5  # true flow, centers (stage 1)
-_WORK = 6  # 6..7 harmonics of the phase gradient
-_RS, _ZS, _FLS, _CS = 8, 9, 10, 11  # stage state r, z; flow and centers of stages 2-4
-_KZ = 12  # 12..14 z_dot of stages 1-3
-_FD, _EV, _FU = 15, 16, 17  # flow rate, course direction, flow used by the law
-_KRH, _KFH = 18, 22  # 18..21, 22..25 estimator rates of the stages
-_RHS, _FHS = 26, 27  # stage estimator state
-_BC_ROWS = 28
-_W = 0  # 0..3 theta_dot of the stages
-_U1, _NU1, _PSI1, _GRAD, _US, _NUS, _PSIS, _SV = 4, 5, 6, 7, 8, 9, 10, 11
-_BF_ROWS = 12
+# State rows (complex, two sets per run: the state at t and the step's result): r, z,
+# r_hat, f_hat. Work rows of one run, complex ``wc`` and float ``wf``: a stage reads the
+# rates of the stage before (_KR..) and overwrites them with its own; _AR.. accumulate
+# the RK4 sum; _RS.. hold the stage state between the two passes of a stage (the centers
+# and their mean, then the law); _C1, _FL1, _U1, _NU1, _PSI1 what a sample records (stage 1).
+_S_R, _S_Z, _S_RH, _S_FH = range(4)
+_KR, _KZ, _KRH, _KFH, _AR, _AZ, _ARH, _AFH, _RS, _ZS, _RHS, _FHS = range(12)
+_C1, _FL1, _WORK = 12, 13, 14  # 14..15 harmonics of the phase gradient
+_WC_ROWS = 16
+_U1, _NU1, _PSI1, _PSI, _GRAD = range(5)
+_WF_ROWS = 5
 
 
 @njit(cache=True, error_model="numpy")
@@ -117,88 +114,182 @@ def _flow(kind, x, y, t, p):
 
 
 @njit(cache=True, error_model="numpy")
-def _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
-         rdot, w, u, nu, fl, psi, c, rhd, fhd, bc, bf):
-    """(2.1) with (2.11) and the law for one run at time t: fills rdot, w = theta_dot, u,
-    nu, the true flow fl, psi (time-splay), the centers c and, with an observer (est = 1),
-    its rates rhd, fhd ((4.2), (4.16)); the law then steers with the estimated kinematics
-    (4.1) and centers (4.6). Returns a status code (0 ok, 1 diverged, 2 |f| >= v0)."""
-    n = r.size
+def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, q):
+    """(2.1) of one vehicle with the flow (f, df/dx, df/dy, df/dt) at r: the rate r_dot,
+    the speed s, the course direction e, the center c (3.1), the flow fu and its rate fd
+    the law uses (2.10) and the observer's rates (4.2)/(4.16); with an observer the law
+    steers with the estimated kinematics (4.1) and centers (4.6)."""
+    rd = v0 * z + f
+    if est:
+        innovation = rh - r
+        rhd = v0 * z + fh - q[_Q_K1] * innovation
+        fhd = -q[_Q_K2] * innovation
+        if q[_Q_EST_OMEGA] != 0.0:
+            fhd = fhd + 1j * q[_Q_EST_OMEGA] * fh
+        vh = v0 * z + fh
+        s = abs(vh)
+        e = vh * (1.0 / s)
+        return rd, s, e, rh + e * i_over_omega0, fh, fhd, rhd, fhd
+    s = abs(rd)
+    e = rd * (1.0 / s)
+    fd = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
+    return rd, s, e, r + e * i_over_omega0, f, fd, 0j, 0j
+
+
+@njit(cache=True, error_model="numpy")
+def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, informed, cells,
+           gains, wc, wf, grad, work):
+    """Stage ``stage`` (0..3) of one classical RK4 step (as ``simulation._rk4_step``) of
+    one run, at time t + h from the state rows ``x``: the stage state from the rates of
+    the stage before, then (2.1) with (2.11) and the law in two passes over the vehicles
+    (the centers and, for the time-splay laws, the time-phases (3.19) and the gradient of
+    (3.30); then the steering), its rates accumulated into the RK4 sum; the last stage
+    writes the step's result into ``out`` (z renormalized; with ``guard`` the runaway box
+    and finiteness tested). Stage 0 keeps what a sample records. Returns a status code
+    (0 ok, 1 diverged, 2 |f| >= v0)."""
+    n = x.shape[1]
     v0 = q[_Q_V0]
     omega0 = q[_Q_OMEGA0]
     i_over_omega0 = 1j / omega0  # of (3.1), once per stage as the NumPy form
-    ev, fu, fd, sv = bc[_EV], bc[_FU], bc[_FD], bf[_SV]
+    tt = t + h
+    uniform = fkind != 3
+    f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # a uniform flow: once for the fleet
     csum = 0j
     status = 0
-    uniform = fkind != 3
-    if uniform:  # a spatially uniform flow: one evaluation for the fleet
-        f, fx, fy, ft = _flow(fkind, 0.0, 0.0, t, fp)
-    for k in range(n):
+    first = stage == 0
+    for k in range(n):  # pass 1: stage state, centers, time-phases
+        if first:
+            r, z, rh, fh = x[_S_R, k], x[_S_Z, k], x[_S_RH, k], x[_S_FH, k]
+        else:
+            r = x[_S_R, k] + h * wc[_KR, k]
+            z = x[_S_Z, k] + h * wc[_KZ, k]
+            wc[_RS, k] = r
+            wc[_ZS, k] = z
+            rh = fh = 0j
+            if est:
+                rh = x[_S_RH, k] + h * wc[_KRH, k]
+                fh = x[_S_FH, k] + h * wc[_KFH, k]
+                wc[_RHS, k] = rh
+                wc[_FHS, k] = fh
         if not uniform:
-            f, fx, fy, ft = _flow(fkind, r[k].real, r[k].imag, t, fp)
+            f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
         if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
             status = 2
-        rd = v0 * z[k] + f
-        rdot[k] = rd
-        fl[k] = f
-        if est:
-            innovation = rh[k] - r[k]
-            rhd[k] = v0 * z[k] + fh[k] - q[_Q_K1] * innovation
-            fhd[k] = -q[_Q_K2] * innovation
-            if q[_Q_EST_OMEGA] != 0.0:
-                fhd[k] = fhd[k] + 1j * q[_Q_EST_OMEGA] * fh[k]
-            vh = v0 * z[k] + fh[k]
-            s = abs(vh)
-            e = vh * (1.0 / s)
-            fu[k] = fh[k]
-            fd[k] = fhd[k]
-            ck = rh[k] + e * i_over_omega0
-        else:
-            s = abs(rd)
-            e = rd * (1.0 / s)
-            fu[k] = f
-            fd[k] = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
-            ck = r[k] + e * i_over_omega0
-        sv[k] = s
-        ev[k] = e
-        c[k] = ck
-        csum += ck
+        _, _, e, c, _, _, _, _ = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0,
+                                             i_over_omega0, q)
+        csum += c
+        if first:
+            wc[_C1, k] = c
+            wc[_FL1, k] = f
+        if law >= 2:
+            wf[_PSI, k] = time_phase_kernel(math.atan2(e.imag, e.real) - q[_Q_TS_OMEGA] * tt
+                                            - q[_Q_TS_XI0], cells, q[_Q_INV_STEP],
+                                            q[_Q_PERIOD])
     if status:
         for k in range(n):
-            if not (math.isfinite(r[k].real) and math.isfinite(r[k].imag)):
+            r = x[_S_R, k] if first else wc[_RS, k]
+            if not (math.isfinite(r.real) and math.isfinite(r.imag)):
                 return 1
         return 2
     mean = csum * (1.0 / n)
     gain = q[_Q_GAIN]
     ts_omega = q[_Q_TS_OMEGA]
     c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
-    grad = bf[_GRAD]
     if law >= 2:
-        for k in range(n):
-            e = ev[k]
-            psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * t
-                                       - q[_Q_TS_XI0], cells, q[_Q_INV_STEP], q[_Q_PERIOD])
-        phase_gradient_kernel(psi, gains, grad, bc[_WORK:_WORK + 2])
+        phase_gradient_kernel(wf[_PSI], gains, grad, work)
     u_max = q[_Q_UMAX]
-    for k in range(n):
-        s = sv[k]
-        e = ev[k]
-        pc = c[k] - mean
+    bounded = not math.isinf(u_max)
+    sixth = h / 6.0
+    ok = True
+    for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
+        if first:
+            r, z, rh, fh = x[_S_R, k], x[_S_Z, k], x[_S_RH, k], x[_S_FH, k]
+        else:
+            r, z = wc[_RS, k], wc[_ZS, k]
+            rh = fh = 0j
+            if est:
+                rh, fh = wc[_RHS, k], wc[_FHS, k]
+        if not uniform:
+            f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
+        rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform,
+                                                    est, v0, i_over_omega0, q)
+        pc = c - mean
         if law == 0:
             steer = circular_steering_kernel(s, e, pc, omega0, gain)
         elif law == 1:
-            steer = prescribed_center_steering_kernel(s, e, pc, c[k], c0, informed[k],
+            steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
                                                       omega0, gain)
         elif law == 2:
             steer = timesplay_steering_kernel(s, e, pc, grad[k], omega0, ts_omega, gain)
         else:
-            steer = prescribed_timesplay_steering_kernel(s, e, pc, c[k], c0, informed[k],
+            steer = prescribed_timesplay_steering_kernel(s, e, pc, c, c0, informed[k],
                                                          grad[k], omega0, ts_omega, gain)
-        nu[k] = steer
-        uk = turn_rate_kernel(steer, e, s, fu[k], fd[k])
-        u[k] = uk
-        w[k] = uk if math.isinf(u_max) else min(max(uk, -u_max), u_max)  # (2.2)
-    return status
+        uk = turn_rate_kernel(steer, e, s, fu, fd)
+        w = min(max(uk, -u_max), u_max) if bounded else uk  # (2.2)
+        kz = 1j * w * z
+        if first:
+            wf[_U1, k] = uk
+            wf[_NU1, k] = steer
+            if law >= 2:
+                wf[_PSI1, k] = wf[_PSI, k]
+            wc[_AR, k] = rd
+            wc[_AZ, k] = kz
+            if est:
+                wc[_ARH, k] = rhd
+                wc[_AFH, k] = fhd
+        elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
+            wc[_AR, k] = (wc[_KR, k] + rd) * 2.0 + wc[_AR, k]
+            wc[_AZ, k] = (wc[_KZ, k] + kz) * 2.0 + wc[_AZ, k]
+            if est:
+                wc[_ARH, k] = (wc[_KRH, k] + rhd) * 2.0 + wc[_ARH, k]
+                wc[_AFH, k] = (wc[_KFH, k] + fhd) * 2.0 + wc[_AFH, k]
+        elif stage == 3:  # (... + k4) * dt/6: the step's result
+            rn = x[_S_R, k] + (wc[_AR, k] + rd) * sixth
+            zn = x[_S_Z, k] + (wc[_AZ, k] + kz) * sixth
+            zn = zn * (1.0 / abs(zn))
+            out[_S_R, k] = rn
+            out[_S_Z, k] = zn
+            if est:
+                out[_S_RH, k] = x[_S_RH, k] + (wc[_ARH, k] + rhd) * sixth
+                out[_S_FH, k] = x[_S_FH, k] + (wc[_AFH, k] + fhd) * sixth
+            if guard:
+                if not (rn.real <= bound and rn.real >= -bound and rn.imag <= bound
+                        and rn.imag >= -bound and math.isfinite(zn.real)
+                        and math.isfinite(zn.imag)):
+                    ok = False
+                if est:
+                    a, b = out[_S_RH, k], out[_S_FH, k]
+                    if not (math.isfinite(a.real) and math.isfinite(a.imag)
+                            and math.isfinite(b.real) and math.isfinite(b.imag)):
+                        ok = False
+        wc[_KR, k] = rd
+        wc[_KZ, k] = kz
+        if est:
+            wc[_KRH, k] = rhd
+            wc[_KFH, k] = fhd
+    return 0 if ok else 1
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_step(t, dt, x, out, law, fkind, check, est, guard, bound, fp, q, informed, cells,
+              gains, wc, wf, grad, work):
+    """One classical RK4 step of the vehicles and the observer states from ``x`` into
+    ``out`` (which may be ``x``). Returns the status of its stages (0 ok)."""
+    st = _stage(0, t, 0.0, x, out, law, fkind, check, est, False, bound, fp, q, informed,
+                cells, gains, wc, wf, grad, work)
+    if st:
+        return st
+    half = 0.5 * dt
+    st = _stage(1, t, half, x, out, law, fkind, check, est, False, bound, fp, q, informed,
+                cells, gains, wc, wf, grad, work)
+    if st:
+        return st
+    st = _stage(2, t, half, x, out, law, fkind, check, est, False, bound, fp, q, informed,
+                cells, gains, wc, wf, grad, work)
+    if st:
+        return st
+    return _stage(3, t, dt, x, out, law, fkind, check, est, guard, bound, fp, q, informed,
+                  cells, gains, wc, wf, grad, work)
 
 
 @njit(cache=True, error_model="numpy")
@@ -234,84 +325,25 @@ def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains, bc, bf):
-    """The right-hand side at (t, r, z) into the stage-1 rows (what a sample records)."""
-    return _rhs(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
-                bc[_KR], bf[_W], bf[_U1], bf[_NU1], bc[_FL1], bf[_PSI1], bc[_C1], bc[_KRH],
-                bc[_KFH], bc, bf)
-
-
-@njit(cache=True, error_model="numpy")
-def _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
-              bc, bf, r_out, z_out, rh_out, fh_out):
-    """One classical RK4 step (as ``simulation._rk4_step``) of the vehicles and the observer
-    states into the ``*_out`` arrays. Returns the status of its four stages."""
-    half = 0.5 * dt
-    sixth = dt / 6.0
-    n = r.size
-    rs, zs, rhs_, fhs = bc[_RS], bc[_ZS], bc[_RHS], bc[_FHS]
-    st = _stage1(t, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells, gains,
-                 bc, bf)
-    for stage in range(1, 4):
-        if st:
-            return st
-        h = dt if stage == 3 else half
-        kz = bc[_KZ + stage - 1]
-        zb = z if stage == 1 else zs
-        w = bf[_W + stage - 1]
-        kr = bc[_KR + stage - 1]
-        for k in range(n):
-            kz[k] = 1j * w[k] * zb[k]
-            zs[k] = z[k] + h * kz[k]
-            rs[k] = r[k] + h * kr[k]
-        if est:
-            krh = bc[_KRH + stage - 1]
-            kfh = bc[_KFH + stage - 1]
-            for k in range(n):
-                rhs_[k] = rh[k] + h * krh[k]
-                fhs[k] = fh[k] + h * kfh[k]
-        st = _rhs(t + h, rs, zs, rhs_, fhs, law, fkind, check, est, fp, q, informed, cells,
-                  gains, bc[_KR + stage], bf[_W + stage], bf[_US], bf[_NUS], bc[_FLS],
-                  bf[_PSIS], bc[_CS], bc[_KRH + stage], bc[_KFH + stage], bc, bf)
-    if st:
-        return st
-    k1r, k2r, k3r, k4r = bc[_KR], bc[_KR + 1], bc[_KR + 2], bc[_KR + 3]
-    k1z, k2z, k3z = bc[_KZ], bc[_KZ + 1], bc[_KZ + 2]
-    w4 = bf[_W + 3]
-    for k in range(n):
-        k4z = 1j * w4[k] * zs[k]
-        r_out[k] = r[k] + (((k2r[k] + k3r[k]) * 2.0 + k1r[k]) + k4r[k]) * sixth
-        zn = z[k] + (((k2z[k] + k3z[k]) * 2.0 + k1z[k]) + k4z) * sixth
-        z_out[k] = zn * (1.0 / abs(zn))
-    if est:
-        for k in range(n):
-            rh_out[k] = rh[k] + sixth * (bc[_KRH, k] + 2.0 * (bc[_KRH + 1, k]
-                                                               + bc[_KRH + 2, k])
-                                         + bc[_KRH + 3, k])
-            fh_out[k] = fh[k] + sixth * (bc[_KFH, k] + 2.0 * (bc[_KFH + 1, k]
-                                                               + bc[_KFH + 2, k])
-                                         + bc[_KFH + 3, k])
-    return 0
-
-
-@njit(cache=True, error_model="numpy")
-def _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
-            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
+def _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta, rec_nu,
+            rec_u, rec_f, rec_psi, rec_lyap, rec_est):
     """Sample i of run j from the stage-1 rows (as ``simulation._Recorder.record``)."""
-    for k in range(r.size):
-        rec_r[i, j, k] = r[k]
-        rec_theta[i, j, k] = math.atan2(z[k].imag, z[k].real)
-        rec_nu[i, j, k] = bf[_NU1, k]
-        rec_u[i, j, k] = bf[_U1, k]
-        rec_f[i, j, k] = bc[_FL1, k]
-        rec_psi[i, j, k] = bf[_PSI1, k]
+    for k in range(x.shape[1]):
+        z = x[_S_Z, k]
+        rec_r[i, j, k] = x[_S_R, k]
+        rec_theta[i, j, k] = math.atan2(z.imag, z.real)
+        rec_nu[i, j, k] = wf[_NU1, k]
+        rec_u[i, j, k] = wf[_U1, k]
+        rec_f[i, j, k] = wc[_FL1, k]
+        rec_psi[i, j, k] = wf[_PSI1, k]
         if est:  # r_hat, f_hat, r_measured, z1, z2 of ObserverEstimator.diagnostics
-            rec_est[0, i, j, k] = rh[k]
-            rec_est[1, i, j, k] = fh[k]
-            rec_est[2, i, j, k] = r[k]
-            rec_est[3, i, j, k] = rh[k] - r[k]
-            rec_est[4, i, j, k] = fh[k] - bc[_FL1, k]
-    _lyapunov(bc[_C1], r, rh, fh, bc[_FL1], law, est, q, informed, bf[_PSI1], gains, lyap)
+            rec_est[0, i, j, k] = x[_S_RH, k]
+            rec_est[1, i, j, k] = x[_S_FH, k]
+            rec_est[2, i, j, k] = x[_S_R, k]
+            rec_est[3, i, j, k] = x[_S_RH, k] - x[_S_R, k]
+            rec_est[4, i, j, k] = x[_S_FH, k] - wc[_FL1, k]
+    _lyapunov(wc[_C1], x[_S_R], x[_S_RH], x[_S_FH], wc[_FL1], law, est, q, informed,
+              wf[_PSI1], gains, lyap)
     for m in range(5):
         rec_lyap[i, j, m] = lyap[m]
 
@@ -326,78 +358,67 @@ def _fail(status, j, code, step):
 def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
          q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
          rec_lyap, rec_est, peak, dbl, status):
-    """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the end."""
+    """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the
+    end. The work rows are allocated once per run; the state and the step's result swap."""
     n = r0.shape[1]
-    bc = np.zeros((_BC_ROWS, n), dtype=np.complex128)
-    bf = np.zeros((_BF_ROWS, n))
-    r = r0[j].copy()
-    z = z0[j].copy()
-    rh = est0[0, j].copy()
-    fh = est0[1, j].copy()
-    nxt = np.empty((8, n), np.complex128)  # the step's result and the two half steps'
-    r1, z1, rh1, fh1, ra, za, rha, fha = (nxt[0], nxt[1], nxt[2], nxt[3], nxt[4], nxt[5],
-                                          nxt[6], nxt[7])
+    wc = np.zeros((_WC_ROWS, n), dtype=np.complex128)
+    wf = np.zeros((_WF_ROWS, n))
+    grad = wf[_GRAD]
+    work = wc[_WORK:_WORK + 2]
+    x = np.zeros((4, n), np.complex128)
+    x1 = np.zeros((4, n), np.complex128)  # the step's result
+    xa = np.zeros((4, n), np.complex128)  # the two half steps'
+    for k in range(n):
+        x[_S_R, k] = r0[j, k]
+        x[_S_Z, k] = z0[j, k]
+        x[_S_RH, k] = est0[0, j, k]
+        x[_S_FH, k] = est0[1, j, k]
     lyap = np.zeros(5)
     i = 0
     top = 0.0
     for step in range(n_steps):
         t = step * dt
-        st = _rk4_step(t, dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
-                       gains, bc, bf, r1, z1, rh1, fh1)
-        if step % every == 0 and st == 0:  # stage 1 of the step holds the sample at t
-            _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r,
-                    rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
-            i += 1
-        if st:
+        st = _rk4_step(t, dt, x, x1, law, fkind, check, est, True, bound, fp, q, informed,
+                       cells, gains, wc, wf, grad, work)
+        if st:  # a failed check (the NumPy reference replays the run and explains it)
             _fail(status, j, st, step)
             return
+        if step % every == 0:  # stage 1 of the step holds the sample at t
+            _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta,
+                    rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+            i += 1
         for k in range(n):
-            a = abs(bf[_U1, k])
+            a = abs(wf[_U1, k])
             if not a <= top:
                 top = a if math.isfinite(a) else math.inf
+        if not math.isfinite(top):
+            _fail(status, j, 1, step)
+            return
         if dbl_every > 0 and step % dbl_every == 0:
-            st = _rk4_step(t, 0.5 * dt, r, z, rh, fh, law, fkind, check, est, fp, q,
-                           informed, cells, gains, bc, bf, ra, za, rha, fha)
+            st = _rk4_step(t, 0.5 * dt, x, xa, law, fkind, check, est, False, bound, fp, q,
+                           informed, cells, gains, wc, wf, grad, work)
             if st == 0:
-                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, ra, za, rha, fha, law, fkind, check,
-                               est, fp, q, informed, cells, gains, bc, bf, ra, za, rha, fha)
+                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, xa, xa, law, fkind, check, est,
+                               False, bound, fp, q, informed, cells, gains, wc, wf, grad,
+                               work)
             if st:
                 _fail(status, j, st, step)
                 return
             row = step // dbl_every
-            for k in range(n):
-                dbl[row, j, 0] = max(dbl[row, j, 0], abs(r1[k] - ra[k]))
-                dbl[row, j, 1] = max(dbl[row, j, 1], abs(z1[k] - za[k]))
-                if est:
-                    dbl[row, j, 2] = max(dbl[row, j, 2], abs(rh1[k] - rha[k]))
-                    dbl[row, j, 3] = max(dbl[row, j, 3], abs(fh1[k] - fha[k]))
-        ok = math.isfinite(top)
-        for k in range(n):
-            r[k] = r1[k]
-            z[k] = z1[k]
-            x = r1[k].real
-            y = r1[k].imag
-            if not (x <= bound and x >= -bound and y <= bound and y >= -bound):
-                ok = False
-            if not (math.isfinite(z1[k].real) and math.isfinite(z1[k].imag)):
-                ok = False
-            if est:
-                rh[k] = rh1[k]
-                fh[k] = fh1[k]
-                if not (math.isfinite(rh[k].real) and math.isfinite(rh[k].imag)
-                        and math.isfinite(fh[k].real) and math.isfinite(fh[k].imag)):
-                    ok = False
-        if not ok:
-            _fail(status, j, 1, step)
-            return
+            for m in range(4 if est else 2):
+                top_m = dbl[row, j, m]
+                for k in range(n):
+                    top_m = max(top_m, abs(x1[m, k] - xa[m, k]))
+                dbl[row, j, m] = top_m
+        x, x1 = x1, x
     peak[j] = top
-    st = _stage1(n_steps * dt, r, z, rh, fh, law, fkind, check, est, fp, q, informed, cells,
-                 gains, bc, bf)
+    st = _stage(0, n_steps * dt, 0.0, x, x1, law, fkind, check, est, False, bound, fp, q,
+                informed, cells, gains, wc, wf, grad, work)
     if st:
         _fail(status, j, st, n_steps)
         return
-    _record(i, j, r, z, rh, fh, law, est, q, informed, gains, bc, bf, lyap, rec_r, rec_theta,
-            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+    _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta, rec_nu,
+            rec_u, rec_f, rec_psi, rec_lyap, rec_est)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
