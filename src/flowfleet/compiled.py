@@ -63,7 +63,7 @@ from .flows import uniform as _uniform
 from .flows.periodic import periodic_flow_kernel
 from .flows.uniform import rotating_flow_kernel, time_varying_flow_kernel, uniform_flow_kernel
 from .graphs import AllToAll
-from .kinematics import turn_rate_kernel
+from .kinematics import speed_kernel, turn_rate_kernel
 from .steperror import StepDoubling
 
 __all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
@@ -114,7 +114,8 @@ def _flow(kind, x, y, t, p):
 
 
 @njit(cache=True, error_model="numpy")
-def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, q):
+def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1, k2,
+                est_omega):
     """(2.1) of one vehicle with the flow (f, df/dx, df/dy, df/dt) at r: the rate r_dot,
     the speed s, the course direction e, the center c (3.1), the flow fu and its rate fd
     the law uses (2.10) and the observer's rates (4.2)/(4.16); with an observer the law
@@ -122,15 +123,15 @@ def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, q)
     rd = v0 * z + f
     if est:
         innovation = rh - r
-        rhd = v0 * z + fh - q[_Q_K1] * innovation
-        fhd = -q[_Q_K2] * innovation
-        if q[_Q_EST_OMEGA] != 0.0:
-            fhd = fhd + 1j * q[_Q_EST_OMEGA] * fh
+        rhd = v0 * z + fh - k1 * innovation
+        fhd = -k2 * innovation
+        if est_omega != 0.0:
+            fhd = fhd + 1j * est_omega * fh
         vh = v0 * z + fh
-        s = abs(vh)
+        s = speed_kernel(vh)
         e = vh * (1.0 / s)
         return rd, s, e, rh + e * i_over_omega0, fh, fhd, rhd, fhd
-    s = abs(rd)
+    s = speed_kernel(rd)
     e = rd * (1.0 / s)
     fd = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
     return rd, s, e, r + e * i_over_omega0, f, fd, 0j, 0j
@@ -151,6 +152,9 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
     v0 = q[_Q_V0]
     omega0 = q[_Q_OMEGA0]
     i_over_omega0 = 1j / omega0  # of (3.1), once per stage as the NumPy form
+    k1, k2, est_omega = q[_Q_K1], q[_Q_K2], q[_Q_EST_OMEGA]
+    ts_omega, ts_xi0, inv_step, period = (q[_Q_TS_OMEGA], q[_Q_TS_XI0], q[_Q_INV_STEP],
+                                          q[_Q_PERIOD])
     tt = t + h
     uniform = fkind != 3
     f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # a uniform flow: once for the fleet
@@ -176,15 +180,14 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
         if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
             status = 2
         _, _, e, c, _, _, _, _ = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0,
-                                             i_over_omega0, q)
+                                             i_over_omega0, k1, k2, est_omega)
         csum += c
         if first:
             wc[_C1, k] = c
             wc[_FL1, k] = f
         if law >= 2:
-            wf[_PSI, k] = time_phase_kernel(math.atan2(e.imag, e.real) - q[_Q_TS_OMEGA] * tt
-                                            - q[_Q_TS_XI0], cells, q[_Q_INV_STEP],
-                                            q[_Q_PERIOD])
+            wf[_PSI, k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * tt
+                                            - ts_xi0, cells, inv_step, period)
     if status:
         for k in range(n):
             r = x[_S_R, k] if first else wc[_RS, k]
@@ -193,7 +196,6 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
         return 2
     mean = csum * (1.0 / n)
     gain = q[_Q_GAIN]
-    ts_omega = q[_Q_TS_OMEGA]
     c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
     if law >= 2:
         phase_gradient_kernel(wf[_PSI], gains, grad, work)
@@ -212,7 +214,8 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
         if not uniform:
             f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
         rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform,
-                                                    est, v0, i_over_omega0, q)
+                                                    est, v0, i_over_omega0, k1, k2,
+                                                    est_omega)
         pc = c - mean
         if law == 0:
             steer = circular_steering_kernel(s, e, pc, omega0, gain)
@@ -246,7 +249,7 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
         elif stage == 3:  # (... + k4) * dt/6: the step's result
             rn = x[_S_R, k] + (wc[_AR, k] + rd) * sixth
             zn = x[_S_Z, k] + (wc[_AZ, k] + kz) * sixth
-            zn = zn * (1.0 / abs(zn))
+            zn = zn * (1.0 / speed_kernel(zn))
             out[_S_R, k] = rn
             out[_S_Z, k] = zn
             if est:

@@ -11,6 +11,8 @@ flow is ``v0`` (unit speed in chapters 2-6, the airspeed in chapter 7).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +29,7 @@ __all__ = [
     "inertial_turn_rate",
     "flow_relative_turn_rate",
     "turn_rate_kernel",
+    "speed_kernel",
     "saturate",
     "check_moderate_flow",
 ]
@@ -130,6 +133,15 @@ def turn_rate_kernel(nu, e, s, f, fdot):
     :func:`flow_relative_turn_rate` (same operation order as the simulator's NumPy form)."""
     num = s * nu - (e.real * fdot.imag - e.imag * fdot.real)
     return num / (s - (e.real * f.real + e.imag * f.imag))
+
+
+@njit(cache=True, error_model="numpy")
+def speed_kernel(v):
+    """Magnitude |v| of one velocity, the inertial speed s = |r_dot| of (2.1), compiled form
+    of ``np.abs``: sqrt(x^2 + y^2) without hypot's overflow guard, which speeds of order v0
+    never need (hypot was a third of the compiled loop's time); agrees with ``np.abs`` to
+    an ulp."""
+    return math.sqrt(v.real * v.real + v.imag * v.imag)
 
 
 def saturate(u: ArrayLike, u_max: float | ArrayLike) -> NDArray[np.float64]:
