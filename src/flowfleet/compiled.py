@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
@@ -435,6 +436,18 @@ def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, 
              rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
 
 
+@njit(cache=True, error_model="numpy")
+def _integrate_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, check,
+                      est, fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta,
+                      rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status):
+    """All runs in this thread: a single run pays no thread start-up and leaves no worker
+    thread spinning on the other cores after it."""
+    for j in range(r0.shape[0]):
+        _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind, check,
+             est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+             rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
+
+
 # --------------------------------------------------------------------------- cache
 
 def _kernel_stamp() -> str:
@@ -661,7 +674,8 @@ def _integrate_packed(models, counts, r, theta, settings):
         for model, count in zip(models, counts, strict=True):
             est0[1, a:a + count] = model.estimator.initial_flow
             a += count
-    _integrate(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+    loop = _integrate if runs > 1 and numba.get_num_threads() > 1 else _integrate_serial
+    loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
                p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
                p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
                rec_lyap, rec_est, peak, dbl, status)
