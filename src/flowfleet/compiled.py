@@ -138,7 +138,7 @@ def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1
     return rd, s, e, r + e * i_over_omega0, f, fd, 0j, 0j
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, informed, cells,
            gains, wc, wf, grad, work):
     """Stage ``stage`` (0..3) of one classical RK4 step (as ``simulation._rk4_step``) of
@@ -275,25 +275,11 @@ def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, inf
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4_step(t, dt, x, out, law, fkind, check, est, guard, bound, fp, q, informed, cells,
-              gains, wc, wf, grad, work):
-    """One classical RK4 step of the vehicles and the observer states from ``x`` into
-    ``out`` (which may be ``x``). Returns the status of its stages (0 ok)."""
-    st = _stage(0, t, 0.0, x, out, law, fkind, check, est, False, bound, fp, q, informed,
-                cells, gains, wc, wf, grad, work)
-    if st:
-        return st
-    half = 0.5 * dt
-    st = _stage(1, t, half, x, out, law, fkind, check, est, False, bound, fp, q, informed,
-                cells, gains, wc, wf, grad, work)
-    if st:
-        return st
-    st = _stage(2, t, half, x, out, law, fkind, check, est, False, bound, fp, q, informed,
-                cells, gains, wc, wf, grad, work)
-    if st:
-        return st
-    return _stage(3, t, dt, x, out, law, fkind, check, est, guard, bound, fp, q, informed,
-                  cells, gains, wc, wf, grad, work)
+def _stage_once(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, informed,
+                cells, gains, wc, wf, grad, work):
+    """:func:`_stage` called (not inlined): the right-hand side at the end of a run."""
+    return _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q,
+                  informed, cells, gains, wc, wf, grad, work)
 
 
 @njit(cache=True, error_model="numpy")
@@ -382,32 +368,41 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     top = 0.0
     for step in range(n_steps):
         t = step * dt
-        st = _rk4_step(t, dt, x, x1, law, fkind, check, est, True, bound, fp, q, informed,
-                       cells, gains, wc, wf, grad, work)
+        doubling = dbl_every > 0 and step % dbl_every == 0
+        st = 0
+        # the step (sub 0) and, on a sampled step, the same step as two half steps; one
+        # call site of the (inlined) stage, so the loop holds one copy of it
+        for sub in range(3 if doubling else 1):
+            if sub == 0:
+                src, dst, t0, hstep = x, x1, t, dt
+            elif sub == 1:
+                src, dst, t0, hstep = x, xa, t, 0.5 * dt
+            else:
+                src, dst, t0, hstep = xa, xa, t + 0.5 * dt, 0.5 * dt
+            for stage in range(4):
+                h = 0.0 if stage == 0 else (hstep if stage == 3 else 0.5 * hstep)
+                st = _stage(stage, t0, h, src, dst, law, fkind, check, est, sub == 0, bound,
+                            fp, q, informed, cells, gains, wc, wf, grad, work)
+                if st:
+                    break
+            if st:
+                break
+            if sub == 0:
+                if step % every == 0:  # stage 1 of the step holds the sample at t
+                    _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r,
+                            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+                    i += 1
+                for k in range(n):
+                    a = abs(wf[_U1, k])
+                    if not a <= top:
+                        top = a if math.isfinite(a) else math.inf
+                if not math.isfinite(top):
+                    st = 1
+                    break
         if st:  # a failed check (the NumPy reference replays the run and explains it)
             _fail(status, j, st, step)
             return
-        if step % every == 0:  # stage 1 of the step holds the sample at t
-            _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta,
-                    rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
-            i += 1
-        for k in range(n):
-            a = abs(wf[_U1, k])
-            if not a <= top:
-                top = a if math.isfinite(a) else math.inf
-        if not math.isfinite(top):
-            _fail(status, j, 1, step)
-            return
-        if dbl_every > 0 and step % dbl_every == 0:
-            st = _rk4_step(t, 0.5 * dt, x, xa, law, fkind, check, est, False, bound, fp, q,
-                           informed, cells, gains, wc, wf, grad, work)
-            if st == 0:
-                st = _rk4_step(t + 0.5 * dt, 0.5 * dt, xa, xa, law, fkind, check, est,
-                               False, bound, fp, q, informed, cells, gains, wc, wf, grad,
-                               work)
-            if st:
-                _fail(status, j, st, step)
-                return
+        if doubling:
             row = step // dbl_every
             for m in range(4 if est else 2):
                 top_m = dbl[row, j, m]
@@ -416,8 +411,8 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 dbl[row, j, m] = top_m
         x, x1 = x1, x
     peak[j] = top
-    st = _stage(0, n_steps * dt, 0.0, x, x1, law, fkind, check, est, False, bound, fp, q,
-                informed, cells, gains, wc, wf, grad, work)
+    st = _stage_once(0, n_steps * dt, 0.0, x, x1, law, fkind, check, est, False, bound, fp, q,
+                     informed, cells, gains, wc, wf, grad, work)
     if st:
         _fail(status, j, st, n_steps)
         return
