@@ -351,6 +351,13 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the
     end. The work rows are allocated once per run; the state and the step's result swap."""
     n = r0.shape[1]
+    # private copies of the run's parameters: the loop's reference counting then touches
+    # no memory shared with the other threads (a contended atomic per stage otherwise)
+    fp = fp.copy()
+    q = q.copy()
+    informed = informed.copy()
+    cells = cells.copy()
+    gains = gains.copy()
     wc = np.zeros((_WC_ROWS, n), dtype=np.complex128)
     wf = np.zeros((_WF_ROWS, n))
     grad = wf[_GRAD]
