@@ -358,7 +358,7 @@ def bench_memory() -> None:
         _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
              f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
     print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's"
-          " 672 B/vehicle of work rows per thread)")
+          " 496 B/vehicle of work rows per thread)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 
