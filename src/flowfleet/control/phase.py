@@ -38,6 +38,15 @@ def rotating_flow_speed(gamma_prime: ArrayLike, eta0: float, v0: float = 1.0) ->
     return eta0 * np.cos(g) + np.sqrt(v0**2 - (eta0 * np.sin(g)) ** 2)
 
 
+def _table_cell(gamma_prime: ArrayLike, step: float, n_grid: int) -> tuple[NDArray, NDArray]:
+    """Cell index and position in the cell of gamma' mod 2 pi on the periodic table."""
+    pos = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI) * (1.0 / step)
+    # a NaN heading casts to a negative index: give it cell 0 and a NaN time, never an
+    # out-of-range cell (two ufuncs are cheaper than np.clip here)
+    j = np.maximum(np.minimum(pos.astype(np.intp), n_grid - 1), 0)
+    return j, pos - j
+
+
 class TimePhase:
     """Time-phase psi (3.19) and period T (3.20) for the flow eta0 e^{i(Omega t + xi0)}.
 
@@ -88,13 +97,7 @@ class TimePhase:
 
     def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
         """Time since gamma' = 0 on the reference circle, eq. (3.18), for gamma' in [0, 2 pi)."""
-        x = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI)
-        pos = x * (1.0 / self._step)
-        j = np.minimum(pos.astype(np.intp), self.n_grid - 1)
-        # a NaN heading casts to a negative index: give it cell 0 and a NaN time, never an
-        # out-of-range cell (two ufuncs are cheaper than np.clip here)
-        j = np.maximum(j, 0)
-        t = pos - j
+        j, t = _table_cell(gamma_prime, self._step, self.n_grid)
         a = self._cells[j]
         return a[..., 0] + t * (a[..., 1] + t * (a[..., 2] + t * a[..., 3]))
 
@@ -198,12 +201,8 @@ class StackedTimePhase:
 
     def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
         """Time since gamma' = 0 (3.18) for gamma' of shape (n_runs, ...), each run's table."""
-        x = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI)
-        pos = x * (1.0 / self._step)
-        j = np.minimum(pos.astype(np.intp), self.n_grid - 1)
-        j = np.maximum(j, 0)
-        t = pos - j
-        rows = self._row_index.reshape(self.rows.shape + (1,) * (x.ndim - 1))
+        j, t = _table_cell(gamma_prime, self._step, self.n_grid)
+        rows = self._row_index.reshape(self.rows.shape + (1,) * (j.ndim - 1))
         a = self._cells[rows, j]
         return a[..., 0] + t * (a[..., 1] + t * (a[..., 2] + t * a[..., 3]))
 
