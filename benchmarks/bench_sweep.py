@@ -92,8 +92,12 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     clusters = {n: _cluster(n) for n in (1, 2)}
     try:
-        for n, (_, client) in clusters.items():  # warm: imports and JIT on every worker
-            _sweep(cfg, 2 * n, client.scheduler.address, tmp, 1)
+        for n, (_, client) in clusters.items():  # warm: imports and JIT on every worker,
+            # with the timed task size (a task of one run and one of several load
+            # different compiled loops)
+            for size in (1, per_task):
+                _sweep(cfg, 4 * n, client.scheduler.address, tmp, size)
+        _peer(cfg, 4, 1)
         times: dict[str, list[float]] = {"1": [], "2": [], "peer1": [], "peer2": []}
         for _ in range(repeats):  # alternate so that load changes hit all alike
             for n in (1, 2):
