@@ -153,7 +153,8 @@ def _cmd_vehicle(args: argparse.Namespace) -> int:
         gps_fix=args.gps_fix, vehicle_type=args.type, rate=args.rate, speedup=args.speedup,
         roll_limit_deg=args.roll_limit, guided_timeout=args.guided_timeout,
         gcs_failsafe=args.gcs_failsafe, blackout=_blackout(args.blackout),
-        start_on_command=args.start_on_command)
+        start_on_command=args.start_on_command, autopilot=args.autopilot,
+        offboard_timeout=args.offboard_timeout)
     endpoint = parse_connection(args.mavlink, "--mavlink")
     if args.duration is not None and not args.duration > 0:
         raise ConfigError("--duration", f"must be > 0 s, got {args.duration}")
@@ -255,7 +256,13 @@ def add_parsers(sub: Any) -> None:
     s.add_argument("--aircraft", default="jsbsim",
                    help="particle, jsbsim (the scenario's model or the Aerosonde) or a "
                         "JSBSim model name (default jsbsim)")
-    s.add_argument("--mode", default="GUIDED", help="ArduPlane mode at start (default GUIDED)")
+    s.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="behave like ArduPlane (default) or PX4 (OFFBOARD, no WIND)")
+    s.add_argument("--mode", default=None,
+                   help="mode at start (default GUIDED for ArduPlane, LOITER for PX4)")
+    s.add_argument("--offboard-timeout", type=float, default=0.5, metavar="S",
+                   help="PX4's COM_OF_LOSS_T: Hold after this long without a setpoint "
+                        "(default 0.5 s)")
     s.add_argument("--rate", type=float, default=4.0,
                    help="telemetry rate (Hz) until a ground station asks (default 4)")
     s.add_argument("--speedup", type=float, default=1.0,

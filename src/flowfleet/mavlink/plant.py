@@ -194,8 +194,51 @@ class MavlinkPlant:
         mono = time.monotonic() if mono is None else mono
         return (mono - self._wall0) * self.speedup
 
+    def engage_offboard(self, wait: float = 3.0) -> None:
+        """PX4 vehicles in Hold: stream setpoints at their own roll, then switch to OFFBOARD.
+
+        PX4 accepts OFFBOARD only while setpoints stream, so the stream starts first and
+        MAV_CMD_DO_SET_MODE follows; waits up to ``wait`` wall-clock seconds for the
+        HEARTBEATs to confirm.
+
+        Raises
+        ------
+        ConfigError
+            (exit 2) naming the vehicles that did not enter OFFBOARD; those that did are
+            handed back to LOITER.
+        """
+        want = self.px4 & ~self._guided
+        if not want.any():
+            return
+        for k in np.flatnonzero(want):
+            self._event(int(k), "streaming setpoints, switching to OFFBOARD")
+        period = 1.0 / (self.settings.stream_rate * self.speedup)
+        start = time.monotonic()
+        next_setpoint, next_mode = start, start + max(2.0 * period, 0.1)
+        while want.any() and time.monotonic() < start + wait:
+            now = time.monotonic()
+            if now >= next_setpoint:
+                for k in np.flatnonzero(want):
+                    self._send(int(k), self._setpoint(int(k), float(
+                        np.nan_to_num(self.v["roll"][k]))))
+                next_setpoint = now + period
+            if now >= next_mode:
+                for k in np.flatnonzero(want):
+                    self._set_mode(int(k), "offboard")
+                next_mode = now + 0.5
+            self.net.wait(0.01)
+            self._receive()
+            want &= ~self._guided
+        if want.any():
+            left = self.hand_back("loiter", reason="OFFBOARD refused")
+            raise ConfigError("--connect", "vehicle(s) " + ", ".join(
+                str(self.sysids[k]) for k in np.flatnonzero(want)) + " did not enter "
+                "OFFBOARD while setpoints streamed; nothing else was commanded"
+                + (f" (not confirmed back in LOITER: {left})" if left else ""))
+
     def start(self) -> None:
         """Time 0 of the run: set airspeed and altitude once, fix the geofence center."""
+        self.engage_offboard()
         self._wall0 = time.monotonic()
         self.t = 0.0
         self.heard[:] = 0.0
@@ -341,19 +384,26 @@ class MavlinkPlant:
             # our own time since boot, strictly increasing (receivers drop repeats)
             self._ms = max(self._ms + 1, int(time.monotonic() * 1000.0) & 0x7FFFFFFF)
             ms = self._ms
-            roll = float(roll_from_bank(self.bank_ref[k]))
-            rec = self.records[k]
-            if rec.px4:
-                q = quaternion_from_euler(roll, self.settings.px4_pitch,
-                                          float(self.v["yaw"][k]))
-                mask, thrust = PX4_ATTITUDE_MASK, self.settings.px4_thrust
-            else:
-                q = quaternion_from_euler(roll)
-                mask, thrust = ROLL_ONLY_MASK, 0.0
-            self._send(int(k), mavlink.MAVLink_set_attitude_target_message(
-                ms, rec.sysid, 1, mask, q, 0.0, 0.0, 0.0, thrust))
+            self._send(int(k), self._setpoint(int(k), float(roll_from_bank(self.bank_ref[k])),
+                                              ms))
             self.last_sent[k] = t
             self.counters["commands_sent"][k] += 1
+
+    def _setpoint(self, k: int, roll: float, ms: int | None = None) -> Any:
+        """SET_ATTITUDE_TARGET of roll ``roll`` (rad, aviation sign) for vehicle ``k``."""
+        if ms is None:
+            self._ms = max(self._ms + 1, int(time.monotonic() * 1000.0) & 0x7FFFFFFF)
+            ms = self._ms
+        rec = self.records[k]
+        if rec.px4:
+            q = quaternion_from_euler(roll, self.settings.px4_pitch, float(
+                np.nan_to_num(self.v["yaw"][k])))
+            mask, thrust = PX4_ATTITUDE_MASK, self.settings.px4_thrust
+        else:
+            q = quaternion_from_euler(roll)
+            mask, thrust = ROLL_ONLY_MASK, 0.0
+        return mavlink.MAVLink_set_attitude_target_message(
+            ms, rec.sysid, 1, mask, q, 0.0, 0.0, 0.0, thrust)
 
     def release(self, which: NDArray[np.bool_], mode: str = "loiter") -> None:
         """The loop's hand-off (no fresh data): stop streaming; the autopilot flies on.

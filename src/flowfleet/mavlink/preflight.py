@@ -308,9 +308,13 @@ def preflight_failures(records: dict[int, VehicleRecord], order: list[int],
         if hb.system_status != mavlink.MAV_STATE_ACTIVE:
             out.append(f"{who}: not flying (system status {hb.system_status}, "
                        f"MAV_STATE_ACTIVE = {mavlink.MAV_STATE_ACTIVE})")
-        want = "OFFBOARD" if rec.px4 else "GUIDED"
-        if rec.mode != want:
-            out.append(f"{who}: in mode {rec.mode}, not {want}: switch it to {want} first")
+        if rec.px4:
+            # PX4 enters OFFBOARD only while setpoints stream: the loop switches it
+            if rec.mode not in ("OFFBOARD", "LOITER"):
+                out.append(f"{who}: in mode {rec.mode}, not LOITER (Hold) or OFFBOARD: "
+                           "switch it to Hold first (the loop engages OFFBOARD)")
+        elif rec.mode != "GUIDED":
+            out.append(f"{who}: in mode {rec.mode}, not GUIDED: switch it to GUIDED first")
         if heartbeat_age.get(sysid, math.inf) > settings.heartbeat_timeout:
             out.append(f"{who}: no fresh HEARTBEAT (last {heartbeat_age.get(sysid):.1f} s "
                        f"ago, limit {settings.heartbeat_timeout:g} s)")
@@ -340,6 +344,11 @@ def preflight_failures(records: dict[int, VehicleRecord], order: list[int],
             if settings.stream_rate <= 2.0:
                 out.append(f"{who}: PX4 offboard needs setpoints faster than 2 Hz; "
                            f"--stream-rate is {settings.stream_rate:g}")
+            loss = rec.params.get("COM_OF_LOSS_T")
+            if loss is not None and not stream_period < 0.5 * loss:
+                out.append(f"{who}: COM_OF_LOSS_T = {loss:g} s ends OFFBOARD after less "
+                           f"than two stream periods ({stream_period:g} s); admissible: "
+                           f"--stream-rate > {2.0 / loss:g} Hz")
         else:
             timeout = rec.params.get("GUID_TIMEOUT")
             if timeout is None:

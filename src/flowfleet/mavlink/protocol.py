@@ -40,7 +40,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
 __all__ = [
     "mavlink", "mavutil", "GCS_SYSTEM", "GCS_COMPONENT", "AUTOPILOT_COMPONENT",
-    "ARDUPLANE_MODES", "arduplane_mode_number", "mode_name", "px4_custom_mode",
+    "ARDUPLANE_MODES", "PX4_MODES", "arduplane_mode_number", "mode_name", "px4_custom_mode",
     "ROLL_ONLY_MASK", "PX4_ATTITUDE_MASK", "Endpoint", "parse_connection",
     "open_connection", "FrameReader", "check_message", "Tlog", "encoder",
 ]
@@ -79,6 +79,12 @@ def px4_custom_mode(name: str) -> tuple[int, int]:
     """PX4's (base_mode, custom_mode) of a mode name (``"OFFBOARD"``)."""
     base, main, sub = mavutil.px4_map[name.upper()]
     return base, (main << 16) | (sub << 24)
+
+
+#: PX4's flight modes, HEARTBEAT custom_mode -> name (main mode in bits 16-23, sub mode
+#: in bits 24-31, pymavlink's names: OFFBOARD = 6 << 16, LOITER = 4 << 16 | 3 << 24).
+PX4_MODES: dict[int, str] = {(main << 16) | (sub << 24): name
+                             for name, (_, main, sub) in mavutil.px4_map.items()}
 
 
 def mode_name(autopilot: int, base_mode: int, custom_mode: int) -> str:

@@ -23,6 +23,21 @@ and speaks MAVLink 2 the way ArduPlane does in what a ground station uses:
   by PARAM_REQUEST_READ / PARAM_REQUEST_LIST / PARAM_SET; with FS_GCS_ENABL = 1 the
   aircraft enters RTL when no ground-station HEARTBEAT arrived for FS_LONG_TIMEOUT.
 
+With ``autopilot = "px4"`` it behaves instead like PX4 in what a ground station uses (from
+PX4's documentation of its MAVLink interface and of offboard mode; the flight model is the
+same):
+
+- HEARTBEAT with ``MAV_AUTOPILOT_PX4`` and PX4's custom_mode (main mode in bits 16-23,
+  sub mode in bits 24-31: OFFBOARD = 6 << 16, LOITER (Hold) = 4 << 16 | 3 << 24, RTL =
+  4 << 16 | 5 << 24); it starts in LOITER;
+- no WIND message; parameters FW_R_LIM, COM_OF_LOSS_T, MAV_SYS_ID;
+- mode changes by MAV_CMD_DO_SET_MODE (param1 base mode with the custom-mode flag,
+  param2 main mode, param3 sub mode) or SET_MODE; OFFBOARD is accepted only while
+  attitude setpoints stream (one received within COM_OF_LOSS_T), else denied;
+- OFFBOARD follows the roll of SET_ATTITUDE_TARGET's quaternion (the attitude used, the
+  type mask's attitude bit clear); when no setpoint arrived for COM_OF_LOSS_T it leaves
+  OFFBOARD for Hold (LOITER), PX4's default offboard-loss action.
+
 Commands addressed to another system id are ignored. Every frame received goes through
 :class:`~flowfleet.mavlink.protocol.FrameReader`.
 """
@@ -51,9 +66,11 @@ from .convert import (
 from .protocol import (
     ARDUPLANE_MODES,
     AUTOPILOT_COMPONENT,
+    PX4_MODES,
     FrameReader,
     arduplane_mode_number,
     mavlink,
+    px4_custom_mode,
 )
 
 __all__ = ["VehicleSettings", "SimulatedVehicle", "STREAM_GROUPS", "TELEMETRY"]
@@ -85,11 +102,14 @@ class VehicleSettings:
     wall clock. ``start_on_command`` holds the aircraft at its initial state (its clock
     stopped, HEARTBEATs still sent) until the first roll command: a ground station then
     starts from the scenario's initial conditions, as the in-process run does (a testing
-    aid; ArduPilot's SITL has no such thing).
+    aid; ArduPilot's SITL has no such thing; PX4: until the first attitude setpoint).
+    ``autopilot`` is ``"ardupilot"`` (ArduPlane) or ``"px4"``; ``offboard_timeout`` is
+    PX4's COM_OF_LOSS_T (s). ``mode`` is a mode name of that autopilot (default GUIDED
+    for ArduPlane, LOITER, PX4's Hold, for PX4).
     """
 
     sysid: int = 1
-    mode: str = "GUIDED"
+    mode: str | None = None
     armed: bool = True
     flying: bool = True
     gps_fix: int = 3
@@ -102,12 +122,27 @@ class VehicleSettings:
     failsafe_timeout: float = 5.0
     blackout: tuple[float, float] | None = None
     start_on_command: bool = False
+    autopilot: str = "ardupilot"
+    offboard_timeout: float = 0.5
 
     def __post_init__(self) -> None:
+        if self.autopilot not in ("ardupilot", "px4"):
+            raise ConfigError("--autopilot", f"must be ardupilot or px4, got "
+                                             f"{self.autopilot!r}")
+        if self.mode is None:
+            self.mode = "LOITER" if self.autopilot == "px4" else "GUIDED"
         if not 1 <= int(self.sysid) <= 254:
             raise ConfigError("--sysid", f"must be 1..254 (255 is the ground station's), "
                                          f"got {self.sysid}")
-        arduplane_mode_number(self.mode)
+        if self.autopilot == "px4":
+            if self.mode.upper() not in PX4_MODES.values():
+                raise ConfigError("--mode", f"unknown PX4 mode {self.mode!r}; admissible: "
+                                            f"{sorted(PX4_MODES.values())}")
+        else:
+            arduplane_mode_number(self.mode)
+        if not (math.isfinite(self.offboard_timeout) and self.offboard_timeout > 0):
+            raise ConfigError("--offboard-timeout", f"must be > 0 s, got "
+                                                    f"{self.offboard_timeout}")
         if not (math.isfinite(self.rate) and 0 < self.rate <= 50):
             raise ConfigError("--rate", f"must be in (0, 50] Hz, got {self.rate}")
         if not (math.isfinite(self.speedup) and 0 < self.speedup <= 100):
@@ -147,14 +182,22 @@ class SimulatedVehicle:
         self.mav = mavlink.MAVLink(None, srcSystem=settings.sysid,
                                    srcComponent=AUTOPILOT_COMPONENT)
         self.reader = FrameReader(systems=None, components=range(256), datagram=datagram)
-        self.mode = arduplane_mode_number(settings.mode)
+        self.px4 = settings.autopilot == "px4"
+        self.mode = (px4_custom_mode(settings.mode)[1] if self.px4
+                     else arduplane_mode_number(settings.mode))
         self.armed = settings.armed
-        self.params = {"ROLL_LIMIT_DEG": float(settings.roll_limit_deg),
-                       "GUID_TIMEOUT": float(settings.guided_timeout),
-                       "FS_GCS_ENABL": 1.0 if settings.gcs_failsafe else 0.0,
-                       "FS_LONG_TIMEOUT": float(settings.failsafe_timeout),
-                       "SYSID_THISMAV": float(settings.sysid)}
-        self.intervals = {name: 1.0 / settings.rate for name in TELEMETRY}
+        if self.px4:
+            self.params = {"FW_R_LIM": float(settings.roll_limit_deg),
+                           "COM_OF_LOSS_T": float(settings.offboard_timeout),
+                           "MAV_SYS_ID": float(settings.sysid)}
+        else:
+            self.params = {"ROLL_LIMIT_DEG": float(settings.roll_limit_deg),
+                           "GUID_TIMEOUT": float(settings.guided_timeout),
+                           "FS_GCS_ENABL": 1.0 if settings.gcs_failsafe else 0.0,
+                           "FS_LONG_TIMEOUT": float(settings.failsafe_timeout),
+                           "SYSID_THISMAV": float(settings.sysid)}
+        self.telemetry_names = tuple(n for n in TELEMETRY if not (self.px4 and n == "WIND"))
+        self.intervals = {name: 1.0 / settings.rate for name in self.telemetry_names}
         self.intervals["HEARTBEAT"] = 1.0
         self._next = dict.fromkeys(self.intervals, 0.0)
         self.t = 0.0
@@ -164,6 +207,8 @@ class SimulatedVehicle:
         self._boot = 0.0                   # time since boot when the flight clock started
         self._now = 0.0                    # flight time of this step (the plant catches up)
         self._roll_at = -math.inf          # sim time of the last accepted roll command
+        self._setpoint_at = -math.inf      # PX4: sim time of the last attitude setpoint
+        self.setpoints = 0                 # PX4: attitude setpoints received, any mode
         self._roll = 0.0
         self._holding = False              # the plant is in its own circle hold
         self._gcs_heartbeat = -math.inf
@@ -195,14 +240,28 @@ class SimulatedVehicle:
         self.mav.seq = (self.mav.seq + 1) % 256
         self.sent += 1
 
+    @property
+    def mode_name(self) -> str:
+        """The name of the current flight mode, by the autopilot's own numbering."""
+        table = PX4_MODES if self.px4 else ARDUPLANE_MODES
+        return table.get(self.mode, "")
+
     def heartbeat(self) -> Any:
-        """This vehicle's HEARTBEAT as ArduPlane sends it."""
+        """This vehicle's HEARTBEAT as ArduPlane (or PX4) sends it."""
+        status = mavlink.MAV_STATE_ACTIVE if self.s.flying else mavlink.MAV_STATE_STANDBY
+        if self.px4:
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | px4_custom_mode(
+                self.mode_name)[0]
+            if self.armed:
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            return mavlink.MAVLink_heartbeat_message(self.s.vehicle_type,
+                                                     mavlink.MAV_AUTOPILOT_PX4, base,
+                                                     self.mode, status, 3)
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if ARDUPLANE_MODES.get(self.mode) in ("GUIDED", "LOITER", "RTL", "AUTO", "CIRCLE"):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        status = mavlink.MAV_STATE_ACTIVE if self.s.flying else mavlink.MAV_STATE_STANDBY
         return mavlink.MAVLink_heartbeat_message(self.s.vehicle_type,
                                                  mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
                                                  self.mode, status, 3)
@@ -233,7 +292,7 @@ class SimulatedVehicle:
             return mavlink.MAVLink_vfr_hud_message(
                 float(tel.airspeed[0]), abs(vg), int(round(math.degrees(yaw))) % 360, 50,
                 alt / 1000.0, 0.0)
-        if name == "WIND":
+        if name == "WIND" and not self.px4:
             w = complex(tel.wind[0]) if np.isfinite(tel.wind[0]) else 0j
             direction, speed = mavlink_from_wind([w])
             return mavlink.MAVLink_wind_message(float(direction[0]), float(speed[0]), 0.0)
@@ -257,8 +316,8 @@ class SimulatedVehicle:
     # ------------------------------------------------------------------ behaviour
 
     def _apply_mode(self) -> None:
-        name = ARDUPLANE_MODES.get(self.mode, "")
-        if name == "GUIDED":
+        name = self.mode_name
+        if name in ("GUIDED", "OFFBOARD"):
             self._roll_at = -math.inf
             self._hold("loiter")
         elif name in ("LOITER", "CIRCLE", "AUTO"):
@@ -277,7 +336,10 @@ class SimulatedVehicle:
 
     def _guided_roll(self) -> None:
         """GUIDED: fly the commanded roll while it is fresh, else the guided circle."""
-        if ARDUPLANE_MODES.get(self.mode) != "GUIDED":
+        if self.px4:
+            self._offboard_roll()
+            return
+        if self.mode_name != "GUIDED":
             return
         if self._now - self._roll_at < self.params["GUID_TIMEOUT"]:
             limit = math.radians(self.params["ROLL_LIMIT_DEG"])
@@ -287,15 +349,35 @@ class SimulatedVehicle:
         elif not self._holding:
             self._hold("loiter")
 
+    def _offboard_roll(self) -> None:
+        """PX4 OFFBOARD: fly the setpoint's roll; without one for COM_OF_LOSS_T, Hold."""
+        if self.mode_name != "OFFBOARD":
+            return
+        if self._now - self._setpoint_at > self.params["COM_OF_LOSS_T"]:
+            self.set_mode(px4_custom_mode("LOITER")[1])
+        elif math.isfinite(self._roll_at):
+            limit = math.radians(self.params["FW_R_LIM"])
+            self.plant.command_bank(np.array([-min(max(self._roll, -limit), limit)]))
+            self._holding = False
+
     def _failsafe(self) -> None:
+        if self.px4:
+            return
         if (self.params["FS_GCS_ENABL"] >= 1 and math.isfinite(self._gcs_heartbeat)
                 and self._now - self._gcs_heartbeat > self.params["FS_LONG_TIMEOUT"]
-                and ARDUPLANE_MODES.get(self.mode) == "GUIDED"):
+                and self.mode_name == "GUIDED"):
             self.set_mode(arduplane_mode_number("RTL"))
 
     def set_mode(self, number: int) -> bool:
-        """Switch to ArduPlane mode ``number``; False for an unknown one."""
-        if number not in ARDUPLANE_MODES:
+        """Switch to mode ``number`` (ArduPlane's, or PX4's custom_mode); False if refused.
+
+        PX4 refuses OFFBOARD unless attitude setpoints stream (one within COM_OF_LOSS_T).
+        """
+        table = PX4_MODES if self.px4 else ARDUPLANE_MODES
+        if number not in table:
+            return False
+        if self.px4 and table[number] == "OFFBOARD" and number != self.mode and \
+                not self._now - self._setpoint_at <= self.params["COM_OF_LOSS_T"]:
             return False
         if number != self.mode:
             self.mode = number
@@ -328,10 +410,21 @@ class SimulatedVehicle:
         if not self._for_me(m):
             self.ignored += 1
             return
+        if kind == "SET_ATTITUDE_TARGET" and self.px4:
+            # PX4: the attitude quaternion is used unless the type mask's bit 7 is set
+            if not m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+                roll = roll_from_quaternion(m.q)
+                if math.isfinite(roll):
+                    self._setpoint_at = self._now
+                    self.setpoints += 1
+                    if self.mode_name == "OFFBOARD":
+                        self._roll, self._roll_at = roll, self._now
+                        self.commands_accepted += 1
+            return
         if kind == "SET_ATTITUDE_TARGET":
             used = (~m.type_mask) & 0b10000111
             if ((used & 0b10000001) == 0b10000001 or used == 0b10000000) \
-                    and ARDUPLANE_MODES.get(self.mode) == "GUIDED":
+                    and self.mode_name == "GUIDED":
                 roll = roll_from_quaternion(m.q)
                 if math.isfinite(roll):
                     self._roll, self._roll_at = roll, self._now
@@ -347,7 +440,7 @@ class SimulatedVehicle:
             groups = (STREAM_GROUPS if m.req_stream_id == mavlink.MAV_DATA_STREAM_ALL
                       else {m.req_stream_id: STREAM_GROUPS.get(m.req_stream_id, ())})
             for names in groups.values():
-                for name in names:
+                for name in (n for n in names if n in self.telemetry_names):
                     on = m.start_stop and m.req_message_rate > 0
                     self.intervals[name] = 1.0 / m.req_message_rate if on else 0.0
             return
@@ -365,14 +458,19 @@ class SimulatedVehicle:
             return
         if kind == "PARAM_SET":
             name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
-            if name in self.params and math.isfinite(m.param_value) and name != "SYSID_THISMAV":
+            if name in self.params and math.isfinite(m.param_value) and \
+                    name not in ("SYSID_THISMAV", "MAV_SYS_ID"):
                 self.params[name] = float(m.param_value)
             if name in self.params:
                 self._send(self._param_value(name))
 
     def _command(self, m: Any) -> None:
         c = m.command
-        if c == mavlink.MAV_CMD_DO_SET_MODE:
+        if c == mavlink.MAV_CMD_DO_SET_MODE and self.px4:
+            ok = int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            custom = (int(m.param2) & 0xFF) << 16 | (int(m.param3) & 0xFF) << 24
+            self._ack(c, _ACCEPTED if ok and self.set_mode(custom) else _DENIED)
+        elif c == mavlink.MAV_CMD_DO_SET_MODE:
             ok = int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
             self._ack(c, _ACCEPTED if ok and self.set_mode(int(m.param2)) else _DENIED)
         elif c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -384,7 +482,7 @@ class SimulatedVehicle:
                 self._ack(c, _ACCEPTED)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             name = _NAMES.get(int(m.param1))
-            if name is None:
+            if name not in self.intervals:
                 self._ack(c, _UNSUPPORTED)
                 return
             us = m.param2
@@ -394,6 +492,8 @@ class SimulatedVehicle:
             self._ack(c, _ACCEPTED)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
             name = _NAMES.get(int(m.param1))
+            if name not in self.intervals:
+                name = None
             if name is None and int(m.param1) == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._send(self.heartbeat())
                 self._ack(c, _ACCEPTED)
@@ -448,7 +548,7 @@ class SimulatedVehicle:
         if self._frozen:
             self._clock = (wall - self._wall0) * self.s.speedup
             self._receive()
-            if self.commands_accepted == 0:
+            if self.commands_accepted == 0 and self.setpoints == 0:
                 self._stream()
                 return
             self._frozen = False                   # the first command starts the clock

@@ -1,0 +1,185 @@
+"""flowfleet fly over loopback UDP against simulated PX4 vehicles (flowfleet's own PX4
+emulation, written from PX4's documentation): the PX4 personality (HEARTBEAT, custom_mode,
+no WIND, OFFBOARD only while setpoints stream, Hold when they stop), then hil7.9 flown end
+to end: OFFBOARD engaged by the loop, commands followed, result published, vehicles handed
+back to Hold (LOITER), and an operator abort to RTL."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+import tomli_w
+import xarray as xr
+from _mavlink_helpers import FakeConnection, free_udp_port, vehicles_in_threads
+
+from flowfleet.cli import main
+from flowfleet.errors import ConfigError
+from flowfleet.mavlink.commands import build_vehicle_plant
+from flowfleet.mavlink.protocol import FrameReader, mavlink, px4_custom_mode
+from flowfleet.mavlink.vehicle import SimulatedVehicle, VehicleSettings
+from flowfleet.scenarios import load_scenario
+
+OFFBOARD = px4_custom_mode("OFFBOARD")[1]
+LOITER = px4_custom_mode("LOITER")[1]
+RTL = px4_custom_mode("RTL")[1]
+
+
+def test_px4_custom_mode_encoding():
+    assert OFFBOARD == 6 << 16
+    assert LOITER == 4 << 16 | 3 << 24 and RTL == 4 << 16 | 5 << 24
+
+
+def _vehicle(**kw):
+    plant, _ = build_vehicle_plant(load_scenario("hil7.9"), 0, "particle")
+    conn = FakeConnection()
+    v = SimulatedVehicle(plant, conn, VehicleSettings(autopilot="px4", **kw), (39.16, -76.9, 0))
+    return v, conn
+
+
+def _sent(conn):
+    reader = FrameReader(systems=None, components=range(256))
+    return [m for buf in conn.written for m in reader.feed(buf)]
+
+
+_GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def _setpoint(roll):
+    q = [math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0]
+    _GCS.ms = getattr(_GCS, "ms", 0) + 100           # stamps strictly increase
+    return mavlink.MAVLink_set_attitude_target_message(_GCS.ms, 1, 1, 0b00000111, q,
+                                                       0, 0, 0, 0.5)
+
+
+def _set_mode(name):
+    base, custom = px4_custom_mode(name)
+    return mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, base, (custom >> 16) & 0xFF,
+        (custom >> 24) & 0xFF, 0, 0, 0, 0)
+
+
+def _deliver(v, conn, m):
+    conn.inbox.append(m.pack(_GCS))
+    _GCS.seq = (_GCS.seq + 1) % 256
+
+
+def test_px4_vehicle_speaks_like_px4_and_sends_no_wind():
+    v, conn = _vehicle()
+    for w in (0.0, 0.3, 0.6, 1.1):
+        v.step(wall=w)
+    msgs = _sent(conn)
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"][0]
+    assert hb.autopilot == mavlink.MAV_AUTOPILOT_PX4 and hb.custom_mode == LOITER
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    kinds = {m.get_type() for m in msgs}
+    assert {"GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT"} <= kinds
+    assert "WIND" not in kinds
+    assert set(v.params) == {"FW_R_LIM", "COM_OF_LOSS_T", "MAV_SYS_ID"}
+
+
+def test_offboard_only_while_setpoints_stream_then_hold_when_they_stop():
+    v, conn = _vehicle()
+    v.step(wall=0.0)
+    _deliver(v, conn, _set_mode("OFFBOARD"))             # no setpoints yet: refused
+    v.step(wall=0.1)
+    acks = [m for m in _sent(conn) if m.get_type() == "COMMAND_ACK"]
+    assert acks[-1].result == mavlink.MAV_RESULT_DENIED and v.mode == LOITER
+    _deliver(v, conn, _setpoint(math.radians(20)))
+    v.step(wall=0.2)
+    _deliver(v, conn, _set_mode("OFFBOARD"))
+    v.step(wall=0.3)
+    assert v.mode == OFFBOARD and v.commands_accepted == 0   # the setpoint came before
+    for i in range(10):                                       # 10 Hz of right-wing-down roll
+        _deliver(v, conn, _setpoint(math.radians(20)))
+        v.step(wall=0.4 + 0.1 * i)
+    assert v.commands_accepted == 10 and v.mode == OFFBOARD
+    assert float(v.plant.telemetry().bank[0]) < -math.radians(10)   # turns clockwise
+    v.step(wall=1.3 + 0.4)                              # within COM_OF_LOSS_T = 0.5 s
+    assert v.mode == OFFBOARD
+    v.step(wall=1.3 + 0.6)                              # the stream stopped: Hold
+    assert v.mode == LOITER
+
+
+def test_px4_vehicle_refuses_bad_settings():
+    with pytest.raises(ConfigError, match="unknown PX4 mode 'GUIDED'"):
+        VehicleSettings(autopilot="px4", mode="GUIDED")
+    with pytest.raises(ConfigError, match="--autopilot"):
+        VehicleSettings(autopilot="inav")
+    with pytest.raises(ConfigError, match="--offboard-timeout"):
+        VehicleSettings(autopilot="px4", offboard_timeout=0.0)
+    assert main(["vehicle", "--autopilot", "px4", "--mode", "GUIDED", "--quiet"]) == 2
+
+
+def _known_wind(tmp_path):
+    # PX4 sends no WIND message: hil7.9 (no wind) with the known wind, zero
+    doc = load_scenario("hil7.9").with_values({"loop.wind": "known"}).to_document()
+    path = tmp_path / "hil7.9-px4.toml"
+    path.write_text(tomli_w.dumps(doc))
+    return str(path)
+
+
+def _fly(tmp_path, scenario, ports, *extra):
+    argv = ["fly", scenario, "--out", str(tmp_path / "out"), "--no-keys", "--status", "off",
+            "--no-figures", "--speedup", "5", "--stream-rate", "8", "--discover-timeout", "6"]
+    for p in ports:
+        argv += ["--connect", f"udp:127.0.0.1:{p}"]
+    return main(argv + list(extra))
+
+
+def _px4(port, sysid, **kw):
+    return {"port": port, "sysid": sysid, "index": sysid - 1, "speedup": 5,
+            "autopilot": "px4", "start_on_command": True, **kw}
+
+
+def test_fly_hil79_on_two_px4_vehicles_engages_offboard_and_hands_back_to_hold(
+        tmp_path, capsys):
+    p1, p2 = free_udp_port(), free_udp_port()
+    with vehicles_in_threads([_px4(p1, 1), _px4(p2, 2)]) as vs:
+        code = _fly(tmp_path, _known_wind(tmp_path), [p1, p2], "--t-final", "15")
+        time.sleep(0.3)
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "switching to OFFBOARD" in err and "mode LOITER -> OFFBOARD" in err
+    ds = xr.open_dataset(tmp_path / "out" / "result.nc")
+    assert ds.attrs["plant"] == "mavlink" and list(ds.attrs["mavlink_sysids"]) == [1, 2]
+    assert float(ds["time"][-1]) == 15.0
+    ds.close()
+    assert all(v.commands_accepted > 40 for v in vs)        # followed in OFFBOARD
+    assert all(v.mode == LOITER for v in vs)                 # handed back to Hold
+
+
+def test_fly_refuses_autopilot_wind_on_px4_and_a_stream_slower_than_com_of_loss_t(
+        tmp_path, capsys):
+    port = free_udp_port()
+    with vehicles_in_threads([_px4(port, 1), _px4(port, 2, offboard_timeout=0.3)],
+                             ) as vs:
+        code = _fly(tmp_path, "hil7.9", [port], "--stream-rate", "4")
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "PX4 sends no WIND message" in err
+    assert "vehicle 2" in err and "COM_OF_LOSS_T = 0.3 s" in err
+    assert all(v.setpoints == 0 and v.mode == LOITER for v in vs)
+
+
+def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path, capsys):
+    p1, p2 = free_udp_port(), free_udp_port()
+    with vehicles_in_threads([_px4(p1, 1), _px4(p2, 2)]) as vs:
+        def abort_later() -> None:
+            deadline = time.monotonic() + 20
+            while not all(v.commands_accepted > 5 for v in vs) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            import _thread
+            _thread.interrupt_main()
+        th = threading.Thread(target=abort_later, daemon=True)
+        th.start()
+        code = _fly(tmp_path, _known_wind(tmp_path), [p1, p2], "--t-final", "60",
+                    "--abort-mode", "rtl")
+        th.join(timeout=5)
+        modes = [v.mode for v in vs]
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert modes == [RTL, RTL] and "operator abort: RTL" in err
+    assert not (tmp_path / "out" / "result.nc").exists()
