@@ -183,3 +183,17 @@ def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path, capsys):
     assert code == 130, err
     assert modes == [RTL, RTL] and "operator abort: RTL" in err
     assert not (tmp_path / "out" / "result.nc").exists()
+
+
+def test_link_loss_leaves_px4_in_hold_and_the_loop_does_not_retake_it(tmp_path, capsys):
+    p1, p2 = free_udp_port(), free_udp_port()
+    with vehicles_in_threads([_px4(p1, 1), _px4(p2, 2, blackout=(4.0, 10.0))]) as vs:
+        code = _fly(tmp_path, _known_wind(tmp_path), [p1, p2], "--t-final", "16",
+                    "--link-timeout", "2")
+        modes = [v.mode for v in vs]
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "vehicle 2: link lost" in err
+    # the setpoints stopped: PX4 left OFFBOARD for Hold, so the loop leaves it there
+    assert "vehicle 2: link back, in LOITER: not re-taken" in err
+    assert modes == [LOITER, LOITER] and "vehicle 1: link lost" not in err
