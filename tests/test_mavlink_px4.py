@@ -87,19 +87,24 @@ def test_offboard_only_while_setpoints_stream_then_hold_when_they_stop():
     v.step(wall=0.1)
     acks = [m for m in _sent(conn) if m.get_type() == "COMMAND_ACK"]
     assert acks[-1].result == mavlink.MAV_RESULT_DENIED and v.mode == LOITER
-    _deliver(v, conn, _setpoint(math.radians(20)))
-    v.step(wall=0.2)
-    _deliver(v, conn, _set_mode("OFFBOARD"))
-    v.step(wall=0.3)
-    assert v.mode == OFFBOARD and v.commands_accepted == 0   # the setpoint came before
-    for i in range(10):                                       # 10 Hz of right-wing-down roll
+    for i in range(11):                                 # a second of setpoints at 10 Hz
         _deliver(v, conn, _setpoint(math.radians(20)))
-        v.step(wall=0.4 + 0.1 * i)
+        v.step(wall=0.2 + 0.1 * i)
+        if i == 5:                                      # streaming for half a second only
+            _deliver(v, conn, _set_mode("OFFBOARD"))
+            v.step(wall=0.75)
+            assert v.mode == LOITER
+    _deliver(v, conn, _set_mode("OFFBOARD"))
+    v.step(wall=1.25)
+    assert v.mode == OFFBOARD and v.commands_accepted == 0   # the setpoints came before
+    for i in range(10):                                       # right-wing-down roll
+        _deliver(v, conn, _setpoint(math.radians(20)))
+        v.step(wall=1.3 + 0.1 * i)
     assert v.commands_accepted == 10 and v.mode == OFFBOARD
     assert float(v.plant.telemetry().bank[0]) < -math.radians(10)   # turns clockwise
-    v.step(wall=1.3 + 0.4)                              # within COM_OF_LOSS_T = 0.5 s
+    v.step(wall=2.2 + 0.4)                              # within COM_OF_LOSS_T = 0.5 s
     assert v.mode == OFFBOARD
-    v.step(wall=1.3 + 0.6)                              # the stream stopped: Hold
+    v.step(wall=2.2 + 0.6)                              # the stream stopped: Hold
     assert v.mode == LOITER
 
 
@@ -143,6 +148,8 @@ def test_fly_hil79_on_two_px4_vehicles_engages_offboard_and_hands_back_to_hold(
     err = capsys.readouterr().err
     assert code == 0, err
     assert "switching to OFFBOARD" in err and "mode LOITER -> OFFBOARD" in err
+    # none left OFFBOARD before the hand-back (the stream never paused for COM_OF_LOSS_T)
+    assert err.index("mode OFFBOARD -> LOITER") > err.index("end of the run: LOITER")
     ds = xr.open_dataset(tmp_path / "out" / "result.nc")
     assert ds.attrs["plant"] == "mavlink" and list(ds.attrs["mavlink_sysids"]) == [1, 2]
     assert float(ds["time"][-1]) == 15.0

@@ -197,9 +197,10 @@ class MavlinkPlant:
     def engage_offboard(self, wait: float = 3.0) -> None:
         """PX4 vehicles in Hold: stream setpoints at their own roll, then switch to OFFBOARD.
 
-        PX4 accepts OFFBOARD only while setpoints stream, so the stream starts first and
-        MAV_CMD_DO_SET_MODE follows; waits up to ``wait`` wall-clock seconds for the
-        HEARTBEATs to confirm.
+        PX4 accepts OFFBOARD only while setpoints stream and have streamed for a second, so
+        the stream starts first and MAV_CMD_DO_SET_MODE follows 1.2 s (of the run's time)
+        later; waits ``wait`` more wall-clock seconds for the HEARTBEATs to confirm. An
+        engaged vehicle keeps being sent the roll it had until the loop's first command.
 
         Raises
         ------
@@ -213,9 +214,10 @@ class MavlinkPlant:
         for k in np.flatnonzero(want):
             self._event(int(k), "streaming setpoints, switching to OFFBOARD")
         period = 1.0 / (self.settings.stream_rate * self.speedup)
+        engaging = want.copy()
         start = time.monotonic()
-        next_setpoint, next_mode = start, start + max(2.0 * period, 0.1)
-        while want.any() and time.monotonic() < start + wait:
+        next_setpoint, next_mode = start, start + 1.2 / self.speedup
+        while want.any() and time.monotonic() < next_mode + wait:
             now = time.monotonic()
             if now >= next_setpoint:
                 for k in np.flatnonzero(want):
@@ -229,6 +231,9 @@ class MavlinkPlant:
             self.net.wait(0.01)
             self._receive()
             want &= ~self._guided
+        held = engaging & self._guided
+        self.bank_ref[held] = np.clip(bank_from_roll(np.nan_to_num(self.v["roll"][held])),
+                                      -self.bank_limit, self.bank_limit)
         if want.any():
             left = self.hand_back("loiter", reason="OFFBOARD refused")
             raise ConfigError("--connect", "vehicle(s) " + ", ".join(

@@ -33,7 +33,8 @@ same):
 - no WIND message; parameters FW_R_LIM, COM_OF_LOSS_T, MAV_SYS_ID;
 - mode changes by MAV_CMD_DO_SET_MODE (param1 base mode with the custom-mode flag,
   param2 main mode, param3 sub mode) or SET_MODE; OFFBOARD is accepted only while
-  attitude setpoints stream (one received within COM_OF_LOSS_T), else denied;
+  attitude setpoints stream and have streamed for a second (PX4's "proof of life": no gap
+  longer than COM_OF_LOSS_T), else denied;
 - OFFBOARD follows the roll of SET_ATTITUDE_TARGET's quaternion (the attitude used, the
   type mask's attitude bit clear); when no setpoint arrived for COM_OF_LOSS_T it leaves
   OFFBOARD for Hold (LOITER), PX4's default offboard-loss action.
@@ -91,6 +92,8 @@ _NAMES = {v: k for k, v in _IDS.items()}
 _ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 _DENIED = mavlink.MAV_RESULT_DENIED
 _UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+#: PX4 switches to OFFBOARD only after setpoints streamed this long (s).
+PX4_PROOF_OF_LIFE = 1.0
 
 
 @dataclass
@@ -208,6 +211,7 @@ class SimulatedVehicle:
         self._now = 0.0                    # flight time of this step (the plant catches up)
         self._roll_at = -math.inf          # sim time of the last accepted roll command
         self._setpoint_at = -math.inf      # PX4: sim time of the last attitude setpoint
+        self._stream_since = math.inf      # PX4: when the current setpoint stream began
         self.setpoints = 0                 # PX4: attitude setpoints received, any mode
         self._roll = 0.0
         self._holding = False              # the plant is in its own circle hold
@@ -371,13 +375,15 @@ class SimulatedVehicle:
     def set_mode(self, number: int) -> bool:
         """Switch to mode ``number`` (ArduPlane's, or PX4's custom_mode); False if refused.
 
-        PX4 refuses OFFBOARD unless attitude setpoints stream (one within COM_OF_LOSS_T).
+        PX4 refuses OFFBOARD unless attitude setpoints stream (one within COM_OF_LOSS_T)
+        and have streamed for PX4_PROOF_OF_LIFE seconds.
         """
         table = PX4_MODES if self.px4 else ARDUPLANE_MODES
         if number not in table:
             return False
         if self.px4 and table[number] == "OFFBOARD" and number != self.mode and \
-                not self._now - self._setpoint_at <= self.params["COM_OF_LOSS_T"]:
+                not (self._now - self._setpoint_at <= self.params["COM_OF_LOSS_T"]
+                     and self._now - self._stream_since >= PX4_PROOF_OF_LIFE - 1e-9):
             return False
         if number != self.mode:
             self.mode = number
@@ -415,6 +421,8 @@ class SimulatedVehicle:
             if not m.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
                 roll = roll_from_quaternion(m.q)
                 if math.isfinite(roll):
+                    if self._now - self._setpoint_at > self.params["COM_OF_LOSS_T"]:
+                        self._stream_since = self._now
                     self._setpoint_at = self._now
                     self.setpoints += 1
                     if self.mode_name == "OFFBOARD":
