@@ -7,7 +7,10 @@ back to Hold (LOITER), and an operator abort to RTL."""
 from __future__ import annotations
 
 import math
-import threading
+import os
+import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -171,25 +174,34 @@ def test_fly_refuses_autopilot_wind_on_px4_and_a_stream_slower_than_com_of_loss_
     assert all(v.setpoints == 0 and v.mode == LOITER for v in vs)
 
 
-def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path, capsys):
+def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path):
     p1, p2 = free_udp_port(), free_udp_port()
-    with vehicles_in_threads([_px4(p1, 1), _px4(p2, 2)]) as vs:
-        def abort_later() -> None:
-            deadline = time.monotonic() + 20
-            while not all(v.commands_accepted > 5 for v in vs) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            import _thread
-            _thread.interrupt_main()
-        th = threading.Thread(target=abort_later, daemon=True)
-        th.start()
-        code = _fly(tmp_path, _known_wind(tmp_path), [p1, p2], "--t-final", "60",
-                    "--abort-mode", "rtl")
-        th.join(timeout=5)
+    out = tmp_path / "out"
+    scenario = _known_wind(tmp_path)
+    with vehicles_in_threads([_px4(p1, 1, start_on_command=False),
+                              _px4(p2, 2, start_on_command=False)]) as vs:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "flowfleet.cli", "fly", scenario, "--out", str(out),
+             "--connect", f"udp:127.0.0.1:{p1}", "--connect", f"udp:127.0.0.1:{p2}",
+             "--speedup", "5", "--stream-rate", "8", "--abort-mode", "rtl", "--no-keys",
+             "--status", "off"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "MPLBACKEND": "Agg"})
+        try:
+            deadline = time.monotonic() + 60
+            while not all(v.commands_accepted > 5 for v in vs):
+                assert time.monotonic() < deadline and proc.poll() is None
+                time.sleep(0.2)
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
         modes = [v.mode for v in vs]
-    err = capsys.readouterr().err
-    assert code == 130, err
+    assert proc.returncode == 130, err
     assert modes == [RTL, RTL] and "operator abort: RTL" in err
-    assert not (tmp_path / "out" / "result.nc").exists()
+    assert not (out / "result.nc").exists()
 
 
 def test_link_loss_leaves_px4_in_hold_and_the_loop_does_not_retake_it(tmp_path, capsys):
