@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -68,3 +73,23 @@ def vehicles_in_threads(specs: list[dict], scenario: str = "hil7.9",
             th.join(timeout=5)
         for c in conns:
             c.close()
+
+
+def interrupt_fly(argv: list[str], vehicles: list) -> tuple[int, str]:
+    """Run ``flowfleet fly argv`` in a subprocess, send it SIGINT once every vehicle has
+    accepted a few commands; its exit status and stderr."""
+    proc = subprocess.Popen([sys.executable, "-m", "flowfleet.cli", "fly", *argv],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "MPLBACKEND": "Agg"})
+    try:
+        deadline = time.monotonic() + 60
+        while not all(v.commands_accepted > 5 for v in vehicles):
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, err

@@ -4,17 +4,13 @@ loss (re-taken only in GUIDED) and an operator abort (exit 130, every vehicle in
 
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
 import tomli_w
 import xarray as xr
-from _mavlink_helpers import free_udp_port, vehicles_in_threads
+from _mavlink_helpers import free_udp_port, interrupt_fly, vehicles_in_threads
 
 from flowfleet.cli import main
 from flowfleet.mavlink.protocol import arduplane_mode_number, mavutil
@@ -163,25 +159,11 @@ def test_operator_abort_hands_every_vehicle_back_and_keeps_the_tlog(tmp_path):
     out = tmp_path / "out"
     with vehicles_in_threads([{"port": p1, "sysid": 1, "index": 0, "speedup": 5},
                               {"port": p2, "sysid": 2, "index": 1, "speedup": 5}]) as vs:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "flowfleet.cli", "fly", "hil7.9", "--out", str(out),
+        code, err = interrupt_fly(["hil7.9", "--out", str(out),
              "--connect", f"udp:127.0.0.1:{p1}", "--connect", f"udp:127.0.0.1:{p2}",
-             "--speedup", "5", "--abort-mode", "rtl", "--no-keys", "--status", "off"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            env={**os.environ, "MPLBACKEND": "Agg"})
-        try:
-            deadline = time.monotonic() + 60
-            while not all(v.commands_accepted > 5 for v in vs):
-                assert time.monotonic() < deadline and proc.poll() is None
-                time.sleep(0.2)
-            proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+             "--speedup", "5", "--abort-mode", "rtl", "--no-keys", "--status", "off"], vs)
         modes = [v.mode for v in vs]
-    assert proc.returncode == 130, err
+    assert code == 130, err
     assert modes == [RTL, RTL]
     assert "operator abort: RTL" in err and "tlog is kept" in err
     assert (out / "flight.tlog").stat().st_size > 0

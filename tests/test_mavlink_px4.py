@@ -7,16 +7,12 @@ back to Hold (LOITER), and an operator abort to RTL."""
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
-import sys
 import time
 
 import pytest
 import tomli_w
 import xarray as xr
-from _mavlink_helpers import FakeConnection, free_udp_port, vehicles_in_threads
+from _mavlink_helpers import FakeConnection, free_udp_port, interrupt_fly, vehicles_in_threads
 
 from flowfleet.cli import main
 from flowfleet.errors import ConfigError
@@ -180,26 +176,12 @@ def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path):
     scenario = _known_wind(tmp_path)
     with vehicles_in_threads([_px4(p1, 1, start_on_command=False),
                               _px4(p2, 2, start_on_command=False)]) as vs:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "flowfleet.cli", "fly", scenario, "--out", str(out),
+        code, err = interrupt_fly([scenario, "--out", str(out),
              "--connect", f"udp:127.0.0.1:{p1}", "--connect", f"udp:127.0.0.1:{p2}",
              "--speedup", "5", "--stream-rate", "8", "--abort-mode", "rtl", "--no-keys",
-             "--status", "off"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            env={**os.environ, "MPLBACKEND": "Agg"})
-        try:
-            deadline = time.monotonic() + 60
-            while not all(v.commands_accepted > 5 for v in vs):
-                assert time.monotonic() < deadline and proc.poll() is None
-                time.sleep(0.2)
-            proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+             "--status", "off"], vs)
         modes = [v.mode for v in vs]
-    assert proc.returncode == 130, err
+    assert code == 130, err
     assert modes == [RTL, RTL] and "operator abort: RTL" in err
     assert not (out / "result.nc").exists()
 
