@@ -197,6 +197,19 @@ def test_phase_kernels_equal_the_numpy_forms():
     assert math.isnan(time_phase_kernel(math.nan, table._cells, 1.0, table.period))
 
 
+def test_the_compiled_reduction_mod_two_pi_is_np_mod():
+    from flowfleet.control.phase import mod_two_pi_kernel
+
+    two_pi = 2 * np.pi
+    xs = [0.0, 1e-300, -1e-300, -1e-20, 3.0, -3.0, two_pi, -two_pi, two_pi - 1e-15,
+          -two_pi + 1e-15, np.nextafter(-two_pi, 0), 7.0, -7.0, 40.0, -40.0, 1e6, -1e6]
+    xs += list(np.random.default_rng(0).uniform(-30, 30, 200))
+    for x in xs:
+        assert mod_two_pi_kernel(x) == np.mod(x, two_pi), x
+    for x in (math.nan, math.inf, -math.inf):
+        assert math.isnan(mod_two_pi_kernel(x))
+
+
 def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):
     folder = compiled._cache_dir()
     if folder is None:

@@ -96,10 +96,10 @@ _NQ = 13
 # and their mean, then the law); _C1, _FL1, _U1, _NU1, _PSI1 what a sample records (stage 1).
 _S_R, _S_Z, _S_RH, _S_FH = range(4)
 _KR, _KZ, _KRH, _KFH, _AR, _AZ, _ARH, _AFH, _RS, _ZS, _RHS, _FHS = range(12)
-_C1, _FL1, _WORK = 12, 13, 14  # 14..15 harmonics of the phase gradient
-_WC_ROWS = 16
-_U1, _NU1, _PSI1, _PSI, _GRAD = range(5)
-_WF_ROWS = 5
+_C1, _FL1 = 12, 13
+_WC_ROWS = 14
+_U1, _NU1, _PSI1 = range(3)
+_WF_ROWS = 3
 
 
 @njit(cache=True, error_model="numpy")
@@ -138,150 +138,6 @@ def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1
     return rd, s, e, r + e * i_over_omega0, f, fd, 0j, 0j
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, informed, cells,
-           gains, wc, wf, grad, work):
-    """Stage ``stage`` (0..3) of one classical RK4 step (as ``simulation._rk4_step``) of
-    one run, at time t + h from the state rows ``x``: the stage state from the rates of
-    the stage before, then (2.1) with (2.11) and the law in two passes over the vehicles
-    (the centers and, for the time-splay laws, the time-phases (3.19) and the gradient of
-    (3.30); then the steering), its rates accumulated into the RK4 sum; the last stage
-    writes the step's result into ``out`` (z renormalized; with ``guard`` the runaway box
-    and finiteness tested). Stage 0 keeps what a sample records. Returns a status code
-    (0 ok, 1 diverged, 2 |f| >= v0)."""
-    n = x.shape[1]
-    v0 = q[_Q_V0]
-    omega0 = q[_Q_OMEGA0]
-    i_over_omega0 = 1j / omega0  # of (3.1), once per stage as the NumPy form
-    k1, k2, est_omega = q[_Q_K1], q[_Q_K2], q[_Q_EST_OMEGA]
-    ts_omega, ts_xi0, inv_step, period = (q[_Q_TS_OMEGA], q[_Q_TS_XI0], q[_Q_INV_STEP],
-                                          q[_Q_PERIOD])
-    tt = t + h
-    uniform = fkind != 3
-    f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # a uniform flow: once for the fleet
-    csum = 0j
-    status = 0
-    first = stage == 0
-    for k in range(n):  # pass 1: stage state, centers, time-phases
-        if first:
-            r, z, rh, fh = x[_S_R, k], x[_S_Z, k], x[_S_RH, k], x[_S_FH, k]
-        else:
-            r = x[_S_R, k] + h * wc[_KR, k]
-            z = x[_S_Z, k] + h * wc[_KZ, k]
-            wc[_RS, k] = r
-            wc[_ZS, k] = z
-            rh = fh = 0j
-            if est:
-                rh = x[_S_RH, k] + h * wc[_KRH, k]
-                fh = x[_S_FH, k] + h * wc[_KFH, k]
-                wc[_RHS, k] = rh
-                wc[_FHS, k] = fh
-        if not uniform:
-            f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
-        if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
-            status = 2
-        _, _, e, c, _, _, _, _ = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0,
-                                             i_over_omega0, k1, k2, est_omega)
-        csum += c
-        if first:
-            wc[_C1, k] = c
-            wc[_FL1, k] = f
-        if law >= 2:
-            wf[_PSI, k] = time_phase_kernel(math.atan2(e.imag, e.real) - ts_omega * tt
-                                            - ts_xi0, cells, inv_step, period)
-    if status:
-        for k in range(n):
-            r = x[_S_R, k] if first else wc[_RS, k]
-            if not (math.isfinite(r.real) and math.isfinite(r.imag)):
-                return 1
-        return 2
-    mean = csum * (1.0 / n)
-    gain = q[_Q_GAIN]
-    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
-    if law >= 2:
-        phase_gradient_kernel(wf[_PSI], gains, grad, work)
-    u_max = q[_Q_UMAX]
-    bounded = not math.isinf(u_max)
-    sixth = h / 6.0
-    ok = True
-    for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
-        if first:
-            r, z, rh, fh = x[_S_R, k], x[_S_Z, k], x[_S_RH, k], x[_S_FH, k]
-        else:
-            r, z = wc[_RS, k], wc[_ZS, k]
-            rh = fh = 0j
-            if est:
-                rh, fh = wc[_RHS, k], wc[_FHS, k]
-        if not uniform:
-            f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
-        rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform,
-                                                    est, v0, i_over_omega0, k1, k2,
-                                                    est_omega)
-        pc = c - mean
-        if law == 0:
-            steer = circular_steering_kernel(s, e, pc, omega0, gain)
-        elif law == 1:
-            steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
-                                                      omega0, gain)
-        elif law == 2:
-            steer = timesplay_steering_kernel(s, e, pc, grad[k], omega0, ts_omega, gain)
-        else:
-            steer = prescribed_timesplay_steering_kernel(s, e, pc, c, c0, informed[k],
-                                                         grad[k], omega0, ts_omega, gain)
-        uk = turn_rate_kernel(steer, e, s, fu, fd)
-        w = min(max(uk, -u_max), u_max) if bounded else uk  # (2.2)
-        kz = 1j * w * z
-        if first:
-            wf[_U1, k] = uk
-            wf[_NU1, k] = steer
-            if law >= 2:
-                wf[_PSI1, k] = wf[_PSI, k]
-            wc[_AR, k] = rd
-            wc[_AZ, k] = kz
-            if est:
-                wc[_ARH, k] = rhd
-                wc[_AFH, k] = fhd
-        elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
-            wc[_AR, k] = (wc[_KR, k] + rd) * 2.0 + wc[_AR, k]
-            wc[_AZ, k] = (wc[_KZ, k] + kz) * 2.0 + wc[_AZ, k]
-            if est:
-                wc[_ARH, k] = (wc[_KRH, k] + rhd) * 2.0 + wc[_ARH, k]
-                wc[_AFH, k] = (wc[_KFH, k] + fhd) * 2.0 + wc[_AFH, k]
-        elif stage == 3:  # (... + k4) * dt/6: the step's result
-            rn = x[_S_R, k] + (wc[_AR, k] + rd) * sixth
-            zn = x[_S_Z, k] + (wc[_AZ, k] + kz) * sixth
-            zn = zn * (1.0 / speed_kernel(zn))
-            out[_S_R, k] = rn
-            out[_S_Z, k] = zn
-            if est:
-                out[_S_RH, k] = x[_S_RH, k] + (wc[_ARH, k] + rhd) * sixth
-                out[_S_FH, k] = x[_S_FH, k] + (wc[_AFH, k] + fhd) * sixth
-            if guard:
-                if not (rn.real <= bound and rn.real >= -bound and rn.imag <= bound
-                        and rn.imag >= -bound and math.isfinite(zn.real)
-                        and math.isfinite(zn.imag)):
-                    ok = False
-                if est:
-                    a, b = out[_S_RH, k], out[_S_FH, k]
-                    if not (math.isfinite(a.real) and math.isfinite(a.imag)
-                            and math.isfinite(b.real) and math.isfinite(b.imag)):
-                        ok = False
-        wc[_KR, k] = rd
-        wc[_KZ, k] = kz
-        if est:
-            wc[_KRH, k] = rhd
-            wc[_KFH, k] = fhd
-    return 0 if ok else 1
-
-
-@njit(cache=True, error_model="numpy")
-def _stage_once(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q, informed,
-                cells, gains, wc, wf, grad, work):
-    """:func:`_stage` called (not inlined): the right-hand side at the end of a run."""
-    return _stage(stage, t, h, x, out, law, fkind, check, est, guard, bound, fp, q,
-                  informed, cells, gains, wc, wf, grad, work)
-
-
 @njit(cache=True, error_model="numpy")
 def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
     """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
@@ -315,9 +171,11 @@ def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta, rec_nu,
-            rec_u, rec_f, rec_psi, rec_lyap, rec_est):
-    """Sample i of run j from the stage-1 rows (as ``simulation._Recorder.record``)."""
+def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta,
+            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
+    """Sample i of run j from state slot ``si`` and the stage-1 rows (as
+    ``simulation._Recorder.record``)."""
+    x = xs[si]
     for k in range(x.shape[1]):
         z = x[_S_Z, k]
         rec_r[i, j, k] = x[_S_R, k]
@@ -348,11 +206,23 @@ def _fail(status, j, code, step):
 def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
          q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
          rec_lyap, rec_est, peak, dbl, status):
-    """Integrate run j from step 0 to n_steps, recording every ``every`` steps and at the
-    end. The work rows are allocated once per run; the state and the step's result swap."""
+    """Integrate run j by classical RK4 (as ``simulation._rk4_step``) from step 0 to
+    n_steps, recording every ``every`` steps and at the end; on a sampled step of the
+    step doubling the same step again as two half steps.
+
+    One stage is (2.1) with (2.11) and the law in two passes over the vehicles: the stage
+    state from the rates of the stage before, the centers (3.1) and, for the time-splay
+    laws, the time-phases (3.19) and the gradient of (3.30); then the steering, its rates
+    accumulated into the RK4 sum; the last stage writes the step's result (z
+    renormalized; the runaway box and finiteness tested). Stage 0 keeps what a sample
+    records. The stage is written out in this loop rather than called: every array a
+    numba function receives costs two atomic reference-count operations per call, which
+    were a third of the loop's time at N = 5. The work rows are allocated once per run;
+    the state slots swap by index.
+    """
     n = r0.shape[1]
-    # private copies of the run's parameters: the loop's reference counting then touches
-    # no memory shared with the other threads (a contended atomic per stage otherwise)
+    # private copies of the run's parameters: the reference counting of the threads then
+    # touches no memory shared with the other threads
     fp = fp.copy()
     q = q.copy()
     informed = informed.copy()
@@ -360,45 +230,174 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     gains = gains.copy()
     wc = np.zeros((_WC_ROWS, n), dtype=np.complex128)
     wf = np.zeros((_WF_ROWS, n))
-    grad = wf[_GRAD]
-    work = wc[_WORK:_WORK + 2]
-    x = np.zeros((4, n), np.complex128)
-    x1 = np.zeros((4, n), np.complex128)  # the step's result
-    xa = np.zeros((4, n), np.complex128)  # the two half steps'
+    psi = np.zeros(n)
+    grad = np.zeros(n)
+    work = np.zeros((2, n), dtype=np.complex128)
+    # the state slots: the state at t, the step's result, the two half steps' result
+    xs = np.zeros((3, 4, n), np.complex128)
+    cur, nxt, half = 0, 1, 2
     for k in range(n):
-        x[_S_R, k] = r0[j, k]
-        x[_S_Z, k] = z0[j, k]
-        x[_S_RH, k] = est0[0, j, k]
-        x[_S_FH, k] = est0[1, j, k]
+        xs[cur, _S_R, k] = r0[j, k]
+        xs[cur, _S_Z, k] = z0[j, k]
+        xs[cur, _S_RH, k] = est0[0, j, k]
+        xs[cur, _S_FH, k] = est0[1, j, k]
     lyap = np.zeros(5)
+    two_pi = 2.0 * math.pi
+    v0 = q[_Q_V0]
+    omega0 = q[_Q_OMEGA0]
+    i_over_omega0 = 1j / omega0  # of (3.1), as the NumPy form
+    k1, k2, est_omega = q[_Q_K1], q[_Q_K2], q[_Q_EST_OMEGA]
+    ts_omega, ts_xi0, inv_step, period = (q[_Q_TS_OMEGA], q[_Q_TS_XI0], q[_Q_INV_STEP],
+                                          q[_Q_PERIOD])
+    gain = q[_Q_GAIN]
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
+    u_max = q[_Q_UMAX]
+    bounded = not math.isinf(u_max)
+    uniform = fkind != 3
     i = 0
     top = 0.0
-    for step in range(n_steps):
+    st = 0
+    # step n_steps is only its first stage: the right-hand side at the end, recorded
+    for step in range(n_steps + 1):
+        last = step == n_steps
         t = step * dt
-        doubling = dbl_every > 0 and step % dbl_every == 0
-        st = 0
-        # the step (sub 0) and, on a sampled step, the same step as two half steps; one
-        # call site of the (inlined) stage, so the loop holds one copy of it
+        doubling = not last and dbl_every > 0 and step % dbl_every == 0
         for sub in range(3 if doubling else 1):
             if sub == 0:
-                src, dst, t0, hstep = x, x1, t, dt
+                si, di, t0, hstep = cur, nxt, t, dt
             elif sub == 1:
-                src, dst, t0, hstep = x, xa, t, 0.5 * dt
+                si, di, t0, hstep = cur, half, t, 0.5 * dt
             else:
-                src, dst, t0, hstep = xa, xa, t + 0.5 * dt, 0.5 * dt
-            for stage in range(4):
+                si, di, t0, hstep = half, half, t + 0.5 * dt, 0.5 * dt
+            guard = sub == 0
+            for stage in range(1 if last else 4):
                 h = 0.0 if stage == 0 else (hstep if stage == 3 else 0.5 * hstep)
-                st = _stage(stage, t0, h, src, dst, law, fkind, check, est, sub == 0, bound,
-                            fp, q, informed, cells, gains, wc, wf, grad, work)
+                first = stage == 0
+                tt = t0 + h
+                f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # uniform: once per stage
+                # Omega t + xi0 of (3.19) reduced once per stage, so gamma' below lies
+                # within a turn or two of [0, 2 pi) (no fmod per vehicle)
+                shift = (ts_omega * tt + ts_xi0) % two_pi if law >= 2 else 0.0
+                csum = 0j
+                for k in range(n):  # pass 1: stage state, centers, time-phases
+                    if first:
+                        r, z = xs[si, _S_R, k], xs[si, _S_Z, k]
+                        rh, fh = xs[si, _S_RH, k], xs[si, _S_FH, k]
+                    else:
+                        r = xs[si, _S_R, k] + h * wc[_KR, k]
+                        z = xs[si, _S_Z, k] + h * wc[_KZ, k]
+                        wc[_RS, k] = r
+                        wc[_ZS, k] = z
+                        rh = fh = 0j
+                        if est:
+                            rh = xs[si, _S_RH, k] + h * wc[_KRH, k]
+                            fh = xs[si, _S_FH, k] + h * wc[_KFH, k]
+                            wc[_RHS, k] = rh
+                            wc[_FHS, k] = fh
+                    if not uniform:
+                        f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
+                    if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
+                        st = 2
+                    _, _, e, c, _, _, _, _ = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform,
+                                                         est, v0, i_over_omega0, k1, k2,
+                                                         est_omega)
+                    csum += c
+                    if first:
+                        wc[_C1, k] = c
+                        wc[_FL1, k] = f
+                    if law >= 2:
+                        psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - shift, cells,
+                                                   inv_step, period)
+                if st:  # |f| >= v0, or a state that ran away before it
+                    for k in range(n):
+                        r = xs[si, _S_R, k] if first else wc[_RS, k]
+                        if not (math.isfinite(r.real) and math.isfinite(r.imag)):
+                            st = 1
+                    break
+                mean = csum * (1.0 / n)
+                if law >= 2:
+                    phase_gradient_kernel(psi, gains, grad, work)
+                sixth = h / 6.0
+                for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
+                    if first:
+                        r, z = xs[si, _S_R, k], xs[si, _S_Z, k]
+                        rh, fh = xs[si, _S_RH, k], xs[si, _S_FH, k]
+                    else:
+                        r, z = wc[_RS, k], wc[_ZS, k]
+                        rh = fh = 0j
+                        if est:
+                            rh, fh = wc[_RHS, k], wc[_FHS, k]
+                    if not uniform:
+                        f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
+                    rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft,
+                                                                uniform, est, v0,
+                                                                i_over_omega0, k1, k2,
+                                                                est_omega)
+                    pc = c - mean
+                    if law == 0:
+                        steer = circular_steering_kernel(s, e, pc, omega0, gain)
+                    elif law == 1:
+                        steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
+                                                                  omega0, gain)
+                    elif law == 2:
+                        steer = timesplay_steering_kernel(s, e, pc, grad[k], omega0, ts_omega,
+                                                          gain)
+                    else:
+                        steer = prescribed_timesplay_steering_kernel(
+                            s, e, pc, c, c0, informed[k], grad[k], omega0, ts_omega, gain)
+                    uk = turn_rate_kernel(steer, e, s, fu, fd)
+                    w = min(max(uk, -u_max), u_max) if bounded else uk  # (2.2)
+                    kz = 1j * w * z
+                    if first:
+                        wf[_U1, k] = uk
+                        wf[_NU1, k] = steer
+                        wf[_PSI1, k] = psi[k]
+                        wc[_AR, k] = rd
+                        wc[_AZ, k] = kz
+                        if est:
+                            wc[_ARH, k] = rhd
+                            wc[_AFH, k] = fhd
+                    elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
+                        wc[_AR, k] = (wc[_KR, k] + rd) * 2.0 + wc[_AR, k]
+                        wc[_AZ, k] = (wc[_KZ, k] + kz) * 2.0 + wc[_AZ, k]
+                        if est:
+                            wc[_ARH, k] = (wc[_KRH, k] + rhd) * 2.0 + wc[_ARH, k]
+                            wc[_AFH, k] = (wc[_KFH, k] + fhd) * 2.0 + wc[_AFH, k]
+                    elif stage == 3:  # (... + k4) * dt/6: the step's result
+                        rn = xs[si, _S_R, k] + (wc[_AR, k] + rd) * sixth
+                        zn = xs[si, _S_Z, k] + (wc[_AZ, k] + kz) * sixth
+                        zn = zn * (1.0 / speed_kernel(zn))
+                        xs[di, _S_R, k] = rn
+                        xs[di, _S_Z, k] = zn
+                        if est:
+                            xs[di, _S_RH, k] = xs[si, _S_RH, k] + (wc[_ARH, k] + rhd) * sixth
+                            xs[di, _S_FH, k] = xs[si, _S_FH, k] + (wc[_AFH, k] + fhd) * sixth
+                        if guard:
+                            if not (rn.real <= bound and rn.real >= -bound
+                                    and rn.imag <= bound and rn.imag >= -bound
+                                    and math.isfinite(zn.real) and math.isfinite(zn.imag)):
+                                st = 1
+                            if est:
+                                a, b = xs[di, _S_RH, k], xs[di, _S_FH, k]
+                                if not (math.isfinite(a.real) and math.isfinite(a.imag)
+                                        and math.isfinite(b.real) and math.isfinite(b.imag)):
+                                    st = 1
+                    wc[_KR, k] = rd
+                    wc[_KZ, k] = kz
+                    if est:
+                        wc[_KRH, k] = rhd
+                        wc[_KFH, k] = fhd
                 if st:
                     break
             if st:
                 break
             if sub == 0:
-                if step % every == 0:  # stage 1 of the step holds the sample at t
-                    _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r,
+                if last or step % every == 0:  # stage 1 of the step holds the sample at t
+                    _record(i, j, xs, cur, law, est, q, informed, gains, wc, wf, lyap, rec_r,
                             rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
                     i += 1
+                if last:
+                    break
                 for k in range(n):
                     a = abs(wf[_U1, k])
                     if not a <= top:
@@ -409,22 +408,17 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
         if st:  # a failed check (the NumPy reference replays the run and explains it)
             _fail(status, j, st, step)
             return
+        if last:
+            break
         if doubling:
             row = step // dbl_every
             for m in range(4 if est else 2):
                 top_m = dbl[row, j, m]
                 for k in range(n):
-                    top_m = max(top_m, abs(x1[m, k] - xa[m, k]))
+                    top_m = max(top_m, abs(xs[nxt, m, k] - xs[half, m, k]))
                 dbl[row, j, m] = top_m
-        x, x1 = x1, x
+        cur, nxt = nxt, cur
     peak[j] = top
-    st = _stage_once(0, n_steps * dt, 0.0, x, x1, law, fkind, check, est, False, bound, fp, q,
-                     informed, cells, gains, wc, wf, grad, work)
-    if st:
-        _fail(status, j, st, n_steps)
-        return
-    _record(i, j, x, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta, rec_nu,
-            rec_u, rec_f, rec_psi, rec_lyap, rec_est)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

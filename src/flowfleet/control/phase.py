@@ -25,6 +25,7 @@ __all__ = [
     "phase_potential",
     "phase_potential_gradient",
     "time_phase_kernel",
+    "mod_two_pi_kernel",
     "phase_potential_kernel",
     "phase_gradient_kernel",
 ]
@@ -282,14 +283,28 @@ def time_phase_kernel(gamma_prime, cells, inv_step, period):
     ``cells`` is ``TimePhase._cells`` (n_grid, 4), ``inv_step = 1 / TimePhase._step``.
     """
     two_pi = 2.0 * math.pi
-    pos = (gamma_prime % two_pi) * inv_step
+    pos = mod_two_pi_kernel(gamma_prime) * inv_step
     if not math.isfinite(pos):
         return math.nan
     n = cells.shape[0]
     j = min(max(int(pos), 0), n - 1)
     t = pos - j
     elapsed = cells[j, 0] + t * (cells[j, 1] + t * (cells[j, 2] + t * cells[j, 3]))
-    return (two_pi / period * elapsed) % two_pi
+    return mod_two_pi_kernel(two_pi / period * elapsed)
+
+
+@njit(cache=True, error_model="numpy")
+def mod_two_pi_kernel(x):
+    """x mod 2 pi, exactly as ``np.mod(x, 2 pi)``, without a call to fmod for x in
+    [-2 pi, 2 pi) (there fmod(x, 2 pi) is x itself and np.mod adds 2 pi to a negative x);
+    the time-phase of (3.19) takes two per vehicle and stage."""
+    two_pi = 2.0 * math.pi
+    if x >= 0.0:
+        if x < two_pi:
+            return x
+    elif x > -two_pi:
+        return x + two_pi
+    return x % two_pi
 
 
 @njit(cache=True, error_model="numpy")
