@@ -189,7 +189,8 @@ def test_phase_kernels_equal_the_numpy_forms():
     np.testing.assert_allclose(out, phase_potential_gradient(psi, gains), atol=1e-14)
     from flowfleet.control import phase_potential_kernel
 
-    assert phase_potential_kernel(psi, gains) == pytest.approx(phase_potential(psi, gains))
+    work = np.empty((2, 7), complex)
+    assert phase_potential_kernel(psi, gains, work) == pytest.approx(phase_potential(psi, gains))
     table = TimePhase(0.1, 0.5, 0.01)
     for g in (-3.0, 0.0, 1.0, 6.2, 40.0):
         got = time_phase_kernel(g, table._cells, 1.0 / table._step, table.period)

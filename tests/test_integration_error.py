@@ -156,3 +156,23 @@ def test_adaptive_method_refuses_the_discrete_filters_with_the_reason(name):
     assert info.value.field == "simulation.method"
     text = str(info.value)
     assert "discrete-time" in text and "every simulation.dt" in text and "rk4" in text
+
+
+def test_add_max_rows_equals_one_add_max_per_sampled_step():
+    from flowfleet.steperror import StepDoubling
+
+    rng = np.random.default_rng(3)
+    rows = {"r": rng.uniform(0, 1e-6, (7, 3)), "theta": rng.uniform(0, 1e-7, (7, 3))}
+    rows["r"][2, 1] = np.nan
+    one = StepDoubling(2000, np.array([10.0, 5.0, 20.0]), 1.0)
+    many = StepDoubling(2000, np.array([10.0, 5.0, 20.0]), 1.0)
+    for i in range(7):
+        one.add_max({key: value[i] for key, value in rows.items()})
+    many.add_max_rows({key: value[:4] for key, value in rows.items()})
+    many.add_max_rows({key: value[4:] for key, value in rows.items()})
+    many.add_max_rows({key: value[:0] for key, value in rows.items()})
+    assert many.sampled == one.sampled == 7
+    for key in rows:
+        np.testing.assert_array_equal(many.total[key], one.total[key])
+        np.testing.assert_array_equal(many.peak[key], one.peak[key])
+    assert many.summary() == one.summary()

@@ -139,7 +139,7 @@ def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1
 
 
 @njit(cache=True, error_model="numpy")
-def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
+def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, work, out):
     """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
     of one run into ``out`` (5,); with an observer all but U include the observer term."""
     n = c.size
@@ -163,7 +163,7 @@ def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
     out[0] = 0.5 * s_val
     out[1] = out[0] + 0.5 * s0
     if law >= 2:
-        out[2] = phase_potential_kernel(psi, gains)
+        out[2] = phase_potential_kernel(psi, gains, work)
         base = out[1] if law == 3 else out[0]
         out[3] = base + abs(q[_Q_PERIOD]) / (2.0 * math.pi) * out[2] + extra
     out[0] += extra
@@ -171,8 +171,8 @@ def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec_theta,
-            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
+def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, work, lyap, rec_r,
+            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est):
     """Sample i of run j from state slot ``si`` and the stage-1 rows (as
     ``simulation._Recorder.record``)."""
     x = xs[si]
@@ -191,7 +191,7 @@ def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, lyap, rec_r, rec
             rec_est[3, i, j, k] = x[_S_RH, k] - x[_S_R, k]
             rec_est[4, i, j, k] = x[_S_FH, k] - wc[_FL1, k]
     _lyapunov(wc[_C1], x[_S_R], x[_S_RH], x[_S_FH], wc[_FL1], law, est, q, informed,
-              wf[_PSI1], gains, lyap)
+              wf[_PSI1], gains, work, lyap)
     for m in range(5):
         rec_lyap[i, j, m] = lyap[m]
 
@@ -393,8 +393,9 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 break
             if sub == 0:
                 if last or step % every == 0:  # stage 1 of the step holds the sample at t
-                    _record(i, j, xs, cur, law, est, q, informed, gains, wc, wf, lyap, rec_r,
-                            rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est)
+                    _record(i, j, xs, cur, law, est, q, informed, gains, wc, wf, work, lyap,
+                            rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap,
+                            rec_est)
                     i += 1
                 if last:
                     break
@@ -696,8 +697,8 @@ def _integrate_packed(models, counts, r, theta, settings):
         a += count
         doubling = StepDoubling(n_steps, _length_scale(model), float(model.v0),
                                 getattr(model.estimator, "state_units", None))
-        for row in range(n_dbl):
-            doubling.add_max({key: dbl[row, g, c] for c, key in enumerate(keys)})
+        if n_dbl:
+            doubling.add_max_rows({key: dbl[:, g, c] for c, key in enumerate(keys)})
         estimator = {}
         if p.est:
             estimator = {name: rec_est[q, :, g] for q, name in

@@ -109,6 +109,21 @@ class StepDoubling:
             self.total[key] = self.total.get(key, 0.0) + local
             self.peak[key] = np.maximum(self.peak.get(key, 0.0), local)
 
+    def add_max_rows(self, worst: dict[str, NDArray]) -> None:
+        """:meth:`add_max` of several sampled steps at once, arrays of shape (n_sampled,
+        n_runs); the sums run in step order, so the result equals one call per row."""
+        rows = 0
+        for key, d in worst.items():
+            local = np.asarray(d, dtype=float) * 16.0 / 15.0 / self._scale(key)
+            local = np.where(np.isfinite(local), local, np.inf)
+            rows = local.shape[0]
+            if not rows:
+                continue
+            first = local[0] + self.total.get(key, 0.0)
+            self.total[key] = np.cumsum(np.concatenate([first[None], local[1:]]), axis=0)[-1]
+            self.peak[key] = np.maximum(self.peak.get(key, 0.0), np.max(local, axis=0))
+        self.sampled += rows
+
     def per_run(self) -> list[float] | None:
         """Each run's global error estimate (largest over its states), or None."""
         if not self.sampled:

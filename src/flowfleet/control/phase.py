@@ -308,15 +308,19 @@ def mod_two_pi_kernel(x):
 
 
 @njit(cache=True, error_model="numpy")
-def phase_potential_kernel(psi, gains):
-    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,).
+def phase_potential_kernel(psi, gains, work):
+    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,); ``work`` is
+    complex (2, N) (no allocation per call).
 
     The harmonics e^{i m psi_k} are built by the recurrence e^{i (m+1) psi} = e^{i m psi}
     e^{i psi} (one exp per vehicle; round-off grows as m eps)."""
     n = psi.size
     total = 0.0
-    harmonic = np.ones(n, np.complex128)
-    base = np.exp(1j * psi)
+    harmonic = work[0]
+    base = work[1]
+    for k in range(n):
+        harmonic[k] = 1.0
+        base[k] = complex(math.cos(psi[k]), math.sin(psi[k]))
     for m in range(1, gains.size + 1):
         acc = 0j
         for k in range(n):
