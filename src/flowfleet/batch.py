@@ -527,7 +527,9 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     if workers == 1:
         results = [_chunk(cfgs, shares[0], labels, stacked, values, progress)]
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_context()) as pool:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
+                                 initializer=_worker_threads, initargs=(threads,)) as pool:
             futures = [pool.submit(_chunk, cfgs, share, labels, stacked, values)
                        for share in shares]
             try:
@@ -546,6 +548,14 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     groups = [g for share in shares for g in share]
     ds = _assemble(cfg, pieces, groups, values, reps)
     return BatchResult(ds, metrics, batch_summary(metrics))
+
+
+def _worker_threads(threads: int) -> None:
+    """Pool initializer: the compiled loop's threads per worker process, so that workers
+    x threads does not oversubscribe the cores (each would start one per core)."""
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
 def _context():

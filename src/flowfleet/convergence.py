@@ -153,7 +153,8 @@ def time_within_tolerance(time: NDArray, ratio: NDArray) -> NDArray:
 
 def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
                         absolute: float | None = None,
-                        errors: dict[str, NDArray] | None = None) -> dict[str, Any]:
+                        errors: dict[str, NDArray] | None = None,
+                        window: float | None = None) -> dict[str, Any]:
     """Per-run verdict at one tolerance level.
 
     Parameters
@@ -164,6 +165,8 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         The level (see :func:`tolerances`); neither means the scenario's tolerances.
     errors : dict, optional
         Precomputed :func:`formation_errors`.
+    window : float, optional
+        Precomputed :func:`convergence_window`.
 
     Returns
     -------
@@ -174,7 +177,7 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         (run,) equal to ``within_from`` where converged, NaN elsewhere.
     """
     time = ds["time"].values
-    window = convergence_window(ds)
+    window = convergence_window(ds) if window is None else window
     start = float(time[-1]) - window
     within = time_within_tolerance(time, indicator(ds, relative, absolute, errors))
     # converged: within tolerance at every sample of the window (from its start, or from
@@ -199,8 +202,10 @@ def _level_label(relative: float | None, absolute: float | None) -> dict[str, An
     return {}
 
 
-def convergence_metrics(ds: xr.Dataset) -> dict[str, Any]:
-    """The verdict for ``metrics.json`` (JSON-ready; worst run for batches).
+def convergence_metrics(ds: xr.Dataset,
+                        errors: dict[str, NDArray] | None = None) -> dict[str, Any]:
+    """The verdict for ``metrics.json`` (JSON-ready; worst run for batches); ``errors``
+    are precomputed :func:`formation_errors`.
 
     Returns
     -------
@@ -214,11 +219,12 @@ def convergence_metrics(ds: xr.Dataset) -> dict[str, Any]:
         worst run's time after which it stays within, even when that is too late for the
         window; None if it ends outside).
     """
-    errors = formation_errors(ds)
+    errors = formation_errors(ds) if errors is None else errors
+    window = convergence_window(ds)
     ladder = []
     scenario: dict[str, Any] = {}
     for label, relative, absolute in LADDER:
-        v = convergence_verdict(ds, relative, absolute, errors)
+        v = convergence_verdict(ds, relative, absolute, errors, window)
         entry = {"level": label, **_level_label(relative, absolute),
                  "tolerances": tolerances(ds, relative, absolute),
                  "converged": bool(np.all(v["converged"])),

@@ -198,13 +198,14 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
         "runs": int(ds.sizes["run"]),
         "radius": float(a["radius"]),
     }
-    out.update(convergence_metrics(ds))
-    out["final_center_spread"] = _worst(center_spread(ds)[-1])
-    out["final_radius_error"] = _worst(radius_error(ds)[-1])
+    errors = formation_errors(ds)  # each series once, for the verdict and the final values
+    out.update(convergence_metrics(ds, errors))
+    out["final_center_spread"] = _worst(errors["center_spread"][-1])
+    out["final_radius_error"] = _worst(errors["radius_error"][-1])
     if law.startswith("prescribed"):
-        out["final_center_offset"] = _worst(center_offset(ds)[-1])
+        out["final_center_offset"] = _worst(errors["center_offset"][-1])
     if "timesplay" in law:
-        out["final_splay_error"] = _worst(splay_error(ds)[-1])
+        out["final_splay_error"] = _worst(errors["splay_error"][-1])
     out["max_turn_rate"] = _worst(ds["peak_turn_rate"].values)
     u_max = float(a["u_max"])
     out["u_max"] = u_max if math.isfinite(u_max) else None
