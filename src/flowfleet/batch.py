@@ -566,13 +566,35 @@ def _context():
         return get_context("spawn")
 
 
+def concat_runs(pieces: Sequence[xr.Dataset]) -> xr.Dataset:
+    """Result Datasets of the same scenario shape joined along ``run``.
+
+    What ``xr.concat(pieces, dim="run", data_vars="minimal", coords="minimal",
+    compat="override", combine_attrs="override", join="override")`` gives (variables
+    without a run axis and the attributes from the first piece), by one
+    ``np.concatenate`` per variable: a quarter of xarray's time for a batch of many small
+    pieces.
+    """
+    first = pieces[0]
+
+    def joined(name: str, var: xr.Variable) -> xr.Variable:
+        if "run" not in var.dims:
+            return var
+        axis = var.dims.index("run")
+        data = np.concatenate([p.variables[name].values for p in pieces], axis=axis)
+        return xr.Variable(var.dims, data, var.attrs, var.encoding)
+
+    data_vars = {name: joined(name, first.variables[name]) for name in first.data_vars}
+    coords = {name: joined(name, first.variables[name]) for name in first.coords}
+    return xr.Dataset(data_vars, coords, attrs=dict(first.attrs))
+
+
 def _assemble(cfg: ScenarioConfig, pieces: list[xr.Dataset], groups: list,
               values: list[dict], reps: list[int]) -> xr.Dataset:
     """One Dataset of the batch: pieces along ``run``, coordinates of the varied paths."""
     point_of = [g[0] for g in groups]
     attrs_by_point = _point_attrs(pieces, point_of, len(values))
-    ds = xr.concat(pieces, dim="run", data_vars="minimal", coords="minimal",
-                   compat="override", combine_attrs="override", join="override")
+    ds = concat_runs(pieces)
     point = np.repeat(np.arange(len(values)), len(reps))
     ds = ds.assign_coords(run=np.arange(point.size))
     coords: dict[str, Any] = {
