@@ -97,9 +97,12 @@ _NQ = 13
 _S_R, _S_Z, _S_RH, _S_FH = range(4)
 _KR, _KZ, _KRH, _KFH, _AR, _AZ, _ARH, _AFH, _RS, _ZS, _RHS, _FHS = range(12)
 _C1, _FL1 = 12, 13
-_WC_ROWS = 14
-_U1, _NU1, _PSI1 = range(3)
-_WF_ROWS = 3
+# what pass 1 of a stage computes for pass 2: course direction, center, rate, the flow
+# the law uses and its rate (with an observer or a non-uniform flow), observer rates
+_E, _CC, _RD, _FU, _FD, _RHD, _FHD = range(14, 21)
+_WC_ROWS = 21
+_U1, _NU1, _PSI1, _SP = range(4)  # _SP: the speed s of pass 1
+_WF_ROWS = 4
 
 
 @njit(cache=True, error_model="numpy")
@@ -254,6 +257,8 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     u_max = q[_Q_UMAX]
     bounded = not math.isinf(u_max)
     uniform = fkind != 3
+    varying = est or not uniform  # the flow the law uses differs between vehicles
+    rhd = fhd = 0j
     i = 0
     top = 0.0
     st = 0
@@ -298,9 +303,20 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                         f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
                     if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
                         st = 2
-                    _, _, e, c, _, _, _, _ = _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform,
-                                                         est, v0, i_over_omega0, k1, k2,
-                                                         est_omega)
+                    rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft,
+                                                                uniform, est, v0,
+                                                                i_over_omega0, k1, k2,
+                                                                est_omega)
+                    wc[_E, k] = e
+                    wc[_CC, k] = c
+                    wc[_RD, k] = rd
+                    wf[_SP, k] = s
+                    if varying:
+                        wc[_FU, k] = fu
+                        wc[_FD, k] = fd
+                    if est:
+                        wc[_RHD, k] = rhd
+                        wc[_FHD, k] = fhd
                     csum += c
                     if first:
                         wc[_C1, k] = c
@@ -319,20 +335,14 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     phase_gradient_kernel(psi, gains, grad, work)
                 sixth = h / 6.0
                 for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
-                    if first:
-                        r, z = xs[si, _S_R, k], xs[si, _S_Z, k]
-                        rh, fh = xs[si, _S_RH, k], xs[si, _S_FH, k]
+                    z = xs[si, _S_Z, k] if first else wc[_ZS, k]
+                    e, c, rd, s = wc[_E, k], wc[_CC, k], wc[_RD, k], wf[_SP, k]
+                    if varying:
+                        fu, fd = wc[_FU, k], wc[_FD, k]
                     else:
-                        r, z = wc[_RS, k], wc[_ZS, k]
-                        rh = fh = 0j
-                        if est:
-                            rh, fh = wc[_RHS, k], wc[_FHS, k]
-                    if not uniform:
-                        f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
-                    rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft,
-                                                                uniform, est, v0,
-                                                                i_over_omega0, k1, k2,
-                                                                est_omega)
+                        fu, fd = f, ft
+                    if est:
+                        rhd, fhd = wc[_RHD, k], wc[_FHD, k]
                     pc = c - mean
                     if law == 0:
                         steer = circular_steering_kernel(s, e, pc, omega0, gain)
