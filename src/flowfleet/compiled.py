@@ -181,22 +181,22 @@ def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, work, lyap, rec_
     x = xs[si]
     for k in range(x.shape[1]):
         z = x[_S_Z, k]
-        rec_r[i, j, k] = x[_S_R, k]
-        rec_theta[i, j, k] = math.atan2(z.imag, z.real)
-        rec_nu[i, j, k] = wf[_NU1, k]
-        rec_u[i, j, k] = wf[_U1, k]
-        rec_f[i, j, k] = wc[_FL1, k]
-        rec_psi[i, j, k] = wf[_PSI1, k]
+        rec_r[j, i, k] = x[_S_R, k]
+        rec_theta[j, i, k] = math.atan2(z.imag, z.real)
+        rec_nu[j, i, k] = wf[_NU1, k]
+        rec_u[j, i, k] = wf[_U1, k]
+        rec_f[j, i, k] = wc[_FL1, k]
+        rec_psi[j, i, k] = wf[_PSI1, k]
         if est:  # r_hat, f_hat, r_measured, z1, z2 of ObserverEstimator.diagnostics
-            rec_est[0, i, j, k] = x[_S_RH, k]
-            rec_est[1, i, j, k] = x[_S_FH, k]
-            rec_est[2, i, j, k] = x[_S_R, k]
-            rec_est[3, i, j, k] = x[_S_RH, k] - x[_S_R, k]
-            rec_est[4, i, j, k] = x[_S_FH, k] - wc[_FL1, k]
+            rec_est[0, j, i, k] = x[_S_RH, k]
+            rec_est[1, j, i, k] = x[_S_FH, k]
+            rec_est[2, j, i, k] = x[_S_R, k]
+            rec_est[3, j, i, k] = x[_S_RH, k] - x[_S_R, k]
+            rec_est[4, j, i, k] = x[_S_FH, k] - wc[_FL1, k]
     _lyapunov(wc[_C1], x[_S_R], x[_S_RH], x[_S_FH], wc[_FL1], law, est, q, informed,
               wf[_PSI1], gains, work, lyap)
     for m in range(5):
-        rec_lyap[i, j, m] = lyap[m]
+        rec_lyap[j, i, m] = lyap[m]
 
 
 @njit(cache=True, error_model="numpy")
@@ -664,10 +664,13 @@ def _integrate_packed(models, counts, r, theta, settings):
     p = _pack(models, counts, n)
     dbl_every = StepDoubling(n_steps, 1.0, 1.0).every
     n_dbl = (n_steps - 1) // dbl_every + 1 if dbl_every else 0
-    shape = (n_samples, runs, n)
+    # recorded as (run, sample, vehicle): a run writes its samples contiguously (a
+    # (sample, run, vehicle) layout put every sample of a run on another page); the
+    # trajectories get (sample, run, vehicle) views
+    shape = (runs, n_samples, n)
     rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
     rec_theta, rec_nu, rec_u, rec_psi = (np.zeros(shape) for _ in range(4))
-    rec_lyap = np.zeros((n_samples, runs, 5))
+    rec_lyap = np.zeros((runs, n_samples, 5))
     rec_est = np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex)
     peak = np.zeros(runs)
     dbl = np.zeros((n_dbl, runs, 4))
@@ -689,6 +692,10 @@ def _integrate_packed(models, counts, r, theta, settings):
     failed = np.flatnonzero(status[:, 0])
     if failed.size:
         return None, int(failed[np.argmin(status[failed, 1])])
+    rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap = (
+        a.transpose(1, 0, 2) for a in (rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+                                       rec_lyap))
+    rec_est = rec_est.transpose(0, 2, 1, 3)
     wall = time.perf_counter() - start
     keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
     time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
