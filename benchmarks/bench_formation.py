@@ -319,15 +319,16 @@ def bench_throughput(quick: bool) -> None:
 
 def bench_grid(quick: bool) -> None:
     """10 x 10 (K, omega0) x 10 seeds of Fig. 3.2 through run_batch on all cores."""
-    from flowfleet.batch import batch_points, default_workers, run_batch
+    from flowfleet.batch import auto_workers, batch_points, run_batch
 
     base = load_scenario("fig3.2")
     table = {"control.gain": [round(float(k), 4) for k in np.linspace(0.02, 0.1, 10)],
              "control.omega0": [round(float(w), 4) for w in np.linspace(0.05, 0.2, 10)]}
     seeds = 4 if quick else 10
-    workers = default_workers()
+    workers = auto_workers(base, 100 * seeds)  # what `flowfleet run` picks by default
     print(f"\nGrid of (K, omega0) = 10 x 10 x {seeds} seeds of Fig. 3.2 ({100 * seeds} runs), "
-          f"run_batch on {workers} workers; {_load()}")
+          f"run_batch on {workers} worker process(es) x {numba.get_num_threads()} "
+          f"threads (the default); {_load()}")
     start = time.perf_counter()
     res = run_batch(base, batch_points(table), list(range(seeds)), workers=workers)
     total = time.perf_counter() - start

@@ -248,8 +248,11 @@ def test_automatic_worker_count():
 
     assert auto_workers(_short(), 4) == 1  # 4 x 5 vehicles x 40 steps: no pool
     big = load_scenario("fig3.2")  # 4 000 steps x 5 vehicles
-    assert auto_workers(big, 1000) == min(default_workers(), 1000)
-    assert auto_workers(big, 1) == 1
+    # the compiled loop's threads use every core of this process: no pool
+    assert auto_workers(big, 1000) == 1
+    reference = big.with_values({"simulation.path": "numpy"})
+    assert auto_workers(reference, 1000) == min(default_workers(), 1000)
+    assert auto_workers(reference, 1) == 1
 
 
 def test_sparse_selection_needs_one_replicate():

@@ -47,7 +47,8 @@ from .schema.render import ScenarioError
 
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
            "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
-           "scenario_batch", "is_batch", "default_workers", "auto_workers", "stacks",
+           "scenario_batch", "is_batch", "default_workers", "auto_workers", "runs_compiled",
+           "stacks",
            "FIXED_PATHS", "POOL_MIN_VEHICLE_STEPS"]
 
 @dataclass(frozen=True)
@@ -106,12 +107,25 @@ POOL_MIN_VEHICLE_STEPS = 2_000_000
 
 
 def auto_workers(cfg: ScenarioConfig, n_runs: int) -> int:
-    """Workers for an automatic count: all cores, or 1 for a batch too small for a pool."""
+    """Workers for an automatic count: all cores; 1 for a batch too small for a pool, or
+    one the compiled loop runs (its threads spread the runs over every core of this
+    process; a pool would only add its start and the return of the results)."""
     sim = cfg.simulation
     work = n_runs * cfg.fleet.n_vehicles * sim.t_final / sim.dt
-    if n_runs < 2 or work < POOL_MIN_VEHICLE_STEPS:
+    if n_runs < 2 or work < POOL_MIN_VEHICLE_STEPS or runs_compiled(cfg):
         return 1
     return min(default_workers(), n_runs)
+
+
+def runs_compiled(cfg: ScenarioConfig) -> bool:
+    """Whether the scenario's runs go to the compiled loop (:mod:`flowfleet.compiled`)."""
+    from .build import build_simulation
+    from .compiled import unsupported_reason
+
+    if cfg.simulation.path == "numpy":
+        return False
+    model, _, _, settings, _ = build_simulation(cfg)
+    return unsupported_reason(model, settings, cfg.fleet.runs) is None
 
 
 def _is_number(value: Any) -> bool:
