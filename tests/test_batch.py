@@ -259,3 +259,41 @@ def test_sparse_selection_needs_one_replicate():
     cfg = load_scenario("fig5.6_sparse").with_values({"fleet.runs": 2})
     with pytest.raises(ConfigError, match="one fleet's survey"):
         validate_points(cfg, [{"estimation.R": 0.02}])
+
+
+def test_tiled_view_joins_consecutive_views_without_copying_and_refuses_the_rest():
+    from flowfleet.batch import tiled_view
+
+    rec = np.arange(2 * 7 * 3 * 5, dtype=complex).reshape(2, 7, 3, 5)[0].transpose(1, 0, 2)
+    pieces = [rec[:, 0:2].real, rec[:, 2:3].real, rec[:, 3:7].real]  # (3, 7, 5) by run
+    joined = tiled_view(pieces, 1)
+    assert joined is not None and np.shares_memory(joined, rec)
+    np.testing.assert_array_equal(joined, np.concatenate(pieces, axis=1))
+    assert tiled_view([rec[:, 0:2].real, rec[:, 3:7].real], 1) is None  # a gap
+    assert tiled_view([rec[:, 2:3].real, rec[:, 0:2].real], 1) is None  # out of order
+    assert tiled_view([rec[:, 0:2].real, rec[:, 2:4].imag], 1) is None  # another part
+    assert tiled_view([np.ones((3, 2)), np.ones((3, 2))], 1) is None  # separate arrays
+    assert tiled_view([rec[:, 0:2].real], 1) is None
+
+
+def test_a_compiled_batch_dataset_shares_the_recorded_samples_and_equals_the_points_alone():
+    cfg = _short(t_final=20.0)
+    points = batch_points({"control.gain": [0.05, 0.1], "control.omega0": [0.1, 0.12]})
+    res = run_batch(cfg, points, [0, 1], workers=1)
+    assert res.dataset.attrs["integrator_path"] == "compiled"
+    for k, point in enumerate(points):
+        alone = run_batch(cfg, [point], [0, 1], workers=1).dataset
+        one = res.dataset.isel(run=slice(2 * k, 2 * k + 2))
+        for name in ("x", "y", "theta", "gamma", "center_x", "psi", "lyapunov_V"):
+            np.testing.assert_array_equal(one[name].values, alone[name].values, err_msg=name)
+
+
+def test_run_slice_is_isel_of_the_runs():
+    import xarray as xr
+
+    from flowfleet.batch import run_slice
+
+    ds = run_batch(_short(t_final=10.0), batch_points({"control.gain": [0.05, 0.1]}), [0, 1, 2],
+                   workers=1).dataset
+    for a, b in ((0, 1), (2, 5), (5, 6)):
+        xr.testing.assert_identical(run_slice(ds, a, b), ds.isel(run=slice(a, b)))

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import NDArray
 
 from .config import ScenarioConfig
 from .errors import ConfigError, FlowfleetError, IntegrationErrorWarning
@@ -48,7 +49,7 @@ from .schema.render import ScenarioError
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
            "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
            "scenario_batch", "is_batch", "default_workers", "auto_workers", "runs_compiled",
-           "stacks",
+           "stacks", "run_slice", "concat_runs", "tiled_view",
            "FIXED_PATHS", "POOL_MIN_VEHICLE_STEPS"]
 
 @dataclass(frozen=True)
@@ -580,14 +581,39 @@ def _context():
         return get_context("spawn")
 
 
+def tiled_view(arrays: Sequence[NDArray], axis: int) -> NDArray | None:
+    """The array that ``arrays`` tile along ``axis``, as a view, when they are consecutive
+    views of one buffer (the groups of one compiled call are views of its recorded
+    samples); None otherwise (the caller concatenates). Equal to
+    ``np.concatenate(arrays, axis)`` without copying it."""
+    first = arrays[0]
+    base = first.base
+    if base is None or len(arrays) < 2:
+        return None
+    step = first.strides[axis]
+    shape = list(first.shape)
+    address = first.__array_interface__["data"][0]
+    total = 0
+    for a in arrays:
+        other = [n for i, n in enumerate(a.shape) if i != axis]
+        if (a.base is not base or a.dtype != first.dtype or a.strides != first.strides
+                or other != [n for i, n in enumerate(shape) if i != axis]
+                or a.__array_interface__["data"][0] != address + total * step):
+            return None
+        total += a.shape[axis]
+    shape[axis] = total
+    return np.lib.stride_tricks.as_strided(first, shape=tuple(shape), strides=first.strides)
+
+
 def concat_runs(pieces: Sequence[xr.Dataset]) -> xr.Dataset:
     """Result Datasets of the same scenario shape joined along ``run``.
 
     What ``xr.concat(pieces, dim="run", data_vars="minimal", coords="minimal",
     compat="override", combine_attrs="override", join="override")`` gives (variables
     without a run axis and the attributes from the first piece), by one
-    ``np.concatenate`` per variable: a quarter of xarray's time for a batch of many small
-    pieces.
+    ``np.concatenate`` per variable (a quarter of xarray's time for a batch of many small
+    pieces), or none at all where the pieces are consecutive views of one buffer
+    (:func:`tiled_view`).
     """
     first = pieces[0]
 
@@ -595,7 +621,10 @@ def concat_runs(pieces: Sequence[xr.Dataset]) -> xr.Dataset:
         if "run" not in var.dims:
             return var
         axis = var.dims.index("run")
-        data = np.concatenate([p.variables[name].values for p in pieces], axis=axis)
+        arrays = [p.variables[name].values for p in pieces]
+        data = tiled_view(arrays, axis)
+        if data is None:
+            data = np.concatenate(arrays, axis=axis)
         return xr.Variable(var.dims, data, var.attrs, var.encoding)
 
     data_vars = {name: joined(name, first.variables[name]) for name in first.data_vars}
@@ -672,7 +701,7 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     if isinstance(run, bool) or not isinstance(run, int | np.integer) or not -n <= run < n:
         raise ConfigError("--run", f"must be a run index 0..{n - 1}, got {run!r}")
     k = int(run) % n
-    one = ds.isel(run=slice(k, k + 1))
+    one = run_slice(ds, k, k + 1)
     if "batch_json" not in ds.attrs:
         return one
     points, reps, attrs_by_point = _batch_info(ds)
@@ -684,6 +713,19 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     one.attrs["scenario_json"] = _point_json(ds.attrs["scenario_json"],
                                              json.dumps(points[point], sort_keys=True))
     return _one_run_attrs(one)
+
+
+def run_slice(ds: xr.Dataset, a: int, b: int) -> xr.Dataset:
+    """``ds.isel(run=slice(a, b))`` by plain NumPy slicing of each variable (views, as
+    isel's): a fifth of its time, which counted for the per-run metrics of a batch."""
+    out = {}
+    for name, var in ds.variables.items():
+        if "run" in var.dims:
+            index = tuple(slice(a, b) if d == "run" else slice(None) for d in var.dims)
+            var = xr.Variable(var.dims, var.values[index], var.attrs, var.encoding)
+        out[name] = var
+    coords = {name: out.pop(name) for name in ds.coords}
+    return xr.Dataset(out, coords, attrs=dict(ds.attrs))
 
 
 def _one_run_attrs(one: xr.Dataset) -> xr.Dataset:
@@ -752,8 +794,7 @@ def _piece_rows(cfg: ScenarioConfig, piece: xr.Dataset, values: Mapping[str, Any
     scenario = cfg.with_values({"fleet.runs": 1}).to_json()
     rows = []
     for i, rep in enumerate(reps):
-        one = piece.isel(run=slice(i, i + 1))
-        one.attrs = dict(piece.attrs)
+        one = run_slice(piece, i, i + 1)
         one.attrs["scenario_json"] = scenario
         rows.append(_run_row(_one_run_attrs(one), values, first + i, point, int(rep)))
     return rows
