@@ -58,7 +58,7 @@ def orbit_period(ds: xr.Dataset) -> float:
     length over its period, so this is the period of the orbit actually flown, flow
     included. Needs the ``speed`` variable.
     """
-    speed = np.asarray(ds["speed"].values, dtype=float)
+    speed = np.asarray(ds.variables["speed"].values, dtype=float)
     n = speed.shape[0]
     tail = speed[max(0, n - max(2, int(math.ceil(WINDOW_FRACTION * n)))):]
     mean = float(np.nanmean(tail)) if np.any(np.isfinite(tail)) else float("nan")
@@ -74,7 +74,7 @@ def convergence_window(ds: xr.Dataset) -> float:
     given = ds.attrs.get("metrics_convergence_window")
     if given is not None and math.isfinite(float(given)) and float(given) > 0:
         return float(given)
-    time = ds["time"].values
+    time = ds.variables["time"].values
     duration = float(time[-1] - time[0]) if time.size else 0.0
     return max(orbit_period(ds), WINDOW_FRACTION * duration)
 
@@ -176,7 +176,7 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         (run,) bool: within tolerance over the whole window, and ``time_to_converge``
         (run,) equal to ``within_from`` where converged, NaN elsewhere.
     """
-    time = ds["time"].values
+    time = ds.variables["time"].values
     window = convergence_window(ds) if window is None else window
     start = float(time[-1]) - window
     within = time_within_tolerance(time, indicator(ds, relative, absolute, errors))

@@ -51,7 +51,7 @@ MAX_DISCONNECTIONS = 20
 
 def centers(ds: xr.Dataset) -> NDArray[np.complex128]:
     """Circle centers c_k (3.1), shape (time, run, vehicle)."""
-    return ds["center_x"].values + 1j * ds["center_y"].values
+    return ds.variables["center_x"].values + 1j * ds.variables["center_y"].values
 
 
 def center_spread(ds: xr.Dataset) -> NDArray:
@@ -68,7 +68,7 @@ def center_offset(ds: xr.Dataset) -> NDArray:
 
 def radius_error(ds: xr.Dataset) -> NDArray:
     """max_k | |r_k - c| - 1/|omega0| | with c the mean center (or c0), shape (time, run)."""
-    r = ds["x"].values + 1j * ds["y"].values
+    r = ds.variables["x"].values + 1j * ds.variables["y"].values
     if "center_x" in ds.attrs:
         ref = complex(ds.attrs["center_x"], ds.attrs["center_y"])
     else:
@@ -78,7 +78,7 @@ def radius_error(ds: xr.Dataset) -> NDArray:
 
 def splay_error(ds: xr.Dataset) -> NDArray:
     """Largest deviation of consecutive time-phase gaps from 2 pi/N, shape (time, run)."""
-    psi = np.sort(np.mod(ds["psi"].values, 2 * np.pi), axis=-1)
+    psi = np.sort(np.mod(ds.variables["psi"].values, 2 * np.pi), axis=-1)
     n = psi.shape[-1]
     gaps = np.diff(np.concatenate([psi, psi[..., :1] + 2 * np.pi], axis=-1), axis=-1)
     return np.max(np.abs(gaps - 2 * np.pi / n), axis=-1)
@@ -86,12 +86,12 @@ def splay_error(ds: xr.Dataset) -> NDArray:
 
 def position_estimate_error(ds: xr.Dataset) -> NDArray:
     """Position estimate error |z1| = |r_hat - r| (4.3), shape (time, run, vehicle)."""
-    return np.hypot(ds["z1_x"].values, ds["z1_y"].values)
+    return np.hypot(ds.variables["z1_x"].values, ds.variables["z1_y"].values)
 
 
 def flow_estimate_error(ds: xr.Dataset) -> NDArray:
     """Flow estimate error |z2| = |f_hat - f| (4.3), shape (time, run, vehicle)."""
-    return np.hypot(ds["z2_x"].values, ds["z2_y"].values)
+    return np.hypot(ds.variables["z2_x"].values, ds.variables["z2_y"].values)
 
 
 def lyapunov_max_increase(values: NDArray, rtol: float) -> tuple[float, bool]:
@@ -206,7 +206,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
         out["final_center_offset"] = _worst(errors["center_offset"][-1])
     if "timesplay" in law:
         out["final_splay_error"] = _worst(errors["splay_error"][-1])
-    out["max_turn_rate"] = _worst(ds["peak_turn_rate"].values)
+    out["max_turn_rate"] = _worst(ds.variables["peak_turn_rate"].values)
     u_max = float(a["u_max"])
     out["u_max"] = u_max if math.isfinite(u_max) else None
     out["feasibility"] = a.get("feasibility", "")
@@ -219,17 +219,18 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
         var = f"lyapunov_{key}"
         if var in ds:
-            inc, ok = lyapunov_max_increase(ds[var].values, float(a["metrics_lyapunov_rtol"]))
-            lyap[key] = {"initial": _worst(ds[var].values[0]), "final": _worst(ds[var].values[-1]),
+            series = ds.variables[var].values
+            inc, ok = lyapunov_max_increase(series, float(a["metrics_lyapunov_rtol"]))
+            lyap[key] = {"initial": _worst(series[0]), "final": _worst(series[-1]),
                          "max_increase": inc, "nonincreasing": ok}
     out["lyapunov_function"] = name
     out["lyapunov"] = lyap
     out["lyapunov_nonincreasing"] = bool(lyap[name]["nonincreasing"])
     observer = estimator in ("uniform_observer", "rotating_observer")
     if observer:
-        z1 = np.hypot(ds["z1_x"].values, ds["z1_y"].values)
+        z1 = np.hypot(ds.variables["z1_x"].values, ds.variables["z1_y"].values)
         out["final_position_estimate_error"] = _worst(z1[-1])
-        z2 = np.hypot(ds["z2_x"].values, ds["z2_y"].values)
+        z2 = np.hypot(ds.variables["z2_x"].values, ds.variables["z2_y"].values)
         out["final_flow_estimate_error"] = _worst(z2[-1])
     if estimator in ("information", "consensus"):
         out.update(coefficient_metrics(ds))
@@ -241,7 +242,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
         if observer:
             # Lemma 8 bounds the vector z = (z1, z2) once the envelope (4.29) has decayed
             z = np.sqrt(z1**2 + z2**2)
-            t = ds["time"].values
+            t = ds.variables["time"].values
             decay = np.exp(-lemma8["envelope_rate"] * (t - t[0]))[:, None, None]
             bound = np.maximum(lemma8["envelope_gain"] * z[:1] * decay,
                                lemma8["ultimate_bound"])
