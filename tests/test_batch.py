@@ -287,13 +287,3 @@ def test_a_compiled_batch_dataset_shares_the_recorded_samples_and_equals_the_poi
         for name in ("x", "y", "theta", "gamma", "center_x", "psi", "lyapunov_V"):
             np.testing.assert_array_equal(one[name].values, alone[name].values, err_msg=name)
 
-
-def test_run_slice_is_isel_of_the_runs():
-    import xarray as xr
-
-    from flowfleet.batch import run_slice
-
-    ds = run_batch(_short(t_final=10.0), batch_points({"control.gain": [0.05, 0.1]}), [0, 1, 2],
-                   workers=1).dataset
-    for a, b in ((0, 1), (2, 5), (5, 6)):
-        xr.testing.assert_identical(run_slice(ds, a, b), ds.isel(run=slice(a, b)))

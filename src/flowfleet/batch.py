@@ -49,7 +49,7 @@ from .schema.render import ScenarioError
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
            "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
            "scenario_batch", "is_batch", "default_workers", "auto_workers", "runs_compiled",
-           "stacks", "run_slice", "concat_runs", "tiled_view",
+           "stacks", "concat_runs", "tiled_view",
            "FIXED_PATHS", "POOL_MIN_VEHICLE_STEPS"]
 
 @dataclass(frozen=True)
@@ -701,7 +701,7 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     if isinstance(run, bool) or not isinstance(run, int | np.integer) or not -n <= run < n:
         raise ConfigError("--run", f"must be a run index 0..{n - 1}, got {run!r}")
     k = int(run) % n
-    one = run_slice(ds, k, k + 1)
+    one = ds.isel(run=slice(k, k + 1))
     if "batch_json" not in ds.attrs:
         return one
     points, reps, attrs_by_point = _batch_info(ds)
@@ -713,19 +713,6 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     one.attrs["scenario_json"] = _point_json(ds.attrs["scenario_json"],
                                              json.dumps(points[point], sort_keys=True))
     return _one_run_attrs(one)
-
-
-def run_slice(ds: xr.Dataset, a: int, b: int) -> xr.Dataset:
-    """``ds.isel(run=slice(a, b))`` by plain NumPy slicing of each variable (views, as
-    isel's): a fifth of its time, which counted for the per-run metrics of a batch."""
-    out = {}
-    for name, var in ds.variables.items():
-        if "run" in var.dims:
-            index = tuple(slice(a, b) if d == "run" else slice(None) for d in var.dims)
-            var = xr.Variable(var.dims, var.values[index], var.attrs, var.encoding)
-        out[name] = var
-    coords = {name: out.pop(name) for name in ds.coords}
-    return xr.Dataset(out, coords, attrs=dict(ds.attrs))
 
 
 def _one_run_attrs(one: xr.Dataset) -> xr.Dataset:
@@ -794,7 +781,8 @@ def _piece_rows(cfg: ScenarioConfig, piece: xr.Dataset, values: Mapping[str, Any
     scenario = cfg.with_values({"fleet.runs": 1}).to_json()
     rows = []
     for i, rep in enumerate(reps):
-        one = run_slice(piece, i, i + 1)
+        one = piece.isel(run=slice(i, i + 1))
+        one.attrs = dict(piece.attrs)
         one.attrs["scenario_json"] = scenario
         rows.append(_run_row(_one_run_attrs(one), values, first + i, point, int(rep)))
     return rows
