@@ -40,6 +40,7 @@ from scipy.integrate import quad, solve_ivp
 from scipy.interpolate import CubicSpline
 
 from flowfleet.build import build_simulation, initial_conditions
+from flowfleet.compiled import WORK_BYTES_PER_VEHICLE
 from flowfleet.control import CircularController, splay_gains
 from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
@@ -359,7 +360,7 @@ def bench_memory() -> None:
         _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
              f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
     print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's"
-          " 496 B/vehicle of work rows per thread)")
+          f" {WORK_BYTES_PER_VEHICLE} B/vehicle of work rows per thread)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 

@@ -104,6 +104,11 @@ _WC_ROWS = 21
 _U1, _NU1, _PSI1, _SP = range(4)  # _SP: the speed s of pass 1
 _WF_ROWS = 4
 
+#: Bytes per vehicle of one run being integrated (one run per thread at a time): the
+#: complex work rows, the phase-gradient harmonics (2) and the three state slots (3 x 4),
+#: the float rows, the time-phases and their gradient.
+WORK_BYTES_PER_VEHICLE = 16 * (_WC_ROWS + 2 + 12) + 8 * (_WF_ROWS + 2)
+
 
 @njit(cache=True, error_model="numpy")
 def _flow(kind, x, y, t, p):
