@@ -2,15 +2,18 @@
 
 Prints, each beside its target:
 
-* runs per second of a Fig. 3.2 grid (gain K x radius) x seeds with 1 worker and with
-  2 workers, measured in the same process, alternating, median of repeats; the ratio;
+* runs per second of a Fig. 3.2 grid (gain K x radius) x seeds on the NumPy reference
+  path with 1 worker and with a 2-process pool, measured in the same process,
+  alternating, median of repeats, and the ratio (a compiled batch runs in-process by
+  default: the compiled loop's threads spread its runs over the cores, see
+  ``bench_formation.py``);
 * the issue's grid target: a 10 x 10 grid of (K, omega0) x 10 seeds of Fig. 3.2 (1 000
-  runs, t = 2000) in under 10 s on 2 cores (``--full``; by default a shorter grid is
-  timed and the full one extrapolated from its runs per second);
+  runs, t = 2000) in under 10 s on 2 cores with the default worker count (``--short``
+  times 160 of its runs and scales by the run count);
 * bytes per vehicle of the batch's result (the Dataset's size / (runs x vehicles x
   samples)).
 
-Run: ``python benchmarks/bench_batch.py [--full] [--repeats 3]``. Wall-clock on
+Run: ``python benchmarks/bench_batch.py [--short] [--repeats 3]``. Wall-clock on
 whatever machine runs this: run it on an idle one.
 """
 
@@ -39,13 +42,14 @@ def _grid(n: int) -> list[dict]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--full", action="store_true", help="time the whole 1 000-run grid")
+    p.add_argument("--short", action="store_true",
+                   help="time 160 runs of the grid and scale to 1 000 (runs of one length)")
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args()
     base = load_scenario("fig3.2")
     print(f"flowfleet batches ({default_workers()} cores available)")
 
-    cfg = base.with_values({"simulation.t_final": 200.0})
+    cfg = base.with_values({"simulation.t_final": 200.0, "simulation.path": "numpy"})
     points, seeds = _grid(3), list(range(4))
     runs = len(points) * len(seeds)
     times: dict[int, list[float]] = {1: [], 2: []}
@@ -55,23 +59,22 @@ def main() -> None:
             run_batch(cfg, points, seeds, workers=workers)
             times[workers].append(time.perf_counter() - start)
     rate = {w: runs / statistics.median(t) for w, t in times.items()}
-    print(f"Fig. 3.2 grid 3 x 3 x 4 seeds, t = 200 ({runs} runs), median of {args.repeats}")
+    print(f"Fig. 3.2 grid 3 x 3 x 4 seeds, t = 200 ({runs} runs), NumPy reference path, "
+          f"median of {args.repeats}")
     _row("runs/s, 1 worker", f"{rate[1]:.2f}")
     _row("runs/s, 2 workers (process pool, start-up included)", f"{rate[2]:.2f}")
     _row("speed-up 2 workers / 1 worker", f"{rate[2] / rate[1]:.2f}", "~2 on 2 idle cores")
 
-    if args.full:
+    if args.short:
         start = time.perf_counter()
-        result = run_batch(base, _grid(10), list(range(10)), workers=2)
-        wall = time.perf_counter() - start
-        label = "10 x 10 grid x 10 seeds, t = 2000 (1 000 runs), 2 workers (s)"
+        result = run_batch(base, _grid(4), list(range(10)), workers=None)
+        wall = (time.perf_counter() - start) / 160 * 1000  # runs of one length: per run
+        label = "10 x 10 grid x 10 seeds (1 000 runs), default workers, from 160 (s)"
     else:
-        short = base.with_values({"simulation.t_final": 400.0})
         start = time.perf_counter()
-        result = run_batch(short, _grid(4), list(range(10)), workers=2)
-        per_run_step = (time.perf_counter() - start) / (160 * 800)
-        wall = per_run_step * 1000 * 4000
-        label = "10 x 10 grid x 10 seeds (1 000 runs), 2 workers, extrapolated (s)"
+        result = run_batch(base, _grid(10), list(range(10)), workers=None)
+        wall = time.perf_counter() - start
+        label = "10 x 10 grid x 10 seeds, t = 2000 (1 000 runs), default workers (s)"
     _row(label, f"{wall:.1f}", f"< {TARGET_GRID_S:g}",
          "MET" if wall < TARGET_GRID_S else "NOT MET")
     ds = result.dataset
