@@ -169,3 +169,20 @@ def test_loss_and_outage_refusals():
         LossModel("gilbert_elliott", p_good_bad=0.1, p_bad_good=0.0)
     with pytest.raises(ConfigError, match="start < end"):
         Outage(5.0, 5.0)
+
+
+def test_late_counts_the_link_delay_not_the_wait_for_the_station_tick():
+    def fly(latency):
+        # 3 Hz packets sent at k/3; the station reads at 3 Hz too, 0.4 s after each send
+        # (more than a period: the next packet is then in flight)
+        link = TelemetryLink(LinkConfig(rate=3.0, latency=latency, phase="aligned"), 2)
+        fresh = 0
+        for k in range(91):
+            link.send(_telemetry(2, k / 3), k / 3)
+            fresh += int(link.receive(k / 3 + 0.4).fresh.sum())
+        return link, fresh
+
+    on_time, fresh = fly(0.1)  # arrives 0.1 s after sending, read 0.3 s later
+    assert fresh == 182 and on_time.counters["late"].sum() == 0
+    slow, _ = fly(0.38)  # takes longer than a period: the next packet was already due
+    assert slow.counters["late"].min() > 80

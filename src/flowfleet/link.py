@@ -292,7 +292,7 @@ class TelemetryLink:
     Attributes
     ----------
     counters : dict of ndarray
-        Per vehicle: ``sent``, ``lost`` (channel, outage or overflow), ``late`` (accepted
+        Per vehicle: ``sent``, ``lost`` (channel, outage or overflow), ``late`` (arrived
         more than one period after it was sent), ``out_of_order``, ``superseded``,
         ``stamp_missing``, ``stamp_wrong``, ``commands_sent``, ``commands_lost``.
     """
@@ -413,7 +413,11 @@ class TelemetryLink:
             else:
                 for k, v in payload.items():
                     self._latest[k] = np.where(new, v, self._latest[k])
-        late = new & (t - send > self.config.period + 1e-9)
+        # late: the packet itself took more than a period, so the next one was already
+        # due when it arrived (the wait for the station's tick is the station's, not the
+        # link's: counted from the read time, a vehicle whose packets land just after the
+        # ticks had nearly every packet "late" on an on-time link)
+        late = new & (self.down.last_arrival - send > self.config.period + 1e-9)
         self.counters["late"] += late
         self._have |= new
         # the station stamps each packet on arrival, not when its tick reads it
