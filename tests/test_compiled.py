@@ -189,12 +189,26 @@ def test_phase_kernels_equal_the_numpy_forms():
     np.testing.assert_allclose(out, phase_potential_gradient(psi, gains), atol=1e-14)
     from flowfleet.control import phase_potential_kernel
 
-    assert phase_potential_kernel(psi, gains) == pytest.approx(phase_potential(psi, gains))
+    work = np.empty((2, 7), complex)
+    assert phase_potential_kernel(psi, gains, work) == pytest.approx(phase_potential(psi, gains))
     table = TimePhase(0.1, 0.5, 0.01)
     for g in (-3.0, 0.0, 1.0, 6.2, 40.0):
         got = time_phase_kernel(g, table._cells, 1.0 / table._step, table.period)
         assert got == pytest.approx(float(table.time_phase(np.array(g))), abs=1e-12)
     assert math.isnan(time_phase_kernel(math.nan, table._cells, 1.0, table.period))
+
+
+def test_the_compiled_reduction_mod_two_pi_is_np_mod():
+    from flowfleet.control.phase import mod_two_pi_kernel
+
+    two_pi = 2 * np.pi
+    xs = [0.0, 1e-300, -1e-300, -1e-20, 3.0, -3.0, two_pi, -two_pi, two_pi - 1e-15,
+          -two_pi + 1e-15, np.nextafter(-two_pi, 0), 7.0, -7.0, 40.0, -40.0, 1e6, -1e6]
+    xs += list(np.random.default_rng(0).uniform(-30, 30, 200))
+    for x in xs:
+        assert mod_two_pi_kernel(x) == np.mod(x, two_pi), x
+    for x in (math.nan, math.inf, -math.inf):
+        assert math.isnan(mod_two_pi_kernel(x))
 
 
 def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):

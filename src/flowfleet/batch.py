@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import NDArray
 
 from .config import ScenarioConfig
 from .errors import ConfigError, FlowfleetError, IntegrationErrorWarning
@@ -47,7 +48,8 @@ from .schema.render import ScenarioError
 
 __all__ = ["BatchPoint", "BatchResult", "batch_points", "validate_points", "run_batch",
            "batch_metrics", "batch_summary", "batch_result_metrics", "select_run",
-           "scenario_batch", "is_batch", "default_workers", "auto_workers", "stacks",
+           "scenario_batch", "is_batch", "default_workers", "auto_workers", "runs_compiled",
+           "stacks", "concat_runs", "tiled_view",
            "FIXED_PATHS", "POOL_MIN_VEHICLE_STEPS"]
 
 @dataclass(frozen=True)
@@ -106,12 +108,25 @@ POOL_MIN_VEHICLE_STEPS = 2_000_000
 
 
 def auto_workers(cfg: ScenarioConfig, n_runs: int) -> int:
-    """Workers for an automatic count: all cores, or 1 for a batch too small for a pool."""
+    """Workers for an automatic count: all cores; 1 for a batch too small for a pool, or
+    one the compiled loop runs (its threads spread the runs over every core of this
+    process; a pool would only add its start and the return of the results)."""
     sim = cfg.simulation
     work = n_runs * cfg.fleet.n_vehicles * sim.t_final / sim.dt
-    if n_runs < 2 or work < POOL_MIN_VEHICLE_STEPS:
+    if n_runs < 2 or work < POOL_MIN_VEHICLE_STEPS or runs_compiled(cfg):
         return 1
     return min(default_workers(), n_runs)
+
+
+def runs_compiled(cfg: ScenarioConfig) -> bool:
+    """Whether the scenario's runs go to the compiled loop (:mod:`flowfleet.compiled`)."""
+    from .build import build_simulation
+    from .compiled import unsupported_reason
+
+    if cfg.simulation.path == "numpy":
+        return False
+    model, _, _, settings, _ = build_simulation(cfg)
+    return unsupported_reason(model, settings, cfg.fleet.runs) is None
 
 
 def _is_number(value: Any) -> bool:
@@ -527,7 +542,9 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     if workers == 1:
         results = [_chunk(cfgs, shares[0], labels, stacked, values, progress)]
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_context()) as pool:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
+                                 initializer=_worker_threads, initargs=(threads,)) as pool:
             futures = [pool.submit(_chunk, cfgs, share, labels, stacked, values)
                        for share in shares]
             try:
@@ -548,6 +565,14 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     return BatchResult(ds, metrics, batch_summary(metrics))
 
 
+def _worker_threads(threads: int) -> None:
+    """Pool initializer: the compiled loop's threads per worker process, so that workers
+    x threads does not oversubscribe the cores (each would start one per core)."""
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
 def _context():
     """forkserver where there is one (Linux), else spawn: never fork a threaded process."""
     try:
@@ -556,13 +581,63 @@ def _context():
         return get_context("spawn")
 
 
+def tiled_view(arrays: Sequence[NDArray], axis: int) -> NDArray | None:
+    """The array that ``arrays`` tile along ``axis``, as a view, when they are consecutive
+    views of one buffer (the groups of one compiled call are views of its recorded
+    samples); None otherwise (the caller concatenates). Equal to
+    ``np.concatenate(arrays, axis)`` without copying it."""
+    first = arrays[0]
+    base = first.base
+    if base is None or len(arrays) < 2:
+        return None
+    step = first.strides[axis]
+    shape = list(first.shape)
+    address = first.__array_interface__["data"][0]
+    total = 0
+    for a in arrays:
+        other = [n for i, n in enumerate(a.shape) if i != axis]
+        if (a.base is not base or a.dtype != first.dtype or a.strides != first.strides
+                or other != [n for i, n in enumerate(shape) if i != axis]
+                or a.__array_interface__["data"][0] != address + total * step):
+            return None
+        total += a.shape[axis]
+    shape[axis] = total
+    return np.lib.stride_tricks.as_strided(first, shape=tuple(shape), strides=first.strides)
+
+
+def concat_runs(pieces: Sequence[xr.Dataset]) -> xr.Dataset:
+    """Result Datasets of the same scenario shape joined along ``run``.
+
+    What ``xr.concat(pieces, dim="run", data_vars="minimal", coords="minimal",
+    compat="override", combine_attrs="override", join="override")`` gives (variables
+    without a run axis and the attributes from the first piece), by one
+    ``np.concatenate`` per variable (a quarter of xarray's time for a batch of many small
+    pieces), or none at all where the pieces are consecutive views of one buffer
+    (:func:`tiled_view`).
+    """
+    first = pieces[0]
+
+    def joined(name: str, var: xr.Variable) -> xr.Variable:
+        if "run" not in var.dims:
+            return var
+        axis = var.dims.index("run")
+        arrays = [p.variables[name].values for p in pieces]
+        data = tiled_view(arrays, axis)
+        if data is None:
+            data = np.concatenate(arrays, axis=axis)
+        return xr.Variable(var.dims, data, var.attrs, var.encoding)
+
+    data_vars = {name: joined(name, first.variables[name]) for name in first.data_vars}
+    coords = {name: joined(name, first.variables[name]) for name in first.coords}
+    return xr.Dataset(data_vars, coords, attrs=dict(first.attrs))
+
+
 def _assemble(cfg: ScenarioConfig, pieces: list[xr.Dataset], groups: list,
               values: list[dict], reps: list[int]) -> xr.Dataset:
     """One Dataset of the batch: pieces along ``run``, coordinates of the varied paths."""
     point_of = [g[0] for g in groups]
     attrs_by_point = _point_attrs(pieces, point_of, len(values))
-    ds = xr.concat(pieces, dim="run", data_vars="minimal", coords="minimal",
-                   compat="override", combine_attrs="override", join="override")
+    ds = concat_runs(pieces)
     point = np.repeat(np.arange(len(values)), len(reps))
     ds = ds.assign_coords(run=np.arange(point.size))
     coords: dict[str, Any] = {

@@ -58,7 +58,7 @@ def orbit_period(ds: xr.Dataset) -> float:
     length over its period, so this is the period of the orbit actually flown, flow
     included. Needs the ``speed`` variable.
     """
-    speed = np.asarray(ds["speed"].values, dtype=float)
+    speed = np.asarray(ds.variables["speed"].values, dtype=float)
     n = speed.shape[0]
     tail = speed[max(0, n - max(2, int(math.ceil(WINDOW_FRACTION * n)))):]
     mean = float(np.nanmean(tail)) if np.any(np.isfinite(tail)) else float("nan")
@@ -74,7 +74,7 @@ def convergence_window(ds: xr.Dataset) -> float:
     given = ds.attrs.get("metrics_convergence_window")
     if given is not None and math.isfinite(float(given)) and float(given) > 0:
         return float(given)
-    time = ds["time"].values
+    time = ds.variables["time"].values
     duration = float(time[-1] - time[0]) if time.size else 0.0
     return max(orbit_period(ds), WINDOW_FRACTION * duration)
 
@@ -153,7 +153,8 @@ def time_within_tolerance(time: NDArray, ratio: NDArray) -> NDArray:
 
 def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
                         absolute: float | None = None,
-                        errors: dict[str, NDArray] | None = None) -> dict[str, Any]:
+                        errors: dict[str, NDArray] | None = None,
+                        window: float | None = None) -> dict[str, Any]:
     """Per-run verdict at one tolerance level.
 
     Parameters
@@ -164,6 +165,8 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         The level (see :func:`tolerances`); neither means the scenario's tolerances.
     errors : dict, optional
         Precomputed :func:`formation_errors`.
+    window : float, optional
+        Precomputed :func:`convergence_window`.
 
     Returns
     -------
@@ -173,8 +176,8 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         (run,) bool: within tolerance over the whole window, and ``time_to_converge``
         (run,) equal to ``within_from`` where converged, NaN elsewhere.
     """
-    time = ds["time"].values
-    window = convergence_window(ds)
+    time = ds.variables["time"].values
+    window = convergence_window(ds) if window is None else window
     start = float(time[-1]) - window
     within = time_within_tolerance(time, indicator(ds, relative, absolute, errors))
     # converged: within tolerance at every sample of the window (from its start, or from
@@ -199,8 +202,10 @@ def _level_label(relative: float | None, absolute: float | None) -> dict[str, An
     return {}
 
 
-def convergence_metrics(ds: xr.Dataset) -> dict[str, Any]:
-    """The verdict for ``metrics.json`` (JSON-ready; worst run for batches).
+def convergence_metrics(ds: xr.Dataset,
+                        errors: dict[str, NDArray] | None = None) -> dict[str, Any]:
+    """The verdict for ``metrics.json`` (JSON-ready; worst run for batches); ``errors``
+    are precomputed :func:`formation_errors`.
 
     Returns
     -------
@@ -214,11 +219,12 @@ def convergence_metrics(ds: xr.Dataset) -> dict[str, Any]:
         worst run's time after which it stays within, even when that is too late for the
         window; None if it ends outside).
     """
-    errors = formation_errors(ds)
+    errors = formation_errors(ds) if errors is None else errors
+    window = convergence_window(ds)
     ladder = []
     scenario: dict[str, Any] = {}
     for label, relative, absolute in LADDER:
-        v = convergence_verdict(ds, relative, absolute, errors)
+        v = convergence_verdict(ds, relative, absolute, errors, window)
         entry = {"level": label, **_level_label(relative, absolute),
                  "tolerances": tolerances(ds, relative, absolute),
                  "converged": bool(np.all(v["converged"])),
