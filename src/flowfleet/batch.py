@@ -125,8 +125,10 @@ def runs_compiled(cfg: ScenarioConfig) -> bool:
 
     if cfg.simulation.path == "numpy":
         return False
-    model, _, _, settings, _ = build_simulation(cfg)
-    return unsupported_reason(model, settings, cfg.fleet.runs) is None
+    # one replicate says it (the compiled forms do not depend on the run count); building
+    # all of them would allocate the batch's initial state before its memory is checked
+    model, _, _, settings, _ = build_simulation(cfg.with_values({"fleet.runs": 1}))
+    return unsupported_reason(model, settings, 1) is None
 
 
 def _is_number(value: Any) -> bool:
