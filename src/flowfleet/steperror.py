@@ -102,12 +102,10 @@ class StepDoubling:
         """Record one sampled step from each run's largest ``|y1 - y2|`` per state, arrays
         of shape (n_runs,): what :meth:`add` does after its reductions (a compiled loop
         reports these maxima)."""
-        self.sampled += 1
-        for key, d in worst.items():
-            local = np.asarray(d, dtype=float) * 16.0 / 15.0 / self._scale(key)
-            local = np.where(np.isfinite(local), local, np.inf)
-            self.total[key] = self.total.get(key, 0.0) + local
-            self.peak[key] = np.maximum(self.peak.get(key, 0.0), local)
+        if not worst:
+            self.sampled += 1
+            return
+        self.add_max_rows({key: np.asarray(d, dtype=float)[None] for key, d in worst.items()})
 
     def add_max_rows(self, worst: dict[str, NDArray]) -> None:
         """:meth:`add_max` of several sampled steps at once, arrays of shape (n_sampled,
