@@ -336,7 +336,9 @@ def phase_gradient_kernel(psi, gains, out, work):
     """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (2, N).
 
     O(N M) work, O(N) memory and one exp per vehicle: the harmonics by the recurrence of
-    :func:`phase_potential_kernel`.
+    :func:`phase_potential_kernel`. The recurrence is written out in both kernels on
+    purpose: a shared helper taking the work rows costs numba reference-count atomics on
+    every call, and this kernel runs at every stage of the compiled loop.
     """
     n = psi.size
     harmonic = work[0]
