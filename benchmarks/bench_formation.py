@@ -41,6 +41,7 @@ from scipy.interpolate import CubicSpline
 
 from flowfleet.build import build_simulation, initial_conditions
 from flowfleet.compiled import WORK_BYTES_PER_VEHICLE
+from flowfleet.compiled_fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
 from flowfleet.control import CircularController, splay_gains
 from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
@@ -359,8 +360,10 @@ def bench_memory() -> None:
         peaks[(n, runs)] = peak
         _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
              f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
-    print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's"
-          f" {WORK_BYTES_PER_VEHICLE} B/vehicle of work rows per thread)")
+    print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's work"
+          f" rows per thread: {FLEET_BYTES_PER_VEHICLE} B/vehicle in the one-pass loop of"
+          f" these runs (circular laws, N >= {FLEET_MIN_VEHICLES}), "
+          f"{WORK_BYTES_PER_VEHICLE} B/vehicle in the general loop)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 

@@ -25,10 +25,15 @@ run fails any test, the loop stops and the batch is replayed by the NumPy refere
 (:mod:`flowfleet.simulation`), which raises the error with its full diagnosis (time, run,
 vehicle, quantity, step limit), so both paths fail with the same error and message.
 
-numba's on-disk cache tracks the source file of the cached function only; the loop below
-calls kernels from other files. At import this module hashes those files and, when they
-changed, deletes its own cache entries so that the loop is recompiled against them
-(:func:`clear_cache` does it by hand).
+Fleets of at least :data:`~flowfleet.compiled_fleet.FLEET_MIN_VEHICLES` vehicles under
+the circular laws (3.6), (3.10) in a flow uniform in space run on the one-pass loop of
+:mod:`flowfleet.compiled_fleet` instead (same arguments, same guarantees): at large N it
+moves about half the memory per stage and is vectorized.
+
+numba's on-disk cache tracks the source file of the cached function only; the loops call
+kernels from other files. At import this module hashes those files (and itself, for the
+one-pass loop) and, when they changed, deletes the loops' cache entries so that they are
+recompiled against them (:func:`clear_cache` does it by hand).
 """
 
 from __future__ import annotations
@@ -463,9 +468,11 @@ def _integrate_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, 
 # --------------------------------------------------------------------------- cache
 
 def _kernel_stamp() -> str:
+    """Hash of the kernel modules and of this one (whose kernels the one-pass loop of
+    :mod:`flowfleet.compiled_fleet` calls)."""
     digest = hashlib.sha256()
-    for module in KERNEL_MODULES:
-        digest.update(Path(module.__file__).read_bytes())
+    for path in [Path(module.__file__) for module in KERNEL_MODULES] + [Path(__file__)]:
+        digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
@@ -477,12 +484,13 @@ def _cache_dir() -> Path | None:
 
 
 def clear_cache() -> int:
-    """Delete this module's compiled-loop cache files; returns how many were removed."""
+    """Delete the compiled loops' cache files (this module's and those of
+    :mod:`flowfleet.compiled_fleet`); returns how many were removed."""
     folder = _cache_dir()
     if folder is None or not folder.is_dir():
         return 0
     removed = 0
-    for path in folder.glob("compiled.*.nb[ic]"):
+    for path in [*folder.glob("compiled.*.nb[ic]"), *folder.glob("compiled_fleet.*.nb[ic]")]:
         try:
             path.unlink()
             removed += 1
@@ -658,6 +666,7 @@ def _integrate_packed(models, counts, r, theta, settings):
     """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
 
     Returns (one trajectory per group, or None on a failure; the first failing run)."""
+    from .compiled_fleet import fleet_loop_applies, integrate_fleet, integrate_fleet_serial
     from .simulation import Trajectory, _length_scale
 
     runs, n = r.shape
@@ -689,11 +698,18 @@ def _integrate_packed(models, counts, r, theta, settings):
         for model, count in zip(models, counts, strict=True):
             est0[1, a:a + count] = model.estimator.initial_flow
             a += count
-    loop = _integrate if runs > 1 and numba.get_num_threads() > 1 else _integrate_serial
-    loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
-               p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
-               p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
-               rec_lyap, rec_est, peak, dbl, status)
+    threads = runs > 1 and numba.get_num_threads() > 1
+    if fleet_loop_applies(p.law, p.fkind, p.est, n):  # one pass per stage
+        loop = integrate_fleet if threads else integrate_fleet_serial
+        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, p.law,
+             p.fkind, p.check, p.fp, p.q, p.informed, rec_r, rec_theta, rec_nu, rec_u, rec_f,
+             rec_psi, rec_lyap, peak, dbl, status)
+    else:
+        loop = _integrate if threads else _integrate_serial
+        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+             p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
+             p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+             rec_lyap, rec_est, peak, dbl, status)
     failed = np.flatnonzero(status[:, 0])
     if failed.size:
         return None, int(failed[np.argmin(status[failed, 1])])
