@@ -290,20 +290,22 @@ def _circular(n: int, runs: int, steps: int, path: str) -> float:
     settings = SimulationSettings(t_final=steps * 0.5, dt=0.5, sample_dt=steps * 0.5,
                                   path=path)
     simulate(model, r0, th0, settings)
-    best, best_cpu = np.inf, np.inf
-    for _ in range(3):
+    walls, cpus = [], []
+    for _ in range(5):
         start, c0 = time.perf_counter(), time.process_time()
         simulate(model, r0, th0, settings)
-        best = min(best, time.perf_counter() - start)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    CPU[f"circular {n} {path}"] = n * runs * steps / best_cpu
-    return n * runs * steps / best
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - c0)
+    # the median of five whole runs (simulate: set-up, loop, result)
+    CPU[f"circular {n} {path}"] = n * runs * steps / statistics.median(cpus)
+    return n * runs * steps / statistics.median(walls)
 
 
 def bench_throughput(quick: bool) -> None:
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
-    print(f"\nCircular control (3.6), RK4, vehicle-steps per second, one core; {_load()}")
+    print(f"\nCircular control (3.6), RK4, vehicle-steps per second, one core, median of five "
+          f"runs (N >= {FLEET_MIN_VEHICLES}: the one-pass loop); {_load()}")
     try:
         for n, steps, target in ((5, 20_000 if quick else 100_000, TARGET_STEPS_N5),
                                  (100_000, 10 if quick else 40, TARGET_STEPS_N1E5)):

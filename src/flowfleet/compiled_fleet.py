@@ -75,18 +75,21 @@ def fleet_loop_applies(law: int, fkind: int, est: bool, n: int) -> bool:
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc"})
-def _stage_pass(stage, ys, si, di, kk, acc, umax, informed, h, hn, sixth, f, ft, fn, v0,
+def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f, ft, fn, v0,
                 i_over_omega0, omega0, gain, c0, u_max, bound, mean):
-    """One RK4 stage of every vehicle and the centers of the next stage.
+    """One RK4 stage of every vehicle and the kinematics of its next stage.
 
-    ``stage`` is a compile-time literal (0-3; 4 is stage 0 of the second half step, which
-    keeps no peak), so each stage is its own loop without branches. The stage state is
-    slot ``si`` plus ``h`` times the rates of the stage before; the law is (3.10), which
-    with no informed vehicle (a_k0 = 0) is (3.6); its rates go into ``kk`` and the RK4 sum,
-    the last stage writes the step's result into slot ``di``. Returns the sum of the
-    centers of the next stage's state (offset ``hn``, flow ``fn``; the step's result after
-    the last stage) and how many vehicles failed a check (stage 0: a turn rate that is not
-    finite; stage 3: a position outside the runaway box or a heading not finite).
+    ``stage`` is a compile-time literal (0-3; 4 is stage 0 of a half step of the step
+    doubling, which recomputes its kinematics and keeps no peak), so each stage is its own
+    loop without branches. The stage state is slot ``si`` plus ``h`` times the rates of
+    the stage before, its speed and course (2.1) are ``sk`` (from the pass that formed the
+    state: the sqrt and division are done once per stage); the law is (3.10), which with
+    no informed vehicle (a_k0 = 0) is (3.6); its rates go into ``kk`` and the RK4 sum, the
+    last stage writes the step's result into slot ``di``. The pass then forms the next
+    stage's state (offset ``hn``, flow ``fn``; after the last stage the step's result),
+    writes its speed and course into ``sk`` and returns the sum of its centers (3.1),
+    with how many vehicles failed a check (stage 0: a turn rate that is not finite;
+    stage 3: a position outside the runaway box or a heading not finite).
     """
     numba.literally(stage)
     n = kk.shape[1]
@@ -102,8 +105,15 @@ def _stage_pass(stage, ys, si, di, kk, acc, umax, informed, h, hn, sixth, f, ft,
         else:
             r = complex(x0 + h * kk[_X, k], y0 + h * kk[_Y, k])
             z = complex(zx0 + h * kk[_ZX, k], zy0 + h * kk[_ZY, k])
-        rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True, False, v0,
-                                                i_over_omega0, 0.0, 0.0, 0.0)
+        if stage == 4:  # first stage of a half step: (2.1), (3.1) of its state
+            rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True, False,
+                                                    v0, i_over_omega0, 0.0, 0.0, 0.0)
+        else:  # speed and course of this state from the pass before, as _kinematics
+            s = sk[0, k]
+            e = complex(sk[1, k], sk[2, k])
+            rd = v0 * z + f  # (2.1)
+            c = r + e * i_over_omega0  # (3.1)
+            fu, fd = f, ft
         steer = prescribed_center_steering_kernel(s, e, c - mean, c, c0, informed[k],
                                                   omega0, gain)
         uk = turn_rate_kernel(steer, e, s, fu, fd)
@@ -145,8 +155,11 @@ def _stage_pass(stage, ys, si, di, kk, acc, umax, informed, h, hn, sixth, f, ft,
             kk[_ZY, k] = kz.imag
             rn = complex(x0 + hn * rd.real, y0 + hn * rd.imag)
             zn = complex(zx0 + hn * kz.real, zy0 + hn * kz.imag)
-        _, _, _, cn, _, _, _, _ = _kinematics(rn, zn, 0j, 0j, fn, 0j, 0j, 0j, True, False, v0,
-                                              i_over_omega0, 0.0, 0.0, 0.0)
+        _, sn, en, cn, _, _, _, _ = _kinematics(rn, zn, 0j, 0j, fn, 0j, 0j, 0j, True, False,
+                                                v0, i_over_omega0, 0.0, 0.0, 0.0)
+        sk[0, k] = sn
+        sk[1, k] = en.real
+        sk[2, k] = en.imag
         sx += cn.real
         sy += cn.imag
     return complex(sx, sy), nbad
@@ -166,6 +179,10 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
     ys = np.zeros((3, 4, n))  # state slots: at t, the step's result, the half steps'
     kk = np.zeros((4, n))  # rates of the stage before
     acc = np.zeros((4, n))  # RK4 sum
+    # speed s and course direction e of the next stage's state (2.1), written by the pass
+    # that forms that state; the half steps of the step doubling have their own
+    sk = np.zeros((3, n))
+    sk_half = np.zeros((3, n))
     umax = np.zeros(n)  # largest |u| of stage 1 so far, per vehicle (the peak)
     c1 = np.zeros(n, dtype=np.complex128)  # centers of a sample
     psi = np.zeros(1)  # (no phase potential for the circular laws)
@@ -191,8 +208,11 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
     for k in range(n):
         r = complex(ys[cur, _X, k], ys[cur, _Y, k])
         z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
-        _, _, _, c, _, _, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, 0j, True, False, v0,
+        _, s, e, c, _, _, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, 0j, True, False, v0,
                                              i_over_omega0, 0.0, 0.0, 0.0)
+        sk[0, k] = s
+        sk[1, k] = e.real
+        sk[2, k] = e.imag
         csum_t += c
     i = 0
     st = 0
@@ -251,26 +271,30 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                 st = _FLOW
                 break
             half_h, sixth, rn = 0.5 * hs, hs / 6.0, 1.0 / n
-            if sub < 2:  # stage 1 of the step: the peak turn rate and its finiteness
-                csum, bad = _stage_pass(0, ys, si, di, kk, acc, umax, informed, 0.0,
+            if sub == 0:  # stage 1 of the step: the peak turn rate and its finiteness
+                ks = sk
+                f_end, _, _, _ = _flow(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # the next t
+                csum, bad = _stage_pass(0, ys, si, di, kk, acc, ks, umax, informed, 0.0,
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
                                         omega0, gain, c0, u_max, bound, csum * rn)
-            else:
-                csum, bad = _stage_pass(4, ys, si, di, kk, acc, umax, informed, 0.0,
+            else:  # a half step: kinematics of its first stage recomputed, no peak
+                ks = sk_half
+                f_end = fc
+                csum, bad = _stage_pass(4, ys, si, di, kk, acc, ks, umax, informed, 0.0,
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
                                         omega0, gain, c0, u_max, bound, csum * rn)
             if bad:
                 st = _DIVERGED
                 break
-            csum, bad = _stage_pass(1, ys, si, di, kk, acc, umax, informed, half_h,
+            csum, bad = _stage_pass(1, ys, si, di, kk, acc, ks, umax, informed, half_h,
                                     half_h, sixth, fb, ftb, fb, v0, i_over_omega0, omega0,
                                     gain, c0, u_max, bound, csum * rn)
-            csum, bad = _stage_pass(2, ys, si, di, kk, acc, umax, informed, half_h, hs,
+            csum, bad = _stage_pass(2, ys, si, di, kk, acc, ks, umax, informed, half_h, hs,
                                     sixth, fb, ftb, fc, v0, i_over_omega0, omega0, gain, c0,
                                     u_max, bound, csum * rn)
-            csum, bad = _stage_pass(3, ys, si, di, kk, acc, umax, informed, hs, hs,
-                                    sixth, fc, ftc, fc, v0, i_over_omega0, omega0, gain, c0,
-                                    u_max, bound, csum * rn)
+            csum, bad = _stage_pass(3, ys, si, di, kk, acc, ks, umax, informed, hs, hs,
+                                    sixth, fc, ftc, f_end, v0, i_over_omega0, omega0, gain,
+                                    c0, u_max, bound, csum * rn)
             if bad and sub == 0:
                 st = _DIVERGED
                 break
