@@ -173,28 +173,32 @@ def _y0(cfg, j=0):
 # --------------------------------------------------------------------------- parts
 
 def bench_compile() -> None:
-    print("\nCompile time of the compiled loop (fresh processes, own empty cache)")
+    print("\nCompile time of the compiled loops (fresh processes, own empty cache)")
     code = textwrap.dedent("""
-        import time, dataclasses
-        t0 = time.perf_counter()
+        import sys, time, dataclasses
         from flowfleet.scenarios import load_scenario
         from flowfleet.build import build_simulation
         from flowfleet.simulation import simulate
-        model, r0, th0, st, _ = build_simulation(load_scenario("fig3.2"))
+        cfg = load_scenario(sys.argv[1])
+        if len(sys.argv) > 2:  # a fleet for the one-pass loop
+            cfg = cfg.with_values({"fleet.n_vehicles": int(sys.argv[2])})
+        model, r0, th0, st, _ = build_simulation(cfg)
         st = dataclasses.replace(st, t_final=10.0, path="compiled")
         t1 = time.perf_counter()
         simulate(model, r0, th0, st)
         t2 = time.perf_counter()
         print(t2 - t1)
     """)
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        first = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                     capture_output=True, text=True).stdout.split()[-1])
-        again = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                     capture_output=True, text=True).stdout.split()[-1])
-    _row("first call, empty cache (compiles) [s]", f"{first:.2f}")
-    _row("first call of a new process, cached [s]", f"{again:.3f}")
+    for label, args in (("general loop (Fig. 3.2)", ["fig3.2"]),
+                        (f"one-pass loop (Fig. 3.3 at N = {4 * FLEET_MIN_VEHICLES})",
+                         ["fig3.3", str(4 * FLEET_MIN_VEHICLES)])):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            first, again = (float(subprocess.run(
+                [sys.executable, "-c", code, *args], env=env, check=True,
+                capture_output=True, text=True).stdout.split()[-1]) for _ in range(2))
+        _row(f"{label}: first call, empty cache (compiles) [s]", f"{first:.2f}")
+        _row(f"{label}: first call of a new process, cached [s]", f"{again:.3f}")
 
 
 def bench_fig32(quick: bool) -> None:

@@ -247,5 +247,7 @@ def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monk
     for k, point in enumerate(points):
         one = cfg.with_values({**point, "fleet.runs": 2, "simulation.path": "numpy"})
         ref = simulate_dataset(one, prepared=build_simulation(one, (0, 3)))
-        for name in ("x", "y", "nu"):
+        # gamma, speed and the centers are computed once for the whole call, with each
+        # point's radius (the points differ in omega0)
+        for name in ("x", "y", "nu", "gamma", "speed", "center_x", "center_y"):
             _close(ds[name].values[:, 2 * k:2 * k + 2], ref[name].values)

@@ -8,16 +8,20 @@ through 21 complex work rows per vehicle; at N = 1e5 those rows do not fit in th
 and the loop waits on memory. Here one pass per stage (:func:`_stage_pass`) steers every
 vehicle with the mean of the stage before, adds its rates to the RK4 sum, forms its
 state of the next stage and sums the centers of those states, which is the next pass's
-mean. Per vehicle it keeps three state slots (the state at t, the step's result, the
-half steps of the step doubling), the last stage's rates and the RK4 sum, 4 floats each.
+mean; it also stores the speed and course (2.1) of the state it forms, so that their
+square root and division are done once per stage. Per vehicle it keeps three state slots
+(the state at t, the step's result, the half steps of the step doubling), the last
+stage's rates and the RK4 sum, 4 floats each, and the speed and course.
 Each stage is its own compiled loop without a branch per vehicle, which the compiler
 vectorizes; the pass allows reassociation so that the sum of the centers vectorizes too
 (the sum is added in another order than in the general loop: round-off).
 
 It holds no equation of its own: the kinematics (2.1) and the centers (3.1) are
-:func:`flowfleet.compiled._kinematics`, the laws the kernels of :mod:`flowfleet.control.laws`,
-the turn rate (2.11) :func:`~flowfleet.kinematics.turn_rate_kernel`, the flows the kernels
-of :mod:`flowfleet.flows.uniform`, the recorded Lyapunov functions
+:func:`flowfleet.compiled._kinematics` (from a stored speed and course a pass forms
+r_dot = v0 z + f and c = r + i e / omega0 as it does), the laws the kernels of
+:mod:`flowfleet.control.laws`, the turn rate (2.11)
+:func:`~flowfleet.kinematics.turn_rate_kernel`, the flows the kernels of
+:mod:`flowfleet.flows.uniform`, the recorded Lyapunov functions
 :func:`flowfleet.compiled._lyapunov`. It keeps the general loop's guarantees: the same
 samples, the runaway box and finiteness at every step, the moderate-flow check at every
 stage, step doubling on the same steps, and on any failed test the run stops so that the
@@ -63,8 +67,9 @@ _BIG = 1.7976931348623157e308  # the largest float: |u| <= _BIG is false for inf
 FLEET_MIN_VEHICLES = 16
 
 #: Bytes per vehicle of one run being integrated: three state slots, the rates and the
-#: RK4 sum (4 floats each), the peak turn rate (1) and a sample's centers (complex).
-FLEET_BYTES_PER_VEHICLE = 8 * (4 * 5 + 1) + 16
+#: RK4 sum (4 floats each), the next stage's speed and course (3, and 3 for the half
+#: steps), the peak turn rate (1) and a sample's centers (complex).
+FLEET_BYTES_PER_VEHICLE = 8 * (4 * 5 + 3 * 2 + 1) + 16
 
 
 def fleet_loop_applies(law: int, fkind: int, est: bool, n: int) -> bool:
