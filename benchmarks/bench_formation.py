@@ -41,6 +41,7 @@ from scipy.interpolate import CubicSpline
 
 from flowfleet.build import build_simulation, initial_conditions
 from flowfleet.compiled import WORK_BYTES_PER_VEHICLE
+from flowfleet.compiled_fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
 from flowfleet.control import CircularController, splay_gains
 from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
@@ -172,28 +173,32 @@ def _y0(cfg, j=0):
 # --------------------------------------------------------------------------- parts
 
 def bench_compile() -> None:
-    print("\nCompile time of the compiled loop (fresh processes, own empty cache)")
+    print("\nCompile time of the compiled loops (fresh processes, own empty cache)")
     code = textwrap.dedent("""
-        import time, dataclasses
-        t0 = time.perf_counter()
+        import sys, time, dataclasses
         from flowfleet.scenarios import load_scenario
         from flowfleet.build import build_simulation
         from flowfleet.simulation import simulate
-        model, r0, th0, st, _ = build_simulation(load_scenario("fig3.2"))
+        cfg = load_scenario(sys.argv[1])
+        if len(sys.argv) > 2:  # a fleet for the one-pass loop
+            cfg = cfg.with_values({"fleet.n_vehicles": int(sys.argv[2])})
+        model, r0, th0, st, _ = build_simulation(cfg)
         st = dataclasses.replace(st, t_final=10.0, path="compiled")
         t1 = time.perf_counter()
         simulate(model, r0, th0, st)
         t2 = time.perf_counter()
         print(t2 - t1)
     """)
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        first = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                     capture_output=True, text=True).stdout.split()[-1])
-        again = float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                     capture_output=True, text=True).stdout.split()[-1])
-    _row("first call, empty cache (compiles) [s]", f"{first:.2f}")
-    _row("first call of a new process, cached [s]", f"{again:.3f}")
+    for label, args in (("general loop (Fig. 3.2)", ["fig3.2"]),
+                        (f"one-pass loop (Fig. 3.3 at N = {4 * FLEET_MIN_VEHICLES})",
+                         ["fig3.3", str(4 * FLEET_MIN_VEHICLES)])):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            first, again = (float(subprocess.run(
+                [sys.executable, "-c", code, *args], env=env, check=True,
+                capture_output=True, text=True).stdout.split()[-1]) for _ in range(2))
+        _row(f"{label}: first call, empty cache (compiles) [s]", f"{first:.2f}")
+        _row(f"{label}: first call of a new process, cached [s]", f"{again:.3f}")
 
 
 def bench_fig32(quick: bool) -> None:
@@ -289,20 +294,22 @@ def _circular(n: int, runs: int, steps: int, path: str) -> float:
     settings = SimulationSettings(t_final=steps * 0.5, dt=0.5, sample_dt=steps * 0.5,
                                   path=path)
     simulate(model, r0, th0, settings)
-    best, best_cpu = np.inf, np.inf
-    for _ in range(3):
+    walls, cpus = [], []
+    for _ in range(5):
         start, c0 = time.perf_counter(), time.process_time()
         simulate(model, r0, th0, settings)
-        best = min(best, time.perf_counter() - start)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    CPU[f"circular {n} {path}"] = n * runs * steps / best_cpu
-    return n * runs * steps / best
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - c0)
+    # the median of five whole runs (simulate: set-up, loop, result)
+    CPU[f"circular {n} {path}"] = n * runs * steps / statistics.median(cpus)
+    return n * runs * steps / statistics.median(walls)
 
 
 def bench_throughput(quick: bool) -> None:
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
-    print(f"\nCircular control (3.6), RK4, vehicle-steps per second, one core; {_load()}")
+    print(f"\nCircular control (3.6), RK4, vehicle-steps per second, one core, median of five "
+          f"runs (N >= {FLEET_MIN_VEHICLES}: the one-pass loop); {_load()}")
     try:
         for n, steps, target in ((5, 20_000 if quick else 100_000, TARGET_STEPS_N5),
                                  (100_000, 10 if quick else 40, TARGET_STEPS_N1E5)):
@@ -359,8 +366,10 @@ def bench_memory() -> None:
         peaks[(n, runs)] = peak
         _row(f"N = {n}, runs = {runs}: peak (recorded samples, state)",
              f"{peak / 2**20:.1f} MiB", f"{peak / (n * runs):.0f} B/vehicle")
-    print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's"
-          f" {WORK_BYTES_PER_VEHICLE} B/vehicle of work rows per thread)")
+    print("  (peak = state, parameters, 64 B/vehicle per recorded sample and the loop's work"
+          f" rows per thread: {FLEET_BYTES_PER_VEHICLE} B/vehicle in the one-pass loop of"
+          f" these runs (circular laws, N >= {FLEET_MIN_VEHICLES}), "
+          f"{WORK_BYTES_PER_VEHICLE} B/vehicle in the general loop)")
     ratio = peaks[(100_000, 1)] / peaks[(10_000, 1)]
     _row("peak(N = 1e5) / peak(N = 1e4)", f"{ratio:.1f}", "~10 (O(N))", _ok(5 < ratio < 20))
 
