@@ -64,6 +64,13 @@ def _close(a, b, rel=1e-10):
                          ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
 def test_compiled_and_numpy_give_the_same_trajectories(name, t_final, edits):
     fast, ref = _both(_edit(name, t_final, edits, runs=2))
+    assert_same_trajectories(fast, ref)
+
+
+def assert_same_trajectories(fast, ref) -> None:
+    """A compiled trajectory equals the NumPy reference's to round-off: samples, turn
+    rates, flows, headings, time-phases, Lyapunov functions, observer states, peak turn
+    rate, evaluations and the step-doubling estimate."""
     assert fast.path == "compiled" and ref.path == "numpy"
     np.testing.assert_array_equal(fast.time, ref.time)
     for key in ("r", "nu", "u", "flow"):
@@ -114,15 +121,21 @@ def test_unsupported_models_fall_back_or_are_refused():
 
 def test_a_diverging_gain_raises_the_same_error_on_both_paths():
     # K = 5 at dt = 0.5 is far beyond RK4's stability limit for (3.25)
-    src = short("fig3.2", t_final=200.0, **{"control.gain": 5.0})
+    messages = divergence_messages(short("fig3.2", t_final=200.0, **{"control.gain": 5.0}))
+    assert messages[0] == messages[1]
+    assert "diverged" in messages[0] or "run away" in messages[0]
+
+
+def divergence_messages(src: dict) -> list[str]:
+    """The DivergenceError message of scenario ``src`` on the NumPy and on the compiled
+    path."""
     messages = []
     for path in ("numpy", "compiled"):
         src["simulation"]["path"] = path
         with pytest.raises(DivergenceError) as info:
             run(parse_scenario(src))
         messages.append(str(info.value))
-    assert messages[0] == messages[1]
-    assert "diverged" in messages[0] or "run away" in messages[0]
+    return messages
 
 
 def test_a_fast_flow_raises_flow_speed_error_on_both_paths():

@@ -8,14 +8,13 @@ import dataclasses
 import numba
 import numpy as np
 import pytest
-from test_compiled import _close, _edit
+from test_compiled import _close, _edit, assert_same_trajectories, divergence_messages
 
 from flowfleet import compiled, compiled_fleet
 from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.errors import DivergenceError, FlowSpeedError
+from flowfleet.errors import FlowSpeedError
 from flowfleet.flows import RotatingFlow
-from flowfleet.runner import run
 from flowfleet.simulation import simulate
 
 N = 40  # above FLEET_MIN_VEHICLES
@@ -62,21 +61,9 @@ def test_one_pass_loop_and_numpy_give_the_same_trajectories(name, t_final, edits
     model, r0, th0, settings, _ = _models(name, t_final, edits)
     fast = simulate(model, r0, th0, dataclasses.replace(settings, path="compiled"))
     ref = simulate(model, r0, th0, dataclasses.replace(settings, path="numpy"))
-    assert fleet_calls and fast.path == "compiled"
-    np.testing.assert_array_equal(fast.time, ref.time)
-    for key in ("r", "nu", "u", "flow"):
-        _close(getattr(fast, key), getattr(ref, key))
-    _close(np.exp(1j * fast.theta), np.exp(1j * ref.theta))
+    assert fleet_calls
     assert fast.psi is None and ref.psi is None
-    assert fast.lyapunov.keys() == ref.lyapunov.keys()
-    for key in ref.lyapunov:
-        _close(fast.lyapunov[key], ref.lyapunov[key], 1e-9)
-    _close(fast.peak_turn_rate, ref.peak_turn_rate)
-    assert fast.rhs_evaluations == ref.rhs_evaluations
-    ef, er = fast.integration_error, ref.integration_error
-    assert ef["sampled_steps"] == er["sampled_steps"] and ef["every"] == er["every"]
-    if er["estimate"] is not None:
-        assert ef["estimate"] == pytest.approx(er["estimate"], rel=1e-6, abs=1e-12)
+    assert_same_trajectories(fast, ref)
 
 
 def test_a_saturated_turn_rate_is_clipped_as_on_the_numpy_path(fleet_calls):
@@ -112,14 +99,8 @@ def test_small_fleets_stay_on_the_general_loop(fleet_calls):
 
 
 def test_a_diverging_gain_raises_the_same_error_on_both_paths(fleet_calls):
-    src = _edit("fig3.3", 200.0, {"fleet.n_vehicles": N, "control.gain": 40.0,
-                                  "simulation.dt": 0.5})
-    messages = []
-    for path in ("numpy", "compiled"):
-        src["simulation"]["path"] = path
-        with pytest.raises(DivergenceError) as info:
-            run(parse_scenario(src))
-        messages.append(str(info.value))
+    messages = divergence_messages(_edit("fig3.3", 200.0, {
+        "fleet.n_vehicles": N, "control.gain": 40.0, "simulation.dt": 0.5}))
     assert fleet_calls
     assert messages[0] == messages[1]
 
@@ -158,13 +139,8 @@ def test_runs_with_their_own_parameters_on_threads_match_separate_runs(fleet_cal
 
 def test_a_vehicle_leaving_the_runaway_box_stops_both_paths_alike(fleet_calls):
     # finite all along: only the runaway box (DivergenceGuard) stops this run
-    src = _edit("fig3.3", 200.0, {"fleet.n_vehicles": N, "simulation.runaway_factor": 1.5})
-    messages = []
-    for path in ("numpy", "compiled"):
-        src["simulation"]["path"] = path
-        with pytest.raises(DivergenceError) as info:
-            run(parse_scenario(src))
-        messages.append(str(info.value))
+    messages = divergence_messages(_edit("fig3.3", 200.0, {
+        "fleet.n_vehicles": N, "simulation.runaway_factor": 1.5}))
     assert fleet_calls
     assert messages[0] == messages[1]
     assert "run away" in messages[0] or "runaway" in messages[0]
