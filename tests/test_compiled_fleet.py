@@ -144,3 +144,25 @@ def test_a_vehicle_leaving_the_runaway_box_stops_both_paths_alike(fleet_calls):
     assert fleet_calls
     assert messages[0] == messages[1]
     assert "run away" in messages[0] or "runaway" in messages[0]
+
+
+def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
+    import json
+
+    import xarray as xr
+    from _scenarios import call, toml_text
+
+    scenario = tmp_path / "fleet.toml"
+    scenario.write_text(toml_text("fig3.3", n_vehicles="200", t_final="1200.0",
+                                  sample_dt="1.0"))
+    rc, out, err = call("run", scenario, "--out", tmp_path / "out", "--quiet")
+    assert rc == 0, err
+    assert fleet_calls
+    with xr.open_dataset(tmp_path / "out" / "result.nc") as ds:
+        assert ds.attrs["integrator_path"] == "compiled"
+        assert ds.sizes["vehicle"] == 200
+        s = ds["lyapunov_S"].values[:, 0]
+    assert np.all(np.diff(s) <= 1e-9 * s[0])  # (3.4) never increases
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["converged"] is True  # all 200 on one circle of radius 10 (Theorem 1)
+    assert (tmp_path / "out" / "tracks.png").stat().st_size > 0

@@ -224,3 +224,25 @@ def test_bad_run_and_window(timesplay_ds):
         plotting.plot_tracks(timesplay_ds, run=5)
     with pytest.raises(ValueError, match="no sample"):
         plotting.plot_tracks(timesplay_ds, t_range=(1e6, 2e6))
+
+
+def test_a_large_fleet_legend_beside_the_axes_stays_inside_the_figure():
+    """The legend of a fleet too large to draw vehicle by vehicle says so in long labels;
+    beside the axes they are wrapped so that the saved figure shows them whole."""
+    from flowfleet.plotting.common import OUTSIDE_LEGEND_CHARS
+
+    ds = _simulate({
+        "scenario": {"name": "tiny-fleet"},
+        "fleet": {"n_vehicles": 200, "seed": 4, "initial": {"spread": 10.0}},
+        "flow": {"kind": "uniform", "value": 0.3},
+        "control": {"law": "circular", "omega0": 0.1, "gain": 0.1},
+        "simulation": {"t_final": 20.0, "dt": 0.5},
+    })
+    fig = plotting.plot_tracks(ds)
+    texts = fig.axes[0].get_legend().get_texts()
+    assert any("of 200 vehicles drawn" in t.get_text() for t in texts)
+    for t in texts:
+        assert all(len(line) <= OUTSIDE_LEGEND_CHARS for line in t.get_text().splitlines())
+    fig.draw_without_rendering()  # runs the constrained layout, as saving does
+    box = fig.axes[0].get_legend().get_window_extent()
+    assert box.x1 <= fig.bbox.x1 + 1.0

@@ -114,10 +114,17 @@ def _thin(n_samples: int) -> NDArray[np.intp]:
     return idx
 
 
+#: A legend placed beside the axes wraps its labels at this many characters (the figure
+#: leaves that much room; a longer label, e.g. of a large fleet, was cut at the edge).
+OUTSIDE_LEGEND_CHARS = 36
+
+
 def _legend(ax: Axes, **kwargs: Any) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(fontsize=8, **kwargs)
+        if "bbox_to_anchor" in kwargs:
+            labels = [textwrap.fill(label, OUTSIDE_LEGEND_CHARS) for label in labels]
+        ax.legend(handles, labels, fontsize=8, **kwargs)
 
 
 def _positive(values: NDArray, floor: float) -> NDArray:
