@@ -48,7 +48,7 @@ def test_tracks_draw_a_subset_and_the_density_of_all(big):
     ax = plot_tracks(big).axes[0]
     assert len(ax.lines) <= 2 * MAX_DRAWN_VEHICLES + 4  # track + start marker per vehicle
     assert f"{MAX_DRAWN_VEHICLES} of {N} vehicles drawn" in _legend(ax)
-    assert f"final positions of all {N} vehicles (density" in _legend(ax)
+    assert f"final positions of all {N} vehicles\n(density" in _legend(ax)
     assert any(isinstance(c, PolyCollection) for c in ax.collections)  # the hexbin
 
 

@@ -227,10 +227,8 @@ def test_bad_run_and_window(timesplay_ds):
 
 
 def test_a_large_fleet_legend_beside_the_axes_stays_inside_the_figure():
-    """The legend of a fleet too large to draw vehicle by vehicle says so in long labels;
-    beside the axes they are wrapped so that the saved figure shows them whole."""
-    from flowfleet.plotting.common import OUTSIDE_LEGEND_CHARS
-
+    """The legend of a fleet too large to draw vehicle by vehicle says so; beside the
+    axes its labels still fit in the saved figure."""
     ds = _simulate({
         "scenario": {"name": "tiny-fleet"},
         "fleet": {"n_vehicles": 200, "seed": 4, "initial": {"spread": 10.0}},
@@ -241,8 +239,6 @@ def test_a_large_fleet_legend_beside_the_axes_stays_inside_the_figure():
     fig = plotting.plot_tracks(ds)
     texts = fig.axes[0].get_legend().get_texts()
     assert any("of 200 vehicles drawn" in t.get_text() for t in texts)
-    for t in texts:
-        assert all(len(line) <= OUTSIDE_LEGEND_CHARS for line in t.get_text().splitlines())
     fig.draw_without_rendering()  # runs the constrained layout, as saving does
     box = fig.axes[0].get_legend().get_window_extent()
     assert box.x1 <= fig.bbox.x1 + 1.0

@@ -97,8 +97,9 @@ def _drawn_vehicles(n: int, keep: tuple[int, ...] = ()) -> NDArray[np.intp]:
 
 
 def _subset_note(drawn: int, n: int) -> str:
-    """``""`` when every vehicle is drawn, else the count drawn, for legends."""
-    return "" if drawn >= n else f"{drawn} of {n} vehicles drawn (evenly spaced)"
+    """``""`` when every vehicle is drawn, else the count drawn, for legends (on two
+    lines: beside the axes one line was cut at the figure's edge)."""
+    return "" if drawn >= n else f"{drawn} of {n} vehicles drawn\n(evenly spaced)"
 
 
 def _stride(n_samples: int) -> int:
@@ -114,17 +115,10 @@ def _thin(n_samples: int) -> NDArray[np.intp]:
     return idx
 
 
-#: A legend placed beside the axes wraps its labels at this many characters (the figure
-#: leaves that much room; a longer label, e.g. of a large fleet, was cut at the edge).
-OUTSIDE_LEGEND_CHARS = 36
-
-
 def _legend(ax: Axes, **kwargs: Any) -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        if "bbox_to_anchor" in kwargs:
-            labels = [textwrap.fill(label, OUTSIDE_LEGEND_CHARS) for label in labels]
-        ax.legend(handles, labels, fontsize=8, **kwargs)
+        ax.legend(fontsize=8, **kwargs)
 
 
 def _positive(values: NDArray, floor: float) -> NDArray:

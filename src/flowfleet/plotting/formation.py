@@ -135,7 +135,7 @@ def plot_tracks(
     if note:
         ax.hexbin(x_all[end], y_all[end], gridsize=80, extent=bounds, mincnt=1, cmap="Greys",
                   bins="log", zorder=2, linewidths=0)
-        ax.plot([], [], "s", color="0.35", label=f"final positions of all {n} vehicles "
+        ax.plot([], [], "s", color="0.35", label=f"final positions of all {n} vehicles\n"
                                                  "(density, log scale)")
     ax.scatter(x[-1], y[-1], s=22 if n <= 20 else 8, c=colors, edgecolors="k",
                linewidths=0.5 if n <= 20 else 0.2, zorder=5, label="final position, heading θ")
