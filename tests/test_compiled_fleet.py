@@ -166,3 +166,21 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["converged"] is True  # all 200 on one circle of radius 10 (Theorem 1)
     assert (tmp_path / "out" / "tracks.png").stat().st_size > 0
+
+
+def test_a_batch_grid_of_a_large_fleet_equals_its_points_alone(fleet_calls):
+    from flowfleet.batch import run_batch
+    from flowfleet.runner import simulate_dataset
+
+    cfg = parse_scenario(_edit("fig3.3", 60.0, {"fleet.n_vehicles": N}))
+    points = [{"control.gain": 0.05}, {"control.gain": 0.1, "control.omega0": 0.08}]
+    res = run_batch(cfg, points, [0, 3], workers=1)
+    assert fleet_calls  # the four runs in one call of the one-pass loop
+    ds = res.dataset
+    assert ds.attrs["integrator_path"] == "compiled"
+    assert list(ds["control.gain"].values) == [0.05, 0.05, 0.1, 0.1]
+    for k, point in enumerate(points):
+        one = cfg.with_values({**point, "fleet.runs": 2, "simulation.path": "numpy"})
+        ref = simulate_dataset(one, prepared=build_simulation(one, (0, 3)))
+        for name in ("x", "y", "nu", "u", "center_x", "center_y", "lyapunov_S"):
+            _close(ds[name].values[:, 2 * k:2 * k + 2], ref[name].values)
