@@ -239,7 +239,6 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
 
 def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monkeypatch):
     from flowfleet.batch import run_batch
-    from flowfleet.runner import simulate_dataset
 
     calls = []
     fused = compiled.simulate_groups
@@ -257,10 +256,19 @@ def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monk
     ds = res.dataset
     assert list(ds["control.gain"].values) == [0.05, 0.05, 0.1, 0.1]
     assert list(ds["replicate"].values) == [0, 3, 0, 3]
+    # gamma, speed and the centers with each point's radius (the points differ in omega0)
+    assert_points_equal_alone(cfg, ds, points, (0, 3),
+                              ("x", "y", "nu", "gamma", "speed", "center_x", "center_y"))
+
+
+def assert_points_equal_alone(cfg, ds, points, reps, names) -> None:
+    """Each point of the batch Dataset ``ds`` (point-major runs, replicates ``reps``)
+    equals that point simulated alone on the NumPy path, variable by variable."""
+    from flowfleet.runner import simulate_dataset
+
+    n = len(reps)
     for k, point in enumerate(points):
-        one = cfg.with_values({**point, "fleet.runs": 2, "simulation.path": "numpy"})
-        ref = simulate_dataset(one, prepared=build_simulation(one, (0, 3)))
-        # gamma, speed and the centers are computed once for the whole call, with each
-        # point's radius (the points differ in omega0)
-        for name in ("x", "y", "nu", "gamma", "speed", "center_x", "center_y"):
-            _close(ds[name].values[:, 2 * k:2 * k + 2], ref[name].values)
+        one = cfg.with_values({**point, "fleet.runs": n, "simulation.path": "numpy"})
+        ref = simulate_dataset(one, prepared=build_simulation(one, tuple(reps)))
+        for name in names:
+            _close(ds[name].values[:, n * k:n * (k + 1)], ref[name].values)

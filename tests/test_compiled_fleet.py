@@ -8,7 +8,13 @@ import dataclasses
 import numba
 import numpy as np
 import pytest
-from test_compiled import _close, _edit, assert_same_trajectories, divergence_messages
+from test_compiled import (
+    _close,
+    _edit,
+    assert_points_equal_alone,
+    assert_same_trajectories,
+    divergence_messages,
+)
 
 from flowfleet import compiled, compiled_fleet
 from flowfleet.build import build_simulation
@@ -170,7 +176,6 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
 
 def test_a_batch_grid_of_a_large_fleet_equals_its_points_alone(fleet_calls):
     from flowfleet.batch import run_batch
-    from flowfleet.runner import simulate_dataset
 
     cfg = parse_scenario(_edit("fig3.3", 60.0, {"fleet.n_vehicles": N}))
     points = [{"control.gain": 0.05}, {"control.gain": 0.1, "control.omega0": 0.08}]
@@ -179,8 +184,5 @@ def test_a_batch_grid_of_a_large_fleet_equals_its_points_alone(fleet_calls):
     ds = res.dataset
     assert ds.attrs["integrator_path"] == "compiled"
     assert list(ds["control.gain"].values) == [0.05, 0.05, 0.1, 0.1]
-    for k, point in enumerate(points):
-        one = cfg.with_values({**point, "fleet.runs": 2, "simulation.path": "numpy"})
-        ref = simulate_dataset(one, prepared=build_simulation(one, (0, 3)))
-        for name in ("x", "y", "nu", "u", "center_x", "center_y", "lyapunov_S"):
-            _close(ds[name].values[:, 2 * k:2 * k + 2], ref[name].values)
+    assert_points_equal_alone(cfg, ds, points, (0, 3),
+                              ("x", "y", "nu", "u", "center_x", "center_y", "lyapunov_S"))
