@@ -207,6 +207,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
     c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
     u_max = q[_Q_UMAX]
     v2 = v0 * v0
+    inv_n = 1.0 / n  # a sum of the centers times this is their mean (3.3)
     # the sum of the centers of the state at t = 0
     f, _, _, _ = _flow(fkind, 0.0, 0.0, 0.0, fp)
     csum_t = 0j  # sum of the centers of the state at t
@@ -228,7 +229,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
             f, _, _, ft = _flow(fkind, 0.0, 0.0, t, fp)
             if check and not (f.real * f.real + f.imag * f.imag < v2):
                 st = _FLOW
-            mean = csum_t * (1.0 / n)
+            mean = csum_t * inv_n
             for k in range(n):
                 r = complex(ys[cur, _X, k], ys[cur, _Y, k])
                 z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
@@ -275,31 +276,31 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                               and fc.real * fc.real + fc.imag * fc.imag < v2):
                 st = _FLOW
                 break
-            half_h, sixth, rn = 0.5 * hs, hs / 6.0, 1.0 / n
+            half_h, sixth = 0.5 * hs, hs / 6.0
             if sub == 0:  # stage 1 of the step: the peak turn rate and its finiteness
                 ks = sk
                 f_end, _, _, _ = _flow(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # the next t
                 csum, bad = _stage_pass(0, ys, si, di, kk, acc, ks, umax, informed, 0.0,
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
-                                        omega0, gain, c0, u_max, bound, csum * rn)
+                                        omega0, gain, c0, u_max, bound, csum * inv_n)
             else:  # a half step: kinematics of its first stage recomputed, no peak
                 ks = sk_half
                 f_end = fc
                 csum, bad = _stage_pass(4, ys, si, di, kk, acc, ks, umax, informed, 0.0,
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
-                                        omega0, gain, c0, u_max, bound, csum * rn)
+                                        omega0, gain, c0, u_max, bound, csum * inv_n)
             if bad:
                 st = _DIVERGED
                 break
             csum, bad = _stage_pass(1, ys, si, di, kk, acc, ks, umax, informed, half_h,
                                     half_h, sixth, fb, ftb, fb, v0, i_over_omega0, omega0,
-                                    gain, c0, u_max, bound, csum * rn)
+                                    gain, c0, u_max, bound, csum * inv_n)
             csum, bad = _stage_pass(2, ys, si, di, kk, acc, ks, umax, informed, half_h, hs,
                                     sixth, fb, ftb, fc, v0, i_over_omega0, omega0, gain, c0,
-                                    u_max, bound, csum * rn)
+                                    u_max, bound, csum * inv_n)
             csum, bad = _stage_pass(3, ys, si, di, kk, acc, ks, umax, informed, hs, hs,
                                     sixth, fc, ftc, f_end, v0, i_over_omega0, omega0, gain,
-                                    c0, u_max, bound, csum * rn)
+                                    c0, u_max, bound, csum * inv_n)
             if bad and sub == 0:
                 st = _DIVERGED
                 break
