@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from .config import ScenarioConfig
 from .errors import ConfigError, FlowfleetError, IntegrationErrorWarning
+from .metrics import one_run
 from .schema.batch import FIXED_PATHS, fixed_path_reason
 from .schema.render import ScenarioError
 
@@ -703,26 +704,23 @@ def select_run(ds: xr.Dataset, run: int) -> xr.Dataset:
     if isinstance(run, bool) or not isinstance(run, int | np.integer) or not -n <= run < n:
         raise ConfigError("--run", f"must be a run index 0..{n - 1}, got {run!r}")
     k = int(run) % n
-    one = ds.isel(run=slice(k, k + 1))
     if "batch_json" not in ds.attrs:
-        return one
-    points, reps, attrs_by_point = _batch_info(ds)
-    point = int(ds["point"].values[k])
-    one.attrs = {key: v for key, v in ds.attrs.items()
+        return ds.isel(run=slice(k, k + 1))
+    return one_run(_point_runs(ds, int(ds["point"].values[k]), k, k + 1), 0)
+
+
+def _point_runs(ds: xr.Dataset, point: int, a: int, b: int) -> xr.Dataset:
+    """Runs ``a..b-1`` of a batch Dataset, all of point ``point``, with that point's
+    attributes and scenario (as the batch ran them)."""
+    points, _, attrs_by_point = _batch_info(ds)
+    sub = ds.isel(run=slice(a, b))
+    sub.attrs = {key: v for key, v in ds.attrs.items()
                  if key not in ("batch_json", "batch_point_attrs_json")}
-    one.attrs.update(attrs_by_point[0])
-    one.attrs.update(attrs_by_point[point])
-    one.attrs["scenario_json"] = _point_json(ds.attrs["scenario_json"],
+    sub.attrs.update(attrs_by_point[0])
+    sub.attrs.update(attrs_by_point[point])
+    sub.attrs["scenario_json"] = _point_json(ds.attrs["scenario_json"],
                                              json.dumps(points[point], sort_keys=True))
-    return _one_run_attrs(one)
-
-
-def _one_run_attrs(one: xr.Dataset) -> xr.Dataset:
-    """A one-run Dataset's own counts: ``runs = 1`` and its step-doubling estimate."""
-    one.attrs["runs"] = 1
-    if "integration_error" in one:
-        one.attrs["integration_error_estimate"] = float(one["integration_error"].values[0])
-    return one
+    return sub
 
 
 @functools.lru_cache(maxsize=256)
@@ -734,60 +732,51 @@ def _point_json(base_json: str, point_json: str) -> str:
     return cfg.with_values({**json.loads(point_json), "fleet.runs": 1}).to_json()
 
 
-_SCALARS = (bool, int, float, str, type(None))
-
-
 def batch_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
     """Metrics of every run of a batch Dataset (a pure function of it), one dict per run.
 
     Each holds the run's varied values, ``run``, ``point``, ``replicate`` and the
-    scalar metrics of :func:`flowfleet.metrics.compute_metrics` of that run alone
-    (:func:`select_run`: ``converged``, ``time_to_converge``, ``final_radius_error``, ...).
+    scalar metrics of that run alone (:func:`flowfleet.metrics.per_run_metrics`:
+    ``converged``, ``time_to_converge``, ``final_radius_error``, ...), point by point.
     :func:`run_batch` computes the same in its workers.
     """
     points, _, _ = _batch_info(ds)
+    point_of = np.asarray(ds["point"].values)
+    replicate = np.asarray(ds["replicate"].values)
     out = []
-    for k in range(int(ds.sizes["run"])):
-        point = int(ds["point"].values[k])
-        out.append(_run_row(select_run(ds, k), points[point], k, point,
-                            int(ds["replicate"].values[k])))
+    # the runs of a point are consecutive (points x replicates, in that order)
+    edges = np.flatnonzero(np.diff(point_of)) + 1
+    for a, b in zip(np.r_[0, edges], np.r_[edges, point_of.size], strict=True):
+        point = int(point_of[a])
+        out.extend(_rows_of(_point_runs(ds, point, int(a), int(b)), points[point], point,
+                            replicate[a:b], int(a)))
     return out
 
 
-_SKIPPED = ("runs", "runs_not_converged", "runs_not_converged_count", "converged_fraction",
-            "wall_time_s", "vehicle_steps_per_s")
-
-
-def _run_row(one: xr.Dataset, values: Mapping[str, Any], k: int, point: int,
-             replicate: int) -> dict[str, Any]:
-    """The metrics row of one run (a one-run Dataset with its point's attributes)."""
-    from .metrics import compute_metrics
+def _rows_of(runs: xr.Dataset, values: Mapping[str, Any], point: int,
+             replicates: Sequence[int], first: int) -> list[dict[str, Any]]:
+    """The metrics rows of the runs of one point (numbered from ``first``)."""
+    from .metrics import per_run_metrics
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IntegrationErrorWarning)
-        m = compute_metrics(one)
-    row: dict[str, Any] = dict(values)
-    row.update({"run": k, "point": point, "replicate": replicate})
-    for key, value in m.items():
-        if key not in _SKIPPED and isinstance(value, _SCALARS):
-            row[key] = value
-    warning = (m.get("integration_error") or {}).get("warning")
-    if warning:
-        row["integration_error_warning"] = warning
-    return row
+        per_run = per_run_metrics(runs)
+    rows = []
+    for i, m in enumerate(per_run):
+        row: dict[str, Any] = dict(values)
+        row.update({"run": first + i, "point": point, "replicate": int(replicates[i])})
+        row.update(m)
+        rows.append(row)
+    return rows
 
 
 def _piece_rows(cfg: ScenarioConfig, piece: xr.Dataset, values: Mapping[str, Any],
                 point: int, reps: Sequence[int], first: int) -> list[dict[str, Any]]:
     """The metrics rows of a piece's runs, as :func:`batch_metrics` gives them."""
-    scenario = cfg.with_values({"fleet.runs": 1}).to_json()
-    rows = []
-    for i, rep in enumerate(reps):
-        one = piece.isel(run=slice(i, i + 1))
-        one.attrs = dict(piece.attrs)
-        one.attrs["scenario_json"] = scenario
-        rows.append(_run_row(_one_run_attrs(one), values, first + i, point, int(rep)))
-    return rows
+    runs = piece.copy(deep=False)
+    runs.attrs = dict(piece.attrs)
+    runs.attrs["scenario_json"] = cfg.with_values({"fleet.runs": 1}).to_json()
+    return _rows_of(runs, values, point, reps, first)
 
 
 def batch_summary(metrics: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -51,32 +51,42 @@ MAX_LISTED_RUNS = 100
 WINDOW_FRACTION = 0.1
 
 
-def orbit_period(ds: xr.Dataset) -> float:
+def orbit_period(ds: xr.Dataset, per_run: bool = False) -> float | NDArray:
     """Time of one orbit, 2 pi R / mean(s) over the last 10 % of the run (s).
 
     On a circle the time average of the inertial speed s (2.15) over an orbit is its
     length over its period, so this is the period of the orbit actually flown, flow
-    included. Needs the ``speed`` variable.
+    included. Needs the ``speed`` variable. ``per_run``: one period per run, shape
+    (run,), each what the run alone gives; else one for all runs (speeds pooled).
     """
     speed = np.asarray(ds.variables["speed"].values, dtype=float)
     n = speed.shape[0]
     tail = speed[max(0, n - max(2, int(math.ceil(WINDOW_FRACTION * n)))):]
-    mean = float(np.nanmean(tail)) if np.any(np.isfinite(tail)) else float("nan")
     v0 = float(ds.attrs.get("v0", 1.0))
-    if not (mean > 0 and math.isfinite(mean)):
-        mean = v0
-    return 2.0 * math.pi * float(ds.attrs["radius"]) / mean
+    runs = [np.ascontiguousarray(tail[:, j]) for j in range(tail.shape[1])] if per_run \
+        else [tail]  # a loop over runs (a contiguous copy each: the same sums as alone)
+    periods = []
+    for values in runs:
+        mean = float(np.nanmean(values)) if np.any(np.isfinite(values)) else float("nan")
+        if not (mean > 0 and math.isfinite(mean)):
+            mean = v0
+        periods.append(2.0 * math.pi * float(ds.attrs["radius"]) / mean)
+    return np.asarray(periods) if per_run else periods[0]
 
 
-def convergence_window(ds: xr.Dataset) -> float:
+def convergence_window(ds: xr.Dataset, per_run: bool = False) -> float | NDArray:
     """Length of the trailing window (s): ``metrics_convergence_window`` if the scenario
-    gives one, else the longer of :func:`orbit_period` and 10 % of the run."""
+    gives one, else the longer of :func:`orbit_period` and 10 % of the run; ``per_run``:
+    one per run, shape (run,), from each run's own orbit period."""
     given = ds.attrs.get("metrics_convergence_window")
     if given is not None and math.isfinite(float(given)) and float(given) > 0:
-        return float(given)
+        return np.full(ds.sizes["run"], float(given)) if per_run else float(given)
     time = ds.variables["time"].values
     duration = float(time[-1] - time[0]) if time.size else 0.0
-    return max(orbit_period(ds), WINDOW_FRACTION * duration)
+    period = orbit_period(ds, per_run)
+    if per_run:
+        return np.maximum(period, WINDOW_FRACTION * duration)
+    return max(period, WINDOW_FRACTION * duration)
 
 
 def formation_errors(ds: xr.Dataset) -> dict[str, NDArray]:
@@ -165,8 +175,8 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
         The level (see :func:`tolerances`); neither means the scenario's tolerances.
     errors : dict, optional
         Precomputed :func:`formation_errors`.
-    window : float, optional
-        Precomputed :func:`convergence_window`.
+    window : float or array of shape (run,), optional
+        Precomputed :func:`convergence_window` (``per_run``: each run's own window).
 
     Returns
     -------
@@ -182,8 +192,8 @@ def convergence_verdict(ds: xr.Dataset, relative: float | None = None,
     within = time_within_tolerance(time, indicator(ds, relative, absolute, errors))
     # converged: within tolerance at every sample of the window (from its start, or from
     # the first sample when the run is shorter than the window)
-    converged = np.isfinite(within) & (within <= max(start, float(time[0])) + 1e-9 * max(
-        1.0, abs(start)))
+    converged = np.isfinite(within) & (within <= np.maximum(start, float(time[0])) + 1e-9
+                                       * np.maximum(1.0, np.abs(start)))
     return {"window": window, "window_start": start, "within_from": within,
             "converged": converged,
             "time_to_converge": np.where(converged, within, np.nan)}

@@ -19,7 +19,14 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from .convergence import convergence_metrics, formation_errors, time_within_tolerance, tolerances
+from .convergence import (
+    convergence_metrics,
+    convergence_verdict,
+    convergence_window,
+    formation_errors,
+    time_within_tolerance,
+    tolerances,
+)
 
 if TYPE_CHECKING:
     from .flows import Basis, Flow
@@ -37,6 +44,8 @@ __all__ = [
     "time_to_converge",
     "convergence_indicator",
     "compute_metrics",
+    "per_run_metrics",
+    "one_run",
     "estimated_flow_field",
     "flow_percent_error",
     "coefficient_metrics",
@@ -97,12 +106,23 @@ def flow_estimate_error(ds: xr.Dataset) -> NDArray:
 def lyapunov_max_increase(values: NDArray, rtol: float) -> tuple[float, bool]:
     """Largest increase between samples of a Lyapunov series (time, run) and whether it
     stays within ``rtol`` times the initial value (integration tolerance)."""
+    inc, scale = _lyapunov_increase_by_run(values)
+    top, ok = _lyapunov_verdict(float(np.max(inc)), float(np.max(scale)), rtol)
+    return float(top), bool(ok)
+
+
+def _lyapunov_increase_by_run(values: NDArray) -> tuple[NDArray, NDArray]:
+    """Per run of a series (time, run): the largest increase between samples (0 for a
+    single sample) and the scale |V(0)|."""
     v = np.asarray(values, dtype=float)
     if v.shape[0] < 2:
-        return 0.0, True
-    inc = float(np.max(np.diff(v, axis=0)))
-    scale = float(np.max(np.abs(v[0])))
-    return max(inc, 0.0), inc <= rtol * max(scale, 1e-300) + 1e-12
+        return np.zeros(v.shape[1:]), np.zeros(v.shape[1:])
+    return np.max(np.diff(v, axis=0), axis=0), np.abs(v[0])
+
+
+def _lyapunov_verdict(inc: Any, scale: Any, rtol: float) -> tuple[Any, Any]:
+    """(max(inc, 0), inc <= rtol |V(0)|): scalars or arrays over runs."""
+    return np.maximum(inc, 0.0), inc <= rtol * np.maximum(scale, 1e-300) + 1e-12
 
 
 def time_to_converge(time: NDArray, indicator: NDArray) -> NDArray:
@@ -160,6 +180,39 @@ def _worst(x: NDArray) -> float:
     return float(np.nanmax(x)) if np.any(np.isfinite(x)) else math.nan
 
 
+def _worst_by_run(x: NDArray) -> NDArray:
+    """:func:`_worst` of each run, ``x`` with the run on axis 0: shape (run,)."""
+    x = np.asarray(x, dtype=float)
+    x = x.reshape(x.shape[0], -1)
+    some = np.isfinite(x).any(axis=1)
+    # a run without a finite value is NaN (filled first: no all-NaN warning)
+    return np.where(some, np.nanmax(np.where(some[:, None], x, 0.0), axis=1), np.nan)
+
+
+def _final_errors_by_run(ds: xr.Dataset, errors: dict[str, NDArray]) -> dict[str, NDArray]:
+    """The final formation errors of the law and the peak turn rate, per run (run,)."""
+    law = str(ds.attrs["law"])
+    out = {"final_center_spread": errors["center_spread"][-1],
+           "final_radius_error": errors["radius_error"][-1]}
+    if law.startswith("prescribed"):
+        out["final_center_offset"] = errors["center_offset"][-1]
+    if "timesplay" in law:
+        out["final_splay_error"] = errors["splay_error"][-1]
+    out["max_turn_rate"] = ds["peak_turn_rate"].transpose("run", ...).values
+    return {key: _worst_by_run(value) for key, value in out.items()}
+
+
+def _lyapunov_name(attrs: Mapping[str, Any]) -> str:
+    """The Lyapunov function of the law (with the observer's term: ``_hat``)."""
+    name = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
+            "prescribed_timesplay": "V"}[attrs["law"]]
+    return name + "_hat" if "estimator" in attrs else name
+
+
+def _steady_flow_entries(ds: xr.Dataset) -> dict[str, float]:
+    return {k: v for k, v in steady_flow_turn_rates(ds).items() if v is not None}
+
+
 def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """All metrics of a run as a JSON-ready dict (worst run for batches).
 
@@ -188,7 +241,6 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
         from .flight_metrics import bank_sweep_metrics
 
         return bank_sweep_metrics(ds)
-    law = str(a["law"])
     estimator = a.get("estimator")
     out: dict[str, Any] = {
         "scenario": a.get("scenario", ""),
@@ -200,22 +252,13 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     }
     errors = formation_errors(ds)  # each series once, for the verdict and the final values
     out.update(convergence_metrics(ds, errors))
-    out["final_center_spread"] = _worst(errors["center_spread"][-1])
-    out["final_radius_error"] = _worst(errors["radius_error"][-1])
-    if law.startswith("prescribed"):
-        out["final_center_offset"] = _worst(errors["center_offset"][-1])
-    if "timesplay" in law:
-        out["final_splay_error"] = _worst(errors["splay_error"][-1])
-    out["max_turn_rate"] = _worst(ds.variables["peak_turn_rate"].values)
+    out.update({k: _worst(v) for k, v in _final_errors_by_run(ds, errors).items()})
     u_max = float(a["u_max"])
     out["u_max"] = u_max if math.isfinite(u_max) else None
     out["feasibility"] = a.get("feasibility", "")
-    out.update({k: v for k, v in steady_flow_turn_rates(ds).items() if v is not None})
+    out.update(_steady_flow_entries(ds))
     lyap = {}
-    name = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
-            "prescribed_timesplay": "V"}[a["law"]]
-    if "estimator" in a:
-        name += "_hat"
+    name = _lyapunov_name(a)
     for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
         var = f"lyapunov_{key}"
         if var in ds:
@@ -228,9 +271,8 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     out["lyapunov_nonincreasing"] = bool(lyap[name]["nonincreasing"])
     observer = estimator in ("uniform_observer", "rotating_observer")
     if observer:
-        z1 = np.hypot(ds.variables["z1_x"].values, ds.variables["z1_y"].values)
+        z1, z2 = position_estimate_error(ds), flow_estimate_error(ds)
         out["final_position_estimate_error"] = _worst(z1[-1])
-        z2 = np.hypot(ds.variables["z2_x"].values, ds.variables["z2_y"].values)
         out["final_flow_estimate_error"] = _worst(z2[-1])
     if estimator in ("information", "consensus"):
         out.update(coefficient_metrics(ds))
@@ -264,6 +306,103 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
 
         out.update(flight_metrics(ds))
     return out
+
+
+#: Entries of :func:`compute_metrics` that describe a whole result, not one run of it.
+WHOLE_RESULT_KEYS = ("runs", "runs_not_converged", "runs_not_converged_count",
+                     "converged_fraction", "wall_time_s", "vehicle_steps_per_s")
+
+_SCALARS = (bool, int, float, str, type(None))
+
+
+def one_run(ds: xr.Dataset, run: int) -> xr.Dataset:
+    """Run ``run`` of a result Dataset as a one-run result: ``runs = 1`` and the run's
+    own step-doubling estimate (the other attributes as they are)."""
+    one = ds.isel(run=slice(run, run + 1))
+    one.attrs = dict(ds.attrs)
+    one.attrs["runs"] = 1
+    if "integration_error" in one:
+        one.attrs["integration_error_estimate"] = float(one["integration_error"].values[0])
+    return one
+
+
+def _run_entries(m: Mapping[str, Any]) -> dict[str, Any]:
+    """The scalar entries of one run's :func:`compute_metrics` and its integration
+    warning (``integration_error_warning``)."""
+    row = {k: v for k, v in m.items() if k not in WHOLE_RESULT_KEYS and isinstance(v, _SCALARS)}
+    warning = (m.get("integration_error") or {}).get("warning")
+    if warning:
+        row["integration_error_warning"] = warning
+    return row
+
+
+def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
+    """The scalar metrics of every run of a result as if it ran alone, one dict per run.
+
+    Each dict holds the scalar entries of :func:`compute_metrics` of :func:`one_run`
+    (``converged``, ``time_to_converge``, ``final_radius_error``, ...; the convergence
+    window from the run's own orbit), without those describing a whole result
+    (:data:`WHOLE_RESULT_KEYS`), and ``integration_error_warning`` when the run's
+    step-doubling estimate exceeds its tolerance. The formation results of chs. 3-4
+    are measured for all runs at once, by arrays over the run axis; other results
+    (ch. 5 estimators, moving targets, ground-station runs) run by run.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`compute_metrics`.
+    """
+    from .requirements import check_result
+    from .steperror import integration_error_metrics
+
+    check_result(ds, "metrics")
+    a = ds.attrs
+    runs = int(ds.sizes["run"])
+    if (a.get("experiment") == "bank_sweep" or a.get("method") == "groundstation"
+            or a.get("estimator") in ("information", "consensus") or "target_vx" in ds):
+        return [_run_entries(compute_metrics(one_run(ds, j))) for j in range(runs)]
+    errors = formation_errors(ds)
+    verdict = convergence_verdict(ds, errors=errors,
+                                  window=convergence_window(ds, per_run=True))
+    finals = _final_errors_by_run(ds, errors)
+    name = _lyapunov_name(a)
+    inc, scale = _lyapunov_increase_by_run(ds.variables[f"lyapunov_{name}"].values)
+    nonincreasing = _lyapunov_verdict(inc, scale, float(a["metrics_lyapunov_rtol"]))[1]
+    u_max = float(a["u_max"])
+    head = {"scenario": a.get("scenario", ""), "law": a["law"],
+            "theorem": a.get("theorem", ""), "n_vehicles": int(a["n_vehicles"]),
+            "radius": float(a["radius"])}
+    tail: dict[str, Any] = {"u_max": u_max if math.isfinite(u_max) else None,
+                            "feasibility": a.get("feasibility", ""),
+                            **_steady_flow_entries(ds), "lyapunov_function": name}
+    observer = {}
+    if a.get("estimator") in ("uniform_observer", "rotating_observer"):
+        observer = {"final_position_estimate_error": _worst_by_run(position_estimate_error(ds)[-1]),
+                    "final_flow_estimate_error": _worst_by_run(flow_estimate_error(ds)[-1])}
+    estimates = (ds["integration_error"].values if "integration_error" in ds
+                 else np.full(runs, np.nan))
+    out = []
+    for j in range(runs):  # one dict per run, in the order of compute_metrics
+        ttc = float(verdict["time_to_converge"][j])
+        m = {**head, "converged": bool(verdict["converged"][j]),
+             "time_to_converge": ttc if math.isfinite(ttc) else None,
+             **{k: float(v[j]) for k, v in finals.items()}, **tail,
+             "lyapunov_nonincreasing": bool(nonincreasing[j]),
+             **{k: float(v[j]) for k, v in observer.items()},
+             "method": a.get("method", "")}
+        attrs = dict(a, runs=1)
+        if "integration_error" in ds:
+            attrs["integration_error_estimate"] = float(estimates[j])
+        m.update(integration_error_metrics(_Attrs(attrs, ds.sizes)))
+        out.append(_run_entries(m))
+    return out
+
+
+class _Attrs:
+    """The attributes and sizes of a result, what :func:`integration_error_metrics` reads."""
+
+    def __init__(self, attrs: Mapping[str, Any], sizes: Mapping[str, int]) -> None:
+        self.attrs, self.sizes = attrs, sizes
 
 
 # --------------------------------------------------------------------------- chapter 5
