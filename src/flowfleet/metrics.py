@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
+from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -209,8 +210,20 @@ def _lyapunov_name(attrs: Mapping[str, Any]) -> str:
     return name + "_hat" if "estimator" in attrs else name
 
 
-def _steady_flow_entries(ds: xr.Dataset) -> dict[str, float]:
-    return {k: v for k, v in steady_flow_turn_rates(ds).items() if v is not None}
+def _head_entries(ds: xr.Dataset) -> dict[str, Any]:
+    """What the result is: scenario, law, theorem, fleet size, runs, radius."""
+    a = ds.attrs
+    return {"scenario": a.get("scenario", ""), "law": a["law"], "theorem": a.get("theorem", ""),
+            "n_vehicles": int(a["n_vehicles"]), "runs": int(ds.sizes["run"]),
+            "radius": float(a["radius"])}
+
+
+def _turn_rate_entries(ds: xr.Dataset) -> dict[str, Any]:
+    """u_max (None when unbounded), the feasibility verdict and Lemma 2's entries."""
+    u_max = float(ds.attrs["u_max"])
+    return {"u_max": u_max if math.isfinite(u_max) else None,
+            "feasibility": ds.attrs.get("feasibility", ""),
+            **{k: v for k, v in steady_flow_turn_rates(ds).items() if v is not None}}
 
 
 def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
@@ -242,21 +255,11 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
 
         return bank_sweep_metrics(ds)
     estimator = a.get("estimator")
-    out: dict[str, Any] = {
-        "scenario": a.get("scenario", ""),
-        "law": a["law"],
-        "theorem": a.get("theorem", ""),
-        "n_vehicles": int(a["n_vehicles"]),
-        "runs": int(ds.sizes["run"]),
-        "radius": float(a["radius"]),
-    }
+    out = _head_entries(ds)
     errors = formation_errors(ds)  # each series once, for the verdict and the final values
     out.update(convergence_metrics(ds, errors))
     out.update({k: _worst(v) for k, v in _final_errors_by_run(ds, errors).items()})
-    u_max = float(a["u_max"])
-    out["u_max"] = u_max if math.isfinite(u_max) else None
-    out["feasibility"] = a.get("feasibility", "")
-    out.update(_steady_flow_entries(ds))
+    out.update(_turn_rate_entries(ds))
     lyap = {}
     name = _lyapunov_name(a)
     for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
@@ -368,19 +371,13 @@ def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
     name = _lyapunov_name(a)
     inc, scale = _lyapunov_increase_by_run(ds.variables[f"lyapunov_{name}"].values)
     nonincreasing = _lyapunov_verdict(inc, scale, float(a["metrics_lyapunov_rtol"]))[1]
-    u_max = float(a["u_max"])
-    head = {"scenario": a.get("scenario", ""), "law": a["law"],
-            "theorem": a.get("theorem", ""), "n_vehicles": int(a["n_vehicles"]),
-            "radius": float(a["radius"])}
-    tail: dict[str, Any] = {"u_max": u_max if math.isfinite(u_max) else None,
-                            "feasibility": a.get("feasibility", ""),
-                            **_steady_flow_entries(ds), "lyapunov_function": name}
+    head = _head_entries(ds)  # its "runs" describes the whole result: left out of a row
+    tail = {**_turn_rate_entries(ds), "lyapunov_function": name}
     observer = {}
     if a.get("estimator") in ("uniform_observer", "rotating_observer"):
         observer = {"final_position_estimate_error": _worst_by_run(position_estimate_error(ds)[-1]),
                     "final_flow_estimate_error": _worst_by_run(flow_estimate_error(ds)[-1])}
-    estimates = (ds["integration_error"].values if "integration_error" in ds
-                 else np.full(runs, np.nan))
+    estimates = ds["integration_error"].values if "integration_error" in ds else None
     out = []
     for j in range(runs):  # one dict per run, in the order of compute_metrics
         ttc = float(verdict["time_to_converge"][j])
@@ -391,18 +388,12 @@ def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
              **{k: float(v[j]) for k, v in observer.items()},
              "method": a.get("method", "")}
         attrs = dict(a, runs=1)
-        if "integration_error" in ds:
+        if estimates is not None:
             attrs["integration_error_estimate"] = float(estimates[j])
-        m.update(integration_error_metrics(_Attrs(attrs, ds.sizes)))
+        # what integration_error_metrics reads of a result: its attributes and sizes
+        m.update(integration_error_metrics(SimpleNamespace(attrs=attrs, sizes=ds.sizes)))
         out.append(_run_entries(m))
     return out
-
-
-class _Attrs:
-    """The attributes and sizes of a result, what :func:`integration_error_metrics` reads."""
-
-    def __init__(self, attrs: Mapping[str, Any], sizes: Mapping[str, int]) -> None:
-        self.attrs, self.sizes = attrs, sizes
 
 
 # --------------------------------------------------------------------------- chapter 5
