@@ -225,16 +225,25 @@ def test_the_compiled_reduction_mod_two_pi_is_np_mod():
 
 
 def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):
-    folder = compiled._cache_dir()
-    if folder is None:
+    if compiled._cache_dir() is None:
         pytest.skip("numba keeps no cache locator here")
+    # a stand-in cache folder: clearing the real one would make every later test (and the
+    # other test processes) compile the loops again
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    monkeypatch.setattr(compiled, "_cache_dir", lambda: folder)
+    kept = folder / "other_module.kernel-1.py311.nbi"
+    kept.write_bytes(b"")
     stamp = folder / "compiled.kernels.sha256"
     stamp.write_text("an older kernel source")
     marker = folder / "compiled._integrate-0.py0.nbi"
     marker.write_bytes(b"")
     compiled._refresh_cache()
-    assert not marker.exists()
+    assert not marker.exists() and kept.exists()
     assert stamp.read_text() == compiled._kernel_stamp()
+    marker.write_bytes(b"")  # an unchanged stamp keeps the cache
+    compiled._refresh_cache()
+    assert marker.exists()
 
 
 def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monkeypatch):

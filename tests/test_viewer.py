@@ -1141,7 +1141,7 @@ def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     web = _free_tcp_port()
     argv = ["fly", "hil7.9", "--out", str(tmp_path / "out"), "--no-keys", "--status", "off",
             "--no-figures", "--speedup", "5", "--stream-rate", "4", "--discover-timeout", "6",
-            "--t-final", "20", "--live", "--live-port", str(web), "--live-linger", "0"]
+            "--t-final", "40", "--live", "--live-port", str(web), "--live-linger", "0"]
     for p in ports:
         argv += ["--connect", f"udp:127.0.0.1:{p}"]
     url = f"http://127.0.0.1:{web}/"
@@ -1170,7 +1170,7 @@ def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     assert out.startswith(f"live page: {url}")
     ds = xr.open_dataset(tmp_path / "out" / "result.nc")
     n = ds.sizes["time"]
-    assert ds.attrs["plant"] == "mavlink" and n == 41
+    assert ds.attrs["plant"] == "mavlink" and n == 81
     counts = [c for c, _ in seen]
     assert counts and counts == sorted(counts) and counts[0] < n  # it updated while flying
     assert len(set(counts)) > 1

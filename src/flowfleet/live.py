@@ -229,7 +229,9 @@ class LiveFeed:
         The conversion runs beside the run, in the page's thread, and takes the run's
         interpreter while it does: after one that took ``d`` seconds the next waits until
         ``d / MAX_DUTY`` has passed (unless ``force``), so the feed costs the run at most
-        about :data:`MAX_DUTY` of its time; the page then refreshes less often.
+        about :data:`MAX_DUTY` of its time; the page then refreshes less often. The
+        first conversion (which also pays one-off costs: imports, first calls) sets no
+        wait.
         """
         with self._work:
             with self._lock:
@@ -237,10 +239,12 @@ class LiveFeed:
             count = 0 if samples is None else len(samples.time)
             start = time.monotonic()
             if count > self._done and (force or start >= self._next_update):
+                first = self._done == 0
                 self._consume(self._to_dataset(samples, self._done, count))
                 self._done = count
                 now = time.monotonic()
-                self._next_update = now + (now - start) * (1.0 / MAX_DUTY - 1.0)
+                wait = 0.0 if first else (now - start) * (1.0 / MAX_DUTY - 1.0)
+                self._next_update = now + wait
             self._render_status()
 
     def payload(self, name: str) -> bytes:
