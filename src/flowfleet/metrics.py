@@ -226,6 +226,24 @@ def _turn_rate_entries(ds: xr.Dataset) -> dict[str, Any]:
             **{k: v for k, v in steady_flow_turn_rates(ds).items() if v is not None}}
 
 
+def _extra_kinds(ds: xr.Dataset) -> set[str]:
+    """The kinds of entries :func:`compute_metrics` adds to (or, for a bank sweep, puts in
+    place of) the formation's of chs. 3-4: ``"bank_sweep"`` (hil7.6), ``"coefficients"``
+    (ch. 5 estimators), ``"target"`` (ch. 6), ``"flight"`` (ch. 7 ground station).
+    :func:`per_run_metrics` measures a result with any of them run by run."""
+    a = ds.attrs
+    kinds = set()
+    if a.get("experiment") == "bank_sweep":
+        kinds.add("bank_sweep")
+    if a.get("estimator") in ("information", "consensus"):
+        kinds.add("coefficients")
+    if "target_vx" in ds:
+        kinds.add("target")
+    if a.get("method") == "groundstation":
+        kinds.add("flight")
+    return kinds
+
+
 def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """All metrics of a run as a JSON-ready dict (worst run for batches).
 
@@ -250,7 +268,8 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
 
     check_result(ds, "metrics")
     a = ds.attrs
-    if a.get("experiment") == "bank_sweep":  # hil7.6: no formation to measure
+    extras = _extra_kinds(ds)
+    if "bank_sweep" in extras:  # hil7.6: no formation to measure
         from .flight_metrics import bank_sweep_metrics
 
         return bank_sweep_metrics(ds)
@@ -277,7 +296,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
         z1, z2 = position_estimate_error(ds), flow_estimate_error(ds)
         out["final_position_estimate_error"] = _worst(z1[-1])
         out["final_flow_estimate_error"] = _worst(z2[-1])
-    if estimator in ("information", "consensus"):
+    if "coefficients" in extras:
         out.update(coefficient_metrics(ds))
     lemma8 = {k[len("lemma8_"):]: float(v) for k, v in a.items()
               if k.startswith("lemma8_") and k != "lemma8_epsilon"}
@@ -292,7 +311,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
             bound = np.maximum(lemma8["envelope_gain"] * z[:1] * decay,
                                lemma8["ultimate_bound"])
             out["lemma8"]["fraction_within_bound"] = float(np.mean(z <= bound))
-    if "target_vx" in ds:  # ch. 6: a run about a moving target
+    if "target" in extras:  # ch. 6: a run about a moving target
         from .targets.metrics import target_metrics
 
         out["target"] = target_metrics(ds)
@@ -304,7 +323,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     out.update(integration_error_metrics(ds))
     warning = out["integration_error"].get("warning")
     out["warnings"] = [warning] if warning else []
-    if out["method"] == "groundstation":  # ch. 7: the dissertation's flight metrics
+    if "flight" in extras:  # ch. 7: the dissertation's flight metrics
         from .flight_metrics import flight_metrics
 
         out.update(flight_metrics(ds))
@@ -361,8 +380,7 @@ def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
     check_result(ds, "metrics")
     a = ds.attrs
     runs = int(ds.sizes["run"])
-    if (a.get("experiment") == "bank_sweep" or a.get("method") == "groundstation"
-            or a.get("estimator") in ("information", "consensus") or "target_vx" in ds):
+    if _extra_kinds(ds):  # entries beyond the formation's: measured run by run
         return [_run_entries(compute_metrics(one_run(ds, j))) for j in range(runs)]
     errors = formation_errors(ds)
     verdict = convergence_verdict(ds, errors=errors,

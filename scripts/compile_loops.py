@@ -1,0 +1,59 @@
+"""Compile flowfleet's numba loops into their on-disk cache ahead of use.
+
+A fresh install compiles each loop at the first run that needs it (the general loop about
+10 s, the one-pass loop of large fleets about 15 s on an idle core; see
+docs/performance.md); every later process loads it from the cache. Compiling ahead helps
+where many processes start at once on a cold cache, e.g. the test processes of
+``pytest -n auto`` or the workers of a sweep, which would each compile the same loop.
+
+Run: ``python scripts/compile_loops.py [general|fleet ...]`` (default both, one after the
+other; CI starts one process per loop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from flowfleet.build import build_simulation
+from flowfleet.compiled_fleet import FLEET_MIN_VEHICLES
+from flowfleet.scenarios import load_scenario
+from flowfleet.simulation import simulate
+
+#: The scenario each loop is compiled with: the general loop (Fig. 3.2, time-splay) and
+#: the one-pass loop (Fig. 3.3, circular control of a fleet large enough for it).
+LOOPS = {
+    "general": ("fig3.2", {}),
+    "fleet": ("fig3.3", {"fleet.n_vehicles": FLEET_MIN_VEHICLES}),
+}
+
+
+def compile_loop(name: str) -> float:
+    """Run the loop ``name`` once on one run (its serial form) and on two (its threaded
+    form), a few steps each; returns the seconds it took (compile or cache load)."""
+    scenario, values = LOOPS[name]
+    start = time.perf_counter()
+    for runs in (1, 2):
+        cfg = load_scenario(scenario).with_values(
+            {**values, "fleet.runs": runs, "simulation.t_final": 4.0,
+             "simulation.sample_dt": 2.0})
+        model, r0, theta0, settings, _ = build_simulation(cfg)
+        simulate(model, r0, theta0, dataclasses.replace(settings, path="compiled"))
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("loops", nargs="*", metavar="LOOP",
+                        help=f"loops to compile, of {', '.join(LOOPS)} (default: all)")
+    names = parser.parse_args().loops or list(LOOPS)
+    unknown = [n for n in names if n not in LOOPS]
+    if unknown:
+        parser.error(f"unknown loop {unknown[0]!r}; choose from {', '.join(LOOPS)}")
+    for name in names:
+        print(f"{name} loop: ready in {compile_loop(name):.1f} s")
+
+
+if __name__ == "__main__":
+    main()
