@@ -693,6 +693,37 @@ def test_the_live_feed_draws_the_metrics_of_the_samples_so_far():
     assert json.loads(feed.payload("status"))["state"] == ["finished"]
 
 
+def test_the_live_feed_waits_after_a_conversion_but_not_after_its_first(monkeypatch):
+    import types
+
+    from flowfleet import live
+
+    cfg = parse_scenario(short_table("fig3.2", samples=20))
+    feed = LiveFeed.for_scenario(cfg)
+    clock = [100.0]  # the feed's clock: advanced only by the conversions, 1 s each
+    monkeypatch.setattr(live, "time", types.SimpleNamespace(monotonic=lambda: clock[0]))
+    convert, converted = feed._to_dataset, []
+
+    def slow(samples, lo, hi):
+        converted.append((lo, hi))
+        clock[0] += 1.0
+        return convert(samples, lo, hi)
+
+    feed._to_dataset = slow
+
+    def hook(traj):
+        feed(traj)
+        if traj.time.size in (3, 5, 7):
+            feed.payload("status")
+
+    run(cfg, on_sample=hook)
+    # the first conversion (one-off costs) sets no wait, so 5 is converted at once; after
+    # that one (1 s) the next waits 1 s / MAX_DUTY - 1 s = 19 s: 7 is not; finish is forced
+    assert converted == [(0, 3), (3, 5)]
+    feed.finish()
+    assert converted[-1] == (5, 21) and json.loads(feed.payload("status"))["samples"] == [21]
+
+
 def _get(url: str, method: str = "GET") -> tuple[int, bytes]:
     request = urllib.request.Request(url, method=method)
     try:
