@@ -84,7 +84,13 @@ def interrupt_fly(argv: list[str], vehicles: list) -> tuple[int, str]:
     try:
         deadline = time.monotonic() + 60
         while not all(v.commands_accepted > 5 for v in vehicles):
-            assert time.monotonic() < deadline and proc.poll() is None
+            if proc.poll() is not None:
+                _, err = proc.communicate()
+                raise AssertionError(f"fly exited ({proc.returncode}) before every vehicle "
+                                     f"accepted 6 commands: {err}")
+            assert time.monotonic() < deadline, (
+                "no 6 commands accepted by every vehicle within 60 s: "
+                f"{[v.commands_accepted for v in vehicles]}")
             time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)

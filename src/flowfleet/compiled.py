@@ -248,7 +248,8 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     work = np.zeros((2, n), dtype=np.complex128)
     # the state slots: the state at t, the step's result, the two half steps' result
     xs = np.zeros((3, 4, n), np.complex128)
-    cur, nxt, half = 0, 1, 2
+    # int64, not literal constants: numba would also compile the callees for literal 0
+    cur, nxt, half = np.int64(0), np.int64(1), np.int64(2)
     for k in range(n):
         xs[cur, _S_R, k] = r0[j, k]
         xs[cur, _S_Z, k] = z0[j, k]
@@ -269,7 +270,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     uniform = fkind != 3
     varying = est or not uniform  # the flow the law uses differs between vehicles
     rhd = fhd = 0j
-    i = 0
+    i = np.int64(0)
     top = 0.0
     st = 0
     # step n_steps is only its first stage: the right-hand side at the end, recorded
@@ -448,8 +449,10 @@ def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, 
                rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status):
     """All runs, in parallel threads over the run axis (runs are independent)."""
     for j in prange(r0.shape[0]):
-        _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind, check,
-             est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+        # the prange index is unsigned: as int64 the run's loop is the serial one's
+        # (otherwise numba compiles it, and everything it calls, a second time)
+        _run(np.int64(j), n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind,
+             check, est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
              rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
 
 

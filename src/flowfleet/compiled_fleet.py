@@ -194,7 +194,8 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
     gains = np.zeros(0)
     work = np.zeros((2, 1), dtype=np.complex128)
     lyap = np.zeros(5)
-    cur, nxt, half = 0, 1, 2
+    # int64, not literal constants: numba would also compile the callees for literal 0
+    cur, nxt, half = np.int64(0), np.int64(1), np.int64(2)
     for k in range(n):
         ys[cur, _X, k] = r0[j, k].real
         ys[cur, _Y, k] = r0[j, k].imag
@@ -220,7 +221,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
         sk[1, k] = e.real
         sk[2, k] = e.imag
         csum_t += c
-    i = 0
+    i = np.int64(0)
     st = 0
     for step in range(n_steps + 1):
         last = step == n_steps
@@ -332,9 +333,11 @@ def integrate_fleet(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, c
                     dbl, status):
     """All runs, in parallel threads over the run axis."""
     for j in prange(r0.shape[0]):
-        _run_fleet(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, law, fkind, check,
-                   fp[j], q[j], informed[j], rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
-                   rec_lyap, peak, dbl, status)
+        # the prange index is unsigned: as int64 the run's loop is the serial one's
+        # (otherwise numba compiles it, and everything it calls, a second time)
+        _run_fleet(np.int64(j), n_steps, dt, every, dbl_every, bounds[j], r0, z0, law, fkind,
+                   check, fp[j], q[j], informed[j], rec_r, rec_theta, rec_nu, rec_u, rec_f,
+                   rec_psi, rec_lyap, peak, dbl, status)
 
 
 @njit(cache=True, error_model="numpy")
