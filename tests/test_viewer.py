@@ -693,6 +693,37 @@ def test_the_live_feed_draws_the_metrics_of_the_samples_so_far():
     assert json.loads(feed.payload("status"))["state"] == ["finished"]
 
 
+def test_the_live_feed_waits_after_a_conversion_but_not_after_its_first(monkeypatch):
+    import types
+
+    from flowfleet import live
+
+    cfg = parse_scenario(short_table("fig3.2", samples=20))
+    feed = LiveFeed.for_scenario(cfg)
+    clock = [100.0]  # the feed's clock: advanced only by the conversions, 1 s each
+    monkeypatch.setattr(live, "time", types.SimpleNamespace(monotonic=lambda: clock[0]))
+    convert, converted = feed._to_dataset, []
+
+    def slow(samples, lo, hi):
+        converted.append((lo, hi))
+        clock[0] += 1.0
+        return convert(samples, lo, hi)
+
+    feed._to_dataset = slow
+
+    def hook(traj):
+        feed(traj)
+        if traj.time.size in (3, 5, 7):
+            feed.payload("status")
+
+    run(cfg, on_sample=hook)
+    # the first conversion (one-off costs) sets no wait, so 5 is converted at once; after
+    # that one (1 s) the next waits 1 s / MAX_DUTY - 1 s = 19 s: 7 is not; finish is forced
+    assert converted == [(0, 3), (3, 5)]
+    feed.finish()
+    assert converted[-1] == (5, 21) and json.loads(feed.payload("status"))["samples"] == [21]
+
+
 def _get(url: str, method: str = "GET") -> tuple[int, bytes]:
     request = urllib.request.Request(url, method=method)
     try:
@@ -1141,7 +1172,7 @@ def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     web = _free_tcp_port()
     argv = ["fly", "hil7.9", "--out", str(tmp_path / "out"), "--no-keys", "--status", "off",
             "--no-figures", "--speedup", "5", "--stream-rate", "4", "--discover-timeout", "6",
-            "--t-final", "20", "--live", "--live-port", str(web), "--live-linger", "0"]
+            "--t-final", "40", "--live", "--live-port", str(web), "--live-linger", "0"]
     for p in ports:
         argv += ["--connect", f"udp:127.0.0.1:{p}"]
     url = f"http://127.0.0.1:{web}/"
@@ -1170,7 +1201,7 @@ def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     assert out.startswith(f"live page: {url}")
     ds = xr.open_dataset(tmp_path / "out" / "result.nc")
     n = ds.sizes["time"]
-    assert ds.attrs["plant"] == "mavlink" and n == 41
+    assert ds.attrs["plant"] == "mavlink" and n == 81
     counts = [c for c, _ in seen]
     assert counts and counts == sorted(counts) and counts[0] < n  # it updated while flying
     assert len(set(counts)) > 1
