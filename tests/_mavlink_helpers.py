@@ -77,7 +77,11 @@ def vehicles_in_threads(specs: list[dict], scenario: str = "hil7.9",
 
 def interrupt_fly(argv: list[str], vehicles: list) -> tuple[int, str]:
     """Run ``flowfleet fly argv`` in a subprocess, send it SIGINT once every vehicle has
-    accepted a few commands; its exit status and stderr."""
+    accepted a few commands; its exit status and stderr. Unless ``argv`` sets it, the
+    discovery waits 20 s (not 10): the vehicles' threads share a test process, and the
+    machine other tests."""
+    if "--discover-timeout" not in argv:
+        argv = [*argv, "--discover-timeout", "20"]
     proc = subprocess.Popen([sys.executable, "-m", "flowfleet.cli", "fly", *argv],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "MPLBACKEND": "Agg"})
