@@ -5,7 +5,6 @@ derivations are in :mod:`flowfleet.estimation.consensus`)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -16,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
 from ..graphs import GraphCoupling
-from .information import _finite_array
+from .information import _finite_array, _finite_number
 
 __all__ = ["ConsensusGains", "consensus_laplacian", "GraphCheck", "check_consensus_graph",
            "stable_step_limit", "resolve_step", "ConsensusLimit", "consensus_limit",
@@ -27,15 +26,7 @@ _FIELD = "estimation.consensus"
 
 # ------------------------------------------------------------------------------ gains
 def _positive(value: Any, field: str, what: str) -> float:
-    if isinstance(value, bool):
-        raise ConfigError(field, f"{what} must be a finite number > 0, got {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        out = math.nan
-    if not math.isfinite(out) or out <= 0.0:
-        raise ConfigError(field, f"{what} must be a finite number > 0, got {value!r}")
-    return out
+    return _finite_number(value, field, what, positive=True)
 
 
 def _iterations(p: Any, field: str = f"{_FIELD}.p") -> int:

@@ -111,16 +111,22 @@ def _forgetting(value: Any, field: str = "estimation.forgetting") -> float:
     return lam
 
 
-def _nonnegative(value: Any, field: str, what: str) -> float:
+def _finite_number(value: Any, field: str, what: str, positive: bool) -> float:
+    """``value`` as a finite float, > 0 if ``positive`` else >= 0; refused naming ``field``."""
+    bound = "> 0" if positive else ">= 0"
     if isinstance(value, bool):
-        raise ConfigError(field, f"{what} must be a finite number >= 0, got {value!r}")
+        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
         out = math.nan
-    if not math.isfinite(out) or out < 0.0:
-        raise ConfigError(field, f"{what} must be a finite number >= 0, got {value!r}")
+    if not math.isfinite(out) or out < 0.0 or (positive and out == 0.0):
+        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
     return out
+
+
+def _nonnegative(value: Any, field: str, what: str) -> float:
+    return _finite_number(value, field, what, positive=False)
 
 
 def _basis_size(value: Any, field: str = "estimation.n_coefficients") -> int:
