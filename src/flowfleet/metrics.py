@@ -28,6 +28,7 @@ from .convergence import (
     time_within_tolerance,
     tolerances,
 )
+from .requirements import _OBSERVERS
 
 if TYPE_CHECKING:
     from .flows import Basis, Flow
@@ -291,7 +292,7 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     out["lyapunov_function"] = name
     out["lyapunov"] = lyap
     out["lyapunov_nonincreasing"] = bool(lyap[name]["nonincreasing"])
-    observer = estimator in ("uniform_observer", "rotating_observer")
+    observer = estimator in _OBSERVERS
     if observer:
         z1, z2 = position_estimate_error(ds), flow_estimate_error(ds)
         out["final_position_estimate_error"] = _worst(z1[-1])
@@ -392,7 +393,7 @@ def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
     head = _head_entries(ds)  # its "runs" describes the whole result: left out of a row
     tail = {**_turn_rate_entries(ds), "lyapunov_function": name}
     observer = {}
-    if a.get("estimator") in ("uniform_observer", "rotating_observer"):
+    if a.get("estimator") in _OBSERVERS:
         observer = {"final_position_estimate_error": _worst_by_run(position_estimate_error(ds)[-1]),
                     "final_flow_estimate_error": _worst_by_run(flow_estimate_error(ds)[-1])}
     estimates = ds["integration_error"].values if "integration_error" in ds else None

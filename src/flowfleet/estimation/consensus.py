@@ -62,6 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
 from .consensus_graph import (
+    _FIELD,
     ConsensusGains,
     ConsensusLimit,
     GraphCheck,
@@ -114,7 +115,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 Method = Literal["auto", "sparse", "dense", "propagator"]
-_FIELD = "estimation.consensus"
 
 
 # ---------------------------------------------------------------- layout helpers

@@ -22,6 +22,7 @@ __all__ = ["ConsensusGains", "consensus_laplacian", "GraphCheck", "check_consens
            "limit_weights"]
 
 FloatArray = NDArray[np.float64]
+#: Scenario path of the consensus filter's settings, the prefix of its errors' fields.
 _FIELD = "estimation.consensus"
 
 # ------------------------------------------------------------------------------ gains

@@ -12,12 +12,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
+from .consensus_graph import _FIELD
 from .information import _finite_array, _variance
 
 __all__ = ["packed_size", "pack_information", "unpack_information", "packed_contribution"]
 
 FloatArray = NDArray[np.float64]
-_FIELD = "estimation.consensus"
 
 # ---------------------------------------------------------------------------- packing
 def packed_size(n: int) -> int:
