@@ -63,8 +63,10 @@ def orbit_period(ds: xr.Dataset, per_run: bool = False) -> float | NDArray:
     n = speed.shape[0]
     tail = speed[max(0, n - max(2, int(math.ceil(WINDOW_FRACTION * n)))):]
     v0 = float(ds.attrs.get("v0", 1.0))
+    # contiguous copies: NumPy's pairwise sums follow the memory layout, and a result
+    # read back from its file (C order) must give the run's own metrics to the last bit
     runs = [np.ascontiguousarray(tail[:, j]) for j in range(tail.shape[1])] if per_run \
-        else [tail]  # a loop over runs (a contiguous copy each: the same sums as alone)
+        else [np.ascontiguousarray(tail)]  # per run: the same sums as the run alone
     periods = []
     for values in runs:
         mean = float(np.nanmean(values)) if np.any(np.isfinite(values)) else float("nan")
