@@ -217,9 +217,15 @@ def test_the_compiled_reduction_mod_two_pi_is_np_mod():
     two_pi = 2 * np.pi
     xs = [0.0, 1e-300, -1e-300, -1e-20, 3.0, -3.0, two_pi, -two_pi, two_pi - 1e-15,
           -two_pi + 1e-15, np.nextafter(-two_pi, 0), 7.0, -7.0, 40.0, -40.0, 1e6, -1e6]
+    four_pi = 2 * two_pi
+    for edge in (two_pi, -two_pi, four_pi, -four_pi):  # the reduction's branch points
+        xs += [edge, np.nextafter(edge, -math.inf), np.nextafter(edge, math.inf)]
     xs += list(np.random.default_rng(0).uniform(-30, 30, 200))
-    for x in xs:
-        assert mod_two_pi_kernel(x) == np.mod(x, two_pi), x
+    xs += list(np.random.default_rng(1).uniform(-four_pi, four_pi, 20_000))
+    for x in xs + [-0.0]:
+        got, want = mod_two_pi_kernel(x), np.mod(x, two_pi)
+        assert got == want, x
+        assert math.copysign(1.0, got) == math.copysign(1.0, want), x  # np.mod's +0
     for x in (math.nan, math.inf, -math.inf):
         assert math.isnan(mod_two_pi_kernel(x))
 

@@ -51,6 +51,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from . import kinematics as _kinematics
+from . import trig as _trig
 from .control import CircularController, TimeSplayController
 from .control import laws as _laws
 from .control import phase as _phase
@@ -71,6 +72,7 @@ from .flows.uniform import rotating_flow_kernel, time_varying_flow_kernel, unifo
 from .graphs import AllToAll
 from .kinematics import speed_kernel, turn_rate_kernel
 from .steperror import StepDoubling
+from .trig import atan2_kernel
 
 __all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
            "clear_cache",
@@ -82,7 +84,7 @@ _FLOW_CODES = {UniformFlow: 0, TimeVaryingUniformFlow: 1, RotatingFlow: 2, Perio
 _LAW_CODES = {"circular": 0, "prescribed_center": 1, "timesplay": 2, "prescribed_timesplay": 3}
 
 #: Modules whose kernels the loop calls (their changes invalidate the loop's cache).
-KERNEL_MODULES = (_laws, _phase, _uniform, _periodic, _kinematics)
+KERNEL_MODULES = (_laws, _phase, _uniform, _periodic, _kinematics, _trig)
 
 _OK, _DIVERGED, _FLOW = 0, 1, 2
 
@@ -115,7 +117,7 @@ _WF_ROWS = 4
 WORK_BYTES_PER_VEHICLE = 16 * (_WC_ROWS + 2 + 12) + 8 * (_WF_ROWS + 2)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _flow(kind, x, y, t, p):
     """Dispatch to the flow kernel of ``kind`` (codes of ``_FLOW_CODES``)."""
     if kind == 0:
@@ -127,7 +129,7 @@ def _flow(kind, x, y, t, p):
     return periodic_flow_kernel(x, y, t, p)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1, k2,
                 est_omega):
     """(2.1) of one vehicle with the flow (f, df/dx, df/dy, df/dt) at r: the rate r_dot,
@@ -192,7 +194,7 @@ def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, work, lyap, rec_
     for k in range(x.shape[1]):
         z = x[_S_Z, k]
         rec_r[j, i, k] = x[_S_R, k]
-        rec_theta[j, i, k] = math.atan2(z.imag, z.real)
+        rec_theta[j, i, k] = atan2_kernel(z.imag, z.real)
         rec_nu[j, i, k] = wf[_NU1, k]
         rec_u[j, i, k] = wf[_U1, k]
         rec_f[j, i, k] = wc[_FL1, k]
@@ -215,7 +217,7 @@ def _fail(status, j, code, step):
     status[j, 1] = step
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
          q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
          rec_lyap, rec_est, peak, dbl, status):
@@ -230,8 +232,15 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     renormalized; the runaway box and finiteness tested). Stage 0 keeps what a sample
     records. The stage is written out in this loop rather than called: every array a
     numba function receives costs two atomic reference-count operations per call, which
-    were a third of the loop's time at N = 5. The work rows are allocated once per run;
-    the state slots swap by index.
+    were a third of the loop's time at N = 5; the kernels called per stage or vehicle
+    are inlined (numba ``inline="always"``) for the same reason. The course angles and
+    the time-phases are loops of their own: at N = 5 the loop is bound by the latency
+    of each vehicle's chain of dependent operations, and short loops let the processor
+    overlap the vehicles' chains (one long loop body did not). The loop is compiled
+    with FMA contraction (``fastmath={"contract"}`` only: a * b + c in one rounding, no
+    reassociation, NaN and infinity kept), which shortens those chains; it moves the
+    results from the NumPy reference's by round-off only. The work rows are allocated
+    once per run; the state slots swap by index.
     """
     n = r0.shape[1]
     # private copies of the run's parameters: the reference counting of the threads then
@@ -245,7 +254,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     wf = np.zeros((_WF_ROWS, n))
     psi = np.zeros(n)
     grad = np.zeros(n)
-    work = np.zeros((2, n), dtype=np.complex128)
+    work = np.zeros((2, max(n, gains.shape[0])), dtype=np.complex128)
     # the state slots: the state at t, the step's result, the two half steps' result
     xs = np.zeros((3, 4, n), np.complex128)
     # int64, not literal constants: numba would also compile the callees for literal 0
@@ -257,6 +266,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
         xs[cur, _S_FH, k] = est0[1, j, k]
     lyap = np.zeros(5)
     two_pi = 2.0 * math.pi
+    inv_two_pi = 1.0 / two_pi
     v0 = q[_Q_V0]
     omega0 = q[_Q_OMEGA0]
     i_over_omega0 = 1j / omega0  # of (3.1), as the NumPy form
@@ -291,9 +301,13 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 first = stage == 0
                 tt = t0 + h
                 f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # uniform: once per stage
-                # Omega t + xi0 of (3.19) reduced once per stage, so gamma' below lies
-                # within a turn or two of [0, 2 pi) (no fmod per vehicle)
-                shift = (ts_omega * tt + ts_xi0) % two_pi if law >= 2 else 0.0
+                # Omega t + xi0 of (3.19) reduced once per stage (to round-off of
+                # Omega t, without a call to fmod), so gamma' below lies in (-3 pi, pi]
+                # (to round-off), where the time-phase's reduction calls no fmod either
+                shift = 0.0
+                if law >= 2:
+                    turns = ts_omega * tt + ts_xi0
+                    shift = turns - math.floor(turns * inv_two_pi) * two_pi
                 csum = 0j
                 for k in range(n):  # pass 1: stage state, centers, time-phases
                     if first:
@@ -332,9 +346,12 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if first:
                         wc[_C1, k] = c
                         wc[_FL1, k] = f
-                    if law >= 2:
-                        psi[k] = time_phase_kernel(math.atan2(e.imag, e.real) - shift, cells,
-                                                   inv_step, period)
+                if law >= 2:  # the time-phases (3.19), in loops of their own (below)
+                    for k in range(n):
+                        e = wc[_E, k]
+                        psi[k] = atan2_kernel(e.imag, e.real) - shift
+                    for k in range(n):
+                        psi[k] = time_phase_kernel(psi[k], cells, inv_step, period)
                 if st:  # |f| >= v0, or a state that ran away before it
                     for k in range(n):
                         r = xs[si, _S_R, k] if first else wc[_RS, k]

@@ -32,8 +32,6 @@ these laws and flows from :data:`FLEET_MIN_VEHICLES` vehicles on.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from numba import njit, prange
@@ -54,6 +52,7 @@ from .compiled import (
 )
 from .control.laws import circular_steering_kernel, prescribed_center_steering_kernel
 from .kinematics import speed_kernel, turn_rate_kernel
+from .trig import atan2_kernel
 
 __all__ = ["fleet_loop_applies", "FLEET_BYTES_PER_VEHICLE", "FLEET_MIN_VEHICLES"]
 
@@ -244,7 +243,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                     steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
                                                               omega0, gain)
                 rec_r[j, i, k] = r
-                rec_theta[j, i, k] = math.atan2(z.imag, z.real)
+                rec_theta[j, i, k] = atan2_kernel(z.imag, z.real)
                 rec_nu[j, i, k] = steer
                 rec_u[j, i, k] = turn_rate_kernel(steer, e, s, fu, fd)
                 rec_f[j, i, k] = f

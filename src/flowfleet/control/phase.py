@@ -15,6 +15,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from ..trig import cos_sin_kernel
+
 __all__ = [
     "rotating_flow_speed",
     "TimePhase",
@@ -276,7 +278,7 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
 
 # Compiled forms (numba, used by flowfleet.compiled) of the same equations, for one fleet.
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def time_phase_kernel(gamma_prime, cells, inv_step, period):
     """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
 
@@ -296,14 +298,24 @@ def time_phase_kernel(gamma_prime, cells, inv_step, period):
 @njit(cache=True, error_model="numpy")
 def mod_two_pi_kernel(x):
     """x mod 2 pi, exactly as ``np.mod(x, 2 pi)``, without a call to fmod for x in
-    [-2 pi, 2 pi) (there fmod(x, 2 pi) is x itself and np.mod adds 2 pi to a negative x);
-    the time-phase of (3.19) takes two per vehicle and stage."""
+    (-4 pi, 4 pi); the time-phase of (3.19) takes two per vehicle and stage.
+
+    There fmod(x, 2 pi) is x - n 2 pi with n in {-1, 0, 1}, exact (Sterbenz's lemma), and
+    np.mod adds 2 pi to a negative remainder: the result is x + j 2 pi with j in
+    {-1, 0, 1, 2}, in one rounding (x + 2 pi is exact where j = 2), and the zero
+    remainders (x = 2 pi, -2 pi, -0) come out as np.mod's +0. The branches are on the
+    sign and turn of x, which change slowly along a trajectory: predicted, they cost
+    less than a branch-free select chain on the loop's critical path (measured)."""
     two_pi = 2.0 * math.pi
     if x >= 0.0:
         if x < two_pi:
-            return x
-    elif x > -two_pi:
+            return x + 0.0
+        if x < 2.0 * two_pi:
+            return x - two_pi
+    elif x >= -two_pi:
         return x + two_pi
+    elif x > -2.0 * two_pi:
+        return x + 2.0 * two_pi
     return x % two_pi
 
 
@@ -320,7 +332,8 @@ def phase_potential_kernel(psi, gains, work):
     base = work[1]
     for k in range(n):
         harmonic[k] = 1.0
-        base[k] = complex(math.cos(psi[k]), math.sin(psi[k]))
+        cos_psi, sin_psi = cos_sin_kernel(psi[k])
+        base[k] = complex(cos_psi, sin_psi)
     for m in range(1, gains.size + 1):
         acc = 0j
         for k in range(n):
@@ -331,27 +344,39 @@ def phase_potential_kernel(psi, gains, work):
     return 0.5 * n * total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def phase_gradient_kernel(psi, gains, out, work):
-    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex (2, N).
+    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex
+    (2, max(N, M)): the order parameters' sums in row 0, e^{i psi_k} in row 1.
 
-    O(N M) work, O(N) memory and one exp per vehicle: the harmonics by the recurrence of
-    :func:`phase_potential_kernel`. The recurrence is written out in both kernels on
-    purpose: a shared helper taking the work rows costs numba reference-count atomics on
-    every call, and this kernel runs at every stage of the compiled loop.
+    O(N M) work, O(N + M) memory and one exp per vehicle: the harmonics by the recurrence
+    of :func:`phase_potential_kernel`, run once per vehicle to sum them and once more to
+    form the gradient, so the M sums and the N vehicles are independent chains (no
+    harmonic is stored). The sums and products are in the order of the recurrence over
+    all vehicles at once, so the result is the same to the last bit. This kernel runs at
+    every stage of the compiled loop: it is inlined there (numba ``inline="always"``),
+    and indexes its work rows instead of taking views of them (every array a call
+    receives, and every view, costs numba reference-count atomics).
     """
     n = psi.size
-    harmonic = work[0]
-    base = work[1]
+    n_m = gains.size
+    for m in range(n_m):
+        work[0, m] = 0j
+    for k in range(n):  # sum_k e^{i m psi_k}, m = 1..M
+        cos_psi, sin_psi = cos_sin_kernel(psi[k])
+        base = complex(cos_psi, sin_psi)
+        work[1, k] = base
+        harmonic = complex(1.0, 0.0)
+        for m in range(n_m):
+            harmonic = harmonic * base
+            work[0, m] += harmonic
+    for m in range(n_m):  # the weights conj(p_m) K_m / (m N) of the gradient
+        work[0, m] = np.conj(work[0, m]) * (gains[m] / ((m + 1) * n))
     for k in range(n):
-        out[k] = 0.0
-        harmonic[k] = 1.0
-        base[k] = complex(math.cos(psi[k]), math.sin(psi[k]))
-    for m in range(1, gains.size + 1):
-        acc = 0j
-        for k in range(n):
-            harmonic[k] *= base[k]
-            acc += harmonic[k]
-        w = np.conj(acc) * (gains[m - 1] / (m * n))
-        for k in range(n):
-            out[k] -= (harmonic[k] * w).imag
+        base = work[1, k]
+        harmonic = complex(1.0, 0.0)
+        total = 0.0
+        for m in range(n_m):
+            harmonic = harmonic * base
+            total -= (harmonic * work[0, m]).imag
+        out[k] = total

@@ -17,6 +17,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConfigError
+from ..trig import cos_sin_kernel
 from .base import Flow, FlowSample
 
 __all__ = [
@@ -42,21 +43,22 @@ def uniform_flow_kernel(x, y, t, p):  # noqa: ARG001 - the common kernel signatu
 @njit(cache=True, error_model="numpy")
 def time_varying_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f(t) = eta(t) e^{i xi(t)} and df/dt (Example 1, §2.2, above (2.16)); ``p`` as PARAMS."""
-    arg_eta = p[2] * t + p[3]
-    eta = p[0] + p[1] * math.sin(arg_eta)
-    eta_dot = p[1] * p[2] * math.cos(arg_eta)
-    arg_xi = p[7] * t + p[8]
-    xi = p[4] + p[5] * t + p[6] * math.sin(arg_xi)
-    xi_dot = p[5] + p[6] * p[7] * math.cos(arg_xi)
-    e = complex(math.cos(xi), math.sin(xi))
+    cos_eta, sin_eta = cos_sin_kernel(p[2] * t + p[3])
+    eta = p[0] + p[1] * sin_eta
+    eta_dot = p[1] * p[2] * cos_eta
+    cos_xi, sin_xi = cos_sin_kernel(p[7] * t + p[8])
+    xi = p[4] + p[5] * t + p[6] * sin_xi
+    xi_dot = p[5] + p[6] * p[7] * cos_xi
+    cos_dir, sin_dir = cos_sin_kernel(xi)
+    e = complex(cos_dir, sin_dir)
     return eta * e, 0j, 0j, (eta_dot + 1j * eta * xi_dot) * e
 
 
 @njit(cache=True, error_model="numpy")
 def rotating_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f = eta0 e^{i(Omega t + xi0)}, df/dt = i Omega f (§3.1.3); ``p = [eta0, Omega, xi0]``."""
-    phase = p[1] * t + p[2]
-    f = p[0] * complex(math.cos(phase), math.sin(phase))
+    cos_phase, sin_phase = cos_sin_kernel(p[1] * t + p[2])
+    f = p[0] * complex(cos_phase, sin_phase)
     return f, 0j, 0j, 1j * p[1] * f
 
 
