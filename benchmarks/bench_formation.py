@@ -263,6 +263,7 @@ def bench_fig32(quick: bool) -> None:
     bfast = dataclasses.replace(bset, path="compiled")
     n_peer = 2 if quick else 5
     peer_runs = [(_y0(batch, j)) for j in range(n_peer)]
+    simulate(bmodel, br0, bth0, bfast)  # compile or load the threaded loop, not timed
     times = _median_alternating({
         "batch": lambda: simulate(bmodel, br0, bth0, bfast),
         "peer": lambda: [peer.run(y, t_final, rtol) for y in peer_runs],
@@ -282,8 +283,9 @@ def bench_fig32(quick: bool) -> None:
     _row("speed-up per run, batch of 100", f"{ratio:.0f}x", f">= {TARGET_BATCH:.0f}x",
          _ok(ratio >= TARGET_BATCH))
     cpu_ratio = (CPU["peer"] / n_peer) / (CPU["batch"] / runs)
-    _row("  same in CPU time (all threads' CPU per run)", f"{cpu_ratio:.0f}x",
-         f">= {TARGET_BATCH:.0f}x", _ok(cpu_ratio >= TARGET_BATCH))
+    # the target is per run on all cores (issue 8: "all cores"); in CPU time the threads
+    # add up, so this row is the batch's efficiency per core, printed without a verdict
+    _row("  same in CPU time (all threads' CPU per run; no target)", f"{cpu_ratio:.0f}x")
 
 
 def _circular(n: int, runs: int, steps: int, path: str) -> float:
