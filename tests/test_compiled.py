@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from _scenarios import short
 
-from flowfleet import compiled
+from flowfleet import compiled, compiled_loop
 from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
 from flowfleet.control import phase_gradient_kernel, phase_potential, phase_potential_gradient
@@ -188,7 +188,7 @@ def test_flow_kernels_equal_the_numpy_flows(flow):
     for t in (0.0, 1.3, 47.0):
         sample = flow.evaluate(r, t)
         for k, rk in enumerate(r):
-            got = compiled._flow(kernel, rk.real, rk.imag, t, flow.kernel_params())
+            got = compiled_loop._flow(kernel, rk.real, rk.imag, t, flow.kernel_params())
             want = (sample.f[k], sample.dfdx[k], sample.dfdy[k], sample.dfdt[k])
             np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
 
@@ -231,24 +231,24 @@ def test_the_compiled_reduction_mod_two_pi_is_np_mod():
 
 
 def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):
-    if compiled._cache_dir() is None:
+    if compiled_loop._cache_dir() is None:
         pytest.skip("numba keeps no cache locator here")
     # a stand-in cache folder: clearing the real one would make every later test (and the
     # other test processes) compile the loops again
     folder = tmp_path / "cache"
     folder.mkdir()
-    monkeypatch.setattr(compiled, "_cache_dir", lambda: folder)
+    monkeypatch.setattr(compiled_loop, "_cache_dir", lambda: folder)
     kept = folder / "other_module.kernel-1.py311.nbi"
     kept.write_bytes(b"")
     stamp = folder / "compiled.kernels.sha256"
     stamp.write_text("an older kernel source")
-    marker = folder / "compiled._integrate-0.py0.nbi"
+    marker = folder / "compiled_loop._integrate-0.py0.nbi"
     marker.write_bytes(b"")
-    compiled._refresh_cache()
+    compiled_loop._refresh_cache()
     assert not marker.exists() and kept.exists()
-    assert stamp.read_text() == compiled._kernel_stamp()
+    assert stamp.read_text() == compiled_loop._kernel_stamp()
     marker.write_bytes(b"")  # an unchanged stamp keeps the cache
-    compiled._refresh_cache()
+    compiled_loop._refresh_cache()
     assert marker.exists()
 
 

@@ -2,7 +2,7 @@
 
 For the circular formation laws (3.6) and (3.10) in a flow that is uniform in space
 (uniform, time-varying uniform, rotating) and known, a stage needs of the rest of the
-fleet only the mean of the centers (3.3). The general loop of :mod:`flowfleet.compiled`
+fleet only the mean of the centers (3.3). The general loop of :mod:`flowfleet.compiled_loop`
 makes two passes over the vehicles per stage (the centers and their mean, then the law)
 through 21 complex work rows per vehicle; at N = 1e5 those rows do not fit in the caches
 and the loop waits on memory. Here one pass per stage (:func:`_stage_pass`) steers every
@@ -17,12 +17,12 @@ vectorizes; the pass allows reassociation so that the sum of the centers vectori
 (the sum is added in another order than in the general loop: round-off).
 
 It holds no equation of its own: the kinematics (2.1) and the centers (3.1) are
-:func:`flowfleet.compiled._kinematics` (from a stored speed and course a pass forms
+:func:`flowfleet.compiled_loop._kinematics` (from a stored speed and course a pass forms
 r_dot = v0 z + f and c = r + i e / omega0 as it does), the laws the kernels of
 :mod:`flowfleet.control.laws`, the turn rate (2.11)
 :func:`~flowfleet.kinematics.turn_rate_kernel`, the flows the kernels of
 :mod:`flowfleet.flows.uniform`, the recorded Lyapunov functions
-:func:`flowfleet.compiled._lyapunov`. It keeps the general loop's guarantees: the same
+:func:`flowfleet.compiled_loop._lyapunov`. It keeps the general loop's guarantees: the same
 samples, the runaway box and finiteness at every step, the moderate-flow check at every
 stage, step doubling on the same steps, and on any failed test the run stops so that the
 NumPy reference replays it and raises the error. Its trajectories equal the NumPy
@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .compiled import (
+from .compiled_loop import (
     _DIVERGED,
     _FLOW,
     _Q_C0_IM,
@@ -175,7 +175,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                status):
     """Integrate run j by classical RK4 (as ``simulation._rk4_step``), one pass over the
     vehicles per stage (:func:`_stage_pass`); samples, step doubling, checks and failure
-    codes as ``compiled._run``."""
+    codes as ``compiled_loop._run``."""
     n = r0.shape[1]
     fp = fp.copy()
     q = q.copy()
