@@ -6,9 +6,10 @@ Each kernel of :mod:`flowfleet.trig` evaluates a polynomial on a reduced interva
 * sin r = r + r^3 S(r^2) and cos r = 1 - r^2/2 + r^4 C(r^2) for |r| <= pi/4.
 
 Q, S and C are fitted here by least squares on Chebyshev nodes of z = t^2 (or r^2) in
-60-digit arithmetic (mpmath), which is within a few percent of the minimax fit; the
-script prints them rounded to double, with each fit's largest relative error of the
-approximated function (before the double rounding of the kernel's own arithmetic). It
+60-digit arithmetic (mpmath), not by a minimax (Remez) fit: at these degrees the fits'
+own error is far below a double's rounding. The script prints them rounded to double,
+with each fit's largest relative error of the approximated function (before the double
+rounding of the kernel's own arithmetic). It
 also prints pi/2 split into three doubles whose first two have 33 significant bits, so
 that k * P1 and k * P2 are exact for the quadrant counts |k| < 2^20 the sin/cos reduction
 accepts (Cody and Waite's reduction).

@@ -1,4 +1,4 @@
-"""Compiled atan2 and (cos, sin) for the loops of :mod:`flowfleet.compiled`.
+"""Compiled atan2 and (cos, sin) for the loops of :mod:`flowfleet.compiled_loop`.
 
 The time-splay laws take, per vehicle and RK4 stage, the course angle of the time-phase
 (3.19) (an ``atan2``) and ``e^{i psi}`` of the phase potential (3.30) (a ``cos`` and a

@@ -27,7 +27,7 @@ __all__ = [
     "prescribed_timesplay_steering_kernel",
 ]
 
-# Compiled forms (numba, used by flowfleet.compiled): each law for one vehicle k, with
+# Compiled forms (numba, used by flowfleet.compiled_loop): each law for one vehicle k, with
 # e = e^{i gamma_k}, pc = P_k c, c = c_k, a = a_k0 and dudpsi = dU/dpsi_k, scalars.
 # <x, y> = Re(conj(x) y) is written out as x.real y.real + x.imag y.imag.
 

@@ -276,7 +276,7 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
     return grad
 
 
-# Compiled forms (numba, used by flowfleet.compiled) of the same equations, for one fleet.
+# Compiled forms (numba, used by flowfleet.compiled_loop) of the same equations, for one fleet.
 
 @njit(cache=True, error_model="numpy", inline="always")
 def time_phase_kernel(gamma_prime, cells, inv_step, period):
@@ -353,7 +353,8 @@ def phase_gradient_kernel(psi, gains, out, work):
     of :func:`phase_potential_kernel`, run once per vehicle to sum them and once more to
     form the gradient, so the M sums and the N vehicles are independent chains (no
     harmonic is stored). The sums and products are in the order of the recurrence over
-    all vehicles at once, so the result is the same to the last bit. This kernel runs at
+    all vehicles at once, so the result is that of summing harmonic by harmonic, to the
+    last bit. This kernel runs at
     every stage of the compiled loop: it is inlined there (numba ``inline="always"``),
     and indexes its work rows instead of taking views of them (every array a call
     receives, and every view, costs numba reference-count atomics).

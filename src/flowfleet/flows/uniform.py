@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 
-# Compiled forms (numba, used by flowfleet.compiled): the same equations as the classes'
+# Compiled forms (numba, used by flowfleet.compiled_loop): the same equations as the classes'
 # ``uniform_value``, at one point, with the parameters of ``kernel_params()`` in ``p``.
 # All flow kernels share one signature, (x, y, t, p) -> (f, df/dx, df/dy, df/dt).
 
