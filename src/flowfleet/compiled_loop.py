@@ -81,14 +81,14 @@ _U1, _NU1, _PSI1, _SP = range(4)  # _SP: the speed s of pass 1
 _WF_ROWS = 4
 
 #: Bytes per vehicle of one run being integrated (one run per thread at a time): the
-#: complex work rows, the phase-gradient harmonics (2) and the three state slots (3 x 4),
+#: complex work rows, the phase potential's two work rows and the three state slots (3 x 4),
 #: the float rows, the time-phases and their gradient.
 WORK_BYTES_PER_VEHICLE = 16 * (_WC_ROWS + 2 + 12) + 8 * (_WF_ROWS + 2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _flow(kind, x, y, t, p):
-    """Dispatch to the flow kernel of ``kind`` (codes of ``_FLOW_CODES``)."""
+    """Dispatch to the flow kernel of ``kind`` (codes of ``compiled._FLOW_CODES``)."""
     if kind == 0:
         return uniform_flow_kernel(x, y, t, p)
     if kind == 1:
@@ -278,7 +278,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     turns = ts_omega * tt + ts_xi0
                     shift = turns - math.floor(turns * inv_two_pi) * two_pi
                 csum = 0j
-                for k in range(n):  # pass 1: stage state, centers, time-phases
+                for k in range(n):  # pass 1: stage state, centers
                     if first:
                         r, z = xs[si, _S_R, k], xs[si, _S_Z, k]
                         rh, fh = xs[si, _S_RH, k], xs[si, _S_FH, k]

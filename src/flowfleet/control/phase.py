@@ -28,6 +28,7 @@ __all__ = [
     "phase_potential_gradient",
     "time_phase_kernel",
     "mod_two_pi_kernel",
+    "phase_sums_kernel",
     "phase_potential_kernel",
     "phase_gradient_kernel",
 ]
@@ -319,58 +320,55 @@ def mod_two_pi_kernel(x):
     return x % two_pi
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def phase_sums_kernel(psi, n_harmonics, work):
+    """The harmonic sums S_m = sum_k e^{i m psi_k}, m = 1..M, of the order parameters
+    p_m = S_m / (m N) of (3.30) into ``work[0, :M]``, and e^{i psi_k} into
+    ``work[1, :N]``; ``work`` is complex (2, max(N, M)).
+
+    One exp per vehicle and the recurrence e^{i (m+1) psi} = e^{i m psi} e^{i psi}
+    (round-off grows as m eps), run once per vehicle so that the M sums and the N
+    vehicles are independent chains; each sum adds the vehicles in order. It indexes the
+    work rows instead of taking views of them (every view costs numba reference-count
+    atomics), and is inlined where it is called."""
+    for m in range(n_harmonics):
+        work[0, m] = 0j
+    for k in range(psi.size):
+        cos_psi, sin_psi = cos_sin_kernel(psi[k])
+        base = complex(cos_psi, sin_psi)
+        work[1, k] = base
+        harmonic = complex(1.0, 0.0)
+        for m in range(n_harmonics):
+            harmonic = harmonic * base
+            work[0, m] += harmonic
+
+
 @njit(cache=True, error_model="numpy")
 def phase_potential_kernel(psi, gains, work):
-    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,); ``work`` is
-    complex (2, N) (no allocation per call).
-
-    The harmonics e^{i m psi_k} are built by the recurrence e^{i (m+1) psi} = e^{i m psi}
-    e^{i psi} (one exp per vehicle; round-off grows as m eps)."""
+    """Splay phase potential U^(M,N) (3.30) of one fleet, psi of shape (N,), from the
+    sums of :func:`phase_sums_kernel`; ``work`` is complex (2, max(N, M)) (no allocation
+    per call)."""
     n = psi.size
+    phase_sums_kernel(psi, gains.size, work)
     total = 0.0
-    harmonic = work[0]
-    base = work[1]
-    for k in range(n):
-        harmonic[k] = 1.0
-        cos_psi, sin_psi = cos_sin_kernel(psi[k])
-        base[k] = complex(cos_psi, sin_psi)
-    for m in range(1, gains.size + 1):
-        acc = 0j
-        for k in range(n):
-            harmonic[k] *= base[k]
-            acc += harmonic[k]
-        p = acc / (m * n)
-        total += gains[m - 1] * (p.real * p.real + p.imag * p.imag)
+    for m in range(gains.size):
+        p = work[0, m] / ((m + 1) * n)
+        total += gains[m] * (p.real * p.real + p.imag * p.imag)
     return 0.5 * n * total
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def phase_gradient_kernel(psi, gains, out, work):
-    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,); ``work`` is complex
-    (2, max(N, M)): the order parameters' sums in row 0, e^{i psi_k} in row 1.
+    """Gradient dU/dpsi_k (3.30) of one fleet into ``out`` (N,) from the sums of
+    :func:`phase_sums_kernel`; ``work`` is complex (2, max(N, M)).
 
-    O(N M) work, O(N + M) memory and one exp per vehicle: the harmonics by the recurrence
-    of :func:`phase_potential_kernel`, run once per vehicle to sum them and once more to
-    form the gradient, so the M sums and the N vehicles are independent chains (no
-    harmonic is stored). The sums and products are in the order of the recurrence over
-    all vehicles at once, so the result is that of summing harmonic by harmonic, to the
-    last bit. This kernel runs at
-    every stage of the compiled loop: it is inlined there (numba ``inline="always"``),
-    and indexes its work rows instead of taking views of them (every array a call
-    receives, and every view, costs numba reference-count atomics).
+    O(N M) work and O(N + M) memory: the harmonics of each vehicle are formed again by
+    the same recurrence to weigh them, rather than stored (N x M). This kernel runs at
+    every stage of the compiled loop, so it is inlined there (numba ``inline="always"``).
     """
     n = psi.size
     n_m = gains.size
-    for m in range(n_m):
-        work[0, m] = 0j
-    for k in range(n):  # sum_k e^{i m psi_k}, m = 1..M
-        cos_psi, sin_psi = cos_sin_kernel(psi[k])
-        base = complex(cos_psi, sin_psi)
-        work[1, k] = base
-        harmonic = complex(1.0, 0.0)
-        for m in range(n_m):
-            harmonic = harmonic * base
-            work[0, m] += harmonic
+    phase_sums_kernel(psi, n_m, work)
     for m in range(n_m):  # the weights conj(p_m) K_m / (m N) of the gradient
         work[0, m] = np.conj(work[0, m]) * (gains[m] / ((m + 1) * n))
     for k in range(n):
