@@ -206,9 +206,9 @@ def test_phase_kernels_equal_the_numpy_forms():
     assert phase_potential_kernel(psi, gains, work) == pytest.approx(phase_potential(psi, gains))
     table = TimePhase(0.1, 0.5, 0.01)
     for g in (-3.0, 0.0, 1.0, 6.2, 40.0):
-        got = time_phase_kernel(g, table._cells, 1.0 / table._step, table.period)
+        got = time_phase_kernel(g, table._cells[None], 0, 1.0 / table._step, table.period)
         assert got == pytest.approx(float(table.time_phase(np.array(g))), abs=1e-12)
-    assert math.isnan(time_phase_kernel(math.nan, table._cells, 1.0, table.period))
+    assert math.isnan(time_phase_kernel(math.nan, table._cells[None], 0, 1.0, table.period))
 
 
 def test_the_compiled_reduction_mod_two_pi_is_np_mod():

@@ -228,6 +228,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     xs = np.zeros((3, 4, n), np.complex128)
     # int64, not literal constants: numba would also compile the callees for literal 0
     cur, nxt, half = np.int64(0), np.int64(1), np.int64(2)
+    row0 = np.int64(0)  # cells holds this run's time-phase table only
     for k in range(n):
         xs[cur, _S_R, k] = r0[j, k]
         xs[cur, _S_Z, k] = z0[j, k]
@@ -320,7 +321,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                         e = wc[_E, k]
                         psi[k] = atan2_kernel(e.imag, e.real) - shift
                     for k in range(n):
-                        psi[k] = time_phase_kernel(psi[k], cells, inv_step, period)
+                        psi[k] = time_phase_kernel(psi[k], cells, row0, inv_step, period)
                 if st:  # |f| >= v0, or a state that ran away before it
                     for k in range(n):
                         r = xs[si, _S_R, k] if first else wc[_RS, k]
@@ -438,7 +439,8 @@ def _integrate(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, fkind, 
         # the prange index is unsigned: as int64 the run's loop is the serial one's
         # (otherwise numba compiles it, and everything it calls, a second time)
         _run(np.int64(j), n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind,
-             check, est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+             check, est, fp[j], q[j], informed[j], tables[table_of_run[j]:table_of_run[j] + 1],
+             gains[j], rec_r,
              rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
 
 
@@ -450,7 +452,8 @@ def _integrate_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, 
     thread spinning on the other cores after it."""
     for j in range(r0.shape[0]):
         _run(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, est0, law, fkind, check,
-             est, fp[j], q[j], informed[j], tables[table_of_run[j]], gains[j], rec_r,
+             est, fp[j], q[j], informed[j], tables[table_of_run[j]:table_of_run[j] + 1],
+             gains[j], rec_r,
              rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, rec_est, peak, dbl, status)
 
 
@@ -474,13 +477,15 @@ def _cache_dir() -> Path | None:
 
 def clear_cache() -> int:
     """Delete the compiled loops' cache files (this module's and those of
-    :mod:`flowfleet.compiled_fleet`); returns how many were removed."""
+    :mod:`flowfleet.compiled_fleet` and :mod:`flowfleet.compiled_lanes`); returns how many
+    were removed."""
     folder = _cache_dir()
     if folder is None or not folder.is_dir():
         return 0
     removed = 0
     for path in [*folder.glob("compiled_loop.*.nb[ic]"),
-                 *folder.glob("compiled_fleet.*.nb[ic]")]:
+                 *folder.glob("compiled_fleet.*.nb[ic]"),
+                 *folder.glob("compiled_lanes.*.nb[ic]")]:
         try:
             path.unlink()
             removed += 1

@@ -31,7 +31,8 @@ import math
 
 from numba import njit
 
-__all__ = ["atan2_kernel", "cos_sin_kernel", "TRIG_LIMIT"]
+__all__ = ["atan2_kernel", "atan2_select_kernel", "cos_sin_kernel",
+           "cos_sin_select_kernel", "TRIG_LIMIT"]
 
 #: Largest |x| of the fast path of :func:`cos_sin_kernel`: the quadrant count k then has
 #: fewer than 20 bits, so k * _P1 and k * _P2 (33-bit heads) are exact.
@@ -61,6 +62,18 @@ _TAN_PI_OVER_8 = 0.41421356237309503
 _ATAN2_BIG = 1.0e300
 
 
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _atan_series(t):
+    """atan t = t + t^3 Q(t^2) for |t| <= tan(pi/8) (Estrin's scheme)."""
+    z = t * t
+    z2 = z * z
+    z4 = z2 * z2
+    p = (((_Q0 + _Q1 * z) + (_Q2 + _Q3 * z) * z2)
+         + ((_Q4 + _Q5 * z) + (_Q6 + _Q7 * z) * z2) * z4
+         + ((_Q8 + _Q9 * z) + _Q10 * z2) * (z4 * z4))
+    return t + t * z * p
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def atan2_kernel(y, x):
     """Angle of (x, y) in [-pi, pi], as ``math.atan2(y, x)`` to a few ulp; the course
@@ -73,18 +86,9 @@ def atan2_kernel(y, x):
     if not (den > 0.0 and den < _ATAN2_BIG):  # zeros, infinities, NaN in x, overflow
         return math.atan2(y, x)
     if num > _TAN_PI_OVER_8 * den:  # angle in (pi/8, pi/4]: pi/4 + atan t
-        t = (num - den) / (num + den)
-        off = _PI_OVER_4
+        r = _PI_OVER_4 + _atan_series((num - den) / (num + den))
     else:
-        t = num / den
-        off = 0.0
-    z = t * t
-    z2 = z * z
-    z4 = z2 * z2
-    p = (((_Q0 + _Q1 * z) + (_Q2 + _Q3 * z) * z2)
-         + ((_Q4 + _Q5 * z) + (_Q6 + _Q7 * z) * z2) * z4
-         + ((_Q8 + _Q9 * z) + _Q10 * z2) * (z4 * z4))
-    r = off + (t + t * z * p)
+        r = 0.0 + _atan_series(num / den)
     if swap:
         r = _PI_OVER_2 - r
     if x < 0.0:
@@ -93,20 +97,61 @@ def atan2_kernel(y, x):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
-def cos_sin_kernel(x):
-    """(cos x, sin x), as ``(math.cos(x), math.sin(x))`` to < 3e-16; e^{i psi} of the
-    phase potential (3.30)."""
-    if x == 0.0 or not abs(x) <= TRIG_LIMIT:  # signed zero, large, infinite or NaN
-        return math.cos(x), math.sin(x)
+def atan2_select_kernel(y, x):
+    """Angle of (x, y) in [-pi, pi], the same value as :func:`atan2_kernel` for (x, y) not
+    both zero and below 1e300 in magnitude, without a branch (selects only, no libm
+    fallback), so that a loop over SIMD lanes vectorizes; NaN in, NaN out. For unit
+    vectors, the course directions e^{i gamma} of (2.1)."""
+    ax = abs(x)
+    ay = abs(y)
+    swap = ay > ax
+    num = ax if swap else ay
+    den = ay if swap else ax
+    mid = num > _TAN_PI_OVER_8 * den
+    t = ((num - den) if mid else num) / ((num + den) if mid else den)
+    r = (_PI_OVER_4 if mid else 0.0) + _atan_series(t)
+    r = (_PI_OVER_2 - r) if swap else r
+    r = (math.pi - r) if x < 0.0 else r
+    return math.copysign(r, y)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def _reduced_sin_cos(x):
+    """(k, sin r, cos r) of x = k pi/2 + r, |r| <= pi/4 (Cody and Waite's reduction)."""
     k = math.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _P1) - k * _P2) - k * _P3
     z = r * r
     z2 = z * z
     s = r + r * z * ((_S0 + _S1 * z) + ((_S2 + _S3 * z) + (_S4 + _S5 * z) * z2) * z2)
     c = 1.0 - 0.5 * z + z2 * ((_C0 + _C1 * z) + ((_C2 + _C3 * z) + (_C4 + _C5 * z) * z2) * z2)
+    return k, s, c
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def cos_sin_kernel(x):
+    """(cos x, sin x), as ``(math.cos(x), math.sin(x))`` to < 3e-16; e^{i psi} of the
+    phase potential (3.30)."""
+    if x == 0.0 or not abs(x) <= TRIG_LIMIT:  # signed zero, large, infinite or NaN
+        return math.cos(x), math.sin(x)
+    k, s, c = _reduced_sin_cos(x)
     q = int(k) & 3  # the quadrant: (cos, sin) of x = k pi/2 + r
     odd = q & 1
     sin_part = c if odd else s
     cos_part = s if odd else c
     return (cos_part * (1.0 - 2.0 * (((q + 1) >> 1) & 1)),
             sin_part * (1.0 - 2.0 * ((q >> 1) & 1)))
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+def cos_sin_select_kernel(x):
+    """(cos x, sin x), the same values as :func:`cos_sin_kernel` for |x| <= ``TRIG_LIMIT``
+    (signed zeros included), without a branch or an integer (the quadrant k mod 4 in
+    floating point), so that a loop over SIMD lanes vectorizes; NaN in, NaN out. Not for
+    |x| > ``TRIG_LIMIT``. e^{i psi} of (3.30) and the rotating flows' e^{i Omega t}."""
+    k, s, c = _reduced_sin_cos(x)
+    q = k - 4.0 * math.floor(k * 0.25)  # k mod 4, exact
+    odd = q == 1.0 or q == 3.0
+    sin_part = c if odd else s
+    cos_part = s if odd else c
+    return (-cos_part if (q == 1.0 or q == 2.0) else cos_part,
+            -sin_part if q >= 2.0 else sin_part)

@@ -27,7 +27,9 @@ __all__ = [
     "phase_potential",
     "phase_potential_gradient",
     "time_phase_kernel",
+    "elapsed_time_kernel",
     "mod_two_pi_kernel",
+    "mod_two_pi_select_kernel",
     "phase_sums_kernel",
     "phase_potential_kernel",
     "phase_gradient_kernel",
@@ -280,20 +282,29 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
 # Compiled forms (numba, used by flowfleet.compiled_loop) of the same equations, for one fleet.
 
 @njit(cache=True, error_model="numpy", inline="always")
-def time_phase_kernel(gamma_prime, cells, inv_step, period):
+def time_phase_kernel(gamma_prime, cells, row, inv_step, period):
     """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
 
-    ``cells`` is ``TimePhase._cells`` (n_grid, 4), ``inv_step = 1 / TimePhase._step``.
+    ``cells[row]`` is ``TimePhase._cells`` (n_grid, 4) (``cells`` stacks the tables of a
+    batch, as ``StackedTimePhase._cells``), ``inv_step = 1 / TimePhase._step``.
     """
     two_pi = 2.0 * math.pi
-    pos = mod_two_pi_kernel(gamma_prime) * inv_step
+    elapsed = elapsed_time_kernel(mod_two_pi_kernel(gamma_prime) * inv_step, cells, row)
+    return mod_two_pi_kernel(two_pi / period * elapsed)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def elapsed_time_kernel(pos, cells, row):
+    """Elapsed time (3.18) at table position ``pos = gamma' / step`` (gamma' in [0, 2 pi))
+    from the cubic cells ``cells[row]`` of a :class:`TimePhase` table; NaN for a position
+    that is not finite."""
     if not math.isfinite(pos):
         return math.nan
-    n = cells.shape[0]
+    n = cells.shape[1]
     j = min(max(int(pos), 0), n - 1)
     t = pos - j
-    elapsed = cells[j, 0] + t * (cells[j, 1] + t * (cells[j, 2] + t * cells[j, 3]))
-    return mod_two_pi_kernel(two_pi / period * elapsed)
+    return cells[row, j, 0] + t * (cells[row, j, 1] + t * (cells[row, j, 2]
+                                                          + t * cells[row, j, 3]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -318,6 +329,21 @@ def mod_two_pi_kernel(x):
     elif x > -2.0 * two_pi:
         return x + 2.0 * two_pi
     return x % two_pi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mod_two_pi_select_kernel(x):
+    """x mod 2 pi without a branch, so that a loop over SIMD lanes vectorizes: the same
+    value as :func:`mod_two_pi_kernel` for x in (-4 pi, 4 pi) (the selects choose its
+    x + j 2 pi); outside, x - 2 pi floor(x / 2 pi), which differs from ``np.mod`` by
+    round-off of x only (the time-phases of (3.19) stay within (-4 pi, 4 pi))."""
+    two_pi = 2.0 * math.pi
+    above = x + 0.0
+    above = above - two_pi if above >= two_pi else above
+    below = x + (two_pi if x >= -two_pi else 2.0 * two_pi)
+    inside = above if x >= 0.0 else below
+    far = x - math.floor(x * (1.0 / two_pi)) * two_pi
+    return inside if abs(x) < 2.0 * two_pi else far
 
 
 @njit(cache=True, error_model="numpy", inline="always")
