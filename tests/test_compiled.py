@@ -238,14 +238,18 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
     folder = tmp_path / "cache"
     folder.mkdir()
     monkeypatch.setattr(compiled_loop, "_cache_dir", lambda: folder)
+    monkeypatch.setattr(compiled_loop, "_module_cache_dir", lambda module: folder)
     kept = folder / "other_module.kernel-1.py311.nbi"
     kept.write_bytes(b"")
     stamp = folder / "compiled.kernels.sha256"
     stamp.write_text("an older kernel source")
     marker = folder / "compiled_loop._integrate-0.py0.nbi"
     marker.write_bytes(b"")
+    # a kernel that inlines one from a changed module goes too (numba would keep it)
+    kernel = folder / "phase.phase_potential_kernel-1.py311.nbc"
+    kernel.write_bytes(b"")
     compiled_loop._refresh_cache()
-    assert not marker.exists() and kept.exists()
+    assert not marker.exists() and not kernel.exists() and kept.exists()
     assert stamp.read_text() == compiled_loop._kernel_stamp()
     marker.write_bytes(b"")  # an unchanged stamp keeps the cache
     compiled_loop._refresh_cache()

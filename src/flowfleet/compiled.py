@@ -221,7 +221,12 @@ def _integrate_packed(models, counts, r, theta, settings):
 
     Returns (one trajectory per group, or None on a failure; the first failing run)."""
     from .compiled_fleet import fleet_loop_applies, integrate_fleet, integrate_fleet_serial
-    from .compiled_lanes import integrate_lanes, integrate_lanes_serial, lanes_loop_applies
+    from .compiled_lanes import (
+        LANES,
+        integrate_lanes,
+        integrate_lanes_serial,
+        lanes_loop_applies,
+    )
     from .simulation import Trajectory, _length_scale
 
     runs, n = r.shape
@@ -256,8 +261,8 @@ def _integrate_packed(models, counts, r, theta, settings):
     threads = runs > 1 and numba.get_num_threads() > 1
     if lanes_loop_applies(p.law, p.fkind, p.est, n, runs, p.gains.shape[1]):  # in lanes
         loop = integrate_lanes if threads else integrate_lanes_serial
-        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, p.law,
-             p.fkind, p.check, p.fp, p.q, p.informed, p.tables, p.table_of_run, p.gains,
+        loop(LANES, n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0,
+             p.law, p.fkind, p.check, p.fp, p.q, p.informed, p.tables, p.table_of_run, p.gains,
              rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
     elif fleet_loop_applies(p.law, p.fkind, p.est, n):  # one pass per stage
         loop = integrate_fleet if threads else integrate_fleet_serial

@@ -9,16 +9,19 @@ integrates :data:`LANES` runs at once: every quantity of a vehicle is a row of
 the lanes that the compiler turns into vector instructions (AVX2 / AVX-512 where the
 processor has them), eight runs per instruction.
 
-What makes the lane loops vectorize (numba passes LLVM no aliasing information): all
-rows live in one flat work array at offsets that are compile-time constants within a
-vehicle's block, so the compiler proves that the rows do not overlap; the loops that
-steer and advance the vehicles read only their vehicle's block (the flow, the mean
-center and the parameters of each run are copied into every block first); and the
-angles come from the branch-free :func:`~flowfleet.trig.atan2_select_kernel`,
+What makes the lane loops vectorize (numba passes LLVM no aliasing information, and a
+loop of a constant 8 iterations gets no runtime overlap check): all rows live in one flat
+work array; a loop within one vehicle's block reads and writes rows at compile-time
+constant offsets, which the compiler proves apart (the flow and the mean center of each
+run are copied into every block first); a loop across blocks (the sums over the vehicles,
+the copies) runs over a lane count known only at run time, with unsigned indices, so that
+the compiler vectorizes it behind one overlap check. The angles come from the
+branch-free :func:`~flowfleet.trig.atan2_select_kernel`,
 :func:`~flowfleet.trig.cos_sin_select_kernel` and
 :func:`~flowfleet.control.phase.mod_two_pi_select_kernel`, which return the same values as
-the general loop's kernels. The table lookup of the time-phase (an indexed load per lane)
-and the sums over vehicles stay scalar.
+the general loop's kernels; the law and the RK4 stage are chosen outside the lane loops.
+The table lookup of the time-phase (an indexed load per lane), the flows and the samples
+stay scalar.
 
 It holds no equation of its own and keeps the general loop's guarantees (the same
 kernels: (2.1) and the centers (3.1) through :func:`flowfleet.compiled_loop._kinematics`,
@@ -27,8 +30,9 @@ time-phase (3.19) and the gradient of (3.30) by the same recurrences and summati
 the recorded Lyapunov functions by :func:`flowfleet.compiled_loop._lyapunov`): the same
 samples, the runaway box and finiteness at every step, the moderate-flow check at every
 stage, step doubling on the same steps, and on a failed test the run stops so that the
-NumPy reference replays the batch and raises the error. A run's trajectory equals the
-general loop's for that run alone to round-off (tests). The last group of a batch fills
+NumPy reference replays the batch and raises the error. A run's trajectory is the
+general loop's for that run alone, bit for bit (tests): the same operations in the same
+order, compiled without fast-math flags in both loops. The last group of a batch fills
 its empty lanes with copies of its first run, which are integrated and discarded.
 :func:`flowfleet.compiled.simulate_compiled` takes this loop for batches of at least
 :data:`LANES` runs of fewer than
@@ -57,7 +61,6 @@ from .compiled_loop import (
     _Q_TS_XI0,
     _Q_UMAX,
     _Q_V0,
-    _flow,
     _kinematics,
     _lyapunov,
 )
@@ -68,6 +71,7 @@ from .control.laws import (
     timesplay_steering_kernel,
 )
 from .control.phase import elapsed_time_kernel, mod_two_pi_select_kernel
+from .flows.uniform import rotating_flow_values, time_varying_flow_values
 from .kinematics import speed_kernel, turn_rate_kernel
 from .trig import atan2_kernel, atan2_select_kernel, cos_sin_select_kernel
 
@@ -82,9 +86,12 @@ MAX_HARMONICS = 16
 # shift Omega t + xi0 of (3.19), the sum of the centers, a run's failure code and peak
 # turn rate, the harmonic sums of (3.30) (then their weights).
 _L_FR, _L_FI, _L_FTR, _L_FTI, _L_SHIFT, _L_CSR, _L_CSI, _L_ST, _L_TOP = range(9)
+_FLOW_PARAMS = 9  # the most of the flows uniform in space (time-varying uniform)
 _L_SRE = 9
 _L_SIM = _L_SRE + MAX_HARMONICS
-_L_ROWS = _L_SIM + MAX_HARMONICS
+_L_GW = _L_SIM + MAX_HARMONICS  # K_m / (m N) of each run
+_L_FP = _L_GW + MAX_HARMONICS  # the flow's parameters (kernel_params) of each run
+_L_ROWS = _L_FP + _FLOW_PARAMS
 _VOFF = _L_ROWS * LANES  # the vehicles' blocks follow the lane region
 
 # Rows of a vehicle's block: the state at t (the source of a step's stages), the step's
@@ -121,6 +128,30 @@ def lanes_loop_applies(law: int, fkind: int, est: bool, n: int, runs: int,
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _at(index):
+    """An index as unsigned: numba then adds no wraparound of negative indices, which
+    hides the address from LLVM's dependence analysis."""
+    return np.uint64(index)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _lane_flow(fkind, t, w, lane):
+    """(f, df/dt) of the flow of one lane (uniform in space) from the parameters in its
+    rows, by the flows' kernels: uniform (beta), time-varying uniform, rotating."""
+    if fkind == 0:  # uniform_flow_kernel: f = beta
+        return complex(w[_L_FP * LANES + lane], w[(_L_FP + 1) * LANES + lane]), 0j
+    if fkind == 1:
+        return time_varying_flow_values(
+            t, w[_L_FP * LANES + lane], w[(_L_FP + 1) * LANES + lane],
+            w[(_L_FP + 2) * LANES + lane], w[(_L_FP + 3) * LANES + lane],
+            w[(_L_FP + 4) * LANES + lane], w[(_L_FP + 5) * LANES + lane],
+            w[(_L_FP + 6) * LANES + lane], w[(_L_FP + 7) * LANES + lane],
+            w[(_L_FP + 8) * LANES + lane])
+    return rotating_flow_values(t, w[_L_FP * LANES + lane], w[(_L_FP + 1) * LANES + lane],
+                                w[(_L_FP + 2) * LANES + lane])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _steering_inputs(w, at):
     """Speed s, course direction e, P_k c (3.3), center c and prescribed center c0 of one
     vehicle and run, at ``at`` = its block plus its lane, for the laws' kernels."""
@@ -132,8 +163,8 @@ def _steering_inputs(w, at):
     return s, e, pc, c, c0
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp, q,
+@njit(cache=True, error_model="numpy")
+def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp, q,
                informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
                rec_f, rec_psi, rec_lyap, peak, dbl, status):
     """Integrate runs g * LANES ... (g + 1) * LANES - 1 (those that exist) by classical
@@ -145,7 +176,6 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
     w = np.zeros(_VOFF + n * _ROWS * LANES)
     run_of = np.empty(LANES, np.int64)  # the run in each lane (copies of the first: pad)
     real = np.zeros(LANES, np.bool_)
-    fpl = np.empty((LANES, fp.shape[1]))
     for lane in range(LANES):
         j = g * LANES + lane
         real[lane] = j < runs
@@ -153,8 +183,10 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
     for lane in range(LANES):
         j = run_of[lane]
         for p in range(fp.shape[1]):
-            fpl[lane, p] = fp[j, p]
+            w[(_L_FP + p) * LANES + lane] = fp[j, p]
         i_over_omega0 = 1j / q[j, _Q_OMEGA0]  # of (3.1), as the general loop
+        for m in range(n_m):
+            w[(_L_GW + m) * LANES + lane] = gains[j, m] / ((m + 1) * n)
         for k in range(n):
             b = _VOFF + k * _ROWS * LANES + lane
             w[b + _XR * LANES] = r0[j, k].real
@@ -183,7 +215,6 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
     lyap = np.zeros(5)
     two_pi = 2.0 * math.pi
     inv_two_pi = 1.0 / two_pi
-    inv_n = 1.0 / n
     i = np.int64(0)
     for step in range(n_steps + 1):
         last = step == n_steps
@@ -198,7 +229,7 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
                 tt = t0 + h
                 for lane in range(LANES):  # the flow of each run (uniform in space)
                     j = run_of[lane]
-                    f, _, _, ft = _flow(fkind, 0.0, 0.0, tt, fpl[lane])
+                    f, ft = _lane_flow(fkind, tt, w, lane)
                     w[_L_FR * LANES + lane] = f.real
                     w[_L_FI * LANES + lane] = f.imag
                     w[_L_FTR * LANES + lane] = ft.real
@@ -212,12 +243,12 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
                             turns - math.floor(turns * inv_two_pi) * two_pi)
                 for k in range(n):  # copies into the blocks
                     b = _VOFF + k * _ROWS * LANES
-                    for lane in range(LANES):
-                        w[b + _FR * LANES + lane] = w[_L_FR * LANES + lane]
-                        w[b + _FI * LANES + lane] = w[_L_FI * LANES + lane]
-                        w[b + _FTR * LANES + lane] = w[_L_FTR * LANES + lane]
-                        w[b + _FTI * LANES + lane] = w[_L_FTI * LANES + lane]
-                        w[b + _SH * LANES + lane] = w[_L_SHIFT * LANES + lane]
+                    for lane in range(nl):
+                        w[_at(b + _FR * LANES + lane)] = w[_at(_L_FR * LANES + lane)]
+                        w[_at(b + _FI * LANES + lane)] = w[_at(_L_FI * LANES + lane)]
+                        w[_at(b + _FTR * LANES + lane)] = w[_at(_L_FTR * LANES + lane)]
+                        w[_at(b + _FTI * LANES + lane)] = w[_at(_L_FTI * LANES + lane)]
+                        w[_at(b + _SH * LANES + lane)] = w[_at(_L_SHIFT * LANES + lane)]
                 for k in range(n):  # pass 1: stage state, kinematics (2.1), centers (3.1)
                     b = _VOFF + k * _ROWS * LANES
                     for lane in range(LANES):
@@ -262,46 +293,62 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
                             w[b + _HRE * LANES + lane] = harmonic.real
                             w[b + _HIM * LANES + lane] = harmonic.imag
                         for m in range(1, n_m):  # e^{i (m+1) psi} = e^{i m psi} e^{i psi}
-                            for lane in range(LANES):
-                                harmonic = (complex(w[b + (_HRE + m - 1) * LANES + lane],
-                                                    w[b + (_HIM + m - 1) * LANES + lane])
-                                            * complex(w[b + _HRE * LANES + lane],
-                                                      w[b + _HIM * LANES + lane]))
-                                w[b + (_HRE + m) * LANES + lane] = harmonic.real
-                                w[b + (_HIM + m) * LANES + lane] = harmonic.imag
-                # sums over the vehicles, in their order (scalar: across blocks)
-                for lane in range(LANES):
-                    csum = 0j
-                    for k in range(n):
-                        b = _VOFF + k * _ROWS * LANES + lane
-                        csum += complex(w[b + _CR * LANES], w[b + _CI * LANES])
-                    mean = csum * (1.0 / n)
-                    for k in range(n):
-                        b = _VOFF + k * _ROWS * LANES + lane
-                        w[b + _MR * LANES] = mean.real
-                        w[b + _MI * LANES] = mean.imag
+                            for lane in range(nl):
+                                harmonic = (complex(w[_at(b + (_HRE + m - 1) * LANES + lane)],
+                                                    w[_at(b + (_HIM + m - 1) * LANES + lane)])
+                                            * complex(w[_at(b + _HRE * LANES + lane)],
+                                                      w[_at(b + _HIM * LANES + lane)]))
+                                w[_at(b + (_HRE + m) * LANES + lane)] = harmonic.real
+                                w[_at(b + (_HIM + m) * LANES + lane)] = harmonic.imag
+                # sums over the vehicles, in their order (loops across blocks take a
+                # lane count known at run time only and unsigned indices: LLVM then
+                # vectorizes them behind a runtime overlap check)
+                for lane in range(nl):
+                    w[_at(_L_CSR * LANES + lane)] = 0.0
+                    w[_at(_L_CSI * LANES + lane)] = 0.0
+                for k in range(n):
+                    b = _VOFF + k * _ROWS * LANES
+                    for lane in range(nl):
+                        w[_at(_L_CSR * LANES + lane)] += w[_at(b + _CR * LANES + lane)]
+                        w[_at(_L_CSI * LANES + lane)] += w[_at(b + _CI * LANES + lane)]
+                for k in range(n):
+                    b = _VOFF + k * _ROWS * LANES
+                    for lane in range(nl):
+                        mean = complex(w[_at(_L_CSR * LANES + lane)],
+                                       w[_at(_L_CSI * LANES + lane)]) * (1.0 / n)
+                        w[_at(b + _MR * LANES + lane)] = mean.real
+                        w[_at(b + _MI * LANES + lane)] = mean.imag
                 if timesplay:  # the gradient of (3.30), as phase_gradient_kernel
-                    for lane in range(LANES):
-                        jg = run_of[lane]
+                    for m in range(n_m):
+                        for lane in range(nl):
+                            w[_at((_L_SRE + m) * LANES + lane)] = 0.0
+                            w[_at((_L_SIM + m) * LANES + lane)] = 0.0
+                    for k in range(n):
+                        b = _VOFF + k * _ROWS * LANES
                         for m in range(n_m):
-                            total = 0j
-                            for k in range(n):
-                                b = _VOFF + k * _ROWS * LANES + lane
-                                total += complex(w[b + (_HRE + m) * LANES],
-                                                 w[b + (_HIM + m) * LANES])
-                            weight = np.conj(total) * (gains[jg, m] / ((m + 1) * n))
-                            w[(_L_SRE + m) * LANES + lane] = weight.real
-                            w[(_L_SIM + m) * LANES + lane] = weight.imag
-                        for k in range(n):
-                            b = _VOFF + k * _ROWS * LANES + lane
-                            grad = 0.0
-                            for m in range(n_m):
-                                harmonic = complex(w[b + (_HRE + m) * LANES],
-                                                   w[b + (_HIM + m) * LANES])
-                                grad -= (harmonic * complex(
-                                    w[(_L_SRE + m) * LANES + lane],
-                                    w[(_L_SIM + m) * LANES + lane])).imag
-                            w[b + _GR * LANES] = grad
+                            for lane in range(nl):
+                                w[_at((_L_SRE + m) * LANES + lane)] += w[
+                                    _at(b + (_HRE + m) * LANES + lane)]
+                                w[_at((_L_SIM + m) * LANES + lane)] += w[
+                                    _at(b + (_HIM + m) * LANES + lane)]
+                    for m in range(n_m):  # the weights conj(p_m) K_m / (m N)
+                        for lane in range(nl):
+                            weight = np.conj(complex(w[_at((_L_SRE + m) * LANES + lane)],
+                                                     w[_at((_L_SIM + m) * LANES + lane)])
+                                             ) * w[_at((_L_GW + m) * LANES + lane)]
+                            w[_at((_L_SRE + m) * LANES + lane)] = weight.real
+                            w[_at((_L_SIM + m) * LANES + lane)] = weight.imag
+                    for k in range(n):
+                        b = _VOFF + k * _ROWS * LANES
+                        for lane in range(nl):
+                            w[_at(b + _GR * LANES + lane)] = 0.0
+                        for m in range(n_m):
+                            for lane in range(nl):
+                                harmonic = complex(w[_at(b + (_HRE + m) * LANES + lane)],
+                                                   w[_at(b + (_HIM + m) * LANES + lane)])
+                                w[_at(b + _GR * LANES + lane)] -= (harmonic * complex(
+                                    w[_at((_L_SRE + m) * LANES + lane)],
+                                    w[_at((_L_SIM + m) * LANES + lane)])).imag
                 sixth = h / 6.0
                 for k in range(n):  # pass 2: the law (one loop per law: no branch in it)
                     b = _VOFF + k * _ROWS * LANES
@@ -520,25 +567,25 @@ def _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, che
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def integrate_lanes(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp, q,
+def integrate_lanes(nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp, q,
                     informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
                     rec_f, rec_psi, rec_lyap, peak, dbl, status):
     """All runs, :data:`LANES` at a time, the groups in parallel threads."""
     groups = (r0.shape[0] + LANES - 1) // LANES
     for g in prange(groups):
         # the prange index is unsigned: as int64 the group's loop is the serial one's
-        _run_group(np.int64(g), n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
+        _run_group(np.int64(g), nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                    check, fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta,
                    rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
 
 
 @njit(cache=True, error_model="numpy")
-def integrate_lanes_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check,
+def integrate_lanes_serial(nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check,
                            fp, q, informed, tables, table_of_run, gains, rec_r, rec_theta,
                            rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status):
     """All runs, :data:`LANES` at a time, in this thread."""
     groups = (r0.shape[0] + LANES - 1) // LANES
     for g in range(groups):
-        _run_group(g, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp,
+        _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp,
                    q, informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
                    rec_f, rec_psi, rec_lyap, peak, dbl, status)

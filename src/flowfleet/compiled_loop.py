@@ -186,7 +186,7 @@ def _fail(status, j, code, step):
     status[j, 1] = step
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@njit(cache=True, error_model="numpy")
 def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, check, est, fp,
          q, informed, cells, gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
          rec_lyap, rec_est, peak, dbl, status):
@@ -206,10 +206,11 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     the time-phases are loops of their own: at N = 5 the loop is bound by the latency
     of each vehicle's chain of dependent operations, and short loops let the processor
     overlap the vehicles' chains (one long loop body did not). The loop is compiled
-    with FMA contraction (``fastmath={"contract"}`` only: a * b + c in one rounding, no
-    reassociation, NaN and infinity kept), which shortens those chains; it moves the
-    results from the NumPy reference's by round-off only. The work rows are allocated
-    once per run; the state slots swap by index.
+    without fast-math flags, FMA contraction included (it was 1.05-1.1x faster): the
+    compiler fuses a * b + c differently in the vector code of the lane loop
+    (:mod:`flowfleet.compiled_lanes`), which must give a run the bits it has here, in
+    a batch as alone. The work rows are allocated once per run; the state slots swap
+    by index.
     """
     n = r0.shape[1]
     # private copies of the run's parameters: the reference counting of the threads then
@@ -475,22 +476,42 @@ def _cache_dir() -> Path | None:
         return None
 
 
+def _module_cache_dir(module) -> Path | None:
+    """numba's cache folder of a kernel module (that of a cached function defined in it)."""
+    for value in vars(module).values():
+        py_func = getattr(value, "py_func", None)
+        path = getattr(getattr(value, "_cache", None), "_cache_path", None)
+        if path and py_func is not None and py_func.__module__ == module.__name__:
+            return Path(path)
+    return None
+
+
 def clear_cache() -> int:
     """Delete the compiled loops' cache files (this module's and those of
-    :mod:`flowfleet.compiled_fleet` and :mod:`flowfleet.compiled_lanes`); returns how many
-    were removed."""
+    :mod:`flowfleet.compiled_fleet` and :mod:`flowfleet.compiled_lanes`) and those of the
+    kernel modules (:data:`KERNEL_MODULES`): numba keys a cached function to its own
+    source file only, and a kernel inlined from another module (the angles of
+    :mod:`flowfleet.trig` in the flows and the phase potential) would stay as it was
+    compiled. Returns how many files were removed."""
+    entries = []
     folder = _cache_dir()
-    if folder is None or not folder.is_dir():
-        return 0
+    if folder is not None:
+        entries += [(folder, stem) for stem in ("compiled_loop", "compiled_fleet",
+                                                "compiled_lanes")]
+    for module in KERNEL_MODULES:
+        kernel_folder = _module_cache_dir(module)
+        if kernel_folder is not None:
+            entries.append((kernel_folder, Path(module.__file__).stem))
     removed = 0
-    for path in [*folder.glob("compiled_loop.*.nb[ic]"),
-                 *folder.glob("compiled_fleet.*.nb[ic]"),
-                 *folder.glob("compiled_lanes.*.nb[ic]")]:
-        try:
-            path.unlink()
-            removed += 1
-        except OSError:
-            pass
+    for where, stem in entries:
+        if not where.is_dir():
+            continue
+        for path in where.glob(f"{stem}.*.nb[ic]"):
+            try:
+                path.unlink()
+                removed += 1
+            except OSError:
+                pass
     return removed
 
 

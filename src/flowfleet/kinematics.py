@@ -127,7 +127,7 @@ def flow_relative_turn_rate(
     return (s * np.asarray(nu) - inner(1j * e, fdot)) / (s - inner(e, f))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def turn_rate_kernel(nu, e, s, f, fdot):
     """Flow-relative turn rate (2.11) of one vehicle, compiled form of
     :func:`flow_relative_turn_rate` (same operation order as the simulator's NumPy form)."""
@@ -135,7 +135,7 @@ def turn_rate_kernel(nu, e, s, f, fdot):
     return num / (s - (e.real * f.real + e.imag * f.imag))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def speed_kernel(v):
     """Magnitude |v| of one velocity, the inertial speed s = |r_dot| of (2.1), compiled form
     of ``np.abs``: sqrt(x^2 + y^2) without hypot's overflow guard, which speeds of order v0

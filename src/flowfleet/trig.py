@@ -5,9 +5,11 @@ The time-splay laws take, per vehicle and RK4 stage, the course angle of the tim
 ``sin``). In the compiled loop at N = 5 these libm calls were about a third of the time:
 glibc's scalar atan2 and sincos take 20-30 ns each here, and numba has no vector math
 library to batch them. These kernels do the same in less than half of that, inline: a
-reduction to a small interval and one polynomial, evaluated by Estrin's scheme with FMA
-contraction (``fastmath={"contract"}`` only), which keeps the chain of dependent
-operations short. atan2 branches on its octant (the course angle of a vehicle changes
+reduction to a small interval and one polynomial, evaluated by Estrin's scheme, which
+keeps the chain of dependent operations short. They are compiled without FMA
+contraction: the compiler fuses a * b + c differently in vector and in scalar code, and
+the lane loop of :mod:`flowfleet.compiled_lanes` must compute the general loop's bits
+(a run gives the same trajectory in a batch and alone). atan2 branches on its octant (the course angle of a vehicle changes
 slowly, so the branches are predicted, and that measured faster in the loop than
 selects); the quadrant of sin/cos is chosen without a branch.
 
@@ -62,7 +64,7 @@ _TAN_PI_OVER_8 = 0.41421356237309503
 _ATAN2_BIG = 1.0e300
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _atan_series(t):
     """atan t = t + t^3 Q(t^2) for |t| <= tan(pi/8) (Estrin's scheme)."""
     z = t * t
@@ -74,7 +76,7 @@ def _atan_series(t):
     return t + t * z * p
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@njit(cache=True, error_model="numpy")
 def atan2_kernel(y, x):
     """Angle of (x, y) in [-pi, pi], as ``math.atan2(y, x)`` to a few ulp; the course
     angle gamma of (2.1) from e^{i gamma}."""
@@ -96,7 +98,7 @@ def atan2_kernel(y, x):
     return math.copysign(r, y)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def atan2_select_kernel(y, x):
     """Angle of (x, y) in [-pi, pi], the same value as :func:`atan2_kernel` for (x, y) not
     both zero and below 1e300 in magnitude, without a branch (selects only, no libm
@@ -115,7 +117,7 @@ def atan2_select_kernel(y, x):
     return math.copysign(r, y)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _reduced_sin_cos(x):
     """(k, sin r, cos r) of x = k pi/2 + r, |r| <= pi/4 (Cody and Waite's reduction)."""
     k = math.floor(x * _TWO_OVER_PI + 0.5)
@@ -127,7 +129,7 @@ def _reduced_sin_cos(x):
     return k, s, c
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cos_sin_kernel(x):
     """(cos x, sin x), as ``(math.cos(x), math.sin(x))`` to < 3e-16; e^{i psi} of the
     phase potential (3.30)."""
@@ -142,7 +144,7 @@ def cos_sin_kernel(x):
             sin_part * (1.0 - 2.0 * ((q >> 1) & 1)))
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cos_sin_select_kernel(x):
     """(cos x, sin x), the same values as :func:`cos_sin_kernel` for |x| <= ``TRIG_LIMIT``
     (signed zeros included), without a branch or an integer (the quadrant k mod 4 in
@@ -153,5 +155,6 @@ def cos_sin_select_kernel(x):
     odd = q == 1.0 or q == 3.0
     sin_part = c if odd else s
     cos_part = s if odd else c
+    sin_value = -sin_part if q >= 2.0 else sin_part
     return (-cos_part if (q == 1.0 or q == 2.0) else cos_part,
-            -sin_part if q >= 2.0 else sin_part)
+            x if x == 0.0 else sin_value)  # sin(-0) = -0, as math.sin

@@ -32,26 +32,26 @@ __all__ = [
 # <x, y> = Re(conj(x) y) is written out as x.real y.real + x.imag y.imag.
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def circular_steering_kernel(s, e, pc, omega0, gain):
     """Circular formation about an arbitrary center, eq. (3.6), for one vehicle."""
     return omega0 * (s + gain * (pc.real * e.real + pc.imag * e.imag))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _center_error_kernel(e, pc, c, c0, a):
     """<e, P_k c> + a_k0 <e, c_k - c0>, the bracket of (3.9)-(3.10), for one vehicle."""
     d = c - c0
     return (e.real * pc.real + e.imag * pc.imag) + a * (e.real * d.real + e.imag * d.imag)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def prescribed_center_steering_kernel(s, e, pc, c, c0, a, omega0, gain):
     """Circular formation about a prescribed center c0, eq. (3.10), for one vehicle."""
     return omega0 * (s + gain * _center_error_kernel(e, pc, c, c0, a))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def timesplay_steering_kernel(s, e, pc, dudpsi, omega0, Omega, gain):
     """Time-splay formation in a rotating uniform flow, eq. (3.25), for one vehicle."""
     ws = omega0 * s
@@ -59,7 +59,7 @@ def timesplay_steering_kernel(s, e, pc, dudpsi, omega0, Omega, gain):
     return omega0 * s * (1.0 + gain * bracket)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def prescribed_timesplay_steering_kernel(s, e, pc, c, c0, a, dudpsi, omega0, Omega, gain):
     """Time-splay formation about a prescribed center, eq. (3.31), for one vehicle."""
     ws = omega0 * s

@@ -27,6 +27,8 @@ __all__ = [
     "uniform_flow_kernel",
     "time_varying_flow_kernel",
     "rotating_flow_kernel",
+    "time_varying_flow_values",
+    "rotating_flow_values",
 ]
 
 
@@ -43,23 +45,39 @@ def uniform_flow_kernel(x, y, t, p):  # noqa: ARG001 - the common kernel signatu
 @njit(cache=True, error_model="numpy")
 def time_varying_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f(t) = eta(t) e^{i xi(t)} and df/dt (Example 1, §2.2, above (2.16)); ``p`` as PARAMS."""
-    cos_eta, sin_eta = cos_sin_kernel(p[2] * t + p[3])
-    eta = p[0] + p[1] * sin_eta
-    eta_dot = p[1] * p[2] * cos_eta
-    cos_xi, sin_xi = cos_sin_kernel(p[7] * t + p[8])
-    xi = p[4] + p[5] * t + p[6] * sin_xi
-    xi_dot = p[5] + p[6] * p[7] * cos_xi
+    f, ft = time_varying_flow_values(t, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])
+    return f, 0j, 0j, ft
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def time_varying_flow_values(t, eta0, eta_amp, eta_freq, eta_phase, xi0, xi_rate,
+                             xi_amp, xi_freq, xi_phase):
+    """(f, df/dt) of :func:`time_varying_flow_kernel` from its parameters (``PARAMS``) as
+    scalars (the lane loop of :mod:`flowfleet.compiled_lanes` keeps them per run)."""
+    cos_eta, sin_eta = cos_sin_kernel(eta_freq * t + eta_phase)
+    eta = eta0 + eta_amp * sin_eta
+    eta_dot = eta_amp * eta_freq * cos_eta
+    cos_xi, sin_xi = cos_sin_kernel(xi_freq * t + xi_phase)
+    xi = xi0 + xi_rate * t + xi_amp * sin_xi
+    xi_dot = xi_rate + xi_amp * xi_freq * cos_xi
     cos_dir, sin_dir = cos_sin_kernel(xi)
     e = complex(cos_dir, sin_dir)
-    return eta * e, 0j, 0j, (eta_dot + 1j * eta * xi_dot) * e
+    return eta * e, (eta_dot + 1j * eta * xi_dot) * e
 
 
 @njit(cache=True, error_model="numpy")
 def rotating_flow_kernel(x, y, t, p):  # noqa: ARG001
     """f = eta0 e^{i(Omega t + xi0)}, df/dt = i Omega f (§3.1.3); ``p = [eta0, Omega, xi0]``."""
-    cos_phase, sin_phase = cos_sin_kernel(p[1] * t + p[2])
-    f = p[0] * complex(cos_phase, sin_phase)
-    return f, 0j, 0j, 1j * p[1] * f
+    f, ft = rotating_flow_values(t, p[0], p[1], p[2])
+    return f, 0j, 0j, ft
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rotating_flow_values(t, eta0, Omega, xi0):
+    """(f, df/dt) of :func:`rotating_flow_kernel` from its parameters as scalars."""
+    cos_phase, sin_phase = cos_sin_kernel(Omega * t + xi0)
+    f = eta0 * complex(cos_phase, sin_phase)
+    return f, 1j * Omega * f
 
 
 def _finite_real(value: Any, field: str) -> float:
