@@ -251,7 +251,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     rhd = fhd = 0j
     i = np.int64(0)
     top = 0.0
-    st = 0
+    st = _OK
     # step n_steps is only its first stage: the right-hand side at the end, recorded
     for step in range(n_steps + 1):
         last = step == n_steps
@@ -296,7 +296,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if not uniform:
                         f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
                     if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
-                        st = 2
+                        st = _FLOW
                     rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft,
                                                                 uniform, est, v0,
                                                                 i_over_omega0, k1, k2,
@@ -325,7 +325,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     for k in range(n):
                         r = xs[si, _S_R, k] if first else wc[_RS, k]
                         if not (math.isfinite(r.real) and math.isfinite(r.imag)):
-                            st = 1
+                            st = _DIVERGED
                     break
                 mean = csum * (1.0 / n)
                 if law >= 2:
@@ -383,12 +383,12 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                             if not (rn.real <= bound and rn.real >= -bound
                                     and rn.imag <= bound and rn.imag >= -bound
                                     and math.isfinite(zn.real) and math.isfinite(zn.imag)):
-                                st = 1
+                                st = _DIVERGED
                             if est:
                                 a, b = xs[di, _S_RH, k], xs[di, _S_FH, k]
                                 if not (math.isfinite(a.real) and math.isfinite(a.imag)
                                         and math.isfinite(b.real) and math.isfinite(b.imag)):
-                                    st = 1
+                                    st = _DIVERGED
                     wc[_KR, k] = rd
                     wc[_KZ, k] = kz
                     if est:
@@ -411,7 +411,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if not a <= top:
                         top = a if math.isfinite(a) else math.inf
                 if not math.isfinite(top):
-                    st = 1
+                    st = _DIVERGED
                     break
         if st:  # a failed check (the NumPy reference replays the run and explains it)
             _fail(status, j, st, step)
