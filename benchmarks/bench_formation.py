@@ -42,6 +42,7 @@ from scipy.interpolate import CubicSpline
 from flowfleet.build import build_simulation, initial_conditions
 from flowfleet.compiled import WORK_BYTES_PER_VEHICLE
 from flowfleet.compiled_fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
+from flowfleet.compiled_lanes import LANES
 from flowfleet.control import CircularController, splay_gains
 from flowfleet.flows import UniformFlow
 from flowfleet.graphs import AllToAll
@@ -180,8 +181,9 @@ def bench_compile() -> None:
         from flowfleet.build import build_simulation
         from flowfleet.simulation import simulate
         cfg = load_scenario(sys.argv[1])
-        if len(sys.argv) > 2:  # a fleet for the one-pass loop
-            cfg = cfg.with_values({"fleet.n_vehicles": int(sys.argv[2])})
+        if len(sys.argv) > 2:  # a fleet for the one-pass loop, runs for the lane loop
+            cfg = cfg.with_values({"fleet.n_vehicles": int(sys.argv[2]),
+                                   "fleet.runs": int(sys.argv[3])})
         model, r0, th0, st, _ = build_simulation(cfg)
         st = dataclasses.replace(st, t_final=10.0, path="compiled")
         t1 = time.perf_counter()
@@ -191,7 +193,9 @@ def bench_compile() -> None:
     """)
     for label, args in (("general loop (Fig. 3.2)", ["fig3.2"]),
                         (f"one-pass loop (Fig. 3.3 at N = {4 * FLEET_MIN_VEHICLES})",
-                         ["fig3.3", str(4 * FLEET_MIN_VEHICLES)])):
+                         ["fig3.3", str(4 * FLEET_MIN_VEHICLES), "1"]),
+                        (f"lane loop (Fig. 3.2, {LANES} runs)",
+                         ["fig3.2", "5", str(LANES)])):
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
             first, again = (float(subprocess.run(
@@ -274,7 +278,7 @@ def bench_fig32(quick: bool) -> None:
     per_run = times["batch"] / runs
     peer_per_run = times["peer"] / n_peer
     print(f"\nFig. 3.2, batch of {runs} seeds in one call on {numba.get_num_threads()} threads "
-          f"(peer timed on {n_peer} seeds); {_load()}")
+          f"(the lane loop, {LANES} runs per group; peer timed on {n_peer} seeds); {_load()}")
     _row("flowfleet batch wall time [s]", f"{times['batch']:.3f}")
     _row("flowfleet per run [s]", f"{per_run:.5f}")
     _row("competent peer per run [s]", f"{peer_per_run:.3f}")

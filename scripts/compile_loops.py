@@ -1,13 +1,14 @@
 """Compile flowfleet's numba loops into their on-disk cache ahead of use.
 
 A fresh install compiles each loop at the first run that needs it (the general loop about
-10 s, the one-pass loop of large fleets about 15 s on an idle core; see
+10 s, the one-pass loop of large fleets about 15 s, the lane loop of batches of small
+fleets about 20 s on an idle core; see
 docs/performance.md); every later process loads it from the cache. Compiling ahead helps
 where many processes start at once on a cold cache, e.g. the test processes of
 ``pytest -n auto`` or the workers of a sweep, which would each compile the same loop.
 
-Run: ``python scripts/compile_loops.py [general|fleet ...]`` (default both, one after the
-other; CI starts one process per loop).
+Run: ``python scripts/compile_loops.py [general|fleet|lanes ...]`` (default all, one after
+the other; CI starts one process per loop).
 """
 
 from __future__ import annotations
@@ -18,23 +19,27 @@ import time
 
 from flowfleet.build import build_simulation
 from flowfleet.compiled_fleet import FLEET_MIN_VEHICLES
+from flowfleet.compiled_lanes import LANES
 from flowfleet.scenarios import load_scenario
 from flowfleet.simulation import simulate
 
-#: The scenario each loop is compiled with: the general loop (Fig. 3.2, time-splay) and
-#: the one-pass loop (Fig. 3.3, circular control of a fleet large enough for it).
+#: The scenario each loop is compiled with and its numbers of runs: the general loop
+#: (Fig. 3.2, time-splay; one run: the serial form, two: the threaded one), the one-pass
+#: loop (Fig. 3.3, circular control of a fleet large enough for it) and the lane loop
+#: (Fig. 3.2, a batch of LANES runs: the threaded form).
 LOOPS = {
-    "general": ("fig3.2", {}),
-    "fleet": ("fig3.3", {"fleet.n_vehicles": FLEET_MIN_VEHICLES}),
+    "general": ("fig3.2", {}, (1, 2)),
+    "fleet": ("fig3.3", {"fleet.n_vehicles": FLEET_MIN_VEHICLES}, (1, 2)),
+    "lanes": ("fig3.2", {}, (LANES,)),
 }
 
 
 def compile_loop(name: str) -> float:
-    """Run the loop ``name`` once on one run (its serial form) and on two (its threaded
-    form), a few steps each; returns the seconds it took (compile or cache load)."""
-    scenario, values = LOOPS[name]
+    """Run the loop ``name`` on its numbers of runs, a few steps each; returns the seconds
+    it took (compile or cache load)."""
+    scenario, values, counts = LOOPS[name]
     start = time.perf_counter()
-    for runs in (1, 2):
+    for runs in counts:
         cfg = load_scenario(scenario).with_values(
             {**values, "fleet.runs": runs, "simulation.t_final": 4.0,
              "simulation.sample_dt": 2.0})

@@ -9,9 +9,11 @@ reduction to a small interval and one polynomial, evaluated by Estrin's scheme, 
 keeps the chain of dependent operations short. They are compiled without FMA
 contraction: the compiler fuses a * b + c differently in vector and in scalar code, and
 the lane loop of :mod:`flowfleet.compiled_lanes` must compute the general loop's bits
-(a run gives the same trajectory in a batch and alone). atan2 branches on its octant (the course angle of a vehicle changes
-slowly, so the branches are predicted, and that measured faster in the loop than
-selects); the quadrant of sin/cos is chosen without a branch.
+(a run gives the same trajectory in a batch and alone). atan2 branches on its octant
+(the course angle of a vehicle changes slowly, so the branches are predicted, and that
+measured faster in the general loop than selects); the quadrant of sin/cos is chosen
+without a branch. The ``*_select_kernel`` twins give the same values without any branch,
+for the lane loop's vector code.
 
 * :func:`atan2_kernel`: octant reduction of (x, y) to t in [-tan(pi/8), tan(pi/8)] with
   one division, then atan t = t + t^3 Q(t^2) (degree 10); relative error within a few
