@@ -152,6 +152,17 @@ def _lane_flow(fkind, t, w, lane):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _copy_state(w, n, src, dst):
+    """Copy the state rows (r and z, 4 rows from row ``src``) to those from row ``dst``, for
+    every vehicle and lane (the state slots: at t, the step's result, the last stage's)."""
+    for k in range(n):
+        b = _VOFF + k * _ROWS * LANES
+        for row in range(4):
+            for lane in range(LANES):
+                w[b + (dst + row) * LANES + lane] = w[b + (src + row) * LANES + lane]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _steering_inputs(w, at):
     """Speed s, course direction e, P_k c (3.3), center c and prescribed center c0 of one
     vehicle and run, at ``at`` = its block plus its lane, for the laws' kernels."""
@@ -505,21 +516,9 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                 if last:
                     break
                 if doubling:  # keep the step's result; the half steps start from t
-                    for k in range(n):
-                        b = _VOFF + k * _ROWS * LANES
-                        for lane in range(LANES):
-                            w[b + _YR * LANES + lane] = w[b + _DR * LANES + lane]
-                            w[b + _YI * LANES + lane] = w[b + _DI * LANES + lane]
-                            w[b + _YZR * LANES + lane] = w[b + _DZR * LANES + lane]
-                            w[b + _YZI * LANES + lane] = w[b + _DZI * LANES + lane]
+                    _copy_state(w, n, _DR, _YR)
             elif sub == 1:  # the first half step's result is the second's start
-                for k in range(n):
-                    b = _VOFF + k * _ROWS * LANES
-                    for lane in range(LANES):
-                        w[b + _XR * LANES + lane] = w[b + _DR * LANES + lane]
-                        w[b + _XI * LANES + lane] = w[b + _DI * LANES + lane]
-                        w[b + _XZR * LANES + lane] = w[b + _DZR * LANES + lane]
-                        w[b + _XZI * LANES + lane] = w[b + _DZI * LANES + lane]
+                _copy_state(w, n, _DR, _XR)
         if failed:  # the NumPy reference replays the batch and explains the failure
             for lane in range(LANES):
                 if real[lane] and w[_L_ST * LANES + lane] != 0.0:
@@ -546,21 +545,9 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                                                      w[b + _DZI * LANES])))
                 dbl[row, j, 0] = top_r
                 dbl[row, j, 1] = top_z
-            for k in range(n):
-                b = _VOFF + k * _ROWS * LANES
-                for lane in range(LANES):
-                    w[b + _XR * LANES + lane] = w[b + _YR * LANES + lane]
-                    w[b + _XI * LANES + lane] = w[b + _YI * LANES + lane]
-                    w[b + _XZR * LANES + lane] = w[b + _YZR * LANES + lane]
-                    w[b + _XZI * LANES + lane] = w[b + _YZI * LANES + lane]
+            _copy_state(w, n, _YR, _XR)
         else:
-            for k in range(n):
-                b = _VOFF + k * _ROWS * LANES
-                for lane in range(LANES):
-                    w[b + _XR * LANES + lane] = w[b + _DR * LANES + lane]
-                    w[b + _XI * LANES + lane] = w[b + _DI * LANES + lane]
-                    w[b + _XZR * LANES + lane] = w[b + _DZR * LANES + lane]
-                    w[b + _XZI * LANES + lane] = w[b + _DZI * LANES + lane]
+            _copy_state(w, n, _DR, _XR)
     for lane in range(LANES):
         if real[lane]:
             peak[g * LANES + lane] = w[_L_TOP * LANES + lane]
