@@ -206,9 +206,9 @@ def test_phase_kernels_equal_the_numpy_forms():
     assert phase_potential_kernel(psi, gains, work) == pytest.approx(phase_potential(psi, gains))
     table = TimePhase(0.1, 0.5, 0.01)
     for g in (-3.0, 0.0, 1.0, 6.2, 40.0):
-        got = time_phase_kernel(g, table._cells, 1.0 / table._step, table.period)
+        got = time_phase_kernel(g, table._cells[None], 0, 1.0 / table._step, table.period)
         assert got == pytest.approx(float(table.time_phase(np.array(g))), abs=1e-12)
-    assert math.isnan(time_phase_kernel(math.nan, table._cells, 1.0, table.period))
+    assert math.isnan(time_phase_kernel(math.nan, table._cells[None], 0, 1.0, table.period))
 
 
 def test_the_compiled_reduction_mod_two_pi_is_np_mod():
@@ -238,14 +238,18 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
     folder = tmp_path / "cache"
     folder.mkdir()
     monkeypatch.setattr(compiled_loop, "_cache_dir", lambda: folder)
+    monkeypatch.setattr(compiled_loop, "_module_cache_dir", lambda module: folder)
     kept = folder / "other_module.kernel-1.py311.nbi"
     kept.write_bytes(b"")
     stamp = folder / "compiled.kernels.sha256"
     stamp.write_text("an older kernel source")
     marker = folder / "compiled_loop._integrate-0.py0.nbi"
     marker.write_bytes(b"")
+    # a kernel that inlines one from a changed module goes too (numba would keep it)
+    kernel = folder / "phase.phase_potential_kernel-1.py311.nbc"
+    kernel.write_bytes(b"")
     compiled_loop._refresh_cache()
-    assert not marker.exists() and kept.exists()
+    assert not marker.exists() and not kernel.exists() and kept.exists()
     assert stamp.read_text() == compiled_loop._kernel_stamp()
     marker.write_bytes(b"")  # an unchanged stamp keeps the cache
     compiled_loop._refresh_cache()
