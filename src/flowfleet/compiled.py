@@ -22,7 +22,11 @@ vehicle, quantity, step limit), so both paths fail with the same error and messa
 Fleets of at least :data:`~flowfleet.compiled_fleet.FLEET_MIN_VEHICLES` vehicles under
 the circular laws (3.6), (3.10) in a flow uniform in space run on the one-pass loop of
 :mod:`flowfleet.compiled_fleet` instead (same arguments, same guarantees): at large N it
-moves about half the memory per stage and is vectorized.
+moves about half the memory per stage and is vectorized. Batches of at least
+:data:`~flowfleet.compiled_lanes.LANES` runs of smaller fleets (no observer, a flow
+uniform in space) run on the lane loop of :mod:`flowfleet.compiled_lanes`, which
+integrates that many runs side by side in vector instructions and gives each run the
+bits it has on the general loop alone.
 
 The loops' on-disk cache is refreshed when a kernel they call changed
 (:func:`clear_cache` does it by hand; :mod:`flowfleet.compiled_loop`).
@@ -261,6 +265,7 @@ def _integrate_packed(models, counts, r, theta, settings):
     threads = runs > 1 and numba.get_num_threads() > 1
     if lanes_loop_applies(p.law, p.fkind, p.est, n, runs, p.gains.shape[1]):  # in lanes
         loop = integrate_lanes if threads else integrate_lanes_serial
+        # the lane count as an argument: its loops across vehicles must not see a constant
         loop(LANES, n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0,
              p.law, p.fkind, p.check, p.fp, p.q, p.informed, p.tables, p.table_of_run, p.gains,
              rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
