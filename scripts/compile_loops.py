@@ -17,34 +17,42 @@ import argparse
 import dataclasses
 import time
 
+import numba
+
 from flowfleet.build import build_simulation
 from flowfleet.compiled_fleet import FLEET_MIN_VEHICLES
 from flowfleet.compiled_lanes import LANES
 from flowfleet.scenarios import load_scenario
 from flowfleet.simulation import simulate
 
-#: The scenario each loop is compiled with and its numbers of runs: the general loop
-#: (Fig. 3.2, time-splay; one run: the serial form, two: the threaded one), the one-pass
-#: loop (Fig. 3.3, circular control of a fleet large enough for it) and the lane loop
-#: (Fig. 3.2, a batch of LANES runs: the threaded form).
+#: The scenario each loop is compiled with and the runs that reach its serial form (on
+#: one thread) and its threaded form: the general loop (Fig. 3.2, time-splay), the
+#: one-pass loop (Fig. 3.3, circular control of a fleet large enough for it) and the lane
+#: loop (Fig. 3.2, a batch of LANES runs; the workers of a process pool run it on one
+#: thread each).
 LOOPS = {
-    "general": ("fig3.2", {}, (1, 2)),
-    "fleet": ("fig3.3", {"fleet.n_vehicles": FLEET_MIN_VEHICLES}, (1, 2)),
-    "lanes": ("fig3.2", {}, (LANES,)),
+    "general": ("fig3.2", {}, 1, 2),
+    "fleet": ("fig3.3", {"fleet.n_vehicles": FLEET_MIN_VEHICLES}, 1, 2),
+    "lanes": ("fig3.2", {}, LANES, LANES),
 }
 
 
 def compile_loop(name: str) -> float:
-    """Run the loop ``name`` on its numbers of runs, a few steps each; returns the seconds
-    it took (compile or cache load)."""
-    scenario, values, counts = LOOPS[name]
+    """Run the loop ``name`` in its serial and its threaded form, a few steps each;
+    returns the seconds it took (compile or cache load)."""
+    scenario, values, serial, threaded = LOOPS[name]
     start = time.perf_counter()
-    for runs in counts:
-        cfg = load_scenario(scenario).with_values(
-            {**values, "fleet.runs": runs, "simulation.t_final": 4.0,
-             "simulation.sample_dt": 2.0})
-        model, r0, theta0, settings, _ = build_simulation(cfg)
-        simulate(model, r0, theta0, dataclasses.replace(settings, path="compiled"))
+    threads = numba.get_num_threads()
+    for runs, count in ((serial, 1), (threaded, threads)):
+        numba.set_num_threads(count)
+        try:
+            cfg = load_scenario(scenario).with_values(
+                {**values, "fleet.runs": runs, "simulation.t_final": 4.0,
+                 "simulation.sample_dt": 2.0})
+            model, r0, theta0, settings, _ = build_simulation(cfg)
+            simulate(model, r0, theta0, dataclasses.replace(settings, path="compiled"))
+        finally:
+            numba.set_num_threads(threads)
     return time.perf_counter() - start
 
 
