@@ -1,4 +1,4 @@
-"""Batches of parameter points x seeds on all cores (flowfleet.batch.run_batch).
+"""Batches of parameter points x seeds on all cores (flowfleet.runs.batch.run_batch).
 
 Prints, each beside its target:
 
@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
-from flowfleet.batch import batch_points, default_workers, run_batch
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.runs.batch import batch_points, default_workers, run_batch
 
 TARGET_GRID_S = 10.0  # 1 000 runs of Fig. 3.2 (10 x 10 x 10 seeds), 2 cores
 

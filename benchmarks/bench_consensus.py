@@ -38,7 +38,7 @@ from flowfleet.estimation.consensus import (  # noqa: E402
     direct_consensus_update,
     packed_size,
 )
-from flowfleet.graphs import circulant_graph  # noqa: E402
+from flowfleet.models.graphs import circulant_graph  # noqa: E402
 
 TARGETS = {(15, 10): 1000.0, (100, 100): 20.0}  # steps/s at p = 40
 P = 40

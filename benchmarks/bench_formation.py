@@ -39,15 +39,15 @@ import numpy as np
 from scipy.integrate import quad, solve_ivp
 from scipy.interpolate import CubicSpline
 
-from flowfleet.build import build_simulation, initial_conditions
-from flowfleet.compiled import WORK_BYTES_PER_VEHICLE
-from flowfleet.compiled_fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
-from flowfleet.compiled_lanes import LANES
-from flowfleet.control import CircularController, splay_gains
-from flowfleet.flows import UniformFlow
-from flowfleet.graphs import AllToAll
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.config.builders import build_simulation, initial_conditions
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.engines.compiled.drivers import WORK_BYTES_PER_VEHICLE
+from flowfleet.engines.compiled.fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
+from flowfleet.engines.compiled.lanes import LANES
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.laws import CircularController, splay_gains
+from flowfleet.models.flows import UniformFlow
+from flowfleet.models.graphs import AllToAll
 
 TARGET_SINGLE = 30.0  # x the competent peer, Fig. 3.2, one run, equal final splay error
 TARGET_BATCH = 100.0  # x the competent peer per run, batch of 100 seeds
@@ -177,9 +177,9 @@ def bench_compile() -> None:
     print("\nCompile time of the compiled loops (fresh processes, own empty cache)")
     code = textwrap.dedent("""
         import sys, time, dataclasses
-        from flowfleet.scenarios import load_scenario
-        from flowfleet.build import build_simulation
-        from flowfleet.simulation import simulate
+        from flowfleet.config.scenarios import load_scenario
+        from flowfleet.config.builders import build_simulation
+        from flowfleet.engines.simulation import simulate
         cfg = load_scenario(sys.argv[1])
         if len(sys.argv) > 2:  # a fleet for the one-pass loop, runs for the lane loop
             cfg = cfg.with_values({"fleet.n_vehicles": int(sys.argv[2]),
@@ -333,7 +333,7 @@ def bench_throughput(quick: bool) -> None:
 
 def bench_grid(quick: bool) -> None:
     """10 x 10 (K, omega0) x 10 seeds of Fig. 3.2 through run_batch on all cores."""
-    from flowfleet.batch import auto_workers, batch_points, run_batch
+    from flowfleet.runs.batch import auto_workers, batch_points, run_batch
 
     base = load_scenario("fig3.2")
     table = {"control.gain": [round(float(k), 4) for k in np.linspace(0.02, 0.1, 10)],

@@ -23,9 +23,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from flowfleet.flight_metrics import flight_metrics
-from flowfleet.groundstation import run_groundstation
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.results.flight import flight_metrics
+from flowfleet.runs.groundstation import run_groundstation
 
 #: scenario -> (metric, dissertation's figures, target bound, what the target reads)
 TABLE = {

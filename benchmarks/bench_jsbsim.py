@@ -14,7 +14,7 @@ Beside it:
   and bookkeeping kernels, each timed on its own over the same number of steps;
 * a peer, as a careful user would write the same loop with the jsbsim package: string
   property access (``fdm["attitude/phi-rad"]``) and the NumPy autopilot
-  (:class:`flowfleet.plants.autopilot.Autopilot`, vectorized over aircraft), timed in
+  (:class:`flowfleet.groundstation.plants.autopilot.Autopilot`, vectorized over aircraft), timed in
   the same process, alternating with the plant, median of repeats.
 
 Run: ``python benchmarks/bench_jsbsim.py [--quick]``. Wall-clock; run it on an idle machine.
@@ -34,9 +34,9 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from flowfleet.flows import PeriodicFlow, RotatingFlow  # noqa: E402
-from flowfleet.plants import jsbsim as jp  # noqa: E402
-from flowfleet.plants.jsbsim import JSBSimPlant  # noqa: E402
+from flowfleet.groundstation.plants import jsbsim as jp  # noqa: E402
+from flowfleet.groundstation.plants.jsbsim import JSBSimPlant  # noqa: E402
+from flowfleet.models.flows import PeriodicFlow, RotatingFlow  # noqa: E402
 
 TARGET = 100.0  # aircraft-seconds per wall-clock second
 TICK = 1.0 / 3.0  # ground-station update period (s)

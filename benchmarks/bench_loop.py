@@ -20,8 +20,8 @@ import statistics
 import time
 
 from flowfleet.config import parse_scenario
-from flowfleet.groundstation import run_groundstation
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.runs.groundstation import run_groundstation
 
 TARGET_BATCH = 10.0  # x faster per run than one run at a time (a wish, not the issue's)
 

@@ -23,8 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from flowfleet.runner import run_scenario
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.runs.scenario import run_scenario
 
 TARGET_REL = 0.05   # "within a few %"
 
@@ -40,7 +40,7 @@ def _scenario(aircraft: str, folder: Path) -> Path:
     25 m/s, radius and start scaled by (25/14)^2, K_D = 0; as printed for the particle."""
     import tomli_w
 
-    from flowfleet.plants.envelope import similar_conditions
+    from flowfleet.groundstation.plants.envelope import similar_conditions
 
     doc = load_scenario("hil7.9").to_document()
     if aircraft != "particle":
@@ -66,7 +66,7 @@ def main() -> int:
     ap.add_argument("--t-final", type=float, default=200.0)
     args = ap.parse_args()
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    cli = [sys.executable, "-m", "flowfleet.cli"]
+    cli = [sys.executable, "-m", "flowfleet.cli.main"]
     out = Path(tempfile.mkdtemp(prefix="bench-mavlink-"))
     scenario = _scenario(args.aircraft, out)
     ports = [_port(), _port()]

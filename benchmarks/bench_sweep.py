@@ -7,7 +7,7 @@ single-threaded worker processes, alternating, each time into a fresh study fold
 started and warmed (imports, JIT) before timing. Printed: runs per second for each
 worker count (median of the repeats) beside the target, the scaling ratio 2 workers / 1
 worker (measured in the same process, alternating) beside its target, and the peer a
-careful user would write without Dask: :func:`flowfleet.batch.run_batch` with its own
+careful user would write without Dask: :func:`flowfleet.runs.batch.run_batch` with its own
 process pool of the same size, no files.
 
 Also printed, for docs/sweeps.md: the bytes per run of a batch's NetCDF file and of the
@@ -59,7 +59,7 @@ def _cluster(n: int):
 
 
 def _sweep(cfg, seeds: int, address: str, tmp: Path, runs_per_task: int) -> float:
-    from flowfleet.study import run_sweep
+    from flowfleet.runs.study import run_sweep
 
     out = Path(tempfile.mkdtemp(dir=tmp))
     t0 = time.perf_counter()
@@ -70,9 +70,9 @@ def _sweep(cfg, seeds: int, address: str, tmp: Path, runs_per_task: int) -> floa
 
 
 def _peer(cfg, seeds: int, workers: int) -> float:
-    from flowfleet.batch import run_batch
-    from flowfleet.study import grid_points
-    from flowfleet.study.grid import axes_from
+    from flowfleet.runs.batch import run_batch
+    from flowfleet.runs.study import grid_points
+    from flowfleet.runs.study.grid import axes_from
 
     points = grid_points(axes_from(VARY))
     t0 = time.perf_counter()
@@ -107,7 +107,7 @@ def main() -> None:
         one_task = _sweep(cfg, 1, clusters[1][1].scheduler.address, tmp, 1) / 6
         default_task = statistics.median(times["1"]) / (runs / per_task)
         # sizes for docs/sweeps.md
-        from flowfleet.study import run_sweep
+        from flowfleet.runs.study import run_sweep
 
         study = run_sweep(cfg, VARY, seeds, tmp / "sizes", scheduler=clusters[1][1]
                           .scheduler.address, runs_per_task=per_task)

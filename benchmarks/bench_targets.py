@@ -2,7 +2,7 @@
 
 A target turning at a constant rate makes the equivalent flow of frame B exactly the
 rotating flow eta0 e^{i(Omega t + pi)} of Theorem 3, which a careful user could also write
-down as :class:`~flowfleet.flows.RotatingFlow`: both runs integrate the same equations,
+down as :class:`~flowfleet.models.flows.RotatingFlow`: both runs integrate the same equations,
 with the same controller (3.10), so the ratio of their wall times is the overhead of the
 target frame (the motion evaluated once per RK4 stage, not per vehicle). Also printed:
 vehicle-steps per second in frame B for a GPS track target (piecewise velocity, with
@@ -26,11 +26,11 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from flowfleet.control import CircularController  # noqa: E402
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate  # noqa: E402
 from flowfleet.estimation.estimators import ObserverEstimator  # noqa: E402
-from flowfleet.flows import RotatingFlow  # noqa: E402
-from flowfleet.graphs import AllToAll  # noqa: E402
-from flowfleet.simulation import SimulationSettings, VehicleModel, simulate  # noqa: E402
+from flowfleet.laws import CircularController  # noqa: E402
+from flowfleet.models.flows import RotatingFlow  # noqa: E402
+from flowfleet.models.graphs import AllToAll  # noqa: E402
 from flowfleet.targets import TargetFrameFlow, TurnMotion, load_track_motion  # noqa: E402
 
 TARGETS = {10: 1.25, 1000: 1.1}  # largest wall-time ratio frame B / direct flow

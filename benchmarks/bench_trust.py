@@ -1,7 +1,7 @@
 """Cost of trusting a run: the divergence test and the integration-error estimate per step,
 and the figures of a 10^5-vehicle run.
 
-1. The RK4 loop of :func:`flowfleet.simulation.simulate` (divergence test every step, full
+1. The RK4 loop of :func:`flowfleet.engines.simulation.simulate` (divergence test every step, full
    test every 16 steps, step doubling on sampled steps) against the same loop without
    them, written the plain way around the same step function: alternating runs, median of
    repeats of the process CPU time, at N = 5 for fig3.2 (time-splay) and fig4.1 (observer
@@ -28,13 +28,13 @@ import warnings
 
 import numpy as np
 
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.errors import IntegrationErrorWarning
-from flowfleet.plotting import scenario_figures
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import SimulationSettings, _rk4_step, simulate
+from flowfleet.config.builders import build_simulation
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import IntegrationErrorWarning
+from flowfleet.engines.simulation import SimulationSettings, _rk4_step, simulate
+from flowfleet.figures import scenario_figures
+from flowfleet.runs.scenario import run
 
 TARGET_OVERHEAD = 1.10  # guarded loop / plain loop
 TARGET_FIGURES_S = 60.0  # all figures of a 10^5-vehicle run
@@ -91,7 +91,7 @@ def bench_overhead(quick: bool) -> None:
 
 
 def bench_loop_guard(quick: bool) -> None:
-    from flowfleet.groundstation import build_groundstation, run_groundstation
+    from flowfleet.runs.groundstation import build_groundstation, run_groundstation
 
     runs = 20
     t_final = 100.0 if quick else 300.0

@@ -30,10 +30,10 @@ import time
 from pathlib import Path
 
 from flowfleet.config import parse_scenario
-from flowfleet.live import DATA_NAMES, LiveFeed
-from flowfleet.plotting.viewer import write_view
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.figures.viewer import write_view
+from flowfleet.runs.live import DATA_NAMES, LiveFeed
+from flowfleet.runs.scenario import run
 
 SIZE_TARGET_MB = 4.0
 FRAME_TARGET_MS = 50.0

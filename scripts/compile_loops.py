@@ -19,11 +19,11 @@ import time
 
 import numba
 
-from flowfleet.build import build_simulation
-from flowfleet.compiled_fleet import FLEET_MIN_VEHICLES
-from flowfleet.compiled_lanes import LANES
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import simulate
+from flowfleet.config.builders import build_simulation
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.engines.compiled.fleet import FLEET_MIN_VEHICLES
+from flowfleet.engines.compiled.lanes import LANES
+from flowfleet.engines.simulation import simulate
 
 #: The scenario each loop is compiled with and the runs that reach its serial form (on
 #: one thread) and its threaded form: the general loop (Fig. 3.2, time-splay), the

@@ -1,6 +1,6 @@
-"""Derive the polynomial coefficients and the split of pi/2 used by flowfleet.trig.
+"""Derive the polynomial coefficients and the split of pi/2 used by flowfleet.core.trig.
 
-Each kernel of :mod:`flowfleet.trig` evaluates a polynomial on a reduced interval:
+Each kernel of :mod:`flowfleet.core.trig` evaluates a polynomial on a reduced interval:
 
 * atan t = t + t^3 Q(t^2) for |t| <= tan(pi/8),
 * sin r = r + r^3 S(r^2) and cos r = 1 - r^2/2 + r^4 C(r^2) for |r| <= pi/4.

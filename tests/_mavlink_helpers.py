@@ -12,10 +12,10 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from flowfleet.mavlink.commands import build_vehicle_plant
-from flowfleet.mavlink.protocol import open_connection, parse_connection
-from flowfleet.mavlink.vehicle import SimulatedVehicle, VehicleSettings
-from flowfleet.scenarios import load_scenario
+from flowfleet.cli.mavlink import build_vehicle_plant
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.groundstation.mavlink.protocol import open_connection, parse_connection
+from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
 
 
 def free_udp_port() -> int:

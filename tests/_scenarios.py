@@ -13,9 +13,9 @@ import time
 import tomllib
 from pathlib import Path
 
-from flowfleet.cli import main
-from flowfleet.outdir import LOCK_NAME
-from flowfleet.scenarios import load_scenario, scenario_text
+from flowfleet.cli.main import main
+from flowfleet.config.scenarios import load_scenario, scenario_text
+from flowfleet.runs.outdir import LOCK_NAME
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -26,7 +26,7 @@ def short(name: str, *, t_final: float | None = None, dt: float | None = None,
     ``plant`` flies a ground-station scenario on that plant (its own keys switched)."""
     src = copy.deepcopy(load_scenario(name).to_document())
     if plant is not None and "aircraft" in src:
-        from flowfleet.schema.groundstation import switch_plant
+        from flowfleet.config.schema.groundstation import switch_plant
 
         src["aircraft"] = switch_plant(src["aircraft"], plant)
     sim = src["simulation"]

@@ -10,8 +10,8 @@ import tomllib
 import xarray as xr
 
 from flowfleet.config import parse_scenario
-from flowfleet.runner import run
-from flowfleet.scenarios import list_scenarios, scenario_text
+from flowfleet.config.scenarios import list_scenarios, scenario_text
+from flowfleet.runs.scenario import run
 
 #: Samples kept of each scenario (its ``sample_dt`` is unchanged).
 SAMPLES = 20

@@ -30,9 +30,9 @@ from flowfleet.aircraft import (
     turn_rate_from_steering,
     wind_from_velocities,
 )
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.kinematics import flow_relative_turn_rate
-from flowfleet.plants import GRAVITY
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.groundstation.plants import GRAVITY
+from flowfleet.models.kinematics import flow_relative_turn_rate
 
 RNG = np.random.default_rng(7)
 

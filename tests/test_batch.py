@@ -1,4 +1,4 @@
-"""Batches of parameter points x replicates (flowfleet.batch): same numbers whatever the
+"""Batches of parameter points x replicates (flowfleet.runs.batch): same numbers whatever the
 batch or the worker count, every bad point refused before anything runs."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flowfleet.batch import batch_points, run_batch, select_run, validate_points
-from flowfleet.errors import ConfigError, DivergenceError
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError, DivergenceError
+from flowfleet.runs.batch import batch_points, run_batch, select_run, validate_points
 
 
 def _short(name: str = "fig3.2", t_final: float = 20.0, **values):
@@ -52,14 +52,14 @@ def test_run_in_batch_equals_run_alone_and_coordinates():
     assert res.summary["runs"] == 12
     assert res.summary["points"] == 4
     # the workers' metrics are those of the Dataset alone (flowfleet metrics result.nc)
-    from flowfleet.batch import batch_metrics
+    from flowfleet.runs.batch import batch_metrics
 
     assert batch_metrics(ds) == res.metrics
 
 
 def test_replicate_equals_fleet_runs_of_the_plain_run():
     """Replicate j of a batch is run j of the scenario run with fleet.runs > j."""
-    from flowfleet.runner import run
+    from flowfleet.runs.scenario import run
 
     cfg = _short(**{"fleet.runs": 3})
     plain = run(cfg).dataset
@@ -133,7 +133,7 @@ def test_failing_run_raises_its_error_naming_run_and_point():
 
 
 def _grid_file(tmp_path, batch: str, t_final: float = 20.0):
-    from flowfleet.scenarios import scenario_text
+    from flowfleet.config.scenarios import scenario_text
 
     text = scenario_text("fig3.2").replace("t_final = 2000.0", f"t_final = {t_final}")
     text = text.replace("runs = 1", "runs = 2")
@@ -147,7 +147,7 @@ def test_cli_runs_a_batch_and_draws_run_0(tmp_path, capsys):
 
     import xarray as xr
 
-    from flowfleet.cli import main
+    from flowfleet.cli.main import main
 
     path = _grid_file(tmp_path, '"control.gain" = [0.05, 0.1]\n"control.radius" = [10.0, 20.0]\n')
     out = tmp_path / "out"
@@ -169,7 +169,7 @@ def test_cli_runs_a_batch_and_draws_run_0(tmp_path, capsys):
 
 
 def test_cli_bad_point_exits_2_before_any_folder(tmp_path, capsys):
-    from flowfleet.cli import main
+    from flowfleet.cli.main import main
 
     path = _grid_file(tmp_path, '"control.omega0" = [0.1, 0.01]\n')
     out = tmp_path / "out"
@@ -192,7 +192,7 @@ def test_bad_batch_tables_refused_at_load():
 
 
 def test_memory_estimate_covers_every_point():
-    from flowfleet.memory import available_memory
+    from flowfleet.core.memory import available_memory
 
     avail = available_memory()
     if avail is None:
@@ -220,7 +220,7 @@ def test_memory_estimate_covers_every_point():
 def test_stacked_parameters_equal_one_point_at_a_time(name, table, monkeypatch):
     """Points stacked as per-run parameter arrays (runs, 1) give, bit for bit, what
     simulating each point on its own gives."""
-    import flowfleet.batch as batch
+    import flowfleet.runs.batch as batch
 
     cfg = load_scenario(name)
     cfg = cfg.with_values({"simulation.t_final": 40 * cfg.simulation.dt,
@@ -235,7 +235,7 @@ def test_stacked_parameters_equal_one_point_at_a_time(name, table, monkeypatch):
 
 
 def test_what_stacks():
-    from flowfleet.batch import stacks
+    from flowfleet.runs.batch import stacks
 
     assert stacks(_short(), [{"control.gain": 0.1}])
     assert stacks(_short(), [{"control.omega0": 0.05}])  # one time-phase table (3.19) per run
@@ -244,7 +244,7 @@ def test_what_stacks():
 
 
 def test_automatic_worker_count():
-    from flowfleet.batch import auto_workers, default_workers
+    from flowfleet.runs.batch import auto_workers, default_workers
 
     assert auto_workers(_short(), 4) == 1  # 4 x 5 vehicles x 40 steps: no pool
     big = load_scenario("fig3.2")  # 4 000 steps x 5 vehicles
@@ -262,7 +262,7 @@ def test_sparse_selection_needs_one_replicate():
 
 
 def test_tiled_view_joins_consecutive_views_without_copying_and_refuses_the_rest():
-    from flowfleet.batch import tiled_view
+    from flowfleet.runs.batch import tiled_view
 
     rec = np.arange(2 * 7 * 3 * 5, dtype=complex).reshape(2, 7, 3, 5)[0].transpose(1, 0, 2)
     pieces = [rec[:, 0:2].real, rec[:, 2:3].real, rec[:, 3:7].real]  # (3, 7, 5) by run

@@ -20,11 +20,12 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.quiver import Quiver  # noqa: E402
 
-from flowfleet import metrics, plotting  # noqa: E402
+from flowfleet import figures as plotting  # noqa: E402
 from flowfleet.config import parse_scenario  # noqa: E402
-from flowfleet.flows import CosineBasis, SinCosBasis  # noqa: E402
-from flowfleet.results import load_dataset, save_dataset  # noqa: E402
-from flowfleet.runner import run  # noqa: E402
+from flowfleet.models.flows import CosineBasis, SinCosBasis  # noqa: E402
+from flowfleet.results import metrics
+from flowfleet.results.dataset import load_dataset, save_dataset  # noqa: E402
+from flowfleet.runs.scenario import run  # noqa: E402
 
 A = 0.35  # sup |f| = 2 sqrt(2) A = 0.99 < 1, the moderate-flow bound (2.4)
 REGION = (-12.0, 10.0, -9.0, 14.0)  # not square, not centred: catches x/y mix-ups

@@ -1,4 +1,4 @@
-"""End-to-end tests of the ``flowfleet`` command line (``flowfleet.cli.main``)."""
+"""End-to-end tests of the ``flowfleet`` command line (``flowfleet.cli.main.main``)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ import pytest
 import xarray as xr
 
 import flowfleet
-from flowfleet.cli import main
+from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
-from flowfleet.scenarios import load_scenario, scenario_text
+from flowfleet.config.scenarios import load_scenario, scenario_text
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 

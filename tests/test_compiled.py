@@ -1,4 +1,5 @@
-"""The compiled RK4 loop (flowfleet.compiled) against the NumPy reference of simulation.py."""
+"""The compiled RK4 loop (flowfleet.engines.compiled.drivers) against the NumPy reference of
+simulation.py."""
 
 from __future__ import annotations
 
@@ -9,15 +10,16 @@ import numpy as np
 import pytest
 from _scenarios import short
 
-from flowfleet import compiled, compiled_loop
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.control import phase_gradient_kernel, phase_potential, phase_potential_gradient
-from flowfleet.control.phase import TimePhase, time_phase_kernel
-from flowfleet.errors import ConfigError, DivergenceError, FlowSpeedError
-from flowfleet.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
-from flowfleet.runner import run
-from flowfleet.simulation import simulate
+from flowfleet.config.builders import build_simulation
+from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.engines.compiled import drivers as compiled
+from flowfleet.engines.compiled import loop as compiled_loop
+from flowfleet.engines.simulation import simulate
+from flowfleet.laws import phase_gradient_kernel, phase_potential, phase_potential_gradient
+from flowfleet.laws.phase import TimePhase, time_phase_kernel
+from flowfleet.models.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
+from flowfleet.runs.scenario import run
 
 # every ch. 3-4 scenario the compiled loop covers, shortened; (name, t_final, edits)
 CASES = [
@@ -200,7 +202,7 @@ def test_phase_kernels_equal_the_numpy_forms():
     out = np.empty(7)
     phase_gradient_kernel(psi, gains, out, np.empty((2, 7), complex))
     np.testing.assert_allclose(out, phase_potential_gradient(psi, gains), atol=1e-14)
-    from flowfleet.control import phase_potential_kernel
+    from flowfleet.laws import phase_potential_kernel
 
     work = np.empty((2, 7), complex)
     assert phase_potential_kernel(psi, gains, work) == pytest.approx(phase_potential(psi, gains))
@@ -212,7 +214,7 @@ def test_phase_kernels_equal_the_numpy_forms():
 
 
 def test_the_compiled_reduction_mod_two_pi_is_np_mod():
-    from flowfleet.control.phase import mod_two_pi_kernel
+    from flowfleet.laws.phase import mod_two_pi_kernel
 
     two_pi = 2 * np.pi
     xs = [0.0, 1e-300, -1e-300, -1e-20, 3.0, -3.0, two_pi, -two_pi, two_pi - 1e-15,
@@ -257,7 +259,7 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
 
 
 def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monkeypatch):
-    from flowfleet.batch import run_batch
+    from flowfleet.runs.batch import run_batch
 
     calls = []
     fused = compiled.simulate_groups
@@ -283,7 +285,7 @@ def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monk
 def assert_points_equal_alone(cfg, ds, points, reps, names) -> None:
     """Each point of the batch Dataset ``ds`` (point-major runs, replicates ``reps``)
     equals that point simulated alone on the NumPy path, variable by variable."""
-    from flowfleet.runner import simulate_dataset
+    from flowfleet.runs.scenario import simulate_dataset
 
     n = len(reps)
     for k, point in enumerate(points):

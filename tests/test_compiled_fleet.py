@@ -1,4 +1,4 @@
-"""The one-pass compiled loop for large fleets (flowfleet.compiled_fleet) against the
+"""The one-pass compiled loop for large fleets (flowfleet.engines.compiled.fleet) against the
 NumPy reference: circular laws (3.6), (3.10) in flows uniform in space."""
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ from test_compiled import (
     divergence_messages,
 )
 
-from flowfleet import compiled, compiled_fleet
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.errors import FlowSpeedError
-from flowfleet.flows import RotatingFlow
-from flowfleet.simulation import simulate
+from flowfleet.config.builders import build_simulation
+from flowfleet.core.errors import FlowSpeedError
+from flowfleet.engines.compiled import drivers as compiled
+from flowfleet.engines.compiled import fleet as compiled_fleet
+from flowfleet.engines.simulation import simulate
+from flowfleet.models.flows import RotatingFlow
 
 N = 40  # above FLEET_MIN_VEHICLES
 
@@ -175,7 +176,7 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
 
 
 def test_a_batch_grid_of_a_large_fleet_equals_its_points_alone(fleet_calls):
-    from flowfleet.batch import run_batch
+    from flowfleet.runs.batch import run_batch
 
     cfg = parse_scenario(_edit("fig3.3", 60.0, {"fleet.n_vehicles": N}))
     points = [{"control.gain": 0.05}, {"control.gain": 0.1, "control.omega0": 0.08}]

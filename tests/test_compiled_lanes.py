@@ -1,4 +1,4 @@
-"""The lane loop for batches of small fleets (flowfleet.compiled_lanes): the same
+"""The lane loop for batches of small fleets (flowfleet.engines.compiled.lanes): the same
 trajectories as the NumPy reference and, run by run, as the general compiled loop; the
 same errors; and its branch-free kernels against the kernels they stand for."""
 
@@ -12,20 +12,26 @@ import numpy as np
 import pytest
 from test_compiled import _close, _edit, assert_same_trajectories, divergence_messages
 
-from flowfleet import compiled, compiled_lanes
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.control.phase import mod_two_pi_kernel, mod_two_pi_select_kernel
-from flowfleet.errors import DivergenceError, FlowSpeedError
-from flowfleet.flows import RotatingFlow
-from flowfleet.flows.uniform import (
+from flowfleet.config.builders import build_simulation
+from flowfleet.core.errors import DivergenceError, FlowSpeedError
+from flowfleet.core.trig import (
+    atan2_kernel,
+    atan2_select_kernel,
+    cos_sin_kernel,
+    cos_sin_select_kernel,
+)
+from flowfleet.engines.compiled import drivers as compiled
+from flowfleet.engines.compiled import lanes as compiled_lanes
+from flowfleet.engines.simulation import simulate
+from flowfleet.laws.phase import mod_two_pi_kernel, mod_two_pi_select_kernel
+from flowfleet.models.flows import RotatingFlow
+from flowfleet.models.flows.uniform import (
     rotating_flow_kernel,
     rotating_flow_values,
     time_varying_flow_kernel,
     time_varying_flow_values,
 )
-from flowfleet.simulation import simulate
-from flowfleet.trig import atan2_kernel, atan2_select_kernel, cos_sin_kernel, cos_sin_select_kernel
 
 RUNS = compiled_lanes.LANES + 3  # two groups, the second padded
 ROTATING = {"kind": "rotating", "eta0": 0.4, "Omega": 0.02, "xi0": 0.3}

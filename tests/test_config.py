@@ -2,8 +2,8 @@
 
 Checks made by :func:`flowfleet.config.parse_scenario` are tested on dicts (and on TOML
 text for the ``nan`` / ``inf`` literals); checks made when the scenario is turned into
-simulation objects are tested through :func:`flowfleet.build.build_simulation` and
-:func:`flowfleet.runner.run`.
+simulation objects are tested through :func:`flowfleet.config.builders.build_simulation` and
+:func:`flowfleet.runs.scenario.run`.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from typing import Any
 
 import pytest
 
-from flowfleet.build import build_simulation
 from flowfleet.config import LAWS, ScenarioConfig, parse_scenario
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.runner import run
-from flowfleet.scenarios import list_scenarios, load_scenario, scenario_text
+from flowfleet.config.builders import build_simulation
+from flowfleet.config.scenarios import list_scenarios, load_scenario, scenario_text
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.runs.scenario import run
 
 NAN = float("nan")
 INF = float("inf")
@@ -288,7 +288,7 @@ def test_flow_as_fast_as_the_vehicle_is_refused(flow, sup):
 
 
 def test_fig31_printed_amplitude_sup_is_075_sqrt2():
-    from flowfleet.build import build_flow
+    from flowfleet.config.builders import build_flow
 
     data = mutated(CIRCLE, both(setter("flow", {"kind": "periodic", "amplitude": 0.75}),
                                 setter("checks.flow_check", False)))

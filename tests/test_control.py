@@ -18,7 +18,9 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from flowfleet.config import parse_scenario
-from flowfleet.control import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.laws import (
     CircularController,
     TimePhase,
     TimeSplayController,
@@ -34,18 +36,16 @@ from flowfleet.control import (
     splay_gains,
     timesplay_steering,
 )
-from flowfleet.control import phase as phase_module
-from flowfleet.errors import ConfigError
-from flowfleet.flows import PeriodicFlow, RotatingFlow, UniformFlow
-from flowfleet.graphs import (
+from flowfleet.laws import phase as phase_module
+from flowfleet.models.flows import PeriodicFlow, RotatingFlow, UniformFlow
+from flowfleet.models.graphs import (
     AllToAll,
     GraphCoupling,
     circulant_graph,
     complete_graph,
     coupling_from_config,
 )
-from flowfleet.kinematics import inner
-from flowfleet.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.models.kinematics import inner
 
 TWO_PI = 2.0 * math.pi
 

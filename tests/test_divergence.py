@@ -9,15 +9,12 @@ import numpy as np
 import pytest
 from _scenarios import call, short, toml_text
 
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.control import TimePhase
-from flowfleet.errors import EXIT_CODES, DivergenceError
-from flowfleet.estimation.observers import error_eigenvalues
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import SimulationSettings, simulate
-from flowfleet.stability import (
+from flowfleet.config.builders import build_simulation
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import EXIT_CODES, DivergenceError
+from flowfleet.engines.simulation import SimulationSettings, simulate
+from flowfleet.engines.stability import (
     RK4_REAL_AXIS_LIMIT,
     formation_heading_rate,
     observer_step_limit,
@@ -25,6 +22,9 @@ from flowfleet.stability import (
     rk4_stable_step,
     stability_limits,
 )
+from flowfleet.estimation.observers import error_eigenvalues
+from flowfleet.laws import TimePhase
+from flowfleet.runs.scenario import run
 
 # --------------------------------------------------------------------------- RK4 limits
 
@@ -67,7 +67,7 @@ def test_observer_limit_from_the_eigenvalues_of_A():
     assert dt == pytest.approx(min(rk4_stable_step(e) for e in eig))
 
 
-@pytest.mark.filterwarnings("ignore::flowfleet.errors.IntegrationErrorWarning")
+@pytest.mark.filterwarnings("ignore::flowfleet.core.errors.IntegrationErrorWarning")
 def test_observer_limit_is_where_the_run_diverges():
     """fig4.1 with K2 = 1000: limit 0.0881 s. 0.95 x the limit runs, 1.05 x diverges."""
     src = short("fig4.1", **{"estimation.K2": 1000.0})
@@ -82,7 +82,7 @@ def test_observer_limit_is_where_the_run_diverges():
         run(parse_scenario(bad))
 
 
-@pytest.mark.filterwarnings("ignore::flowfleet.errors.IntegrationErrorWarning")
+@pytest.mark.filterwarnings("ignore::flowfleet.core.errors.IntegrationErrorWarning")
 def test_formation_heading_rate_is_a_conservative_estimate():
     """fig3.2 with K = 100: the estimate (3.25) says dt <= 0.0083 s; 0.01 s still runs
     (estimate within a factor 2) and 0.04 s diverges."""
@@ -147,7 +147,7 @@ def test_runaway_vehicle_stops_the_run():
 
 @pytest.mark.parametrize("value", [0.0, -1.0, "big"])
 def test_bad_runaway_factor_refused(value):
-    from flowfleet.errors import ConfigError
+    from flowfleet.core.errors import ConfigError
 
     with pytest.raises(ConfigError) as info:
         parse_scenario(short("fig3.2", **{"simulation.runaway_factor": value}))
@@ -186,7 +186,7 @@ def test_nan_heading_gives_a_nan_time_phase_not_an_index_error():
 
 
 def test_adaptive_failure_is_a_divergence(monkeypatch):
-    import flowfleet.simulation as sim
+    import flowfleet.engines.simulation as sim
 
     cfg = parse_scenario(short("fig3.2", t_final=20.0, **{"simulation.method": "adaptive"}))
     model, r0, th0, settings, _ = build_simulation(cfg)
@@ -208,7 +208,7 @@ def test_adaptive_failure_is_a_divergence(monkeypatch):
 
 def test_divergence_guard_costs_two_reductions_per_step():
     """The per-step test is max/min of the positions' float view; document and check it."""
-    from flowfleet.divergence import DivergenceGuard
+    from flowfleet.engines.divergence import DivergenceGuard
 
     cfg = load_scenario("fig3.2")
     model, r0, _, _, _ = build_simulation(cfg)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError
+from flowfleet.runs.scenario import run
 
 
 def _short(name: str, t_final: float, **edits) -> dict:

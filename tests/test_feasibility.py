@@ -1,4 +1,4 @@
-"""Tests of flowfleet.feasibility: turn-rate feasibility (§3.2) and Lemma 1 (§3.1.3)."""
+"""Tests of flowfleet.laws.feasibility: turn-rate feasibility (§3.2) and Lemma 1 (§3.1.3)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from flowfleet import feasibility as fz
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.kinematics import flow_relative_turn_rate, inertial_speed, inertial_turn_rate
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.laws import feasibility as fz
+from flowfleet.models.kinematics import flow_relative_turn_rate, inertial_speed, inertial_turn_rate
 
 FAST = settings(max_examples=60, deadline=None)
 

@@ -20,12 +20,12 @@ import pytest  # noqa: E402
 from _scenarios import short  # noqa: E402
 
 from flowfleet.config import parse_scenario  # noqa: E402
-from flowfleet.errors import IntegrationErrorWarning  # noqa: E402
-from flowfleet.plotting import scenario_figure_jobs  # noqa: E402
-from flowfleet.requirements import result_kind  # noqa: E402
-from flowfleet.results import scenario_of  # noqa: E402
-from flowfleet.runner import run  # noqa: E402
-from flowfleet.scenarios import list_scenarios, load_scenario  # noqa: E402
+from flowfleet.config.scenarios import list_scenarios, load_scenario  # noqa: E402
+from flowfleet.core.errors import IntegrationErrorWarning  # noqa: E402
+from flowfleet.figures import scenario_figure_jobs  # noqa: E402
+from flowfleet.results.dataset import scenario_of  # noqa: E402
+from flowfleet.results.requirements import result_kind  # noqa: E402
+from flowfleet.runs.scenario import run  # noqa: E402
 
 #: Shortened run lengths (s); other scenarios run 10 % of their length.
 SHORT = {"fig3.1": 3.0, "fig3.2": 200.0, "fig3.3": 60.0, "fig3.4a": 150.0, "fig3.4b": 300.0,
@@ -175,7 +175,7 @@ def test_the_key_numbers_equal_the_metrics(drawn):
 
 def test_drift_figure_compares_with_the_drifting_coefficients():
     """The drift figure and metrics.json both use a(t), not the t = 0 coefficients."""
-    from flowfleet import metrics
+    from flowfleet.results import metrics
 
     res = _run("drift")
     ds = res.dataset

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError
+from flowfleet.runs.scenario import run
 
 
 def _src(name: str, t_final: float, n: int | None = None) -> dict:
@@ -69,7 +69,7 @@ def test_batch_with_proximity_graph_records_each_run():
 
 
 def test_proximity_laplacian_is_block_diagonal_over_runs():
-    from flowfleet.graphs import proximity_laplacian
+    from flowfleet.models.graphs import proximity_laplacian
 
     r = np.array([[0, 1, 5, 5.5], [0, 0.5, 1, 1.5]], dtype=complex)
     lap, n_comp, labels = proximity_laplacian(r, 2.0)

@@ -8,20 +8,20 @@ import pytest
 import xarray as xr
 from matplotlib.figure import Figure
 
-from flowfleet.flight_metrics import (
-    center_errors,
-    mean_after,
-    phase_errors,
-    reconvergence_times,
-    stale_intervals,
-)
-from flowfleet.flows import GustFlow
-from flowfleet.plotting.aircraft import (
+from flowfleet.figures.aircraft import (
     plot_bank_feasibility,
     plot_center_error,
     plot_link_events,
     plot_map_tracks,
     plot_phase_gap,
+)
+from flowfleet.models.flows import GustFlow
+from flowfleet.results.flight import (
+    center_errors,
+    mean_after,
+    phase_errors,
+    reconvergence_times,
+    stale_intervals,
 )
 
 

@@ -1,4 +1,4 @@
-"""Tests of the flowfield models (flowfleet.flows)."""
+"""Tests of the flowfield models (flowfleet.models.flows)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flowfleet.errors import ConfigError
-from flowfleet.flows import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.models.flows import (
     BASES,
     FLOWS,
     Basis,
@@ -29,7 +29,7 @@ from flowfleet.flows import (
     flow_from_config,
     random_cosine_flow,
 )
-from flowfleet.flows.gusts import GustFlow
+from flowfleet.models.flows.gusts import GustFlow
 
 
 def _cosine_flow() -> BasisFlow:
@@ -609,7 +609,7 @@ def test_property_cosine_flow_round_trip_and_symmetry(
 
 def test_drifting_basis_flow_derivatives_and_round_trip() -> None:
     """a(t) = a0 + d sin(2 pi t/T + phi): analytic df/dx, df/dy, df/dt against differences."""
-    from flowfleet.flows import DriftingBasisFlow
+    from flowfleet.models.flows import DriftingBasisFlow
 
     flow = flow_from_config({"kind": "drifting_basis", "basis": {"kind": "sincos"},
                              "coefficients": [0.25] * 4, "drift": [0.1] * 4, "period": 150.0,

@@ -24,9 +24,9 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from flowfleet.cli import main
-from flowfleet.errors import ConfigError
-from flowfleet.schema import parse_scenario
+from flowfleet.cli.main import main
+from flowfleet.config.schema import parse_scenario
+from flowfleet.core.errors import ConfigError
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 

@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from flowfleet.cli import main
+from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.flight_metrics import flight_metrics
-from flowfleet.groundstation import build_groundstation, run_groundstation
-from flowfleet.results import load_dataset
-from flowfleet.scenarios import list_scenarios, load_scenario, scenario_text
+from flowfleet.config.scenarios import list_scenarios, load_scenario, scenario_text
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.results.dataset import load_dataset
+from flowfleet.results.flight import flight_metrics
+from flowfleet.runs.groundstation import build_groundstation, run_groundstation
 
 CH7 = ["hil7.6", "hil7.9", "hil7.10", "hil7.11", "hil7.12", "hil7.13", "fly7.16", "fly7.17",
        "fly7.18", "fly7.19", "fly7.20"]
@@ -230,7 +230,7 @@ def test_wind_as_fast_as_the_aircraft_mid_run_exits_3_and_publishes_nothing(tmp_
 
 def test_python_api_matches_the_cli():
     cfg = parse_scenario(tomllib.loads(short("hil7.11", 30.0)))
-    from flowfleet.runner import run_scenario
+    from flowfleet.runs.scenario import run_scenario
 
     res = run_scenario(cfg)
     assert res.metrics["law"] == "prescribed_center"
@@ -252,8 +252,8 @@ def test_check_bank_feasible_is_waived_by_allow_infeasible():
 
 def test_the_same_loop_flies_jsbsim_aircraft():
     """plant = "jsbsim": hil7.12 at dynamically similar conditions for the Aerosonde."""
-    from flowfleet.plants.envelope import similar_conditions
-    from flowfleet.runner import run
+    from flowfleet.groundstation.plants.envelope import similar_conditions
+    from flowfleet.runs.scenario import run
 
     sim = similar_conditions(14.0, 5.0, 150.0, 25.0)
     cfg = load_scenario("hil7.12").with_values({

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flowfleet.errors import ConfigError
+from flowfleet.core.errors import ConfigError
 from flowfleet.estimation import consensus as cs
 from flowfleet.estimation import information as inf
-from flowfleet.flows.basis import BasisFlow, CosineBasis, SinCosBasis
-from flowfleet.graphs import circulant_graph, complete_graph
+from flowfleet.models.flows.basis import BasisFlow, CosineBasis, SinCosBasis
+from flowfleet.models.graphs import circulant_graph, complete_graph
 
 R_FIG53 = 0.01  # sensor variance of Fig. 5.3
 

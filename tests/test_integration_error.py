@@ -10,9 +10,9 @@ import pytest
 from _scenarios import short
 
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError, IntegrationErrorWarning
-from flowfleet.runner import run
-from flowfleet.steperror import StepDoubling, integration_tolerance, suggest_dt
+from flowfleet.core.errors import ConfigError, IntegrationErrorWarning
+from flowfleet.engines.steperror import StepDoubling, integration_tolerance, suggest_dt
+from flowfleet.runs.scenario import run
 
 
 def _fig32(dt: float, t_final: float = 400.0, **edits):
@@ -159,7 +159,7 @@ def test_adaptive_method_refuses_the_discrete_filters_with_the_reason(name):
 
 
 def test_add_max_rows_equals_one_add_max_per_sampled_step():
-    from flowfleet.steperror import StepDoubling
+    from flowfleet.engines.steperror import StepDoubling
 
     rng = np.random.default_rng(3)
     rows = {"r": rng.uniform(0, 1e-6, (7, 3)), "theta": rng.uniform(0, 1e-7, (7, 3))}

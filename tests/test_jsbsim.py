@@ -12,11 +12,10 @@ import pytest
 from numpy.typing import ArrayLike
 
 from flowfleet.aircraft import turn_rate_from_bank
-from flowfleet.cli import main
-from flowfleet.errors import ConfigError, VehicleLostError
-from flowfleet.flows import Flow, FlowSample
-from flowfleet.plants import Plant
-from flowfleet.plants.airframe import (
+from flowfleet.cli.main import main
+from flowfleet.core.errors import ConfigError, VehicleLostError
+from flowfleet.groundstation.plants import Plant
+from flowfleet.groundstation.plants.airframe import (
     AEROSONDE,
     AIRFRAMES,
     blending,
@@ -29,7 +28,7 @@ from flowfleet.plants.airframe import (
     stall_speed,
     write_bundled_aircraft,
 )
-from flowfleet.plants.autopilot import (
+from flowfleet.groundstation.plants.autopilot import (
     GAIN_ORDER,
     Autopilot,
     AutopilotGains,
@@ -37,8 +36,8 @@ from flowfleet.plants.autopilot import (
     autopilot_kernel,
     coefficients_from_airframe,
 )
-from flowfleet.plants.flight_tests import turn_rate_vs_bank
-from flowfleet.plants.jsbsim import (
+from flowfleet.groundstation.plants.flight_tests import turn_rate_vs_bank
+from flowfleet.groundstation.plants.jsbsim import (
     JSBSimPlant,
     Turbulence,
     aircraft_envelope,
@@ -48,6 +47,7 @@ from flowfleet.plants.jsbsim import (
     resolve_aircraft,
     similar_conditions,
 )
+from flowfleet.models.flows import Flow, FlowSample
 
 V0 = 25.0
 H0 = 100.0

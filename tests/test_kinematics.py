@@ -15,11 +15,12 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from flowfleet.control import CircularController
-from flowfleet.errors import FlowSpeedError
-from flowfleet.flows import PeriodicFlow, TimeVaryingUniformFlow, UniformFlow
-from flowfleet.graphs import AllToAll
-from flowfleet.kinematics import (
+from flowfleet.core.errors import FlowSpeedError
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.laws import CircularController
+from flowfleet.models.flows import PeriodicFlow, TimeVaryingUniformFlow, UniformFlow
+from flowfleet.models.graphs import AllToAll
+from flowfleet.models.kinematics import (
     check_moderate_flow,
     course_from_heading,
     flow_relative_turn_rate,
@@ -31,7 +32,6 @@ from flowfleet.kinematics import (
     inner,
     saturate,
 )
-from flowfleet.simulation import SimulationSettings, VehicleModel, simulate
 
 TWO_PI = 2.0 * math.pi
 

@@ -12,17 +12,12 @@ from _scenarios import short  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from flowfleet.config import parse_scenario  # noqa: E402
-from flowfleet.plotting import (  # noqa: E402
-    plot_phase_differences,
-    plot_tracks,
-    plot_turn_rate,
-    scenario_figures,
-)
-from flowfleet.plotting.common import MAX_DRAWN_VEHICLES, _drawn_vehicles  # noqa: E402
-from flowfleet.runner import run  # noqa: E402
+from flowfleet.figures import plot_phase_differences, plot_tracks, plot_turn_rate, scenario_figures
+from flowfleet.figures.common import MAX_DRAWN_VEHICLES, _drawn_vehicles  # noqa: E402
+from flowfleet.runs.scenario import run  # noqa: E402
 
 N = 3000
-pytestmark = pytest.mark.filterwarnings("ignore::flowfleet.errors.IntegrationErrorWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::flowfleet.core.errors.IntegrationErrorWarning")
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flowfleet.errors import ConfigError
-from flowfleet.link import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.link import (
     LinkConfig,
     LossModel,
     Outage,
@@ -15,7 +15,7 @@ from flowfleet.link import (
     TelemetryLink,
     gilbert_elliott_loss_rate,
 )
-from flowfleet.plants.base import Telemetry
+from flowfleet.groundstation.plants.base import Telemetry
 
 
 def _telemetry(n: int, t: float) -> Telemetry:

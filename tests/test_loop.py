@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from flowfleet.build import build_simulation
 from flowfleet.config import parse_scenario
-from flowfleet.flight_metrics import center_errors, phase_errors
-from flowfleet.runner import run
-from flowfleet.simulation import simulate
+from flowfleet.config.builders import build_simulation
+from flowfleet.engines.simulation import simulate
+from flowfleet.results.flight import center_errors, phase_errors
+from flowfleet.runs.scenario import run
 
 BASE = {
     "scenario": {"name": "loop-test"},

@@ -13,14 +13,14 @@ from test_link import _fly
 from test_loop import scenario
 
 from flowfleet.aircraft import PIDGains, TurnRatePID
-from flowfleet.control import TimeSplayController, splay_gains
-from flowfleet.control.phase import TimePhase, equal_period_curvatures
-from flowfleet.errors import ConfigError
-from flowfleet.flight_metrics import phase_errors
-from flowfleet.graphs import AllToAll
-from flowfleet.link import LinkConfig, TelemetryLink
-from flowfleet.loop import LoopConfig
-from flowfleet.runner import run
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.link import LinkConfig, TelemetryLink
+from flowfleet.groundstation.station import LoopConfig
+from flowfleet.laws import TimeSplayController, splay_gains
+from flowfleet.laws.phase import TimePhase, equal_period_curvatures
+from flowfleet.models.graphs import AllToAll
+from flowfleet.results.flight import phase_errors
+from flowfleet.runs.scenario import run
 
 RATE = 3.0          # packets per second
 U = 0.2             # desired turn rate (rad/s)
@@ -163,9 +163,9 @@ def test_equal_period_radii_hold_the_splay_state_with_two_airspeeds():
 def test_jsbsim_flight_like_run_on_interval_rates():
     """fly7.16 on the JSBSim Aerosonde (similar conditions), shortened, ideal link, steady
     wind: the loop on interval-mean turn rates holds the 60 m circle within a few %."""
-    from flowfleet.flight_metrics import center_errors
-    from flowfleet.groundstation import run_groundstation
-    from flowfleet.scenarios import load_scenario
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.results.flight import center_errors
+    from flowfleet.runs.groundstation import run_groundstation
 
     ideal = {"link.latency": 0.0, "link.jitter": 0.0, "link.loss": {"kind": "none"},
              "link.stamp_missing": 0.0, "link.outages": []}
@@ -190,8 +190,8 @@ def test_scenario_keys_refused_with_their_field(path, value):
 
 
 def test_auto_measurement_is_interval_in_simulation_and_sample_over_mavlink():
-    from flowfleet.mavlink.flight import with_mavlink_measurement
-    from flowfleet.scenarios import load_scenario
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.runs.fly import with_mavlink_measurement
 
     cfg = load_scenario("hil7.9").with_values({"simulation.t_final": 10.0})
     assert cfg.loop.pid.measurement == "auto"          # an override keeps the default

@@ -9,10 +9,10 @@ import json
 
 import pytest
 
-from flowfleet.cli import main
-from flowfleet.errors import ConfigError
-from flowfleet.loopstudy import loop_study, study_point, summarize
-from flowfleet.scenarios import load_scenario
+from flowfleet.cli.main import main
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError
+from flowfleet.runs.loopstudy import loop_study, study_point, summarize
 
 
 def test_a_slow_loop_fails_where_the_dissertations_rate_converges():

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from _mavlink_helpers import FakeConnection
 
-from flowfleet.errors import ConfigError
-from flowfleet.mavlink import convert as cv
-from flowfleet.mavlink.commands import build_vehicle_plant
-from flowfleet.mavlink.protocol import (
+from flowfleet.cli.mavlink import build_vehicle_plant
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.mavlink import convert as cv
+from flowfleet.groundstation.mavlink.protocol import (
     ROLL_ONLY_MASK,
     FrameReader,
     Tlog,
@@ -24,9 +25,8 @@ from flowfleet.mavlink.protocol import (
     mode_name,
     parse_connection,
 )
-from flowfleet.mavlink.status import StatusRow, StatusTable, format_status
-from flowfleet.mavlink.vehicle import SimulatedVehicle, VehicleSettings
-from flowfleet.scenarios import load_scenario
+from flowfleet.groundstation.mavlink.status import StatusRow, StatusTable, format_status
+from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
 
 ORIGIN = (39.16, -76.90, 0.0)
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 from _mavlink_helpers import free_udp_port
 
-from flowfleet.mavlink.protocol import mavutil
-from flowfleet.runner import run_scenario
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.groundstation.mavlink.protocol import mavutil
+from flowfleet.runs.scenario import run_scenario
 
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 CLI = [sys.executable, "-m", "flowfleet.cli"]

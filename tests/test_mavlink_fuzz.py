@@ -12,14 +12,14 @@ import time
 import numpy as np
 from _mavlink_helpers import FakeConnection, free_udp_port
 
-from flowfleet.mavlink import convert as cv
-from flowfleet.mavlink.commands import build_vehicle_plant
-from flowfleet.mavlink.link import MavlinkNetwork
-from flowfleet.mavlink.plant import MavlinkPlant
-from flowfleet.mavlink.preflight import FlySettings, VehicleRecord
-from flowfleet.mavlink.protocol import ROLL_ONLY_MASK, Tlog, encoder, mavlink, mavutil
-from flowfleet.mavlink.vehicle import SimulatedVehicle, VehicleSettings
-from flowfleet.scenarios import load_scenario
+from flowfleet.cli.mavlink import build_vehicle_plant
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.groundstation.mavlink import convert as cv
+from flowfleet.groundstation.mavlink.network import MavlinkNetwork
+from flowfleet.groundstation.mavlink.plant import MavlinkPlant
+from flowfleet.groundstation.mavlink.preflight import FlySettings, VehicleRecord
+from flowfleet.groundstation.mavlink.protocol import ROLL_ONLY_MASK, Tlog, encoder, mavlink, mavutil
+from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
 
 ORIGIN = (39.16, -76.90, 0.0)
 GOOD_ALT, POISON_ALT = 100_000, 666_666          # relative_alt (mm) marks each kind

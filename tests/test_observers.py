@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flowfleet.errors import ConfigError, FeasibilityError
+from flowfleet.core.errors import ConfigError, FeasibilityError
 from flowfleet.estimation import (
     BoundedNoise,
     GaussianNoise,
@@ -53,7 +53,7 @@ from flowfleet.estimation import (
     uniform_observer_rates,
 )
 from flowfleet.estimation.lemma8 import PRINTED_FIG43
-from flowfleet.kinematics import course_from_heading, inertial_speed
+from flowfleet.models.kinematics import course_from_heading, inertial_speed
 
 FAST = settings(max_examples=40, deadline=None)
 gain = st.floats(min_value=1e-2, max_value=50.0, allow_nan=False)

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from _scenarios import call, spawn, toml_text, wait_for_lock
 
-import flowfleet.runner
-from flowfleet.outdir import LOCK_NAME, OutputFolder
+import flowfleet.runs.scenario
+from flowfleet.runs.outdir import LOCK_NAME, OutputFolder
 
 
 def small(tmp_path: Path, t_final: str = "100.0") -> Path:
@@ -32,7 +32,7 @@ def no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("simulated before the output folder was checked")
 
-    monkeypatch.setattr(flowfleet.runner, "simulate", refuse)
+    monkeypatch.setattr(flowfleet.runs.scenario, "simulate", refuse)
 
 
 # --------------------------------------------------------------------------- checks first

@@ -1,4 +1,4 @@
-"""Tests of flowfleet.plotting on tiny simulated scenarios."""
+"""Tests of flowfleet.figures on tiny simulated scenarios."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.quiver import Quiver  # noqa: E402
 
-from flowfleet import plotting  # noqa: E402
+from flowfleet import figures as plotting  # noqa: E402
 from flowfleet.config import parse_scenario  # noqa: E402
-from flowfleet.runner import run  # noqa: E402
+from flowfleet.runs.scenario import run  # noqa: E402
 
 BASE_FIGURES = {"tracks.png", "tracks_start.png", "tracks_end.png", "turn_rate.png",
                 "lyapunov.png", "convergence.png"}

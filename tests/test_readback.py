@@ -9,18 +9,18 @@ import xarray as xr
 from _scenarios import call, short
 
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError
-from flowfleet.metrics import compute_metrics
-from flowfleet.plotting import scenario_figures
-from flowfleet.requirements import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.figures import scenario_figures
+from flowfleet.results.dataset import load_dataset, save_dataset
+from flowfleet.results.metrics import compute_metrics
+from flowfleet.results.requirements import (
     REQUIREMENTS,
     Requirement,
     check_result,
     missing_requirements,
     register_requirement,
 )
-from flowfleet.results import load_dataset, save_dataset
-from flowfleet.runner import run
+from flowfleet.runs.scenario import run
 
 
 @pytest.fixture(scope="module")

@@ -61,7 +61,7 @@ def test_readme_opens_with_the_two_setup_commands():
 
 def test_readme_ch7_example_and_tables():
     """The chapter 7 Python example runs and its [aircraft]/[link]/[loop] tables are valid."""
-    from flowfleet.scenarios import scenario_text
+    from flowfleet.config.scenarios import scenario_text
 
     (code,) = [b for b in _blocks("python") if "hil7.11" in b]
     namespace: dict = {}

@@ -12,11 +12,11 @@ import pytest
 import xarray as xr
 
 import flowfleet
-from flowfleet import metrics as mt
 from flowfleet.config import parse_scenario
-from flowfleet.results import load_dataset, save_dataset, scenario_of, to_dataset
-from flowfleet.runner import run
-from flowfleet.simulation import Trajectory
+from flowfleet.engines.simulation import Trajectory
+from flowfleet.results import metrics as mt
+from flowfleet.results.dataset import load_dataset, save_dataset, scenario_of, to_dataset
+from flowfleet.runs.scenario import run
 
 R = 10.0  # radius 1/omega0
 C = 2.0 - 1.0j  # circle center

@@ -1,4 +1,4 @@
-"""Per-run metrics (flowfleet.metrics.per_run_metrics): vectorized over the run axis, each
+"""Per-run metrics (flowfleet.results.metrics.per_run_metrics): vectorized over the run axis, each
 run's row is what compute_metrics gives of that run alone."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from flowfleet.metrics import _run_entries, compute_metrics, one_run, per_run_metrics
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.results.metrics import _run_entries, compute_metrics, one_run, per_run_metrics
+from flowfleet.runs.scenario import run
 
 
 def _alone(ds):
@@ -101,7 +101,7 @@ def test_results_of_chapter_5_run_by_run():
 def test_not_a_result_is_refused():
     import xarray as xr
 
-    from flowfleet.errors import ConfigError
+    from flowfleet.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="not a flowfleet result"):
         per_run_metrics(xr.Dataset({"a": ("x", [1.0])}))

@@ -12,13 +12,8 @@ import jsonschema
 import pytest
 import tomli_w
 
-from flowfleet.errors import ConfigError
-from flowfleet.flows import RotatingFlow, UniformFlow
-from flowfleet.memory import format_bytes, require_memory, run_memory
-from flowfleet.results import scenario_of
-from flowfleet.runner import run
-from flowfleet.scenarios import list_scenarios, load_scenario, scenario_text
-from flowfleet.schema import (
+from flowfleet.config.scenarios import list_scenarios, load_scenario, scenario_text
+from flowfleet.config.schema import (
     FleetTable,
     ScenarioConfig,
     ScenarioError,
@@ -28,9 +23,14 @@ from flowfleet.schema import (
     parse_scenario,
     scenario_json_schema,
 )
-from flowfleet.schema.control import TimeSplayControl
-from flowfleet.schema.flows import RotatingFlowSpec
-from flowfleet.schema.render import MAX_PROBLEMS
+from flowfleet.config.schema.control import TimeSplayControl
+from flowfleet.config.schema.flows import RotatingFlowSpec
+from flowfleet.config.schema.render import MAX_PROBLEMS
+from flowfleet.core.errors import ConfigError
+from flowfleet.core.memory import format_bytes, require_memory, run_memory
+from flowfleet.models.flows import RotatingFlow, UniformFlow
+from flowfleet.results.dataset import scenario_of
+from flowfleet.runs.scenario import run
 
 #: A small valid circular-formation scenario (Theorem 1).
 CIRCLE: dict[str, Any] = {
@@ -181,7 +181,7 @@ def test_json_schema_catches_what_an_editor_should_flag(validator):
 
 
 def test_schema_command_prints_the_schema(capsys):
-    from flowfleet.cli import main
+    from flowfleet.cli.main import main
 
     assert main(["schema"]) == 0
     def refuse(name):

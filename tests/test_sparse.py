@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flowfleet.errors import ConfigError
+from flowfleet.core.errors import ConfigError
 from flowfleet.estimation.information import InformationFilter
 from flowfleet.estimation.sparse import (
     compare_sparse_to_full,
@@ -14,7 +14,12 @@ from flowfleet.estimation.sparse import (
     select_cosine_terms,
     sparse_basis_from_samples,
 )
-from flowfleet.flows.basis import BasisFlow, CosineBasis, IndexedCosineBasis, random_cosine_flow
+from flowfleet.models.flows.basis import (
+    BasisFlow,
+    CosineBasis,
+    IndexedCosineBasis,
+    random_cosine_flow,
+)
 
 X = Y = 50.0
 REGION = (0.0, X, 0.0, Y)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flowfleet.groundstation import run_groundstation
-from flowfleet.scenarios import load_scenario
-from flowfleet.streams import LINK, RunStreams, run_seeds
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.streams import LINK, RunStreams, run_seeds
+from flowfleet.runs.groundstation import run_groundstation
 
 
 def test_run_streams_draw_per_run_and_only_when_asked():

@@ -16,11 +16,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flowfleet.cli import main
+from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError
-from flowfleet.scenarios import load_scenario
-from flowfleet.study import (
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError
+from flowfleet.runs.study import (
     StudyStore,
     parse_values,
     parse_vary,
@@ -320,7 +320,7 @@ def test_other_bad_options(tmp_path, capsys, args, needle):
 
 
 def test_a_task_lost_outside_flowfleet_is_recorded_for_every_run():
-    from flowfleet.study.tasks import failed_result
+    from flowfleet.runs.study.tasks import failed_result
 
     out = failed_result(["control.gain"], [{"control.gain": 0.1}, {"control.gain": 0.2}],
                         [4, 5], [0, 1], 7, MemoryError("worker out of memory"))

@@ -15,16 +15,16 @@ import pytest
 import xarray as xr
 from PIL import Image
 
-from flowfleet.cli import main
+from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
-from flowfleet.plotting.targets import (
+from flowfleet.config.scenarios import list_scenarios
+from flowfleet.figures.targets import (
     animate_target_run,
     plot_inertial_frame,
     plot_target_frame,
     plot_target_metrics,
     plot_track_fixes,
 )
-from flowfleet.scenarios import list_scenarios
 from flowfleet.targets.tracks import bundled_track_path
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -91,8 +91,8 @@ def test_run_fig6_5_with_a_users_track_then_plot_writes_figures_and_gif(tmp_path
 
 
 def test_recorded_track_must_be_the_same_file(tmp_path, monkeypatch):
-    from flowfleet.errors import ConfigError
-    from flowfleet.scenarios import load_scenario
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.core.errors import ConfigError
 
     monkeypatch.chdir(tmp_path)  # a relative track path resolves against the working directory
     csv_track(tmp_path / "mine.csv")
@@ -190,8 +190,8 @@ def test_feasibility_track_bad_inputs(args, field):
 
 
 def test_target_plots_and_animation(tmp_path):
-    from flowfleet.runner import run_scenario
-    from flowfleet.scenarios import load_scenario
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.runs.scenario import run_scenario
 
     src = load_scenario("fig6.5").to_document()
     src = {**src, "simulation": {"t_final": 60.0, "dt": 0.5, "sample_dt": 2.0}}
@@ -210,7 +210,7 @@ def test_target_plots_and_animation(tmp_path):
 def test_readme_target_table_is_valid_and_names_the_schema_keys():
     import re
 
-    from flowfleet.schema.target import (
+    from flowfleet.config.schema.target import (
         ConstantTarget,
         ShuttleTarget,
         TrackerTable,

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from flowfleet import feasibility as ch3
-from flowfleet.errors import ConfigError
-from flowfleet.flows import BasisFlow, CosineBasis, PeriodicFlow, RotatingFlow, UniformFlow
+from flowfleet.core.errors import ConfigError
+from flowfleet.laws import feasibility as ch3
+from flowfleet.models.flows import BasisFlow, CosineBasis, PeriodicFlow, RotatingFlow, UniformFlow
 from flowfleet.targets.feasibility import (
     check_target_speed,
     max_turn_rate_for_motion,

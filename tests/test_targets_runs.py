@@ -10,20 +10,13 @@ import pytest
 import xarray as xr
 
 from flowfleet.config import parse_scenario
-from flowfleet.control import CircularController, TimePhase
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.graphs import AllToAll
-from flowfleet.runner import run_scenario
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import SimulationSettings, VehicleModel, simulate
-from flowfleet.targets import metrics as target_metrics_module
-from flowfleet.targets.frames import (
-    TargetFrameFlow,
-    relative_course_rate,
-    relative_speed_rate,
-    relative_speed_rate_from_steering,
-)
-from flowfleet.targets.metrics import (
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate
+from flowfleet.laws import CircularController, TimePhase
+from flowfleet.models.graphs import AllToAll
+from flowfleet.results import targets as target_metrics_module
+from flowfleet.results.targets import (
     circle_distance,
     detect_maneuvers,
     equivalent_flow_field,
@@ -35,6 +28,13 @@ from flowfleet.targets.metrics import (
     tracker_velocity_error,
     wind_field,
     wind_flow,
+)
+from flowfleet.runs.scenario import run_scenario
+from flowfleet.targets.frames import (
+    TargetFrameFlow,
+    relative_course_rate,
+    relative_speed_rate,
+    relative_speed_rate_from_steering,
 )
 from flowfleet.targets.motions import ConstantVelocityMotion, ShuttleMotion, TrackMotion, TurnMotion
 from flowfleet.targets.tracker import constant_velocity_model, range_bearing_information
@@ -132,7 +132,7 @@ def test_dissertation_scenarios_converge_in_the_target_frame(name, t_final):
 
 
 def test_fig6_5_feasibility_verdict_and_refusal():
-    from flowfleet.build import build_simulation
+    from flowfleet.config.builders import build_simulation
 
     cfg = load_scenario("fig6.5")
     assert cfg.target.vehicle_speed == 35.0 and cfg.fleet.u_max == 0.23
@@ -222,7 +222,7 @@ def test_timesplay_needs_a_time_phase():
     src = copy.deepcopy(SMALL)
     src["control"] = {"law": "prescribed_timesplay", "omega0": 0.1, "gain": 0.05,
                       "phase_gain": 1.0, "center": [0.0, 0.0], "informed": "all"}
-    from flowfleet.build import build_simulation
+    from flowfleet.config.builders import build_simulation
 
     with pytest.raises(ConfigError, match="time-splay law"):
         build_simulation(parse_scenario(src))  # a shuttle's flow is not eta0 e^{i Omega t}
@@ -363,7 +363,7 @@ def test_tracker_estimates_the_velocity_with_an_honest_uncertainty():
 
 
 def test_piecewise_timesplay_uses_the_segment_time_phase():
-    from flowfleet.build import build_controller
+    from flowfleet.config.builders import build_controller
     from flowfleet.targets.control import PiecewiseTimeSplayController
 
     t = np.array([0.0, 50.0, 120.0])
@@ -400,7 +400,7 @@ def test_tracker_target_table_parses_into_the_estimator():
     src = copy.deepcopy(SMALL)
     src["target"] = {"kind": "constant", "velocity": [0.3, 0.0],
                      "tracker": {"range_sigma": 0.2, "bearing_sigma": 0.01, "interval": 2.0}}
-    from flowfleet.build import build_simulation
+    from flowfleet.config.builders import build_simulation
     from flowfleet.targets.tracker import RangeBearingTracker
 
     model = build_simulation(parse_scenario(src))[0]

@@ -14,14 +14,14 @@ import math
 import numpy as np
 import pytest
 
-from flowfleet.build import build_simulation, initial_conditions
 from flowfleet.config import parse_scenario
-from flowfleet.control import TimePhase
-from flowfleet.errors import ConfigError, FeasibilityError
-from flowfleet.metrics import center_offset, center_spread, radius_error, splay_error
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
-from flowfleet.simulation import simulate
+from flowfleet.config.builders import build_simulation, initial_conditions
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.engines.simulation import simulate
+from flowfleet.laws import TimePhase
+from flowfleet.results.metrics import center_offset, center_spread, radius_error, splay_error
+from flowfleet.runs.scenario import run
 
 PERIODIC = {
     "kind": "periodic",

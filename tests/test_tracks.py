@@ -9,7 +9,7 @@ import numpy as np
 import pymap3d
 import pytest
 
-from flowfleet.errors import ConfigError
+from flowfleet.core.errors import ConfigError
 from flowfleet.targets.tracks import (
     BUNDLED_TRACKS,
     bundled_track_path,

@@ -1,4 +1,4 @@
-"""The compiled atan2 and (cos, sin) kernels against libm (flowfleet.trig)."""
+"""The compiled atan2 and (cos, sin) kernels against libm (flowfleet.core.trig)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from flowfleet.trig import TRIG_LIMIT, atan2_kernel, cos_sin_kernel
+from flowfleet.core.trig import TRIG_LIMIT, atan2_kernel, cos_sin_kernel
 
 
 @njit(cache=False)

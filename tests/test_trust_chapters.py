@@ -20,13 +20,13 @@ import tomli_w
 from _scenarios import call, short, spawn, wait_for_lock
 
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError, DivergenceError, IntegrationErrorWarning
-from flowfleet.flight_metrics import center_error_verdict, center_errors, reconvergence_times
-from flowfleet.outdir import LOCK_NAME, OutputFolder
-from flowfleet.requirements import missing_requirements, result_kind
-from flowfleet.results import load_dataset, save_dataset
-from flowfleet.runner import run
-from flowfleet.scenarios import load_scenario
+from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.errors import ConfigError, DivergenceError, IntegrationErrorWarning
+from flowfleet.results.dataset import load_dataset, save_dataset
+from flowfleet.results.flight import center_error_verdict, center_errors, reconvergence_times
+from flowfleet.results.requirements import missing_requirements, result_kind
+from flowfleet.runs.outdir import LOCK_NAME, OutputFolder
+from flowfleet.runs.scenario import run
 
 
 def scenario_file(tmp_path, name: str, t_final: float, **edits) -> str:
@@ -156,8 +156,8 @@ def test_ground_station_divergence_exits_4_names_it_and_publishes_nothing(tmp_pa
 def test_a_nan_command_is_never_sent():
     """A NaN wind reaching (2.11) stops the run before the plant (which reads NaN as "keep
     the last bank") could hide it."""
-    from flowfleet.groundstation import build_groundstation
-    from flowfleet.groundstation import run_groundstation as fly
+    from flowfleet.runs.groundstation import build_groundstation
+    from flowfleet.runs.groundstation import run_groundstation as fly
 
     cfg = parse_scenario(short("hil7.12", plant="particle", t_final=60.0, sample_dt=0.5))
     prepared = build_groundstation(cfg)
@@ -204,7 +204,7 @@ def test_reconvergence_rests_on_a_window_not_a_sample():
     ds = xr.Dataset({"center_x": (dims, c.real), "center_y": (dims, c.imag),
                      "stale": (dims, stale)}, coords={"time": np.arange(n, dtype=float)},
                     attrs={"radius": radius, "reconverge_tolerance": 0.05})
-    from flowfleet.flight_metrics import stale_intervals
+    from flowfleet.results.flight import stale_intervals
 
     intervals = stale_intervals(ds)
     assert reconvergence_times(ds, intervals, window=0.0) == [pytest.approx(23.0)]

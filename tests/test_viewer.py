@@ -29,13 +29,12 @@ from _viewer_scenarios import (
     short_table,
 )
 
-from flowfleet import flight_metrics, metrics
-from flowfleet.cli import main
+from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
-from flowfleet.errors import ConfigError
-from flowfleet.live import LiveFeed, LiveServer
-from flowfleet.plotting import viewer
-from flowfleet.plotting.viewer import (
+from flowfleet.config.scenarios import scenario_text
+from flowfleet.core.errors import ConfigError
+from flowfleet.figures import viewer
+from flowfleet.figures.viewer import (
     PANELS,
     build_view,
     panel_availability,
@@ -43,11 +42,13 @@ from flowfleet.plotting.viewer import (
     select_view,
     write_view,
 )
-from flowfleet.plotting.viewer.panels_targets import MANEUVER_COLOR
-from flowfleet.plotting.viewer.registry import PanelUnavailable
-from flowfleet.runner import run, run_scenario
-from flowfleet.scenarios import scenario_text
-from flowfleet.targets import metrics as target_metrics
+from flowfleet.figures.viewer.panels_targets import MANEUVER_COLOR
+from flowfleet.figures.viewer.registry import PanelUnavailable
+from flowfleet.results import flight as flight_metrics
+from flowfleet.results import metrics
+from flowfleet.results import targets as target_metrics
+from flowfleet.runs.live import LiveFeed, LiveServer
+from flowfleet.runs.scenario import run, run_scenario
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -617,7 +618,7 @@ def test_cli_view_refuses_an_unwritable_folder_and_leaves_nothing(tmp_path, save
 
 
 def test_a_failed_page_leaves_no_partial_file(tmp_path, monkeypatch):
-    from flowfleet.plotting.viewer import page
+    from flowfleet.figures.viewer import page
 
     def broken(*args, **kwargs):
         raise RuntimeError("boom")
@@ -696,7 +697,7 @@ def test_the_live_feed_draws_the_metrics_of_the_samples_so_far():
 def test_the_live_feed_waits_after_a_conversion_but_not_after_its_first(monkeypatch):
     import types
 
-    from flowfleet import live
+    from flowfleet.runs import live
 
     cfg = parse_scenario(short_table("fig3.2", samples=20))
     feed = LiveFeed.for_scenario(cfg)
@@ -825,7 +826,7 @@ def test_every_ground_station_scenario_gets_the_aircraft_panels(name):
     header = html.unescape(model(layout, "header").text)
     assert "plant particle" in header and "ground station 3 Hz" in header
     notes = html.unescape(model(layout, "notes").text)
-    assert "Chapter 7 metrics (flowfleet.flight_metrics" in notes
+    assert "Chapter 7 metrics (flowfleet.results.flight" in notes
     assert flight_metrics.flight_metrics(ds)["summary"] in notes
 
 
@@ -953,7 +954,7 @@ def test_the_link_events_are_the_flag_spans_and_counted_packets():
 
 
 def test_many_link_events_are_thinned_and_the_page_says_so(monkeypatch):
-    from flowfleet.plotting.viewer import panels_aircraft
+    from flowfleet.figures.viewer import panels_aircraft
 
     ds = short_result("fly7.16", samples=400)
     inc = flight_metrics.counter_increments(ds, "packets_late")[:, 0, 0]
@@ -1061,8 +1062,8 @@ def test_the_new_flight_metrics_are_consistent_with_the_reported_ones():
 
 
 def test_the_loop_hands_each_sample_to_on_sample():
-    from flowfleet.groundstation import run_groundstation
-    from flowfleet.live import LoopSamples
+    from flowfleet.runs.groundstation import run_groundstation
+    from flowfleet.runs.live import LoopSamples
 
     cfg = short_config("hil7.13", samples=16)
     seen, parts = [], {}

@@ -31,10 +31,11 @@ from _viewer_scenarios import (
     short_table,
 )
 
-from flowfleet import flight_metrics, metrics
 from flowfleet.config import parse_scenario
-from flowfleet.plotting.viewer import build_view, select_view, write_view
-from flowfleet.targets import metrics as target_metrics
+from flowfleet.figures.viewer import build_view, select_view, write_view
+from flowfleet.results import flight as flight_metrics
+from flowfleet.results import metrics
+from flowfleet.results import targets as target_metrics
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
@@ -267,8 +268,8 @@ def test_the_run_selector_shows_each_run_of_a_batch(browser, pages):
 
 
 def test_the_live_page_updates_while_the_run_goes_on(browser):
-    from flowfleet.live import LiveFeed, LiveServer, scenario_page
-    from flowfleet.runner import run
+    from flowfleet.runs.live import LiveFeed, LiveServer, scenario_page
+    from flowfleet.runs.scenario import run
 
     cfg = parse_scenario(short_table("fig3.2", samples=30))
     feed = LiveFeed.for_scenario(cfg)
@@ -325,7 +326,7 @@ def test_the_live_page_updates_while_the_run_goes_on(browser):
 
 
 def test_the_plane_toggle_switches_to_a_view_a_panel_added(browser, tmp_path):
-    from flowfleet.plotting.viewer import PANELS, register_panel
+    from flowfleet.figures.viewer import PANELS, register_panel
 
     ds = short_result("fig3.2")
 
@@ -553,8 +554,8 @@ def test_the_bank_sweep_page_holds_each_winds_turn_rates(browser, pages):
 
 
 def test_the_live_page_of_a_ground_station_run_updates_while_it_runs(browser):
-    from flowfleet.live import LiveFeed, LiveServer, scenario_page
-    from flowfleet.runner import run
+    from flowfleet.runs.live import LiveFeed, LiveServer, scenario_page
+    from flowfleet.runs.scenario import run
 
     cfg = short_config("hil7.13", samples=30)
     feed = LiveFeed.for_scenario(cfg)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from flowfleet.cli import main
-from flowfleet.errors import ConfigError, VehicleLostError
-from flowfleet.plants.airframe import (
+from flowfleet.cli.main import main
+from flowfleet.core.errors import ConfigError, VehicleLostError
+from flowfleet.groundstation.plants.airframe import (
     AEROSONDE,
     ZAGI,
     bank_hold_yaw_stiffness,
@@ -21,7 +21,11 @@ from flowfleet.plants.airframe import (
     stall_angle,
     trim_elevator,
 )
-from flowfleet.plants.jsbsim import JSBSimPlant, aircraft_envelope, check_flight_conditions
+from flowfleet.groundstation.plants.jsbsim import (
+    JSBSimPlant,
+    aircraft_envelope,
+    check_flight_conditions,
+)
 
 
 def test_table_e1_values_and_file():

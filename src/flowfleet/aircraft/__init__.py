@@ -6,7 +6,7 @@
 - :mod:`.pid` — the turn-rate PID and bank command (7.8)-(7.9).
 """
 
-from .bank import (
+from flowfleet.aircraft.bank import (
     bank_feasibility_report,
     bank_from_turn_rate,
     check_bank_feasible,
@@ -15,7 +15,7 @@ from .bank import (
     min_radius_for_bank,
     turn_rate_from_bank,
 )
-from .model import (
+from flowfleet.aircraft.model import (
     ground_speed,
     ground_speed_from_course,
     ground_speed_from_heading,
@@ -25,7 +25,7 @@ from .model import (
     turn_rate_from_steering,
     wind_from_velocities,
 )
-from .pid import (
+from flowfleet.aircraft.pid import (
     PIDGains,
     TurnRatePID,
     commanded_bank,

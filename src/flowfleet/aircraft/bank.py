@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError, FeasibilityError
-from ..plants.base import GRAVITY
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.groundstation.plants.base import GRAVITY
 
 __all__ = [
     "turn_rate_from_bank",

@@ -2,12 +2,12 @@
 
 An aircraft is the particle of ch. 2 flying at airspeed ``v0`` (m/s) relative to the
 air, in a wind ``f`` (m/s, complex east + i north); positions are in metres. Angles are
-radians counter-clockwise from east (the conventions of :mod:`flowfleet.plants.base`):
+radians counter-clockwise from east (the conventions of :mod:`flowfleet.groundstation.plants.base`):
 ``theta`` is the heading relative to the air, ``gamma`` the course over the ground.
 
 Every function is vectorized: arguments broadcast against each other, so ``v0`` may be
 a scalar or one airspeed per vehicle. (7.5) is (2.15) with ``v0`` in place of 1, which
-:func:`flowfleet.kinematics.inertial_speed` already implements; it is re-exported here
+:func:`flowfleet.models.kinematics.inertial_speed` already implements; it is re-exported here
 under its chapter-7 name so that the ground-station code reads like §7.1.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..kinematics import flow_relative_turn_rate, inertial_speed
+from flowfleet.models.kinematics import flow_relative_turn_rate, inertial_speed
 
 __all__ = [
     "ground_velocity",

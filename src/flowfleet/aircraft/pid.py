@@ -64,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
+from flowfleet.core.errors import ConfigError
 
 __all__ = [
     "PIDGains",

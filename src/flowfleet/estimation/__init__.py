@@ -1,7 +1,7 @@
 """Flow estimation from position measurements (dissertation ch. 4): observers, noise, Lemma 8."""
 
-from .lemma8 import envelope_rate as lemma8_envelope_rate
-from .lemma8 import (
+from flowfleet.estimation.lemma8 import envelope_rate as lemma8_envelope_rate
+from flowfleet.estimation.lemma8 import (
     error_bound,
     error_envelope,
     lemma8_constants,
@@ -11,8 +11,8 @@ from .lemma8 import (
     theorem10_b,
     ultimate_bound,
 )
-from .noise import BoundedNoise, GaussianNoise, NoiseModel
-from .observers import (
+from flowfleet.estimation.noise import BoundedNoise, GaussianNoise, NoiseModel
+from flowfleet.estimation.observers import (
     check_lemma4,
     check_lemma6,
     error_decay_rate,

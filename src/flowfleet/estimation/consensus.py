@@ -12,7 +12,7 @@ integrator ``eta_k``. Eq. (5.7) reads, with ``N_k`` the vehicles that ``k`` hear
 
 i.e. ``tau' = xi (u - tau) - K_P L tau + K_I L eta``, ``eta' = -K_I L tau`` with the
 in-neighbour Laplacian ``L`` (row ``k``: ``d_k`` on the diagonal, ``-1`` for each vehicle
-``k`` hears; the convention of :class:`flowfleet.graphs.GraphCoupling`). ``xi > 0`` is a
+``k`` hears; the convention of :class:`flowfleet.models.graphs.GraphCoupling`). ``xi > 0`` is a
 gain, not a time step: the rate at which a vehicle's estimate is pulled towards its own
 input ("how much the consensus filter relies upon its own input", §5.1). ``K_P`` and
 ``K_I`` are the proportional and integral gains. Defaults are those of Fig. 5.3:
@@ -60,8 +60,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-from .consensus_graph import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.consensus_graph import (
     _FIELD,
     ConsensusGains,
     ConsensusLimit,
@@ -74,7 +74,7 @@ from .consensus_graph import (
     resolve_step,
     stable_step_limit,
 )
-from .information import (
+from flowfleet.estimation.information import (
     DEFAULT_PRIOR,
     _basis_size,
     _finite_array,
@@ -84,7 +84,7 @@ from .information import (
     measurement_vector,
     unstack_coefficients,
 )
-from .packed import (
+from flowfleet.estimation.packed import (
     _size_from_packed,
     pack_information,
     packed_contribution,

@@ -13,9 +13,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-from ..graphs import GraphCoupling
-from .information import _finite_array, _finite_number
+from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.information import _finite_array, _finite_number
+from flowfleet.models.graphs import GraphCoupling
 
 __all__ = ["ConsensusGains", "consensus_laplacian", "GraphCheck", "check_consensus_graph",
            "stable_step_limit", "resolve_step", "ConsensusLimit", "consensus_limit",

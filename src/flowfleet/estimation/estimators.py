@@ -13,10 +13,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .base import Estimator, FlowEstimate
-from .lemma8 import lemma8_constants
-from .noise import BoundedNoise, GaussianNoise
-from .observers import rotating_observer_rates, uniform_observer_rates
+from flowfleet.estimation.base import Estimator, FlowEstimate
+from flowfleet.estimation.lemma8 import lemma8_constants
+from flowfleet.estimation.noise import BoundedNoise, GaussianNoise
+from flowfleet.estimation.observers import rotating_observer_rates, uniform_observer_rates
 
 __all__ = ["ObserverEstimator"]
 
@@ -253,8 +253,8 @@ class BasisFlowEstimator(Estimator):
 
     def _select_terms(self) -> None:
         """Choose the sparse basis from the survey (orthogonal matching pursuit)."""
-        from ..flows.basis import IndexedCosineBasis
-        from .sparse import select_cosine_terms
+        from flowfleet.estimation.sparse import select_cosine_terms
+        from flowfleet.models.flows.basis import IndexedCosineBasis
 
         d = self.dictionary
         positions = np.concatenate([w.ravel() for w, _ in self._survey])

@@ -53,8 +53,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-from ..flows.basis import Basis
+from flowfleet.core.errors import ConfigError
+from flowfleet.models.flows.basis import Basis
 
 __all__ = [
     "measurement_matrix",

@@ -44,8 +44,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_continuous_lyapunov
 
-from ..errors import ConfigError, FeasibilityError
-from .observers import error_matrix_uniform
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.estimation.observers import error_matrix_uniform
 
 __all__ = [
     "lyapunov_matrix",

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ConfigError
+from flowfleet.core.errors import ConfigError
 
 __all__ = ["GaussianNoise", "BoundedNoise", "NoiseModel"]
 

@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from ..errors import ConfigError, FeasibilityError
+from flowfleet.core.errors import ConfigError, FeasibilityError
 
 __all__ = [
     "uniform_observer_rates",

@@ -11,9 +11,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-from .consensus_graph import _FIELD
-from .information import _finite_array, _variance
+from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.consensus_graph import _FIELD
+from flowfleet.estimation.information import _finite_array, _variance
 
 __all__ = ["packed_size", "pack_information", "unpack_information", "packed_contribution"]
 

@@ -7,7 +7,7 @@ improve the runtime performance of the consensus filter" (its cost grows with th
 ``2l x 2l`` information matrix exchanged in every consensus iteration).
 
 This module chooses such a sparse set from noisy flow samples and returns it as an
-:class:`~flowfleet.flows.basis.IndexedCosineBasis`, which the information and
+:class:`~flowfleet.models.flows.basis.IndexedCosineBasis`, which the information and
 consensus filters use like any other basis.
 
 Model
@@ -43,15 +43,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
-from ..flows.base import Flow
-from ..flows.basis import Basis, CosineBasis, IndexedCosineBasis
-from .information import (
+from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.information import (
     DEFAULT_PRIOR,
     measurement_matrix,
     measurement_vector,
     solve_information,
 )
+from flowfleet.models.flows.base import Flow
+from flowfleet.models.flows.basis import Basis, CosineBasis, IndexedCosineBasis
 
 __all__ = [
     "METHODS",
@@ -389,7 +389,7 @@ def flow_error_over_region(
 ) -> float:
     """Region mean of the percent flow error ``100 |f^ - f| / rms_region |f|``.
 
-    The definition of :func:`flowfleet.metrics.flow_percent_error` (Fig. 5.6(b)): on a
+    The definition of :func:`flowfleet.results.metrics.flow_percent_error` (Fig. 5.6(b)): on a
     ``grid x grid`` lattice of ``region``, ``f^ = psi^T a^`` (5.1) and ``rms_region |f|``
     is the root-mean-square true speed there.
 

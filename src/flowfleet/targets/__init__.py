@@ -14,7 +14,13 @@ observer of chapters 3-4 applies there unchanged.
 * :mod:`.scenario`, :mod:`.dataset` -- the ``[target]`` table and both frames in results.
 """
 
-from .feasibility import (
+from flowfleet.results.targets import (
+    circle_distance,
+    detect_maneuvers,
+    reconvergence_times,
+    target_metrics,
+)
+from flowfleet.targets.feasibility import (
     max_turn_rate_for_motion,
     max_turn_rate_moving_target,
     moving_target_turn_rate_bound,
@@ -23,7 +29,7 @@ from .feasibility import (
     smallest_radius_moving_target,
     target_feasibility,
 )
-from .frames import (
+from flowfleet.targets.frames import (
     TargetFrameFlow,
     equivalent_flow,
     relative_course_rate,
@@ -33,8 +39,7 @@ from .frames import (
     to_inertial_frame,
     to_target_frame,
 )
-from .metrics import circle_distance, detect_maneuvers, reconvergence_times, target_metrics
-from .motions import (
+from flowfleet.targets.motions import (
     ConstantVelocityMotion,
     ShuttleMotion,
     TargetMotion,
@@ -44,7 +49,14 @@ from .motions import (
     shuttle_position,
     shuttle_velocity,
 )
-from .tracks import GpsTrack, LocalTrack, load_track_motion, read_csv, read_gpx, read_track
+from flowfleet.targets.tracks import (
+    GpsTrack,
+    LocalTrack,
+    load_track_motion,
+    read_csv,
+    read_gpx,
+    read_track,
+)
 
 __all__ = [
     "TargetMotion",

@@ -16,15 +16,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control import Controller, TimePhase, TimeSplayController, laws, splay_gains
-from ..control.phase import phase_potential, phase_potential_gradient
-from ..errors import ConfigError
-from ..graphs import Coupling
-from .frames import TargetFrameFlow
-from .motions import TrackMotion
+from flowfleet.core.errors import ConfigError
+from flowfleet.laws import Controller, TimePhase, TimeSplayController, splay_gains
+from flowfleet.laws import steering as laws
+from flowfleet.laws.phase import phase_potential, phase_potential_gradient
+from flowfleet.models.graphs import Coupling
+from flowfleet.targets.frames import TargetFrameFlow
+from flowfleet.targets.motions import TrackMotion
 
 if TYPE_CHECKING:
-    from ..schema import ScenarioConfig
+    from flowfleet.config.schema import ScenarioConfig
 
 __all__ = ["PiecewiseTimeSplayController", "piecewise_timesplay_controller"]
 
@@ -35,7 +36,7 @@ class PiecewiseTimeSplayController(TimeSplayController):
     Parameters
     ----------
     omega0, gain, coupling, center, informed, phase_gains, v0
-        As for :class:`~flowfleet.control.TimeSplayController`.
+        As for :class:`~flowfleet.laws.TimeSplayController`.
     flow : TargetFrameFlow
         The target frame of a piecewise-constant track in a steady uniform wind.
     """

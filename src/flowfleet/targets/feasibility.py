@@ -38,11 +38,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, minimize, minimize_scalar
 
-from .. import feasibility as ch3
-from ..errors import ConfigError, FeasibilityError
-from ..flows import UniformFlow
-from .frames import TargetFrameFlow
-from .motions import TargetMotion, TrackMotion
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.laws import feasibility as ch3
+from flowfleet.models.flows import UniformFlow
+from flowfleet.targets.frames import TargetFrameFlow
+from flowfleet.targets.motions import TargetMotion, TrackMotion
 
 __all__ = [
     "required_turn_rate_on_circle",
@@ -501,7 +501,7 @@ def print_track_feasibility(args: Any) -> int:
     """``flowfleet feasibility --track``: print the smallest radius a GPS track permits."""
     import json
 
-    from .tracks import load_track_motion
+    from flowfleet.targets.tracks import load_track_motion
 
     u_max = args.u_max
     if not (math.isfinite(u_max) and u_max > 0):

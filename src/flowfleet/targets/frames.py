@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..flows import Flow, FlowSample, UniformFlow
-from .motions import TargetMotion
+from flowfleet.models.flows import Flow, FlowSample, UniformFlow
+from flowfleet.targets.motions import TargetMotion
 
 __all__ = [
     "TargetFrameFlow",

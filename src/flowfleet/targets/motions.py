@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ConfigError
+from flowfleet.core.errors import ConfigError
 
 __all__ = [
     "TargetMotion",

@@ -32,11 +32,11 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from ..estimation.base import Estimator, FlowEstimate
-from .frames import TargetFrameFlow
+from flowfleet.estimation.base import Estimator, FlowEstimate
+from flowfleet.targets.frames import TargetFrameFlow
 
 if TYPE_CHECKING:
-    from ..schema import ScenarioConfig
+    from flowfleet.config.schema import ScenarioConfig
 
 __all__ = ["RangeBearingTracker", "build_tracker", "constant_velocity_model",
            "range_bearing_information", "CHI2_95_2DOF"]
@@ -229,7 +229,7 @@ def build_tracker(cfg: ScenarioConfig, flow: TargetFrameFlow) -> RangeBearingTra
     """The ``[target.tracker]`` of a scenario.
 
     The schema has checked its conditions (a steady uniform wind, the RK4 integrator,
-    no ``[estimation]`` beside it: :mod:`flowfleet.schema.conditions`).
+    no ``[estimation]`` beside it: :mod:`flowfleet.config.schema.conditions`).
     """
     t = cfg.target.tracker
     return RangeBearingTracker(flow, t.range_sigma, t.bearing_sigma, t.acceleration_noise,

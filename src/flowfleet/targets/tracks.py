@@ -18,7 +18,7 @@ Real tracks are irregularly sampled and have stops and jumps:
 * no fixes, one fix, non-increasing times, and latitudes/longitudes out of range are
   refused with the index and value at fault.
 
-Every refusal is a :class:`~flowfleet.errors.ConfigError` naming ``target.track`` (or
+Every refusal is a :class:`~flowfleet.core.errors.ConfigError` naming ``target.track`` (or
 the field given), so the command line exits with status 2 before any work.
 """
 
@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ConfigError
-from .motions import TrackMotion
+from flowfleet.core.errors import ConfigError
+from flowfleet.targets.motions import TrackMotion
 
 __all__ = [
     "GpsTrack",
@@ -159,7 +159,7 @@ def _check_coordinates(lat: NDArray, lon: NDArray, field_: str) -> None:
 def _times(stamps: list[Any], n: int, fix_rate: float | None, field_: str
            ) -> tuple[NDArray, str, bool]:
     """Seconds since the first fix from datetimes / seconds, or from a fix rate."""
-    from ..schema.conditions import fix_rate_only_without_timestamps
+    from flowfleet.config.schema.conditions import fix_rate_only_without_timestamps
 
     have = [s is not None for s in stamps]
     for key, message in fix_rate_only_without_timestamps(any(have), fix_rate):

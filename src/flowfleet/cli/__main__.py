@@ -1,0 +1,7 @@
+"""``python -m flowfleet.cli``: the same command line as ``flowfleet``."""
+
+import sys
+
+from flowfleet.cli.main import main
+
+sys.exit(main())

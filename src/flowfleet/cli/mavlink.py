@@ -1,0 +1,289 @@
+"""The ``flowfleet fly`` and ``flowfleet vehicle`` commands (argument parsing and wiring).
+
+Nothing here imports pymavlink until a command runs, so the rest of the command line
+starts as fast as before.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["add_parsers", "build_vehicle_plant", "parse_origin"]
+
+
+def parse_origin(text: str | None, flag: str = "--origin") -> tuple[float, float, float] | None:
+    """``LAT,LON[,ALT]`` (deg, deg, m) -> tuple; refuses anything else."""
+    if text is None:
+        return None
+    try:
+        parts = [float(x) for x in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) == 2:
+        parts.append(0.0)
+    if (len(parts) != 3 or not all(math.isfinite(p) for p in parts)
+            or not -90 <= parts[0] <= 90 or not -180 <= parts[1] <= 180):
+        raise ConfigError(flag, f"must be LAT,LON[,ALT] in degrees and metres, got {text!r}")
+    return parts[0], parts[1], parts[2]
+
+
+def _blackout(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise ConfigError("--blackout", f"must be START:END in seconds, got {text!r}") from None
+    return a, b
+
+
+# --------------------------------------------------------------------------- fly
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.groundstation.mavlink.preflight import FlySettings
+    from flowfleet.groundstation.mavlink.status import StatusTable
+    from flowfleet.runs.fly import fly
+
+    settings = FlySettings(
+        connections=tuple(args.connect or ()),
+        bank_limit=None if args.bank_limit is None else math.radians(args.bank_limit),
+        geofence=args.geofence, link_timeout=args.link_timeout, abort_mode=args.abort_mode,
+        stream_rate=args.stream_rate, telemetry_rate=args.telemetry_rate,
+        speedup=args.speedup, discover_timeout=args.discover_timeout,
+        origin=parse_origin(args.origin), sysids=tuple(args.sysid) if args.sysid else None)
+    cfg = load_scenario(args.scenario)
+    status = None
+    if not args.quiet and args.status != "off":
+        status = StatusTable(sys.stdout, in_place=None if args.status == "auto" else True)
+    if args.live:
+        return _fly_live(cfg, settings, args, status)
+    result = fly(cfg, settings, args.out, force=args.force, figures=not args.no_figures,
+                 t_final=args.t_final, status=status, quiet=args.quiet,
+                 keys=not args.no_keys)
+    _print_flight(result)
+    return 0
+
+
+def _print_flight(result: Any) -> None:
+    m = result.metrics
+    if "summary" in m:
+        print(m["summary"])
+    for path in result.files:
+        print(f"  wrote {path}")
+
+
+def _fly_live(cfg: Any, settings: Any, args: argparse.Namespace, status: Any) -> int:
+    """``fly --live``: the read-only live page (loopback unless --live-host) while flying."""
+    from pathlib import Path
+
+    from flowfleet.runs.fly import fly
+    from flowfleet.runs.live import LiveFeed, scenario_page, serve_live
+    from flowfleet.runs.scenario import check_output_dir
+
+    check_output_dir(Path(args.out), args.force)       # refused before anything is served
+    t_final = args.t_final
+    if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
+        raise ConfigError("--t-final", f"must be > 0 s, got {t_final}")
+    feed = LiveFeed.for_scenario(cfg)
+    if t_final is not None:
+        feed.t_final = float(t_final)
+    serve_live(feed, scenario_page(cfg, t_final),
+               lambda: fly(cfg, settings, args.out, force=args.force,
+                           figures=not args.no_figures, t_final=t_final, status=status,
+                           quiet=args.quiet, keys=not args.no_keys, on_sample=feed),
+               host=args.live_host, port=args.live_port, linger=args.live_linger,
+               done=_print_flight)
+    return 0
+
+
+# --------------------------------------------------------------------------- vehicle
+
+def build_vehicle_plant(cfg: Any, index: int, aircraft: str) -> Any:
+    """``(plant, cfg)``: vehicle ``index`` of a ground-station scenario as a one-vehicle plant
+    of ``aircraft``'s model, and the scenario as flown (its ``[aircraft]`` switched).
+
+    ``aircraft`` is ``"particle"`` (the kinematic plant), ``"jsbsim"`` (the scenario's
+    JSBSim model, or the bundled Aerosonde) or a JSBSim model name.
+    """
+    from flowfleet.config.builders import initial_conditions
+    from flowfleet.runs.groundstation import build_plant
+
+    gs = cfg.groundstation
+    if gs is None:
+        raise ConfigError("--scenario", f"{cfg.name} is not a ground-station scenario (no "
+                                        "[loop] table); e.g. hil7.9")
+    n = cfg.fleet.n_vehicles
+    if not 0 <= index < n:
+        raise ConfigError("--index", f"the scenario flies {n} aircraft: 0..{n - 1}, "
+                                     f"got {index}")
+    a = gs.aircraft
+    speeds = [float(v) for v in a.airspeeds]
+    heights = [float(h) for h in a.altitude] if len(a.altitude) else [100.0] * n
+    if aircraft == "particle":
+        if a.plant != "particle":
+            cfg = cfg.model_copy(update={"aircraft": {"plant": "particle", "airspeed": speeds,
+                                                      "altitude": heights}})
+    else:
+        model = (a.model or "aerosonde") if aircraft == "jsbsim" else aircraft
+        if a.plant != "jsbsim" or a.model != model:
+            cfg = cfg.model_copy(update={"aircraft": {
+                "plant": "jsbsim", "model": model, "airspeed": speeds,
+                "altitude": heights[index]}})
+    flow = cfg.flow.build()
+    r0, th0 = initial_conditions(cfg)
+    return build_plant(cfg, flow, r0, th0, runs=1, vehicles=[index]), cfg
+
+
+def _cmd_vehicle(args: argparse.Namespace) -> int:
+    import time
+
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.groundstation.mavlink.protocol import open_connection, parse_connection
+    from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
+    from flowfleet.groundstation.plants.envelope import DEFAULT_ORIGIN
+
+    settings = VehicleSettings(
+        sysid=args.sysid, mode=args.mode, armed=not args.disarmed, flying=not args.grounded,
+        gps_fix=args.gps_fix, vehicle_type=args.type, rate=args.rate, speedup=args.speedup,
+        roll_limit_deg=args.roll_limit, guided_timeout=args.guided_timeout,
+        gcs_failsafe=args.gcs_failsafe, blackout=_blackout(args.blackout),
+        start_on_command=args.start_on_command, autopilot=args.autopilot,
+        offboard_timeout=args.offboard_timeout)
+    endpoint = parse_connection(args.mavlink, "--mavlink")
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError("--duration", f"must be > 0 s, got {args.duration}")
+    cfg = load_scenario(args.scenario)
+    n = cfg.fleet.n_vehicles
+    index = args.index if args.index is not None else (args.sysid - 1) % max(n, 1)
+    plant, cfg = build_vehicle_plant(cfg, index, args.aircraft)
+    origin = parse_origin(args.origin)
+    if origin is None:
+        origin = tuple(getattr(cfg.groundstation.aircraft.table, "origin", DEFAULT_ORIGIN))
+    conn = open_connection(endpoint, settings.sysid, 1, "--mavlink")
+    vehicle = SimulatedVehicle(plant, conn, settings, origin, datagram=endpoint.datagram)
+    if not args.quiet:
+        print(f"flowfleet vehicle: system id {settings.sysid}, aircraft {index} of "
+              f"{cfg.name} ({args.aircraft}), mode {settings.mode}, on {endpoint.text}"
+              + (f", {settings.speedup:g}x real time" if settings.speedup != 1 else ""),
+              flush=True)
+    start = time.monotonic()
+    try:
+        vehicle.run(duration=args.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        close = getattr(plant, "close", None)
+        if close is not None:
+            close()
+        conn.close()
+    if not args.quiet:
+        print(f"flowfleet vehicle {settings.sysid}: flew {vehicle.t:.1f} s in "
+              f"{time.monotonic() - start:.1f} s; {vehicle.commands_accepted} roll commands "
+              f"accepted, {sum(vehicle.reader.rejected.values())} frames rejected",
+              flush=True)
+    return 0
+
+
+# --------------------------------------------------------------------------- parsers
+
+def add_parsers(sub: Any) -> None:
+    """Add ``fly`` and ``vehicle`` to the ``flowfleet`` sub-command parsers."""
+    s = sub.add_parser("fly", help="fly a ground-station scenario on MAVLink aircraft "
+                                   "(ArduPlane GUIDED, PX4 OFFBOARD) with a safety layer")
+    s.add_argument("scenario", help="ground-station scenario (bundled name or .toml), e.g. "
+                                    "hil7.9")
+    s.add_argument("--connect", action="append", metavar="URL",
+                   help="MAVLink connection, repeatable: udp:127.0.0.1:14550 (listen), "
+                        "udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,57600")
+    s.add_argument("--out", required=True, help="folder for result.nc, metrics.json, PNGs "
+                                                "and flight.tlog")
+    s.add_argument("--force", action="store_true", help="overwrite a result in --out")
+    s.add_argument("--sysid", type=int, action="append",
+                   help="system id to fly, repeatable, in the scenario's vehicle order "
+                        "(default: every vehicle found, by connection then id)")
+    s.add_argument("--t-final", type=float, help="duration (s), overrides simulation.t_final")
+    s.add_argument("--bank-limit", type=float, metavar="DEG",
+                   help="our bank limit (deg), below the autopilot's roll limit (default "
+                        "loop.bank_max)")
+    s.add_argument("--geofence", type=float, metavar="M",
+                   help="radius (m) about the formation center; outside it a vehicle goes "
+                        "to LOITER (default max(1000, 5 R))")
+    s.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+                   help="no message for this long: the link is lost (default 3 s)")
+    s.add_argument("--abort-mode", choices=("loiter", "rtl"), default="loiter",
+                   help="mode for an abort and for the end of the run (default loiter)")
+    s.add_argument("--stream-rate", type=float, default=10.0, metavar="HZ",
+                   help="SET_ATTITUDE_TARGET rate per vehicle (default 10 Hz)")
+    s.add_argument("--telemetry-rate", type=float, metavar="HZ",
+                   help="telemetry rate to request (default link.rate)")
+    s.add_argument("--speedup", type=float, default=1.0,
+                   help="simulated vehicles only: as their --speedup (default 1)")
+    s.add_argument("--discover-timeout", type=float, default=10.0, metavar="S",
+                   help="wait this long for every vehicle and its data (default 10 s)")
+    s.add_argument("--origin", metavar="LAT,LON[,ALT]",
+                   help="local frame's origin (default: aircraft.origin or flowfleet's)")
+    s.add_argument("--status", choices=("auto", "on", "off"), default="auto",
+                   help="status table: on a terminal (auto), always, or never")
+    s.add_argument("--no-keys", action="store_true", help="do not read the q (abort) key")
+    s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    s.add_argument("--quiet", action="store_true", help="no table, no event lines")
+    s.add_argument("--live", action="store_true",
+                   help="serve a read-only page that updates while the aircraft fly (it "
+                        "cannot command them)")
+    s.add_argument("--live-host", default="127.0.0.1",
+                   help="address the live page is served on (default: loopback 127.0.0.1)")
+    s.add_argument("--live-port", type=int, default=8765,
+                   help="port of the live page (default 8765; 0 picks a free one)")
+    s.add_argument("--live-linger", type=float, default=None, metavar="SECONDS",
+                   help="keep serving this long after the flight (default: until Ctrl-C)")
+    s.set_defaults(func=_cmd_fly)
+
+    s = sub.add_parser("vehicle", help="a simulated aircraft (JSBSim or particle) behind a "
+                                       "MAVLink endpoint that behaves like ArduPlane")
+    s.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL",
+                   help="where to speak MAVLink (default udpout:127.0.0.1:14550)")
+    s.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    s.add_argument("--scenario", default="hil7.9",
+                   help="ground-station scenario whose aircraft to fly (default hil7.9)")
+    s.add_argument("--index", type=int,
+                   help="which of its aircraft (default (sysid - 1) mod N)")
+    s.add_argument("--aircraft", default="jsbsim",
+                   help="particle, jsbsim (the scenario's model or the Aerosonde) or a "
+                        "JSBSim model name (default jsbsim)")
+    s.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="behave like ArduPlane (default) or PX4 (OFFBOARD, no WIND)")
+    s.add_argument("--mode", default=None,
+                   help="mode at start (default GUIDED for ArduPlane, LOITER for PX4)")
+    s.add_argument("--offboard-timeout", type=float, default=0.5, metavar="S",
+                   help="PX4's COM_OF_LOSS_T: Hold after this long without a setpoint "
+                        "(default 0.5 s)")
+    s.add_argument("--rate", type=float, default=4.0,
+                   help="telemetry rate (Hz) until a ground station asks (default 4)")
+    s.add_argument("--speedup", type=float, default=1.0,
+                   help="run simulated time this many times faster (default 1)")
+    s.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    s.add_argument("--roll-limit", type=float, default=45.0, help="ROLL_LIMIT_DEG (deg)")
+    s.add_argument("--guided-timeout", type=float, default=3.0, help="GUID_TIMEOUT (s)")
+    s.add_argument("--gcs-failsafe", action="store_true",
+                   help="FS_GCS_ENABL = 1: RTL after FS_LONG_TIMEOUT without a GCS")
+    s.add_argument("--origin", metavar="LAT,LON[,ALT]", help="home / local frame origin")
+    s.add_argument("--blackout", metavar="START:END",
+                   help="neither send nor receive between these simulated times (s)")
+    g = s.add_argument_group("faults, to test a ground station's checks")
+    g.add_argument("--disarmed", action="store_true", help="report not armed")
+    g.add_argument("--grounded", action="store_true", help="report not flying (STANDBY)")
+    g.add_argument("--gps-fix", type=int, default=3, help="GPS fix type (default 3: 3-D)")
+    g.add_argument("--type", type=int, default=1,
+                   help="HEARTBEAT MAV_TYPE (default 1: fixed wing; 2 is a quadrotor)")
+    s.add_argument("--start-on-command", action="store_true",
+                   help="hold the initial state (clock stopped) until the first roll "
+                        "command, so a ground station starts from the scenario's initial "
+                        "conditions (testing aid)")
+    s.add_argument("--quiet", action="store_true", help="print nothing")
+    s.set_defaults(func=_cmd_vehicle)

@@ -1,0 +1,79 @@
+"""The ``flowfleet sweep`` and ``flowfleet study`` commands (argument parsing and wiring).
+
+Dask is imported only when a sweep is scheduled, so the rest of the command line starts
+as fast as before.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+__all__ = ["add_parsers"]
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from flowfleet.config.scenarios import load_scenario
+    from flowfleet.runs.study.summary import format_summary, study_summary
+    from flowfleet.runs.study.sweep import run_sweep
+
+    cfg = load_scenario(args.scenario)
+    if args.seed is not None:
+        cfg = cfg.with_overrides(seed=args.seed)
+    study = run_sweep(cfg, args.vary or [], args.seeds, args.out, scheduler=args.scheduler,
+                      workers=args.workers, runs_per_task=args.runs_per_task,
+                      progress=not args.quiet, retry_failed=args.retry_failed,
+                      datasets=not args.no_datasets)
+    print(format_summary(study_summary(study), study))
+    print(f"table: {study.path / 'runs.parquet'}; plots: flowfleet study {study.path}")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from flowfleet.runs.study import draw_study
+    from flowfleet.runs.study.summary import format_summary, load_study, study_summary
+
+    study = load_study(args.study)
+    summary = study_summary(study)
+    if args.json:
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        print(format_summary(summary, study))
+    if not args.no_figures:
+        for path in draw_study(study):
+            if not args.json:
+                print(f"wrote {path}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``sweep`` and ``study`` to the ``flowfleet`` sub-command parsers."""
+    s = sub.add_parser("sweep", help="run a grid of parameters x replicates on Dask "
+                                     "(resumable; a Parquet table of per-run metrics)")
+    s.add_argument("scenario", help="bundled name or path to a .toml file")
+    s.add_argument("--vary", action="append", metavar="PATH=VALUES",
+                   help="a dotted scenario key and its values: a:b:n (n values from a to "
+                        "b) or v1,v2,...; repeat for a grid (the first varies slowest)")
+    s.add_argument("--seeds", type=int, default=1,
+                   help="replicates 0..n-1 of the scenario's seed per grid point (default 1)")
+    s.add_argument("--seed", type=int, default=None, help="the root seed (fleet.seed)")
+    s.add_argument("--out", required=True, help="study folder (a study there is resumed)")
+    s.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                   help="a running Dask scheduler; default: an embedded LocalCluster")
+    s.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the embedded cluster (default: the cores)")
+    s.add_argument("--runs-per-task", type=int, default=None,
+                   help="runs per vectorized batch (default 128; see docs/sweeps.md)")
+    s.add_argument("--retry-failed", action="store_true",
+                   help="run again the batches a previous sweep recorded as failed")
+    s.add_argument("--no-datasets", action="store_true",
+                   help="keep only the table and the records, not each batch's NetCDF")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
+
+    s = sub.add_parser("study", help="summarize a sweep's study folder and draw its plots")
+    s.add_argument("study", help="the --out folder of `flowfleet sweep`")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.add_argument("--no-figures", action="store_true", help="only print the summary")
+    s.set_defaults(func=_cmd_study)

@@ -1,0 +1,420 @@
+"""Validated scenario -> simulation objects (flow, controller, vehicle model, initial state).
+
+This is where the conditions of the dissertation's lemmas and theorems are checked
+before anything runs: the moderate flow |f| < v0 (2.4), Lemma 1 for the time-phase,
+and the turn-rate conditions of Theorems 4-6 when u_max is finite.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flowfleet.config import ScenarioConfig
+from flowfleet.config.schema.control import graph_spec
+from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.core.streams import replicate_seed
+from flowfleet.engines.simulation import SimulationSettings, VehicleModel
+from flowfleet.laws import (
+    CircularController,
+    Controller,
+    TimeSplayController,
+    feasibility,
+    splay_gains,
+)
+from flowfleet.models.flows import Flow, RotatingFlow, UniformFlow
+from flowfleet.models.graphs import coupling_from_config
+
+__all__ = [
+    "build_flow",
+    "uniform_flow_parameters",
+    "build_controller",
+    "build_estimator",
+    "initial_conditions",
+    "check_conditions",
+    "build_simulation",
+]
+
+
+def build_flow(cfg: ScenarioConfig) -> Flow:
+    """The scenario's flow, refused if its known supremum breaks |f| < v0 (2.4)."""
+    flow = cfg.flow.build()
+    sup = flow.sup_speed()
+    v0 = cfg.fleet.speed
+    if cfg.checks.flow_check and sup is not None and sup >= v0:
+        raise ConfigError(
+            "flow",
+            f"moderate-flow assumption |f| < v0 of (2.4) is violated: sup |f| = {sup:.6g} >= "
+            f"v0 = fleet.speed = {v0:.6g}; admissible: flow speed < {v0:.6g} "
+            "(set checks.flow_check = false to run anyway)",
+        )
+    return flow
+
+
+def uniform_flow_parameters(flow: Flow) -> tuple[float, float, float] | None:
+    """``(eta0, Omega, xi0)`` if the flow is eta0 e^{i(Omega t + xi0)}, else None.
+
+    Covers the rotating flow (§3.1.3) and the steady uniform flow (Omega = 0), and the
+    target frame of a target turning at a constant rate (ch. 6, ``rotating_parameters``).
+    """
+    rotating = getattr(flow, "rotating_parameters", None)
+    if callable(rotating):
+        return rotating()
+    if isinstance(flow, RotatingFlow):
+        return flow.eta0, flow.Omega, flow.xi0
+    if isinstance(flow, UniformFlow):
+        value = complex(flow.value)
+        return abs(value), 0.0, float(np.angle(value))
+    return None
+
+
+def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
+    """The steering law named by ``control.law`` with its coupling graph."""
+    c = cfg.control
+    n = cfg.fleet.n_vehicles
+    coupling = coupling_from_config(graph_spec(c.graph), n, "control.graph")
+    informed = None
+    if c.center is not None:
+        informed = np.zeros(n)
+        informed[list(cfg.informed)] = 1.0
+    if c.law in ("circular", "prescribed_center"):
+        return CircularController(c.omega0, c.gain, coupling, c.center, informed)
+    params = uniform_flow_parameters(flow)
+    if params is None and getattr(flow, "piecewise_uniform", False):
+        from flowfleet.targets.control import piecewise_timesplay_controller  # ch. 6, moving target
+
+        return piecewise_timesplay_controller(cfg, flow, coupling, informed)
+    if params is None:
+        raise ConfigError(
+            "flow.kind",
+            f"the time-splay law ({c.law}) is defined for the flow eta0 e^(i(Omega t + xi0)) "
+            "with constant eta0 and Omega (Theorem 3, §3.1.3); flow kind "
+            f"{flow.kind!r} is not of that form; use kind 'rotating' or 'uniform'",
+        )
+    eta0, omega_flow, xi0 = params
+    # Lemma 1 cannot be waived: without it the time-phase (3.19) is singular.
+    feasibility.check_lemma1(c.omega0, eta0, omega_flow, cfg.fleet.speed, field="control.omega0")
+    gains = splay_gains(n, c.phase_gain, c.harmonics)
+    return TimeSplayController(c.omega0, c.gain, coupling, eta0=eta0, Omega=omega_flow,
+                               xi0=xi0, phase_gains=gains, v0=cfg.fleet.speed,
+                               center=c.center, informed=informed)
+
+
+def _config_gain_check(check, *args, allow: bool) -> None:
+    """Run a Lemma 4/6 gain check, naming the scenario's way to waive it."""
+    try:
+        check(*args, field="estimation", allow=allow)
+    except ConfigError as exc:
+        message = exc.message.replace("Pass allow=True to run anyway",
+                                      "Set estimation.allow_gains = true to run anyway")
+        raise ConfigError(exc.field, message) from None
+
+
+def _noise(spec: Any):
+    """The position-noise model of a validated ``noise`` table (4.25), or None."""
+    from flowfleet.estimation.noise import BoundedNoise, GaussianNoise
+
+    if spec is None:
+        return None
+    return GaussianNoise(spec.sigma) if spec.kind == "gaussian" else BoundedNoise(spec.bound)
+
+
+def _consensus_graph(graph: Any, n: int):
+    """A validated consensus topology as (graph, None), or (None, radius) for proximity."""
+    import networkx as nx
+
+    from flowfleet.models.graphs import circulant_graph
+
+    kind = graph if isinstance(graph, str) else graph.kind
+    if kind == "all":
+        return nx.complete_graph(n), None
+    if kind == "ring":
+        return (circulant_graph(n, [1]) if n > 2 else nx.path_graph(n)), None
+    if kind == "circulant":
+        return circulant_graph(n, graph.offsets), None
+    if kind == "proximity":
+        return None, float(graph.radius)
+    g = nx.DiGraph() if graph.directed else nx.Graph()
+    g.add_nodes_from(range(n))
+    g.add_edges_from(tuple(e) for e in graph.edges)
+    return g, None
+
+
+def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
+    """The information (Table 5.1) or information-consensus (Tables 5.2-5.3) estimator."""
+    import networkx as nx
+    import numpy as np
+
+    from flowfleet.estimation import consensus as cons
+    from flowfleet.estimation.estimators import BasisFlowEstimator
+    from flowfleet.estimation.information import InformationFilter
+    from flowfleet.models.flows import BasisFlow
+    from flowfleet.models.graphs import proximity_laplacian
+
+    est = cfg.estimation
+    n, runs = cfg.fleet.n_vehicles, cfg.fleet.runs
+    if isinstance(est.basis, str):  # "flow"
+        if not isinstance(flow, BasisFlow):
+            raise ConfigError(
+                "estimation.basis",
+                f"basis = \"flow\" means the vehicles know the basis of the true flow (Tables "
+                f"5.1-5.3), which needs a 'basis' flow; flow kind {flow.kind!r} has none: give "
+                "a basis table, e.g. {kind = \"cosine\", X = 50, Y = 50, n_x = 2, n_y = 5} (5.10)",
+            )
+        basis = flow.basis
+    else:
+        basis = est.basis.build()
+    a_true = None
+    if isinstance(flow, BasisFlow) and flow.basis.to_config() == basis.to_config():
+        a_true = np.asarray(flow.coefficients, dtype=complex)
+    elif not est.allow_model_mismatch and isinstance(est.basis, str):
+        raise ConfigError("estimation.basis", "the true flow is not in the estimator's basis")
+    noise = _noise(est.noise)
+    region = tuple(est.region) if est.region is not None else None
+    if region is None and basis.kind in ("cosine", "cosine_indexed"):
+        region = (0.0, basis.X, 0.0, basis.Y)
+    dt = cfg.simulation.dt
+    R = est.R
+    if R is None:
+        if est.measurement == "flow":
+            R = 0.01  # the sensor variance of Fig. 5.3
+        else:
+            # the error (g(t) - g(t - dt))/dt of (5.9) has variance 2 var(g_x)/dt^2 per component
+            var_g = noise.rms() ** 2 / 2.0
+            R = 2.0 * var_g / dt**2
+    rebuild = None
+    graph, radius = (None, None)
+    if est.kind == "consensus":
+        graph, radius = _consensus_graph(est.graph, n)
+        base = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
+        if radius is None:
+            cons.check_consensus_graph(graph, n, allow=est.allow_unbalanced,
+                                       field="estimation.graph")
+        else:
+            # Time-varying proximity graph (Fig. 5.5): every run has its own graph, so the
+            # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each
+            # step. The Euler step is stable for every graph on n nodes (eigenvalues <= n).
+            limit = cons.stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
+            prox_gains = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I,
+                                             dt=0.5 * limit)
+    holder: dict[str, Any] = {}
+
+    def make_filter(b):
+        cplx = not getattr(b, "coefficients_real", False)
+        if est.kind == "information":
+            return InformationFilter(b.size, complex_coefficients=cplx, prior=est.prior,
+                                     forgetting=est.forgetting, batch_shape=(runs,))
+        if radius is None:
+            return cons.ConsensusFilter(graph, n, b.size, complex_coefficients=cplx,
+                                        gains=base, p=est.p, prior=est.prior,
+                                        forgetting=est.forgetting, batch_shape=(runs,),
+                                        allow_unbalanced=est.allow_unbalanced)
+        f = cons.ConsensusFilter(nx.cycle_graph(runs * n), runs * n, b.size,
+                                 complex_coefficients=cplx, gains=prox_gains, p=est.p,
+                                 prior=est.prior, forgetting=est.forgetting, method="sparse")
+        holder["filter"] = f
+        return f
+
+    if radius is not None:
+        def rebuild(r_used):
+            lap, n_comp, labels = proximity_laplacian(r_used, radius)
+            if "filter" in holder:
+                holder["filter"].operator = cons.ConsensusOperator(lap, prox_gains, est.p,
+                                                                   "sparse")
+            return n_comp, labels
+
+    sparse = None
+    if est.sparse is not None:
+        if basis.kind != "cosine":
+            raise ConfigError("estimation.sparse", "a sparse selection needs a cosine "
+                                                   "dictionary: basis = {kind = \"cosine\", ...}")
+        if runs != 1:
+            raise ConfigError("estimation.sparse",
+                              "the sparse selection is made from one fleet's survey; use "
+                              f"fleet.runs = 1 (got {runs})")
+        if est.sparse.n_terms > basis.size:
+            raise ConfigError("estimation.sparse.n_terms",
+                              f"must be <= the dictionary size {basis.size}")
+        sparse = est.sparse.model_dump()
+        a_true = None
+        filt = None
+    else:
+        filt = make_filter(basis)
+    return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
+                              dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
+                              kind=est.kind, flat=radius is not None, region=region,
+                              sparse=sparse, filter_factory=make_filter)
+
+
+def build_estimator(cfg: ScenarioConfig, flow: Flow):
+    """The vehicles' flow estimator of ``[estimation]`` (ch. 4), or None for a known flow.
+
+    The uniform observer (4.2) is for an unknown steady uniform flow (Theorems 7-8); the
+    rotating observer (4.16) for eta0 e^{i Omega t} with known Omega (Theorem 9). Gains
+    that break Lemma 4 / Lemma 6, or a flow the observer cannot represent, are refused
+    unless the scenario says ``allow_gains`` / ``allow_model_mismatch``.
+    """
+    est = cfg.estimation
+    if cfg.target is not None and cfg.target.tracker is not None:
+        from flowfleet.targets.tracker import (
+            build_tracker,  # ch. 6: target seen by range and bearing
+        )
+
+        return build_tracker(cfg, flow)
+    if est is None:
+        return None
+    if est.kind in ("information", "consensus"):
+        return _build_basis_estimator(cfg, flow)
+    from flowfleet.estimation import observers
+    from flowfleet.estimation.estimators import ObserverEstimator
+
+    k1, k2 = est.K1, est.K2
+    if est.kind == "uniform_observer":
+        # a piecewise-constant target velocity is a uniform flow on each segment (§6.4)
+        piecewise = getattr(flow, "piecewise_uniform", False)
+        if not isinstance(flow, UniformFlow) and not piecewise and not est.allow_model_mismatch:
+            raise ConfigError(
+                "estimation.kind",
+                f"the uniform-flow observer (4.2) estimates a steady uniform flow (Theorems "
+                f"7-8); flow kind {flow.kind!r} is not one. Use a 'uniform' flow, the "
+                "'rotating_observer' for eta0 e^(i Omega t), or set "
+                "estimation.allow_model_mismatch = true to run anyway",
+            )
+        omega_est = 0.0
+        if k1 is None and k2 is None:
+            raise ConfigError("estimation.K2", "give the observer gain K2 > 0 (K1 = 2 sqrt(K2) "
+                                               "by Lemma 4) or both K1 and K2")
+        if k1 is None:
+            k1 = observers.lemma4_gains(k2)
+        if k2 is None:
+            k2 = (k1 / 2.0) ** 2
+        _config_gain_check(observers.check_lemma4, k1, k2, allow=est.allow_gains)
+    else:
+        params = uniform_flow_parameters(flow)
+        flow_omega = flow.Omega if isinstance(flow, RotatingFlow) else None
+        if flow_omega is None and params is not None and hasattr(flow, "rotating_parameters"):
+            flow_omega = params[1]  # frame of a turning target (ch. 6)
+        if getattr(est, "Omega", None) is not None:
+            omega_est = est.Omega
+            if (flow_omega is None or flow_omega != omega_est) and not est.allow_model_mismatch:
+                raise ConfigError(
+                    "estimation.Omega",
+                    f"the rotating observer (4.16) assumes the flow's rotation rate is known; "
+                    f"estimation.Omega = {omega_est} differs from the flow's "
+                    f"{flow_omega} (set estimation.allow_model_mismatch = true to run anyway)",
+                )
+        elif flow_omega is not None:
+            omega_est = flow_omega
+        else:
+            raise ConfigError(
+                "estimation.Omega",
+                f"the rotating observer (4.16) needs the known rotation rate Omega; flow kind "
+                f"{flow.kind!r} has none: give estimation.Omega",
+            )
+        if params is None and not est.allow_model_mismatch:
+            raise ConfigError(
+                "estimation.kind",
+                f"the rotating observer (4.16) estimates eta0 e^(i Omega t) (Theorem 9); flow "
+                f"kind {flow.kind!r} is not of that form (set "
+                "estimation.allow_model_mismatch = true to run anyway)",
+            )
+        if k1 is None:
+            raise ConfigError("estimation.K1", "give the observer gain K1 > |Omega| (Lemma 6); "
+                                               "K2 = (K1^2 - Omega^2)/4 by default")
+        if k2 is None:
+            k2 = observers.lemma6_gains(k1, omega_est)
+        _config_gain_check(observers.check_lemma6, k1, k2, omega_est, allow=est.allow_gains)
+    noise = _noise(est.noise)
+    return ObserverEstimator(k1, k2, omega_est, est.initial_flow, noise)
+
+
+def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
+    """Check the turn-rate conditions (Theorems 4-6) for a finite u_max; return what was checked.
+
+    Raises :class:`~flowfleet.core.errors.FeasibilityError` unless ``checks.allow_infeasible``.
+    """
+    c, fleet = cfg.control, cfg.fleet
+    timesplay = "timesplay" in c.law
+    if cfg.target is not None:  # ch. 6: Lemma 2 in the target's accelerating frame
+        from flowfleet.targets.feasibility import check_target_conditions
+
+        return check_target_conditions(flow, c.omega0, fleet.u_max, fleet.speed,
+                                       cfg.simulation.t_final, timesplay=timesplay,
+                                       allow_infeasible=cfg.checks.allow_infeasible)
+    if math.isinf(fleet.u_max):
+        return "unconstrained turn rate (2.3)"
+    params = uniform_flow_parameters(flow)
+    if params is None:
+        return "no turn-rate theorem covers this flow; saturation (2.2) applied without a check"
+    eta0, omega_flow, _ = params
+    try:
+        if omega_flow == 0.0 and not timesplay:
+            feasibility.check_turn_rate_feasible(c.omega0, fleet.u_max, beta=eta0,
+                                                 v0=fleet.speed, field="control.omega0")
+            return "Theorem 4 / Corollary 2, eq. (3.40)"
+        feasibility.check_turn_rate_feasible(c.omega0, fleet.u_max, eta0=eta0, Omega=omega_flow,
+                                             timesplay=timesplay, v0=fleet.speed,
+                                             field="control.omega0")
+        return "Theorem 6, eq. (3.54)" if timesplay else "Theorem 5, eq. (3.53)"
+    except FeasibilityError:
+        if cfg.checks.allow_infeasible:
+            return "turn-rate condition violated; run anyway (checks.allow_infeasible = true)"
+        raise
+
+
+def initial_conditions(cfg: ScenarioConfig, replicates: Sequence[int] | None = None
+                       ) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
+    """Initial positions and flow-relative headings, shape ``(runs, n_vehicles)``.
+
+    Random initial conditions draw replicate j from ``SeedSequence(seed,
+    spawn_key=(j,))`` (= ``SeedSequence(seed).spawn(runs)[j]``), so run j is the same
+    whatever the batch size, and the same seed gives the same result. ``replicates``
+    lists the replicate of each run (default ``range(fleet.runs)``).
+    """
+    fleet = cfg.fleet
+    reps = range(fleet.runs) if replicates is None else [int(j) for j in replicates]
+    shape = (len(reps), fleet.n_vehicles)
+    start = fleet.initial
+    if start.kind == "given":
+        r0 = np.broadcast_to(np.array(start.positions, dtype=complex), shape).copy()
+        th0 = np.broadcast_to(np.array(start.headings, dtype=float), shape).copy()
+        return r0, th0
+    r0 = np.empty(shape, dtype=complex)
+    th0 = np.empty(shape)
+    for i, j in enumerate(reps):
+        rng = np.random.default_rng(replicate_seed(fleet.seed, j))
+        radius = start.spread * np.sqrt(rng.uniform(size=fleet.n_vehicles))
+        angle = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
+        r0[i] = start.center + radius * np.exp(1j * angle)
+        th0[i] = rng.uniform(0.0, 2 * np.pi, size=fleet.n_vehicles)
+    return r0, th0
+
+
+def build_simulation(
+    cfg: ScenarioConfig, replicates: Sequence[int] | None = None,
+) -> tuple[VehicleModel, NDArray, NDArray, SimulationSettings, str]:
+    """Everything a run needs: model, initial state, settings and the feasibility verdict.
+
+    ``replicates`` lists the replicate index of each run (default ``range(fleet.runs)``):
+    every random stream of a run is drawn from its replicate's seed (:mod:`.streams`).
+    """
+    flow = build_flow(cfg)
+    if cfg.target is not None:  # ch. 6: simulate in the target's frame B
+        from flowfleet.config.targets import target_frame_flow
+
+        flow = target_frame_flow(cfg, flow)
+    controller = build_controller(cfg, flow)
+    verdict = check_conditions(cfg, flow)
+    estimator = build_estimator(cfg, flow)
+    reps = tuple(range(cfg.fleet.runs) if replicates is None else (int(j) for j in replicates))
+    model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
+                         cfg.checks.flow_check, estimator, cfg.fleet.seed, reps)
+    settings = cfg.simulation.settings()
+    for name in ("t_final", "sample_dt") + (("control_dt",) if settings.control_dt else ()):
+        settings.steps(getattr(settings, name), name)
+    r0, th0 = initial_conditions(cfg, reps)
+    return model, r0, th0, settings, verdict

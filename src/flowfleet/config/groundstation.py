@@ -1,0 +1,162 @@
+"""The ground-station settings of a scenario, built from its validated tables.
+
+:mod:`flowfleet.config.schema.groundstation` validates ``[aircraft]``, ``[link]`` and ``[loop]``;
+:func:`groundstation_config` turns them into the objects the loop runs with — the link's
+:class:`~flowfleet.groundstation.link.LinkConfig`, the station's
+:class:`~flowfleet.groundstation.station.LoopConfig`
+(radians, the observer's gains completed by Lemma 4 / Lemma 6 and checked) and the
+aircraft parameters per vehicle — in one :class:`GroundStationConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.link import LinkConfig
+from flowfleet.groundstation.station import LoopConfig, ObserverSettings
+
+if TYPE_CHECKING:
+    from flowfleet.config.schema.scenario import ScenarioConfig
+
+__all__ = ["AircraftConfig", "GroundStationConfig", "groundstation_config"]
+
+
+@dataclass(frozen=True)
+class AircraftConfig:
+    """The aircraft of a run, per vehicle where it can differ (SI units, radians).
+
+    ``table`` is the validated ``[aircraft]`` model (the plant's own keys, e.g. JSBSim's
+    ``model``, ``fdm_rate``, ``turbulence``, are read from it).
+    """
+
+    plant: str
+    airspeeds: tuple[float, ...]
+    altitude: tuple[float, ...]
+    bank_limit: float | None
+    table: Any
+    bank_time_constant: float = 0.5
+    wind_time_constant: float = 20.0
+    wind_estimate_start: str = "true"
+    airspeed_oscillation: tuple[float, ...] = ()
+    airspeed_period: float = 2.0
+    airspeed_noise: tuple[float, ...] = ()
+    altitude_noise: tuple[float, ...] = ()
+    noise_time: float = 5.0
+    turn_rate_noise: tuple[float, ...] = ()
+    position_noise: tuple[float, ...] = ()
+    loiter_radius: float = 100.0
+    loiter_gain: float = 0.05
+
+    @property
+    def model(self) -> str | None:
+        """The JSBSim aircraft name (None for the particle plant)."""
+        return getattr(self.table, "model", None)
+
+
+@dataclass(frozen=True)
+class GroundStationConfig:
+    """``[aircraft]``, ``[link]`` and ``[loop]`` of a scenario, ready to build a run."""
+
+    aircraft: AircraftConfig
+    link: LinkConfig
+    loop: LoopConfig
+    experiment: str = "formation"
+    metrics_after: float = 100.0
+    reconverge_tolerance: float = 0.05
+    sweep_winds: tuple[complex, ...] = ()
+    sweep_banks: tuple[float, float] = (0.0, math.radians(30.0))
+
+
+def _gain_check(check: Any, *args: float, field: str, allow: bool) -> None:
+    """A Lemma 4 / Lemma 6 gain check, naming the scenario's way to waive it."""
+    try:
+        check(*args, field=field, allow=allow)
+    except ConfigError as exc:
+        message = exc.message.replace("Pass allow=True to run anyway",
+                                      "Set loop.observer.allow_gains = true to run anyway")
+        raise type(exc)(exc.field, message) from None
+
+
+def _observer(table: Any) -> ObserverSettings | None:
+    """The ch. 4 observer's gains, completed by Lemma 4 (or 6) and checked against it."""
+    if table is None:
+        return None
+    from flowfleet.estimation import observers
+
+    k1, k2, omega = table.K1, table.K2, table.Omega
+    if omega == 0.0:
+        if k1 is None:
+            k1 = observers.lemma4_gains(k2, field="loop.observer.K2")
+        if k2 is None:
+            k2 = (k1 / 2.0) ** 2
+        _gain_check(observers.check_lemma4, k1, k2, field="loop.observer",
+                    allow=table.allow_gains)
+    else:
+        if k2 is None:
+            k2 = observers.lemma6_gains(k1, omega, field="loop.observer.K1")
+        _gain_check(observers.check_lemma6, k1, k2, omega, field="loop.observer",
+                    allow=table.allow_gains)
+    return ObserverSettings(float(k1), float(k2), float(omega), table.initial_flow)
+
+
+def _aircraft(table: Any, n: int, speed: float) -> AircraftConfig:
+    from flowfleet.config.schema.groundstation import per_vehicle
+
+    common = {
+        "plant": table.plant, "airspeeds": table.airspeeds(n, speed),
+        "altitude": per_vehicle(table.altitude, n, 100.0),
+        "bank_limit": None if table.bank_max is None else math.radians(table.bank_max),
+        "table": table,
+    }
+    if table.plant != "particle":
+        return AircraftConfig(**common)
+    return AircraftConfig(
+        **common, bank_time_constant=table.bank_time_constant,
+        wind_time_constant=table.wind_filter_time,
+        wind_estimate_start=table.wind_estimate_start,
+        airspeed_oscillation=per_vehicle(table.airspeed_oscillation, n, 0.0),
+        airspeed_period=table.airspeed_period,
+        airspeed_noise=per_vehicle(table.airspeed_noise, n, 0.0),
+        altitude_noise=per_vehicle(table.altitude_noise, n, 0.0), noise_time=table.noise_time,
+        turn_rate_noise=per_vehicle(table.turn_rate_noise, n, 0.0),
+        position_noise=per_vehicle(table.position_noise, n, 0.0),
+        loiter_radius=table.loiter_radius, loiter_gain=table.loiter_gain)
+
+
+def groundstation_config(cfg: ScenarioConfig) -> GroundStationConfig | None:
+    """The ground-station settings of ``cfg`` (None without a ``[loop]`` table).
+
+    Raises
+    ------
+    ConfigError, FeasibilityError
+        Observer gains that break Lemma 4 / Lemma 6 (unless
+        ``loop.observer.allow_gains``).
+    """
+    loop = cfg.loop
+    if loop is None:
+        return None
+    from flowfleet.config.schema.groundstation import ParticleAircraftTable
+
+    n = cfg.fleet.n_vehicles
+    aircraft_table = cfg.aircraft if cfg.aircraft is not None else ParticleAircraftTable()
+    link_table = cfg.link
+    if link_table is None:
+        from flowfleet.config.schema.groundstation import LinkTable
+
+        link_table = LinkTable()
+    link = link_table.build()
+    sweep_winds: tuple[complex, ...] = ()
+    sweep_banks = (0.0, math.radians(30.0))
+    if loop.experiment == "bank_sweep":
+        sweep_winds = tuple(loop.sweep_winds) if loop.sweep_winds is not None else (0j,)
+        if loop.sweep_banks is not None:
+            sweep_banks = (math.radians(loop.sweep_banks[0]), math.radians(loop.sweep_banks[1]))
+    return GroundStationConfig(
+        aircraft=_aircraft(aircraft_table, n, cfg.fleet.speed), link=link,
+        loop=loop.build(link.uplink_latency, _observer(loop.observer)),
+        experiment=loop.experiment, metrics_after=loop.metrics_after,
+        reconverge_tolerance=loop.reconverge_tolerance, sweep_winds=sweep_winds,
+        sweep_banks=sweep_banks)

@@ -1,0 +1,280 @@
+"""``[flow]`` and basis tables: one variant per flow kind and basis kind, each with ``build()``.
+
+A variant checks its own keys, types and ranges; its ``build()`` makes the flow object
+(:mod:`flowfleet.models.flows`). The validator of each variant builds it once, so a check
+that only the flow class makes (a coefficient list that does not match the basis
+size, a duplicated index pair) is reported at load time under its TOML key.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from flowfleet.config.schema import conditions
+from flowfleet.config.schema.base import (
+    ComplexValue,
+    Count,
+    Index,
+    Positive,
+    Real,
+    Table,
+    refuse,
+    refuse_all,
+    tagged,
+)
+from flowfleet.core.errors import ConfigError
+from flowfleet.models.flows.base import Flow, SumFlow
+from flowfleet.models.flows.basis import (
+    Basis,
+    BasisFlow,
+    CosineBasis,
+    IndexedCosineBasis,
+    SinCosBasis,
+)
+from flowfleet.models.flows.basis import random_cosine_flow as _random_cosine_flow
+from flowfleet.models.flows.drifting import DriftingBasisFlow
+from flowfleet.models.flows.gusts import GustFlow
+from flowfleet.models.flows.periodic import PeriodicFlow
+from flowfleet.models.flows.uniform import RotatingFlow, TimeVaryingUniformFlow, UniformFlow
+
+__all__ = ["FlowSpec", "BasisSpec", "UniformFlowSpec", "TimeVaryingUniformFlowSpec",
+           "RotatingFlowSpec", "PeriodicFlowSpec", "SumFlowSpec", "BasisFlowSpec",
+           "DriftingBasisFlowSpec", "GustFlowSpec", "SinCosBasisSpec", "CosineBasisSpec",
+           "IndexedCosineBasisSpec", "RandomCoefficients"]
+
+
+def _built(obj: Table, make: Any, prefix: str) -> Any:
+    """Call a constructor; report its ConfigError under the key of this table."""
+    try:
+        return make()
+    except ConfigError as err:
+        name = err.field
+        for head in (prefix, "flow"):
+            if name == head or name.startswith(head + "."):
+                name = name[len(head) + 1:]
+                break
+        refuse(name, err.message)
+
+
+# --------------------------------------------------------------------------- bases
+
+
+class SinCosBasisSpec(Table):
+    """``{kind = "sincos"}``: the four functions of Fig. 5.2's example, eq. (5.1)."""
+
+    kind: Literal["sincos"]
+
+    def build(self) -> Basis:
+        """The basis object."""
+        return SinCosBasis()
+
+
+class CosineBasisSpec(Table):
+    """``{kind = "cosine", X, Y, n_x, n_y}``: the 2-D cosine basis of eq. (5.10)."""
+
+    kind: Literal["cosine"]
+    X: Positive = Field(description="extent of the region along x (m), X > 0 of (5.10)")
+    Y: Positive = Field(description="extent of the region along y (m), Y > 0 of (5.10)")
+    n_x: Count = Field(description="cosine modes along x, n_x >= 1 (l = n_x n_y)")
+    n_y: Count = Field(description="cosine modes along y, n_y >= 1 (l = n_x n_y)")
+
+    @model_validator(mode="after")
+    def _fits(self) -> CosineBasisSpec:
+        refuse_all(conditions.basis_fits_in_memory(self.n_x, self.n_y))
+        return self
+
+    def build(self) -> Basis:
+        """The basis object."""
+        return _built(self, lambda: CosineBasis(self.X, self.Y, self.n_x, self.n_y),
+                      "flow.basis")
+
+
+class IndexedCosineBasisSpec(Table):
+    """``{kind = "cosine_indexed", X, Y, indices}``: chosen terms of the cosine basis (5.10)."""
+
+    kind: Literal["cosine_indexed"]
+    X: Positive = Field(description="extent of the region along x (m), X > 0 of (5.10)")
+    Y: Positive = Field(description="extent of the region along y (m), Y > 0 of (5.10)")
+    indices: list[Annotated[list[Index], Field(min_length=2, max_length=2)]] = Field(
+        min_length=1, description="the [j, k] mode pairs kept, distinct, j, k >= 0")
+
+    @model_validator(mode="after")
+    def _builds(self) -> IndexedCosineBasisSpec:
+        self.build()
+        return self
+
+    def build(self) -> Basis:
+        """The basis object."""
+        return _built(self, lambda: IndexedCosineBasis(self.X, self.Y, self.indices,
+                                                       field="flow.basis"), "flow.basis")
+
+
+#: A basis table, selected by its ``kind``.
+BasisSpec = tagged("kind", "basis kind", SinCosBasisSpec, CosineBasisSpec,
+                   IndexedCosineBasisSpec)
+
+
+# --------------------------------------------------------------------------- flows
+
+
+class UniformFlowSpec(Table):
+    """``{kind = "uniform", value}``: steady uniform flow beta (§3.2.1)."""
+
+    kind: Literal["uniform"]
+    value: ComplexValue = Field(description="flow velocity beta: a number (along x) or "
+                                            "[east, north] (m/s)")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return UniformFlow(self.value)
+
+
+class TimeVaryingUniformFlowSpec(Table):
+    """Time-varying uniform flow eta(t) e^(i xi(t)) of Example 1, §2.2."""
+
+    kind: Literal["time_varying_uniform"]
+    eta0: Real = Field(description="mean flow magnitude eta0 (m/s)")
+    eta_amp: Real = Field(0.0, description="amplitude of the magnitude oscillation (m/s)")
+    eta_freq: Real = Field(0.0, description="angular frequency of the magnitude (rad/s)")
+    eta_phase: Real = Field(0.0, description="phase of the magnitude oscillation (rad)")
+    xi0: Real = Field(0.0, description="initial direction xi0 (rad)")
+    xi_rate: Real = Field(0.0, description="constant rotation rate of the direction (rad/s)")
+    xi_amp: Real = Field(0.0, description="amplitude of the direction oscillation (rad)")
+    xi_freq: Real = Field(0.0, description="angular frequency of the direction (rad/s)")
+    xi_phase: Real = Field(0.0, description="phase of the direction oscillation (rad)")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return TimeVaryingUniformFlow(**self.model_dump(exclude={"kind"}))
+
+
+class RotatingFlowSpec(Table):
+    """``{kind = "rotating", eta0, Omega, xi0}``: eta0 e^(i(Omega t + xi0)) of §3.1.3."""
+
+    kind: Literal["rotating"]
+    eta0: Real = Field(description="flow speed eta0 (m/s)")
+    Omega: Real = Field(description="rotation rate Omega of the flow direction (rad/s)")
+    xi0: Real = Field(0.0, description="initial direction xi0 (rad)")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return RotatingFlow(self.eta0, self.Omega, self.xi0)
+
+
+class PeriodicFlowSpec(Table):
+    """The spatially periodic flow of Fig. 3.1."""
+
+    kind: Literal["periodic"]
+    amplitude: Real = Field(0.75, description="amplitude A (m/s); sup |f| = A sqrt(2)")
+    time_freq: Real = Field(10.0, description="time frequency (rad/s)")
+    space_freq: Real = Field(1.0, description="spatial frequency (rad/m)")
+    phase: Real = Field(10.0, description="spatial phase phi0 (rad)")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return PeriodicFlow(self.amplitude, self.time_freq, self.space_freq, self.phase)
+
+
+class SumFlowSpec(Table):
+    """``{kind = "sum", parts = [...]}``: the sum of several flows."""
+
+    kind: Literal["sum"]
+    parts: list[FlowSpec] = Field(min_length=1, description="the flows added, each a flow "
+                                                            "table with its own kind")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return SumFlow([p.build() for p in self.parts])
+
+
+class RandomCoefficients(Table):
+    """``random = {seed, max_speed, decay}``: random cosine coefficients as in Fig. 5.6."""
+
+    seed: Index = Field(description="random seed of the coefficients, >= 0")
+    max_speed: Real = Field(description="upper bound on |f| (m/s), > 0; below fleet.speed "
+                                        "for (2.4)")
+    decay: Real = Field(1.0, description="spectral decay exponent of the coefficients")
+
+
+class BasisFlowSpec(Table):
+    """``{kind = "basis", basis, coefficients | random}``: f = psi(r)^T a, eq. (5.1)."""
+
+    kind: Literal["basis"]
+    basis: BasisSpec = Field(description='the basis table, e.g. {kind = "cosine", X = 50, '
+                                         'Y = 50, n_x = 2, n_y = 5}')
+    coefficients: list[ComplexValue] | None = Field(
+        None, description="coefficients a (numbers or [re, im] pairs), one per basis function")
+    random: RandomCoefficients | None = Field(
+        None, description="draw random coefficients instead (cosine basis only)")
+
+    @model_validator(mode="after")
+    def _builds(self) -> BasisFlowSpec:
+        if (self.coefficients is None) == (self.random is None):
+            refuse("coefficients", "give exactly one of 'coefficients' (a list) and 'random' "
+                                   "(a table)")
+        if self.random is not None and not isinstance(self.basis, CosineBasisSpec):
+            refuse("random", "a random flow needs a cosine basis (basis.kind = 'cosine')")
+        self.build()
+        return self
+
+    def build(self) -> Flow:
+        """The flow object."""
+        basis = self.basis.build()
+        if self.random is not None:
+            r = self.random
+            return _built(self, lambda: _random_cosine_flow(
+                basis.X, basis.Y, basis.n_x, basis.n_y, r.max_speed,
+                np.random.default_rng(r.seed), r.decay), "flow")
+        return _built(self, lambda: BasisFlow(basis, np.array(self.coefficients, complex)),
+                      "flow")
+
+
+class DriftingBasisFlowSpec(Table):
+    """A basis flow whose coefficients drift: a(t) = a0 + d sin(2 pi t / T + phi)."""
+
+    kind: Literal["drifting_basis"]
+    basis: BasisSpec = Field(description="the basis table")
+    coefficients: list[ComplexValue] = Field(description="mean coefficients a0, one per "
+                                                         "basis function")
+    drift: list[ComplexValue] = Field(description="drift amplitudes d, one per basis function")
+    period: Positive = Field(description="drift period T > 0 (s)")
+    phase: list[Real] | None = Field(None, description="drift phases phi (rad), default 0")
+
+    @model_validator(mode="after")
+    def _builds(self) -> DriftingBasisFlowSpec:
+        self.build()
+        return self
+
+    def build(self) -> Flow:
+        """The flow object."""
+        basis = self.basis.build()
+        return _built(self, lambda: DriftingBasisFlow(
+            basis, np.array(self.coefficients, complex),
+            [[z.real, z.imag] for z in self.drift], self.period, self.phase), "flow")
+
+
+class GustFlowSpec(Table):
+    """``{kind = "gust", sigma, ...}``: random travelling-wave gusts (the flights of §7.3)."""
+
+    kind: Literal["gust"]
+    sigma: Positive = Field(description="root-mean-square gust speed (m/s), > 0")
+    length_scale: Positive = Field(200.0, description="typical gust length L (m), > 0")
+    time_scale: Positive = Field(30.0, description="typical gust period T (s), > 0")
+    n_modes: Count = Field(16, description="number of Fourier modes M, >= 1")
+    seed: Index = Field(0, description="seed of the modes, >= 0")
+
+    def build(self) -> Flow:
+        """The flow object."""
+        return GustFlow(self.sigma, self.length_scale, self.time_scale, self.n_modes,
+                        self.seed)
+
+
+#: A ``[flow]`` table, selected by its ``kind``.
+FlowSpec = tagged("kind", "flow kind", UniformFlowSpec, TimeVaryingUniformFlowSpec,
+                  RotatingFlowSpec, PeriodicFlowSpec, BasisFlowSpec, SumFlowSpec,
+                  DriftingBasisFlowSpec, GustFlowSpec)
+
+SumFlowSpec.model_rebuild()

@@ -1,0 +1,138 @@
+"""How much memory a run needs, and refusing one that the machine cannot hold.
+
+A run keeps every sample of every variable of every vehicle of every run: the
+trajectory the simulator records, then the result Dataset built from it. Its size is
+about ``samples x runs x vehicles x variables x 8 bytes``, held twice. Batches and
+sweeps multiply the ``runs`` factor; they call :func:`require_memory` with their own
+counts.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["MemoryEstimate", "available_memory", "run_memory", "require_memory",
+           "format_bytes", "BYTES_PER_VALUE"]
+
+#: Bytes of one recorded value (float64).
+BYTES_PER_VALUE = 8
+#: Copies of the samples held at the peak: the simulator's trajectory and the Dataset.
+COPIES = 2
+#: Working values per run and vehicle in a time step (states, RK4 stages, temporaries).
+STEP_VALUES = 64
+
+
+def available_memory() -> int | None:
+    """Memory the machine can give a new process now (bytes): ``MemAvailable``, else None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _count(n: int) -> str:
+    """An integer for a message: exact up to 10^12, else its order of magnitude."""
+    if abs(n) < 10**12:
+        return str(n)
+    digits = len(str(abs(n))) - 1
+    return f"{'-' if n < 0 else ''}{str(abs(n))[0]}e{digits}"
+
+
+def format_bytes(n: float) -> str:
+    """``1536`` -> ``"1.5 KiB"``."""
+    if isinstance(n, int) and abs(n) >= 1024**6:
+        return f"{_count(n)} B"
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Memory a run needs: ``samples x runs x vehicles x variables x bytes``, plus extra.
+
+    Attributes
+    ----------
+    samples, runs, vehicles : int
+        Recorded time samples, independent runs, vehicles per run.
+    variables : int
+        Recorded values per sample, run and vehicle (a complex quantity counts twice).
+    extra_bytes : int
+        Working memory beside the samples (step temporaries, filter matrices, grids).
+    """
+
+    samples: int
+    runs: int
+    vehicles: int
+    variables: int
+    extra_bytes: int = 0
+
+    @property
+    def bytes(self) -> int:
+        """Total estimate (bytes)."""
+        recorded = self.samples * self.runs * self.vehicles * self.variables
+        return COPIES * BYTES_PER_VALUE * recorded + self.extra_bytes
+
+    def describe(self) -> str:
+        """``"about 3.2 GiB (1001 samples x 10 runs x ...)"``."""
+        return (f"about {format_bytes(self.bytes)} ({_count(self.samples)} samples x "
+                f"{_count(self.runs)} runs x {_count(self.vehicles)} vehicles x "
+                f"{_count(self.variables)} variables x "
+                f"{BYTES_PER_VALUE} bytes, held {COPIES} times, plus "
+                f"{format_bytes(self.extra_bytes)} of working memory)")
+
+
+def run_memory(samples: int | float, runs: int, vehicles: int, variables: int,
+               extra_bytes: int = 0) -> MemoryEstimate:
+    """The memory estimate of a run; ``samples`` may be a float (a huge one is kept exact)."""
+    if isinstance(samples, float):
+        samples = int(samples) if math.isfinite(samples) else 10**400
+    return MemoryEstimate(int(samples), int(runs), int(vehicles), int(variables),
+                          int(extra_bytes))
+
+
+def require_memory(estimate: MemoryEstimate, available: int | None = None) -> None:
+    """Refuse a run that needs more memory than the machine has available.
+
+    Parameters
+    ----------
+    estimate : MemoryEstimate
+        What the run needs.
+    available : int, optional
+        Bytes available; default :func:`available_memory`. Nothing is checked when the
+        machine does not say.
+
+    Raises
+    ------
+    ConfigError
+        Naming the largest factor's key (``simulation.sample_dt``, ``fleet.runs`` or
+        ``fleet.n_vehicles``), the estimate and what to reduce.
+    """
+    if available is None:
+        available = available_memory()
+    if available is None or estimate.bytes <= available:
+        return
+    factors = {"simulation.sample_dt": estimate.samples, "fleet.runs": estimate.runs,
+               "fleet.n_vehicles": estimate.vehicles}
+    field = max(factors, key=lambda k: factors[k])
+    raise ConfigError(
+        field,
+        f"the run needs {estimate.describe()}, more than the {format_bytes(available)} this "
+        f"machine has available; admissible: at most {format_bytes(available)}: raise "
+        "simulation.sample_dt (fewer samples), or lower fleet.runs or fleet.n_vehicles",
+    )

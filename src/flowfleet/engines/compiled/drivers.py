@@ -1,0 +1,447 @@
+"""Compiled RK4 integration (numba) of the known-flow formation laws of ch. 3.
+
+The same integration as :func:`flowfleet.engines.simulation.simulate` with ``method = "rk4"``,
+run by the compiled loop of :mod:`flowfleet.engines.compiled.loop` (one loop over runs in
+parallel threads, steps and vehicles, dispatching to the kernels that live beside the
+NumPy form of each equation). This module decides what the loop can run
+(:func:`unsupported_reason`), packs models, state and parameters into its arrays, calls
+it and turns its samples into a :class:`~flowfleet.engines.simulation.Trajectory`.
+
+Parameters are arrays over runs (omega0, K, u_max, flow parameters, phase gains, center,
+informed vehicles, time-phase tables), so a grid of parameters x seeds is one call
+(:func:`simulate_runs`).
+
+Guarantees kept from the NumPy loop: the per-step runaway box of
+:class:`~flowfleet.engines.divergence.DivergenceGuard` (plus finiteness of headings and turn rates
+at every step), the moderate-flow check at every stage, step doubling on the same sampled
+steps (:class:`~flowfleet.engines.steperror.StepDoubling`), and the same recorded samples. When a
+run fails any test, the loop stops and the batch is replayed by the NumPy reference
+(:mod:`flowfleet.engines.simulation`), which raises the error with its full diagnosis (time, run,
+vehicle, quantity, step limit), so both paths fail with the same error and message.
+
+Fleets of at least :data:`~flowfleet.engines.compiled.fleet.FLEET_MIN_VEHICLES` vehicles under
+the circular laws (3.6), (3.10) in a flow uniform in space run on the one-pass loop of
+:mod:`flowfleet.engines.compiled.fleet` instead (same arguments, same guarantees): at large N it
+moves about half the memory per stage and is vectorized. Batches of at least
+:data:`~flowfleet.engines.compiled.lanes.LANES` runs of smaller fleets (no observer, a flow
+uniform in space) run on the lane loop of :mod:`flowfleet.engines.compiled.lanes`, which
+integrates that many runs side by side in vector instructions and gives each run the
+bits it has on the general loop alone.
+
+The loops' on-disk cache is refreshed when a kernel they call changed
+(:func:`clear_cache` does it by hand; :mod:`flowfleet.engines.compiled.loop`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.engines.compiled.loop import (
+    _NQ,
+    _Q_C0_IM,
+    _Q_C0_RE,
+    _Q_EST_OMEGA,
+    _Q_GAIN,
+    _Q_INV_STEP,
+    _Q_K1,
+    _Q_K2,
+    _Q_OMEGA0,
+    _Q_PERIOD,
+    _Q_TS_OMEGA,
+    _Q_TS_XI0,
+    _Q_UMAX,
+    _Q_V0,
+    KERNEL_MODULES,
+    WORK_BYTES_PER_VEHICLE,
+    _integrate,
+    _integrate_serial,
+    clear_cache,
+)
+from flowfleet.engines.divergence import DivergenceGuard
+from flowfleet.engines.steperror import StepDoubling
+from flowfleet.laws import CircularController, TimeSplayController
+from flowfleet.models.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
+from flowfleet.models.graphs import AllToAll
+
+__all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
+           "clear_cache", "KERNEL_MODULES", "WORK_BYTES_PER_VEHICLE"]
+
+#: Flow classes of the compiled path and their kind codes.
+_FLOW_CODES = {UniformFlow: 0, TimeVaryingUniformFlow: 1, RotatingFlow: 2, PeriodicFlow: 3}
+#: Law codes: circular (3.6), prescribed center (3.10), time-splay (3.25), (3.31).
+_LAW_CODES = {"circular": 0, "prescribed_center": 1, "timesplay": 2, "prescribed_timesplay": 3}
+
+
+
+# --------------------------------------------------------------------------- packing
+
+def _per_run(value, runs: int) -> NDArray | None:
+    """A scalar or (runs,)/(runs, 1) parameter as a (runs,) array; None if per vehicle."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return np.full(runs, float(a))
+    if a.shape in ((runs,), (runs, 1)):
+        return a.reshape(runs).copy()
+    return None
+
+
+def unsupported_reason(model, settings, runs: int = 1) -> str | None:
+    """Why the compiled loop cannot run ``model`` with ``settings``, or None if it can."""
+    ctrl = model.controller
+    if settings.method != "rk4":
+        return "the compiled loop is RK4 (simulation.method = 'rk4')"
+    if settings.control_dt is not None:
+        return "a held control rate (simulation.control_dt) runs on the NumPy path"
+    if model.estimator is not None and _observer(model) is None:
+        return ("of the estimators only the noise-free observers (4.2), (4.16) are "
+                "compiled; this one runs on the NumPy path")
+    if type(model.flow) not in _FLOW_CODES:
+        return (f"flow kind {model.flow.kind!r} has no compiled kernel (compiled: uniform, "
+                "time_varying_uniform, rotating, periodic)")
+    if type(ctrl) not in (CircularController, TimeSplayController):
+        return f"controller {type(ctrl).__name__} has no compiled kernel"
+    if not isinstance(ctrl.coupling, AllToAll):
+        return "only all-to-all coupling (3.3) is compiled; a graph runs on the NumPy path"
+    if ctrl.law not in _LAW_CODES:
+        return f"law {ctrl.law!r} has no compiled kernel"
+    if np.ndim(model.v0) or _per_run(ctrl.omega0, runs) is None \
+            or _per_run(ctrl.gain, runs) is None or np.ndim(model.u_max):
+        return "per-vehicle speeds, radii, gains or turn-rate bounds run on the NumPy path"
+    if isinstance(ctrl, TimeSplayController) and ctrl._group is not None:
+        return "one speed per vehicle runs on the NumPy path"
+    return None
+
+
+@dataclass
+class _Packed:
+    law: int
+    fkind: int
+    check: bool
+    est: bool
+    fp: NDArray  # (runs, P) flow parameters
+    q: NDArray  # (runs, _NQ) scalar parameters
+    informed: NDArray  # (runs, N)
+    tables: NDArray  # (n_tables, n_grid, 4) time-phase tables
+    table_of_run: NDArray  # (runs,)
+    gains: NDArray  # (runs, M) phase gains
+
+
+def _observer(model):
+    """The noise-free ObserverEstimator of the model, or None."""
+    from flowfleet.estimation.estimators import ObserverEstimator
+
+    est = model.estimator
+    return est if type(est) is ObserverEstimator and est.noise is None else None
+
+
+def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
+    """Parameter arrays over runs from models covering ``counts`` runs each."""
+    first = models[0]
+    law = _LAW_CODES[first.controller.law]
+    fkind = _FLOW_CODES[type(first.flow)]
+    est = first.estimator is not None
+    runs = int(sum(counts))
+    q = np.zeros((runs, _NQ))
+    fps, inf, gains_l, tor = [], [], [], []
+    tables: list[NDArray] = []
+    table_ids: dict[int, int] = {}
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        ctrl = model.controller
+        if _LAW_CODES.get(ctrl.law) != law or _FLOW_CODES.get(type(model.flow)) != fkind \
+                or bool(model.check_flow) != bool(first.check_flow) \
+                or (model.estimator is not None) != est:
+            raise ConfigError("batch", "runs of one compiled call share the law, the flow "
+                                       "kind, the estimator kind and checks.flow_check")
+        rows = slice(a, a + count)
+        a += count
+        fps += [model.flow.kernel_params()] * count
+        q[rows, _Q_V0] = float(model.v0)
+        q[rows, _Q_OMEGA0] = _per_run(ctrl.omega0, count)
+        q[rows, _Q_GAIN] = _per_run(ctrl.gain, count)
+        q[rows, _Q_UMAX] = float(model.u_max)
+        if ctrl.center is not None:
+            q[rows, _Q_C0_RE] = complex(ctrl.center).real
+            q[rows, _Q_C0_IM] = complex(ctrl.center).imag
+        inf += [np.zeros(n) if ctrl.informed is None else np.asarray(ctrl.informed, float)
+                ] * count
+        observer = model.estimator
+        if observer is not None:
+            q[rows, _Q_K1] = observer.K1
+            q[rows, _Q_K2] = observer.K2
+            q[rows, _Q_EST_OMEGA] = observer.Omega
+        if isinstance(ctrl, TimeSplayController):
+            table = ctrl.phase
+            if id(table) not in table_ids:
+                table_ids[id(table)] = len(tables)
+                tables.append(table._cells)
+            tor += [table_ids[id(table)]] * count
+            q[rows, _Q_TS_OMEGA] = ctrl.Omega
+            q[rows, _Q_TS_XI0] = ctrl.xi0
+            q[rows, _Q_INV_STEP] = 1.0 / table._step
+            q[rows, _Q_PERIOD] = table.period
+            gains_l += [ctrl.phase_gains] * count
+        else:
+            tor += [0] * count
+            q[rows, _Q_INV_STEP] = q[rows, _Q_PERIOD] = 1.0
+            gains_l += [np.zeros(0)] * count
+    if not tables:
+        tables = [np.zeros((1, 4))]
+    m = max(g.size for g in gains_l)
+    if any(g.size != m for g in gains_l):
+        raise ConfigError("control.harmonics", "runs of one compiled call share the number "
+                                               "of phase harmonics M")
+    if len({t.shape for t in tables}) != 1:
+        raise ConfigError("batch", "time-phase tables of one compiled call share their grid")
+    return _Packed(law, fkind, bool(first.check_flow), est, np.array(fps, dtype=float), q,
+                   np.array(inf, dtype=float).reshape(runs, n),
+                   np.ascontiguousarray(np.stack(tables)), np.array(tor, dtype=np.int64),
+                   np.array(gains_l, dtype=float).reshape(runs, m))
+
+
+# --------------------------------------------------------------------------- drivers
+
+def _bounds(models: Sequence, counts: Sequence[int], r: NDArray, dt: float,
+            factor: float) -> NDArray:
+    """The runaway box of each run: that of its group of runs (one model), as
+    :class:`~flowfleet.engines.divergence.DivergenceGuard` draws it for the group run alone."""
+    out = np.empty(r.shape[0])
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        out[a:a + count] = DivergenceGuard(model, r[a:a + count], dt, factor).bound
+        a += count
+    return out
+
+
+def _integrate_packed(models, counts, r, theta, settings):
+    """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
+
+    Returns (one trajectory per group, or None on a failure; the first failing run)."""
+    from flowfleet.engines.compiled.fleet import (
+        fleet_loop_applies,
+        integrate_fleet,
+        integrate_fleet_serial,
+    )
+    from flowfleet.engines.compiled.lanes import (
+        LANES,
+        integrate_lanes,
+        integrate_lanes_serial,
+        lanes_loop_applies,
+    )
+    from flowfleet.engines.simulation import Trajectory, _length_scale
+
+    runs, n = r.shape
+    dt = settings.dt
+    n_steps = settings.steps(settings.t_final, "t_final")
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
+    start = time.perf_counter()
+    p = _pack(models, counts, n)
+    dbl_every = StepDoubling(n_steps, 1.0, 1.0).every
+    n_dbl = (n_steps - 1) // dbl_every + 1 if dbl_every else 0
+    # recorded as (run, sample, vehicle): a run writes its samples contiguously (a
+    # (sample, run, vehicle) layout put every sample of a run on another page); the
+    # trajectories get (sample, run, vehicle) views
+    shape = (runs, n_samples, n)
+    rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
+    rec_theta, rec_nu, rec_u, rec_psi = (np.zeros(shape) for _ in range(4))
+    rec_lyap = np.zeros((runs, n_samples, 5))
+    rec_est = np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex)
+    peak = np.zeros(runs)
+    dbl = np.zeros((n_dbl, runs, 4))
+    status = np.zeros((runs, 2), dtype=np.int64)
+    bounds = _bounds(models, counts, r, dt, settings.runaway_factor)
+    z0 = np.exp(1j * theta)
+    est0 = np.zeros((2, runs, n), complex)
+    if p.est:  # ObserverEstimator.initial_state without noise: r_hat = r, f_hat = f_hat(0)
+        est0[0] = r
+        a = 0
+        for model, count in zip(models, counts, strict=True):
+            est0[1, a:a + count] = model.estimator.initial_flow
+            a += count
+    threads = runs > 1 and numba.get_num_threads() > 1
+    if lanes_loop_applies(p.law, p.fkind, p.est, n, runs, p.gains.shape[1]):  # in lanes
+        loop = integrate_lanes if threads else integrate_lanes_serial
+        # the lane count as an argument: its loops across vehicles must not see a constant
+        loop(LANES, n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0,
+             p.law, p.fkind, p.check, p.fp, p.q, p.informed, p.tables, p.table_of_run, p.gains,
+             rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
+    elif fleet_loop_applies(p.law, p.fkind, p.est, n):  # one pass per stage
+        loop = integrate_fleet if threads else integrate_fleet_serial
+        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, p.law,
+             p.fkind, p.check, p.fp, p.q, p.informed, rec_r, rec_theta, rec_nu, rec_u, rec_f,
+             rec_psi, rec_lyap, peak, dbl, status)
+    else:
+        loop = _integrate if threads else _integrate_serial
+        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+             p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
+             p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+             rec_lyap, rec_est, peak, dbl, status)
+    failed = np.flatnonzero(status[:, 0])
+    if failed.size:
+        return None, int(failed[np.argmin(status[failed, 1])])
+    rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap = (
+        a.transpose(1, 0, 2) for a in (rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+                                       rec_lyap))
+    rec_est = rec_est.transpose(0, 2, 1, 3)
+    wall = time.perf_counter() - start
+    keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
+    time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
+    time_axis[-1] = n_steps * dt
+    names = ["S"]
+    if p.law in (1, 3):
+        names.append("S_tilde")
+    if p.law >= 2:
+        names += ["U", "V"]
+    index = {"S": 0, "S_tilde": 1, "U": 2, "V": 3}
+    suffix = "_hat" if p.est else ""
+    out = []
+    a = 0
+    for model, count in zip(models, counts, strict=True):
+        g = slice(a, a + count)
+        a += count
+        doubling = StepDoubling(n_steps, _length_scale(model), float(model.v0),
+                                getattr(model.estimator, "state_units", None))
+        if n_dbl:
+            doubling.add_max_rows({key: dbl[:, g, c] for c, key in enumerate(keys)})
+        estimator = {}
+        if p.est:
+            estimator = {name: rec_est[q, :, g] for q, name in
+                         enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
+        out.append(Trajectory(
+            time=time_axis.copy(), r=rec_r[:, g], theta=rec_theta[:, g], nu=rec_nu[:, g],
+            u=rec_u[:, g],
+            lyapunov={name + suffix: rec_lyap[:, g, index[name]] for name in names},
+            psi=rec_psi[:, g] if p.law >= 2 else None, flow=rec_f[:, g],
+            estimator=estimator, peak_turn_rate=peak[g], n_steps=n_steps,
+            rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
+            integration_error={"method": "rk4 step doubling", **doubling.summary()},
+            wall_time_s=wall * count / runs, path="compiled"))
+    return out, -1
+
+
+def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
+    """:func:`flowfleet.engines.simulation.simulate` on the compiled loop (RK4, known flow).
+
+    Same arguments and result as ``simulate``; raises :class:`ConfigError` naming
+    ``simulation.path`` when the model has no compiled form (:func:`unsupported_reason`).
+    A failing run is replayed by the NumPy reference, which raises its error.
+    """
+    from flowfleet.engines.simulation import simulate
+
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    reason = unsupported_reason(model, settings, r.shape[0])
+    if reason is not None:
+        raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; use "
+                                             "path = 'auto' or 'numpy'")
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        trajs, _ = _integrate_packed([model], [r.shape[0]], r, theta, settings)
+    if trajs is None:  # the reference path raises the run's error with its diagnosis
+        traj = simulate(model, r, theta, _numpy_settings(settings))
+        traj.path = "numpy (replay of a compiled run that failed its checks)"
+        return traj
+    return trajs[0]
+
+
+def _numpy_settings(settings):
+    from dataclasses import replace
+
+    return replace(settings, path="numpy")
+
+
+def simulate_groups(models: Sequence, counts: Sequence[int], r0: NDArray, theta0: NDArray,
+                    settings) -> list | None:
+    """Groups of runs with their own parameters in one compiled call.
+
+    Group g is ``counts[g]`` consecutive runs of ``models[g]`` (e.g. the replicates of one
+    parameter point); its trajectory equals ``simulate(models[g], ...)`` of those runs
+    alone (same runaway box, same step-doubling estimate). Returns one
+    :class:`~flowfleet.engines.simulation.Trajectory` per group, or None when a model has no
+    compiled form, the groups cannot share one call (law, flow kind, estimator, number
+    of phase harmonics differ) or a run fails a check: the caller then runs the groups
+    one by one, which raises the failing run's error.
+    """
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if settings.path == "numpy" or sum(counts) != r.shape[0]:
+        return None
+    if any(unsupported_reason(m, settings, c) is not None
+           for m, c in zip(models, counts, strict=True)):
+        return None
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            trajs, _ = _integrate_packed(list(models), list(counts), r, theta, settings)
+    except ConfigError:  # groups that cannot share a call
+        return None
+    return trajs
+
+
+def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
+    """Runs with their own parameters in one compiled call: run j follows ``models[j]``.
+
+    Parameters
+    ----------
+    models : sequence of VehicleModel
+        One per run (length ``n_runs``), sharing the law, the flow kind, the estimator
+        kind and the number of phase harmonics; gains, radius, flow parameters, u_max,
+        center, informed set, observer gains may differ. Every model must be supported
+        (:func:`unsupported_reason`).
+    r0 : ndarray of complex, shape (n_runs, n_vehicles)
+    theta0 : ndarray of float, shape (n_runs, n_vehicles)
+    settings : SimulationSettings
+
+    Returns
+    -------
+    Trajectory
+        Arrays ``(n_samples, n_runs, n_vehicles)``; each run has its own runaway box and
+        step-doubling estimate (as if it ran alone). A failing run is replayed alone by the
+        NumPy reference, whose error (message prefixed with the run's index) is raised.
+    """
+    from flowfleet.engines.simulation import Trajectory, simulate
+
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if len(models) != r.shape[0]:
+        raise ConfigError("batch", f"{len(models)} models for {r.shape[0]} runs")
+    for j, model in enumerate(models):
+        reason = unsupported_reason(model, settings)
+        if reason is not None:
+            raise ConfigError("simulation.path", f"run {j}: 'compiled' is not available: "
+                                                 f"{reason}")
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        trajs, bad = _integrate_packed(list(models), [1] * len(models), r, theta, settings)
+    if trajs is None:
+        try:
+            simulate(models[bad], r[bad:bad + 1], theta[bad:bad + 1], _numpy_settings(settings))
+        except (ConfigError, ArithmeticError, RuntimeError) as exc:
+            exc.args = (f"run {bad} of the batch: {exc.args[0]}",) + exc.args[1:] \
+                if exc.args else exc.args
+            raise
+        raise RuntimeError(f"run {bad} failed the compiled loop's checks but not the NumPy "
+                           "reference's; rerun with simulation.path = 'numpy'")
+    first = trajs[0]
+    cat = np.concatenate
+    errors = [t.integration_error for t in trajs]
+    per_run = [e["per_run"][0] if e.get("per_run") else None for e in errors]
+    merged = dict(errors[0])
+    merged["per_run"] = None if per_run[0] is None else per_run
+    merged["estimate"] = None if per_run[0] is None else max(per_run)
+    return Trajectory(
+        time=first.time, r=cat([t.r for t in trajs], axis=1),
+        theta=cat([t.theta for t in trajs], axis=1), nu=cat([t.nu for t in trajs], axis=1),
+        u=cat([t.u for t in trajs], axis=1),
+        lyapunov={k: cat([t.lyapunov[k] for t in trajs], axis=1) for k in first.lyapunov},
+        psi=None if first.psi is None else cat([t.psi for t in trajs], axis=1),
+        flow=cat([t.flow for t in trajs], axis=1),
+        estimator={k: cat([t.estimator[k] for t in trajs], axis=1) for k in first.estimator},
+        peak_turn_rate=cat([t.peak_turn_rate for t in trajs]), n_steps=first.n_steps,
+        rhs_evaluations=first.rhs_evaluations, integration_error=merged,
+        wall_time_s=sum(t.wall_time_s for t in trajs), path="compiled")

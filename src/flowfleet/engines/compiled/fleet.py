@@ -1,0 +1,351 @@
+"""Compiled RK4 loop with one pass over the fleet per stage, for the circular laws.
+
+For the circular formation laws (3.6) and (3.10) in a flow that is uniform in space
+(uniform, time-varying uniform, rotating) and known, a stage needs of the rest of the
+fleet only the mean of the centers (3.3). The general loop of :mod:`flowfleet.engines.compiled.loop`
+makes two passes over the vehicles per stage (the centers and their mean, then the law)
+through 21 complex work rows per vehicle; at N = 1e5 those rows do not fit in the caches
+and the loop waits on memory. Here one pass per stage (:func:`_stage_pass`) steers every
+vehicle with the mean of the stage before, adds its rates to the RK4 sum, forms its
+state of the next stage and sums the centers of those states, which is the next pass's
+mean; it also stores the speed and course (2.1) of the state it forms, so that their
+square root and division are done once per stage. Per vehicle it keeps three state slots
+(the state at t, the step's result, the half steps of the step doubling), the last
+stage's rates and the RK4 sum, 4 floats each, and the speed and course.
+Each stage is its own compiled loop without a branch per vehicle, which the compiler
+vectorizes; the pass allows reassociation so that the sum of the centers vectorizes too
+(the sum is added in another order than in the general loop: round-off).
+
+It holds no equation of its own: the kinematics (2.1) and the centers (3.1) are
+:func:`flowfleet.engines.compiled.loop._kinematics` (from a stored speed and course a pass forms
+r_dot = v0 z + f and c = r + i e / omega0 as it does), the laws the kernels of
+:mod:`flowfleet.laws.steering`, the turn rate (2.11)
+:func:`~flowfleet.models.kinematics.turn_rate_kernel`, the flows the kernels of
+:mod:`flowfleet.models.flows.uniform`, the recorded Lyapunov functions
+:func:`flowfleet.engines.compiled.loop._lyapunov`. It keeps the general loop's guarantees: the same
+samples, the runaway box and finiteness at every step, the moderate-flow check at every
+stage, step doubling on the same steps, and on any failed test the run stops so that the
+NumPy reference replays it and raises the error. Its trajectories equal the NumPy
+reference's to round-off. :func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes this
+loop for
+these laws and flows from :data:`FLEET_MIN_VEHICLES` vehicles on.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from flowfleet.core.trig import atan2_kernel
+from flowfleet.engines.compiled.loop import (
+    _DIVERGED,
+    _FLOW,
+    _Q_C0_IM,
+    _Q_C0_RE,
+    _Q_GAIN,
+    _Q_OMEGA0,
+    _Q_UMAX,
+    _Q_V0,
+    _fail,
+    _flow,
+    _kinematics,
+    _lyapunov,
+)
+from flowfleet.laws.steering import circular_steering_kernel, prescribed_center_steering_kernel
+from flowfleet.models.kinematics import speed_kernel, turn_rate_kernel
+
+__all__ = ["fleet_loop_applies", "FLEET_BYTES_PER_VEHICLE", "FLEET_MIN_VEHICLES"]
+
+# rows of a state slot and of the rates / RK4 sum: position x, y, heading z = e^{i theta}
+_X, _Y, _ZX, _ZY = range(4)
+_BIG = 1.7976931348623157e308  # the largest float: |u| <= _BIG is false for inf and NaN
+
+#: Smallest fleet for this loop: a pass is a call with six arrays (their reference counts)
+#: and a reduction, which the general loop's two passes inside one function undercut
+#: below about 16 vehicles (measured: N = 10 0.7x, N = 20 1.1x, N = 200 2.5x its speed).
+FLEET_MIN_VEHICLES = 16
+
+#: Bytes per vehicle of one run being integrated: three state slots, the rates and the
+#: RK4 sum (4 floats each), the next stage's speed and course (3, and 3 for the half
+#: steps), the peak turn rate (1) and a sample's centers (complex).
+FLEET_BYTES_PER_VEHICLE = 8 * (4 * 5 + 3 * 2 + 1) + 16
+
+
+def fleet_loop_applies(law: int, fkind: int, est: bool, n: int) -> bool:
+    """Whether the one-pass loop integrates this law / flow kind / estimator combination
+    (circular laws (3.6), (3.10); a flow uniform in space; no observer) for ``n``
+    vehicles (at least :data:`FLEET_MIN_VEHICLES`)."""
+    return law in (0, 1) and fkind in (0, 1, 2) and not est and n >= FLEET_MIN_VEHICLES
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc"})
+def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f, ft, fn, v0,
+                i_over_omega0, omega0, gain, c0, u_max, bound, mean):
+    """One RK4 stage of every vehicle and the kinematics of its next stage.
+
+    ``stage`` is a compile-time literal (0-3; 4 is stage 0 of a half step of the step
+    doubling, which recomputes its kinematics and keeps no peak), so each stage is its own
+    loop without branches. The stage state is slot ``si`` plus ``h`` times the rates of
+    the stage before, its speed and course (2.1) are ``sk`` (from the pass that formed the
+    state: the sqrt and division are done once per stage); the law is (3.10), which with
+    no informed vehicle (a_k0 = 0) is (3.6); its rates go into ``kk`` and the RK4 sum, the
+    last stage writes the step's result into slot ``di``. The pass then forms the next
+    stage's state (offset ``hn``, flow ``fn``; after the last stage the step's result),
+    writes its speed and course into ``sk`` and returns the sum of its centers (3.1),
+    with how many vehicles failed a check (stage 0: a turn rate that is not finite;
+    stage 3: a position outside the runaway box or a heading not finite).
+    """
+    numba.literally(stage)
+    n = kk.shape[1]
+    nbad = 0
+    sx = 0.0
+    sy = 0.0
+    for k in range(n):
+        x0, y0 = ys[si, _X, k], ys[si, _Y, k]
+        zx0, zy0 = ys[si, _ZX, k], ys[si, _ZY, k]
+        if stage == 0 or stage == 4:
+            r = complex(x0, y0)
+            z = complex(zx0, zy0)
+        else:
+            r = complex(x0 + h * kk[_X, k], y0 + h * kk[_Y, k])
+            z = complex(zx0 + h * kk[_ZX, k], zy0 + h * kk[_ZY, k])
+        if stage == 4:  # first stage of a half step: (2.1), (3.1) of its state
+            rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True, False,
+                                                    v0, i_over_omega0, 0.0, 0.0, 0.0)
+        else:  # speed and course of this state from the pass before, as _kinematics
+            s = sk[0, k]
+            e = complex(sk[1, k], sk[2, k])
+            rd = v0 * z + f  # (2.1)
+            c = r + e * i_over_omega0  # (3.1)
+            fu, fd = f, ft
+        steer = prescribed_center_steering_kernel(s, e, c - mean, c, c0, informed[k],
+                                                  omega0, gain)
+        uk = turn_rate_kernel(steer, e, s, fu, fd)
+        kz = 1j * min(max(uk, -u_max), u_max) * z  # (2.2); u_max = inf leaves uk as is
+        if stage == 0:  # |u| finite (a NaN fails the test), the largest so far
+            a = abs(uk)
+            nbad += 0 if a <= _BIG else 1
+            umax[k] = a if a > umax[k] else umax[k]
+        if stage == 0 or stage == 4:
+            acc[_X, k] = rd.real
+            acc[_Y, k] = rd.imag
+            acc[_ZX, k] = kz.real
+            acc[_ZY, k] = kz.imag
+        elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
+            acc[_X, k] = (kk[_X, k] + rd.real) * 2.0 + acc[_X, k]
+            acc[_Y, k] = (kk[_Y, k] + rd.imag) * 2.0 + acc[_Y, k]
+            acc[_ZX, k] = (kk[_ZX, k] + kz.real) * 2.0 + acc[_ZX, k]
+            acc[_ZY, k] = (kk[_ZY, k] + kz.imag) * 2.0 + acc[_ZY, k]
+        if stage == 3:  # (... + k4) * dt/6: the step's result
+            xn = x0 + (acc[_X, k] + rd.real) * sixth
+            yn = y0 + (acc[_Y, k] + rd.imag) * sixth
+            zn = complex(zx0 + (acc[_ZX, k] + kz.real) * sixth,
+                         zy0 + (acc[_ZY, k] + kz.imag) * sixth)
+            zn = zn * (1.0 / speed_kernel(zn))
+            ys[di, _X, k] = xn
+            ys[di, _Y, k] = yn
+            ys[di, _ZX, k] = zn.real
+            ys[di, _ZY, k] = zn.imag
+            # inside the runaway box, and a heading whose components are finite (those
+            # of a unit vector lie in [-1, 1])
+            inside = ((xn <= bound) & (xn >= -bound) & (yn <= bound) & (yn >= -bound)
+                      & (abs(zn.real) <= 2.0) & (abs(zn.imag) <= 2.0))
+            nbad += 0 if inside else 1
+            rn = complex(xn, yn)
+        else:
+            kk[_X, k] = rd.real
+            kk[_Y, k] = rd.imag
+            kk[_ZX, k] = kz.real
+            kk[_ZY, k] = kz.imag
+            rn = complex(x0 + hn * rd.real, y0 + hn * rd.imag)
+            zn = complex(zx0 + hn * kz.real, zy0 + hn * kz.imag)
+        _, sn, en, cn, _, _, _, _ = _kinematics(rn, zn, 0j, 0j, fn, 0j, 0j, 0j, True, False,
+                                                v0, i_over_omega0, 0.0, 0.0, 0.0)
+        sk[0, k] = sn
+        sk[1, k] = en.real
+        sk[2, k] = en.imag
+        sx += cn.real
+        sy += cn.imag
+    return complex(sx, sy), nbad
+
+
+@njit(cache=True, error_model="numpy")
+def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, check, fp, q,
+               informed, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl,
+               status):
+    """Integrate run j by classical RK4 (as ``simulation._rk4_step``), one pass over the
+    vehicles per stage (:func:`_stage_pass`); samples, step doubling, checks and failure
+    codes as ``compiled_loop._run``."""
+    n = r0.shape[1]
+    fp = fp.copy()
+    q = q.copy()
+    informed = informed.copy()
+    ys = np.zeros((3, 4, n))  # state slots: at t, the step's result, the half steps'
+    kk = np.zeros((4, n))  # rates of the stage before
+    acc = np.zeros((4, n))  # RK4 sum
+    # speed s and course direction e of the next stage's state (2.1), written by the pass
+    # that forms that state; the half steps of the step doubling have their own
+    sk = np.zeros((3, n))
+    sk_half = np.zeros((3, n))
+    umax = np.zeros(n)  # largest |u| of stage 1 so far, per vehicle (the peak)
+    c1 = np.zeros(n, dtype=np.complex128)  # centers of a sample
+    psi = np.zeros(1)  # (no phase potential for the circular laws)
+    gains = np.zeros(0)
+    work = np.zeros((2, 1), dtype=np.complex128)
+    lyap = np.zeros(5)
+    # int64, not literal constants: numba would also compile the callees for literal 0
+    cur, nxt, half = np.int64(0), np.int64(1), np.int64(2)
+    for k in range(n):
+        ys[cur, _X, k] = r0[j, k].real
+        ys[cur, _Y, k] = r0[j, k].imag
+        ys[cur, _ZX, k] = z0[j, k].real
+        ys[cur, _ZY, k] = z0[j, k].imag
+    v0 = q[_Q_V0]
+    omega0 = q[_Q_OMEGA0]
+    i_over_omega0 = 1j / omega0
+    gain = q[_Q_GAIN]
+    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
+    u_max = q[_Q_UMAX]
+    v2 = v0 * v0
+    inv_n = 1.0 / n  # a sum of the centers times this is their mean (3.3)
+    # the sum of the centers of the state at t = 0
+    f, _, _, _ = _flow(fkind, 0.0, 0.0, 0.0, fp)
+    csum_t = 0j  # sum of the centers of the state at t
+    for k in range(n):
+        r = complex(ys[cur, _X, k], ys[cur, _Y, k])
+        z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
+        _, s, e, c, _, _, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, 0j, True, False, v0,
+                                             i_over_omega0, 0.0, 0.0, 0.0)
+        sk[0, k] = s
+        sk[1, k] = e.real
+        sk[2, k] = e.imag
+        csum_t += c
+    i = np.int64(0)
+    st = 0
+    for step in range(n_steps + 1):
+        last = step == n_steps
+        t = step * dt
+        if last or step % every == 0:  # sample at t: stage 1 of the step, recomputed
+            f, _, _, ft = _flow(fkind, 0.0, 0.0, t, fp)
+            if check and not (f.real * f.real + f.imag * f.imag < v2):
+                st = _FLOW
+            mean = csum_t * inv_n
+            for k in range(n):
+                r = complex(ys[cur, _X, k], ys[cur, _Y, k])
+                z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
+                rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True,
+                                                        False, v0, i_over_omega0, 0.0, 0.0,
+                                                        0.0)
+                pc = c - mean
+                if law == 0:
+                    steer = circular_steering_kernel(s, e, pc, omega0, gain)
+                else:
+                    steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
+                                                              omega0, gain)
+                rec_r[j, i, k] = r
+                rec_theta[j, i, k] = atan2_kernel(z.imag, z.real)
+                rec_nu[j, i, k] = steer
+                rec_u[j, i, k] = turn_rate_kernel(steer, e, s, fu, fd)
+                rec_f[j, i, k] = f
+                rec_psi[j, i, k] = 0.0
+                c1[k] = c
+            _lyapunov(c1, c1, c1, c1, c1, law, False, q, informed, psi, gains, work, lyap)
+            for m in range(5):
+                rec_lyap[j, i, m] = lyap[m]
+            i += 1
+        if st:
+            _fail(status, j, st, step)
+            return
+        if last:
+            break
+        doubling = dbl_every > 0 and step % dbl_every == 0
+        csum_next = 0j
+        for sub in range(3 if doubling else 1):
+            if sub == 0:
+                si, di, t0, hs, csum = cur, nxt, t, dt, csum_t
+            elif sub == 1:
+                si, di, t0, hs, csum = cur, half, t, 0.5 * dt, csum_t
+            else:
+                si, di, t0, hs, csum = half, half, t + 0.5 * dt, 0.5 * dt, csum
+            # the flow at the stage offsets 0, hs / 2, hs (the moderate-flow check (2.4))
+            fa, _, _, fta = _flow(fkind, 0.0, 0.0, t0, fp)
+            fb, _, _, ftb = _flow(fkind, 0.0, 0.0, t0 + 0.5 * hs, fp)
+            fc, _, _, ftc = _flow(fkind, 0.0, 0.0, t0 + hs, fp)
+            if check and not (fa.real * fa.real + fa.imag * fa.imag < v2
+                              and fb.real * fb.real + fb.imag * fb.imag < v2
+                              and fc.real * fc.real + fc.imag * fc.imag < v2):
+                st = _FLOW
+                break
+            half_h, sixth = 0.5 * hs, hs / 6.0
+            if sub == 0:  # stage 1 of the step: the peak turn rate and its finiteness
+                ks = sk
+                f_end, _, _, _ = _flow(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # the next t
+                csum, bad = _stage_pass(0, ys, si, di, kk, acc, ks, umax, informed, 0.0,
+                                        half_h, sixth, fa, fta, fb, v0, i_over_omega0,
+                                        omega0, gain, c0, u_max, bound, csum * inv_n)
+            else:  # a half step: kinematics of its first stage recomputed, no peak
+                ks = sk_half
+                f_end = fc
+                csum, bad = _stage_pass(4, ys, si, di, kk, acc, ks, umax, informed, 0.0,
+                                        half_h, sixth, fa, fta, fb, v0, i_over_omega0,
+                                        omega0, gain, c0, u_max, bound, csum * inv_n)
+            if bad:
+                st = _DIVERGED
+                break
+            csum, bad = _stage_pass(1, ys, si, di, kk, acc, ks, umax, informed, half_h,
+                                    half_h, sixth, fb, ftb, fb, v0, i_over_omega0, omega0,
+                                    gain, c0, u_max, bound, csum * inv_n)
+            csum, bad = _stage_pass(2, ys, si, di, kk, acc, ks, umax, informed, half_h, hs,
+                                    sixth, fb, ftb, fc, v0, i_over_omega0, omega0, gain, c0,
+                                    u_max, bound, csum * inv_n)
+            csum, bad = _stage_pass(3, ys, si, di, kk, acc, ks, umax, informed, hs, hs,
+                                    sixth, fc, ftc, f_end, v0, i_over_omega0, omega0, gain,
+                                    c0, u_max, bound, csum * inv_n)
+            if bad and sub == 0:
+                st = _DIVERGED
+                break
+            if sub == 0:
+                csum_next = csum
+        if st:
+            _fail(status, j, st, step)
+            return
+        if doubling:
+            row = step // dbl_every
+            top_r, top_z = dbl[row, j, 0], dbl[row, j, 1]
+            for k in range(n):
+                top_r = max(top_r, speed_kernel(complex(ys[nxt, _X, k] - ys[half, _X, k],
+                                                        ys[nxt, _Y, k] - ys[half, _Y, k])))
+                top_z = max(top_z, speed_kernel(complex(ys[nxt, _ZX, k] - ys[half, _ZX, k],
+                                                        ys[nxt, _ZY, k] - ys[half, _ZY, k])))
+            dbl[row, j, 0], dbl[row, j, 1] = top_r, top_z
+        csum_t = csum_next
+        cur, nxt = nxt, cur
+    top = 0.0
+    for k in range(n):
+        top = max(top, umax[k])
+    peak[j] = top
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def integrate_fleet(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check, fp, q,
+                    informed, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak,
+                    dbl, status):
+    """All runs, in parallel threads over the run axis."""
+    for j in prange(r0.shape[0]):
+        # the prange index is unsigned: as int64 the run's loop is the serial one's
+        # (otherwise numba compiles it, and everything it calls, a second time)
+        _run_fleet(np.int64(j), n_steps, dt, every, dbl_every, bounds[j], r0, z0, law, fkind,
+                   check, fp[j], q[j], informed[j], rec_r, rec_theta, rec_nu, rec_u, rec_f,
+                   rec_psi, rec_lyap, peak, dbl, status)
+
+
+@njit(cache=True, error_model="numpy")
+def integrate_fleet_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind, check,
+                           fp, q, informed, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+                           rec_lyap, peak, dbl, status):
+    """All runs in this thread."""
+    for j in range(r0.shape[0]):
+        _run_fleet(j, n_steps, dt, every, dbl_every, bounds[j], r0, z0, law, fkind, check,
+                   fp[j], q[j], informed[j], rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
+                   rec_lyap, peak, dbl, status)

@@ -1,0 +1,717 @@
+"""Vectorized simulation of many vehicles, and many independent runs, in a flowfield.
+
+State: complex positions ``r`` and flow-relative headings ``theta``, both of shape
+``(n_runs, n_vehicles)``. Each vehicle obeys (2.1): ``r_dot = v0 e^{i theta} + f``,
+``theta_dot = sat(u; u_max)``, where the controller's inertial steering nu is turned
+into the turn rate u by (2.11) with the flow rate (2.10). Without saturation this is
+exactly the model (2.4) the theorems are proved for.
+
+Two integrators: fixed-step RK4 (control evaluated continuously at every stage, or
+held at a slower control rate), and SciPy's adaptive ``solve_ivp`` for reference
+accuracy. Every RHS evaluation acts on all vehicles of all runs at once.
+
+What the loop guarantees
+------------------------
+* **No diverged result.** After every RK4 step the new positions pass one test (their
+  largest and smallest coordinates inside a box of ``runaway_factor`` formation scales,
+  which a NaN fails too); every 16 steps and at every sample the headings, estimator
+  states and turn rates are also tested for finiteness. A failure raises
+  :class:`~flowfleet.core.errors.DivergenceError` at once, naming the time, run, vehicle,
+  quantity and the RK4 stability limit the step passes (:mod:`flowfleet.engines.divergence`,
+  :mod:`flowfleet.engines.stability`). The adaptive path tests every output sample and turns a
+  failed ``solve_ivp`` into the same error.
+* **A visible integration error.** About 25 steps of each RK4 run are also integrated
+  as two half steps; the difference estimates the local error, summed over the run in
+  :attr:`Trajectory.integration_error` (:mod:`flowfleet.engines.steperror`).
+* **The moderate flow.** With ``check_flow`` the run stops with
+  :class:`~flowfleet.core.errors.FlowSpeedError` as soon as ``|f| >= v0`` at a finite position.
+
+Floating-point warnings inside the loop are silenced: the guard reports what they would.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.core.streams import RunGenerators
+from flowfleet.engines.divergence import DEFAULT_RUNAWAY_FACTOR, DivergenceGuard, StageNotFinite
+from flowfleet.engines.steperror import StepDoubling
+from flowfleet.estimation.base import Estimator
+from flowfleet.laws import Controller, TimeSplayController
+from flowfleet.models.flows import Flow
+from flowfleet.models.kinematics import check_moderate_flow
+
+__all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
+
+
+@dataclass
+class VehicleModel:
+    """What the right-hand side needs: flow, controller and vehicle limits.
+
+    Parameters
+    ----------
+    flow : Flow
+        The (known) flowfield.
+    controller : Controller
+        Maps the kinematic state to the inertial steering nu.
+    v0 : float
+        Speed relative to the flow (1 in ch. 2-6).
+    u_max : float or array of shape (n_runs, 1)
+        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3); one per run
+        for a batch whose runs differ in it.
+    check_flow : bool
+        Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
+    estimator : Estimator, optional
+        What the vehicles know of the flow when it is not given (ch. 4-5); ``None`` means
+        the controller uses the true flow (ch. 3).
+    seed : int
+        The scenario's seed: run k's measurement noise is drawn from replicate
+        ``replicates[k]``'s stream (:class:`~flowfleet.core.streams.RunGenerators`).
+    replicates : tuple of int, optional
+        Replicate index of each run; default ``0, 1, ..., n_runs - 1``.
+    """
+
+    flow: Flow
+    controller: Controller
+    v0: float = 1.0
+    u_max: float = math.inf
+    check_flow: bool = True
+    estimator: Estimator | None = None
+    seed: int = 0
+    replicates: tuple[int, ...] | None = None
+
+    def measurement_rng(self, n_runs: int) -> RunGenerators | None:
+        """The measurement-noise generator of the runs: row k from replicate k's stream.
+
+        None without an estimator (nothing is measured)."""
+        if self.estimator is None:
+            return None
+        reps = self.replicates if self.replicates is not None else tuple(range(n_runs))
+        if len(reps) != n_runs:
+            raise ConfigError("fleet.runs", f"{len(reps)} replicates for {n_runs} runs")
+        return RunGenerators(self.seed, reps)
+
+
+@dataclass
+class SimulationSettings:
+    """Time grid and integrator.
+
+    Parameters
+    ----------
+    t_final : float
+        End time (s); the run starts at 0.
+    dt : float
+        RK4 step (also the first step of the adaptive method).
+    sample_dt : float
+        Interval of the recorded samples; a multiple of ``dt``.
+    control_dt : float or None
+        Zero-order-hold update interval of the turn-rate command (a multiple of
+        ``dt``); ``None`` evaluates the control continuously (at every RK stage).
+    method : {"rk4", "adaptive"}
+        Fixed-step RK4, or SciPy ``solve_ivp`` (``adaptive_method``) with ``rtol``/``atol``.
+    runaway_factor : float
+        A vehicle farther than this many formation scales (the largest of the radius,
+        the initial spread and the distance to a prescribed center) from the fleet's
+        starting centroid has run away: the run stops with a
+        :class:`~flowfleet.core.errors.DivergenceError`. ``inf`` disables the test (not the
+        finiteness test).
+    path : {"auto", "compiled", "numpy"}
+        Which implementation integrates an RK4 run: the compiled loop
+        (:mod:`flowfleet.engines.compiled.drivers`, known-flow laws of ch. 3), the NumPy reference,
+        or
+        ``"auto"``: compiled when the model has a compiled form and no ``on_sample`` hook
+        is given, else NumPy.
+    """
+
+    t_final: float
+    dt: float
+    sample_dt: float
+    control_dt: float | None = None
+    method: str = "rk4"
+    adaptive_method: str = "DOP853"
+    rtol: float = 1e-9
+    atol: float = 1e-9
+    runaway_factor: float = DEFAULT_RUNAWAY_FACTOR
+    path: str = "auto"
+
+    def steps(self, interval: float, name: str) -> int:
+        n = interval / self.dt
+        k = round(n)
+        if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
+            raise ConfigError(f"simulation.{name}",
+                              f"must be a positive integer multiple of simulation.dt = {self.dt}"
+                              f" (got {interval})")
+        return k
+
+
+@dataclass
+class Trajectory:
+    """Raw samples of a run, arrays of shape ``(n_samples, n_runs, n_vehicles)``."""
+
+    time: NDArray
+    r: NDArray
+    theta: NDArray
+    nu: NDArray
+    u: NDArray
+    lyapunov: dict[str, NDArray] = field(default_factory=dict)
+    psi: NDArray | None = None
+    flow: NDArray | None = None
+    estimator: dict[str, NDArray] = field(default_factory=dict)
+    peak_turn_rate: NDArray | None = None  # (n_runs,) max |u| commanded at any step
+    wall_time_s: float = 0.0
+    n_steps: int = 0
+    rhs_evaluations: int = 0
+    #: Step-doubling error estimate of an RK4 run (:meth:`StepDoubling.summary`), or the
+    #: adaptive method's tolerances.
+    integration_error: dict = field(default_factory=dict)
+    #: Which implementation ran: ``"numpy"`` or ``"compiled"``
+    # (:mod:`flowfleet.engines.compiled.drivers`).
+    path: str = "numpy"
+
+
+_HEAP_TUNED = False
+
+
+def _retain_heap_memory() -> None:
+    """Keep freed NumPy temporaries in the heap instead of unmapping them (glibc only).
+
+    Each vectorized step allocates and frees arrays of N x runs elements. By default glibc
+    returns such blocks to the OS at once, so every new temporary page-faults again; on a
+    virtual machine this costs more than the arithmetic (measured 8x on a step at
+    N = 100 000). Raising the mmap and trim thresholds keeps the memory for reuse. Set
+    ``FLOWFLEET_NO_MALLOPT=1`` to leave the allocator alone.
+    """
+    global _HEAP_TUNED
+    if _HEAP_TUNED:
+        return
+    _HEAP_TUNED = True
+    if os.environ.get("FLOWFLEET_NO_MALLOPT") or not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        libc.mallopt(m_mmap_threshold, 1 << 25)
+        libc.mallopt(m_trim_threshold, (1 << 31) - 1)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+def _flow_sample(t: float, r: NDArray, model: VehicleModel):
+    flow = model.flow
+    if flow.spatially_uniform:
+        # The same flow for every vehicle: evaluate it once, as scalars that broadcast; its
+        # spatial derivatives vanish, so (2.10) reduces to df/dt.
+        f, dfdt = flow.uniform_value(t)
+        if model.check_flow and not abs(f) < model.v0:
+            check_moderate_flow(np.asarray(f), model.v0, t)
+        return _UniformSample(f, dfdt)
+    sample = flow.evaluate(r, t)
+    if model.check_flow:
+        f = sample.f
+        mag2 = f.real * f.real + f.imag * f.imag
+        if not np.all(mag2 < model.v0 * model.v0):
+            if not np.all(np.isfinite(r)):
+                raise StageNotFinite("position")  # a diverged state, not a fast flow
+            check_moderate_flow(f, model.v0, t, r)
+            raise FlowSpeedError(f"flow is NaN at t = {t:.6g}")
+    return sample
+
+
+class _UniformSample:
+    """Flow sample of a spatially uniform flow: complex scalars f and df/dt."""
+
+    __slots__ = ("f", "dfdt")
+
+    def __init__(self, f: complex, dfdt: complex) -> None:
+        self.f = f
+        self.dfdt = dfdt
+
+
+def _kinematics(t: float, r: NDArray, z: NDArray, model: VehicleModel):
+    """Flow sample, r_dot (2.1), s = |r_dot| and e^{i gamma} for unit headings z = e^{i theta}."""
+    sample = _flow_sample(t, r, model)
+    rdot = (z if model.v0 == 1.0 else model.v0 * z) + sample.f
+    s = np.abs(rdot)
+    e = rdot * (1.0 / s)
+    return sample, rdot, s, e
+
+
+def _u_from_nu(nu, s, e, f, fdot):
+    """Flow-relative turn rate u realizing nu, eq. (2.11), with <i e, w> = Im(conj(e) w)."""
+    ce = np.conj(e)
+    num = s * nu
+    if np.ndim(fdot) or fdot != 0:
+        num -= (ce * fdot).imag
+    return num / (s - (ce * f).real)
+
+
+def _turn_rate(t, r, sample, rdot, s, e, model):
+    nu = model.controller.steer(t, r, e, s)
+    if isinstance(sample, _UniformSample):
+        fdot = sample.dfdt  # (2.10) with df/dr = 0
+    else:
+        fdot = sample.dfdx * rdot.real + sample.dfdy * rdot.imag + sample.dfdt  # (2.10)
+    return nu, _u_from_nu(nu, s, e, sample.f, fdot)
+
+
+def _estimated_kinematics(t, r, z, est, model, rates=None):
+    """Estimated r, s_hat, e^{i gamma_hat} (4.1), (4.6) and the flow estimate in use."""
+    view = model.estimator.estimate(t, r, z, est, model.v0, rates)
+    vhat = (z if model.v0 == 1.0 else model.v0 * z) + view.f
+    s_hat = np.abs(vhat)
+    return view, s_hat, vhat * (1.0 / s_hat)
+
+
+def _estimated_turn_rate(t, view, s_hat, e_hat, model):
+    nu = model.controller.steer(t, view.r, e_hat, s_hat)
+    return nu, _u_from_nu(nu, s_hat, e_hat, view.f, view.fdot)
+
+
+def _rates(t: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
+           u_hold: NDArray | None = None):
+    """(r_dot, theta_dot, u, estimator rates) for all vehicles at time t."""
+    if model.estimator is None:
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        if u_hold is None:
+            _, u = _turn_rate(t, r, sample, rdot, s, e, model)
+        else:
+            u = u_hold
+        est_rates = est
+    else:
+        rdot = (z if model.v0 == 1.0 else model.v0 * z) + _flow_sample(t, r, model).f
+        est_rates = model.estimator.rates(t, r, z, est, model.v0)
+        if u_hold is None:
+            view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model, est_rates)
+            _, u = _estimated_turn_rate(t, view, s_hat, e_hat, model)
+        else:
+            u = u_hold
+    u_max = model.u_max
+    unbounded = math.isinf(u_max) if isinstance(u_max, float) else bool(np.all(np.isinf(u_max)))
+    thetadot = u if unbounded else np.clip(u, -u_max, u_max)
+    return rdot, thetadot, u, est_rates
+
+
+def _command(t, r, z, est, model):
+    """Turn-rate command u at time t (for a held, zero-order-hold control)."""
+    if model.estimator is None:
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        return _turn_rate(t, r, sample, rdot, s, e, model)[1]
+    view, s_hat, e_hat = _estimated_kinematics(t, r, z, est, model)
+    return _estimated_turn_rate(t, view, s_hat, e_hat, model)[1]
+
+
+def vehicle_rates(t: float, r: NDArray, theta: NDArray, model: VehicleModel,
+                  u_hold: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray]:
+    """Right-hand side of (2.1) for all vehicles: returns ``(r_dot, theta_dot, u)``.
+
+    ``u`` is the commanded (unsaturated) turn rate (2.11); ``theta_dot = sat(u; u_max)``
+    (2.2). ``u_hold`` replaces the command by a held one (zero-order hold).
+    """
+    if model.estimator is not None:
+        raise ConfigError("estimation", "vehicle_rates takes no estimator state; use simulate")
+    out = _rates(t, np.asarray(r, dtype=complex), np.exp(1j * np.asarray(theta)), {}, model,
+                 u_hold)
+    return out[:3]
+
+
+class _Recorder:
+    def __init__(self, n_samples: int, shape: tuple[int, int], model: VehicleModel,
+                 on_sample: Callable[[Trajectory], None] | None = None) -> None:
+        self.model = model
+        self.on_sample = on_sample
+        self.time = np.empty(n_samples)
+        self.r = np.empty((n_samples,) + shape, complex)
+        self.theta = np.empty((n_samples,) + shape)
+        self.nu = np.empty((n_samples,) + shape)
+        self.u = np.empty((n_samples,) + shape)
+        self.flow = np.empty((n_samples,) + shape, complex)
+        self.psi = (np.empty((n_samples,) + shape)
+                    if isinstance(model.controller, TimeSplayController) else None)
+        self.lyap: dict[str, NDArray] = {}
+        self.est: dict[str, NDArray] = {}
+        self.i = 0
+
+    def _store(self, table: dict, name: str, value: NDArray) -> None:
+        if name not in table:
+            table[name] = np.empty((self.time.size,) + np.shape(value),
+                                   dtype=np.asarray(value).dtype)
+        table[name][self.i] = value
+
+    def record(self, t: float, r: NDArray, z: NDArray, est: dict,
+               u_hold: NDArray | None) -> None:
+        model, i = self.model, self.i
+        sample, rdot, s, e = _kinematics(t, r, z, model)
+        theta = np.angle(z)
+        lyap_extra: dict[str, NDArray] = {}
+        if model.estimator is None:
+            nu, u = _turn_rate(t, r, sample, rdot, s, e, model)
+            r_c, e_c, s_c = r, e, s
+        else:
+            view, s_c, e_c = _estimated_kinematics(t, r, z, est, model)
+            nu, u = _estimated_turn_rate(t, view, s_c, e_c, model)
+            r_c = view.r
+            f_true = np.broadcast_to(sample.f, r.shape)
+            for name, value in model.estimator.diagnostics(t, r, z, est, f_true,
+                                                           model.v0).items():
+                self._store(self.est, name, value)
+            lyap_extra = model.estimator.lyapunov_terms(t, r, est, f_true)
+        self.time[i] = t
+        self.r[i], self.theta[i], self.nu[i] = r, theta, nu
+        self.u[i] = u if u_hold is None else u_hold
+        self.flow[i] = np.broadcast_to(sample.f, r.shape)
+        if self.psi is not None:
+            self.psi[i] = model.controller.time_phase(t, e_c)
+        extra = sum(lyap_extra.values()) if lyap_extra else 0.0
+        suffix = "" if model.estimator is None else "_hat"
+        for name, value in model.controller.lyapunov(t, r_c, e_c, s_c).items():
+            self._store(self.lyap, name + suffix, value + (0.0 if name == "U" else extra))
+        self.i += 1
+        if self.on_sample is not None:
+            self.on_sample(self.trajectory())
+
+    def trajectory(self, **kw) -> Trajectory:
+        n = self.i
+        return Trajectory(
+            time=self.time[:n], r=self.r[:n], theta=self.theta[:n], nu=self.nu[:n],
+            u=self.u[:n], lyapunov={k: v[:n] for k, v in self.lyap.items()},
+            psi=None if self.psi is None else self.psi[:n], flow=self.flow[:n],
+            estimator={k: v[:n] for k, v in self.est.items()}, **kw,
+        )
+
+
+def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: SimulationSettings,
+             progress: Callable[[float], None] | None = None,
+             on_sample: Callable[[Trajectory], None] | None = None) -> Trajectory:
+    """Integrate all vehicles of all runs from ``(r0, theta0)`` to ``settings.t_final``.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        Flow, controller and vehicle limits.
+    r0 : ndarray of complex, shape (n_runs, n_vehicles)
+        Initial positions.
+    theta0 : ndarray of float, shape (n_runs, n_vehicles)
+        Initial flow-relative headings.
+    settings : SimulationSettings
+        Time grid and integrator.
+    progress : callable, optional
+        Called with the current time as the run advances.
+    on_sample : callable, optional
+        Called after each recorded sample with the :class:`Trajectory` recorded so far
+        (views of the recorder's arrays: rows already written never change; copy what
+        you keep). Every sample passed the full divergence test before it is recorded,
+        so a hook never sees a non-finite state. With ``method = "adaptive"`` the
+        samples of a noise-free run are recorded, and this is called, after the
+        integration (a noisy observer's run records them step by step).
+
+    Returns
+    -------
+    Trajectory
+        Samples at ``0, sample_dt, 2 sample_dt, ...`` (and ``t_final``), with the
+        integration-error estimate.
+
+    Raises
+    ------
+    DivergenceError
+        When a state, estimate or turn rate becomes non-finite or a vehicle runs away
+        (see the module docstring).
+    FlowSpeedError
+        When ``model.check_flow`` and the flow becomes as fast as the vehicles.
+    """
+    r = np.array(r0, dtype=complex, ndmin=2)
+    theta = np.array(theta0, dtype=float, ndmin=2)
+    if r.shape != theta.shape:
+        raise ConfigError("initial", f"positions {r.shape} and headings {theta.shape} differ")
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(theta))):
+        raise ConfigError("initial", "initial positions and headings must be finite")
+    if settings.path not in ("auto", "compiled", "numpy"):
+        raise ConfigError("simulation.path", f"unknown path {settings.path!r}; use 'auto', "
+                                             "'compiled' or 'numpy'")
+    if settings.path == "compiled" or (settings.path == "auto" and on_sample is None):
+        from flowfleet.engines.compiled import drivers as compiled
+
+        reason = compiled.unsupported_reason(model, settings, r.shape[0])
+        if reason is None:
+            traj = compiled.simulate_compiled(model, r, theta, settings)
+            if progress is not None:
+                progress(settings.t_final)
+            if on_sample is not None:
+                for i in range(1, traj.time.size + 1):
+                    on_sample(_prefix(traj, i))
+            return traj
+        if settings.path == "compiled":
+            raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; "
+                                                 "use path = 'auto' or 'numpy'")
+    _retain_heap_memory()
+    start = time.perf_counter()
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if settings.method == "rk4":
+            traj = _simulate_rk4(model, r, theta, settings, progress, on_sample)
+        elif settings.method == "adaptive":
+            traj = _simulate_adaptive(model, r, theta, settings, progress, on_sample)
+        else:
+            raise ConfigError("simulation.method",
+                              f"unknown method {settings.method!r}; use 'rk4' or 'adaptive'")
+    traj.wall_time_s = time.perf_counter() - start
+    return traj
+
+
+def _prefix(traj: Trajectory, n: int) -> Trajectory:
+    """The first n samples of a trajectory (views), as an ``on_sample`` hook sees them."""
+    return Trajectory(time=traj.time[:n], r=traj.r[:n], theta=traj.theta[:n], nu=traj.nu[:n],
+                      u=traj.u[:n], lyapunov={k: v[:n] for k, v in traj.lyapunov.items()},
+                      psi=None if traj.psi is None else traj.psi[:n], flow=traj.flow[:n],
+                      path=traj.path)
+
+
+def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
+              u_hold: NDArray | None):
+    """One classical RK4 step of (2.1) and the estimator states: ``(r, z, est, u at t)``.
+
+    The heading is carried as the unit complex number z = e^{i theta} (z_dot = i theta_dot
+    z) so that no trigonometric function is evaluated per stage; z is renormalized.
+    """
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    k1r, w1, u, k1e = _rates(t, r, z, est, model, u_hold)
+    k1z = 1j * w1 * z
+    z2 = z + half * k1z
+    e2 = {k: v + half * k1e[k] for k, v in est.items()}
+    k2r, w2, _, k2e = _rates(t + half, r + half * k1r, z2, e2, model, u_hold)
+    k2z = 1j * w2 * z2
+    z3 = z + half * k2z
+    e3 = {k: v + half * k2e[k] for k, v in est.items()}
+    k3r, w3, _, k3e = _rates(t + half, r + half * k2r, z3, e3, model, u_hold)
+    k3z = 1j * w3 * z3
+    z4 = z + dt * k3z
+    e4 = {k: v + dt * k3e[k] for k, v in est.items()}
+    k4r, w4, _, k4e = _rates(t + dt, r + dt * k3r, z4, e4, model, u_hold)
+    k4z = 1j * w4 * z4
+    k2r += k3r
+    k2r *= 2.0
+    k2r += k1r
+    k2r += k4r
+    k2r *= sixth
+    r = r + k2r
+    k2z += k3z
+    k2z *= 2.0
+    k2z += k1z
+    k2z += k4z
+    k2z *= sixth
+    z = z + k2z
+    z *= 1.0 / np.abs(z)
+    if est:
+        est = {k: v + sixth * (k1e[k] + 2.0 * (k2e[k] + k3e[k]) + k4e[k])
+               for k, v in est.items()}
+    return r, z, est, u
+
+
+def _length_scale(model: VehicleModel, n_runs: int | None = None) -> float | NDArray:
+    """The formation radius 1/|omega0|, else 1 m; per run (shape (n_runs,)) when given.
+
+    Parameters stacked over a batch's runs (shape (n_runs, 1)) give each run its own.
+    """
+    omega0 = np.abs(np.asarray(getattr(model.controller, "omega0", 1.0), dtype=float))
+    if not np.all(omega0 > 0):
+        return 1.0 if n_runs is None else np.ones(n_runs)
+    if n_runs is None or omega0.ndim < 2 or omega0.shape[0] != n_runs:
+        return float(np.max(1.0 / omega0))
+    return np.max((1.0 / omega0).reshape(n_runs, -1), axis=1)
+
+
+def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
+    # Estimator states (a dict of arrays, empty with a known flow) are integrated alongside.
+    dt = settings.dt
+    n_steps = settings.steps(settings.t_final, "t_final")
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    hold_every = (None if settings.control_dt is None
+                  else settings.steps(settings.control_dt, "control_dt"))
+    n_samples = n_steps // every + 1 + (1 if n_steps % every else 0)
+    rec = _Recorder(n_samples, r.shape, model, on_sample)
+    peak = np.zeros(r.shape[0])
+    u_hold = None
+    z = np.exp(1j * theta)
+    estimator = model.estimator
+    rng = model.measurement_rng(r.shape[0])
+    est = {} if estimator is None else estimator.initial_state(r, z, rng)
+    guard = DivergenceGuard(model, r, dt, settings.runaway_factor)
+    doubling = StepDoubling(n_steps, _length_scale(model, r.shape[0]), model.v0,
+                            getattr(estimator, "state_units", None))
+    full_every = guard.full_every
+    bound = guard.bound
+    previous: tuple = ()
+    for step in range(n_steps):
+        t = step * dt
+        if estimator is not None:
+            estimator.begin_step(t, r, rng)
+        if hold_every is not None and step % hold_every == 0:
+            u_hold = _command(t, r, z, est, model)
+        if step % every == 0:
+            guard.check_all(t, r, z, est, previous, _monitored(estimator, peak))
+            rec.record(t, r, z, est, u_hold)
+            if progress is not None:
+                progress(t)
+        try:
+            r1, z1, e1, u = _rk4_step(t, dt, r, z, est, model, u_hold)
+            if doubling.wants(step):
+                ra, za, ea, _ = _rk4_step(t, 0.5 * dt, r, z, est, model, u_hold)
+                rb, zb, eb, _ = _rk4_step(t + 0.5 * dt, 0.5 * dt, ra, za, ea, model, u_hold)
+                doubling.add((r1, z1, e1), (rb, zb, eb))
+        except StageNotFinite:
+            u = _rates(t, r, z, est, model, u_hold)[2]
+            guard.diagnose(t + dt, r, z, est, (t, r, z, est, u), during_step=True)
+            raise
+        np.maximum(peak, np.max(np.abs(u), axis=-1), out=peak)
+        previous = (t, r, z, est, u)
+        r, z, est = r1, z1, e1
+        # the per-step divergence test (DivergenceGuard.positions_ok, inlined): r is a
+        # fresh C-contiguous complex array, its float view holds every coordinate
+        rv = r.view(np.float64)
+        if not (rv.max() <= bound and rv.min() >= -bound):
+            guard.diagnose(t + dt, r, z, est, previous)
+        if step % full_every == 0:
+            guard.check_all(t + dt, r, z, est, previous, _monitored(estimator, peak))
+        if estimator is not None:
+            est = estimator.end_step(t + dt, r, z, est, rng)
+    t_end = n_steps * dt
+    guard.check_all(t_end, r, z, est, previous, _monitored(estimator, peak))
+    rec.record(t_end, r, z, est, u_hold)
+    if progress is not None:
+        progress(t_end)
+    evaluations = 4 * n_steps + 8 * doubling.sampled
+    return rec.trajectory(peak_turn_rate=peak, n_steps=n_steps, rhs_evaluations=evaluations,
+                          integration_error={"method": "rk4 step doubling",
+                                             **doubling.summary()})
+
+
+def _monitored(estimator: Estimator | None, peak: NDArray) -> dict[str, NDArray]:
+    """Arrays the full divergence test covers besides the states: turn rates, filter states."""
+    out = {"u": peak}
+    if estimator is not None:
+        out.update(estimator.monitored())
+    return out
+
+
+def _pack(r: NDArray, theta: NDArray, est: dict[str, NDArray]) -> NDArray:
+    """State vector of ``solve_ivp``: [Re r, Im r, theta, Re/Im of each estimator state]."""
+    parts = [r.real.ravel(), r.imag.ravel(), theta.ravel()]
+    for value in est.values():
+        parts += [value.real.ravel(), value.imag.ravel()]
+    return np.concatenate(parts)
+
+
+def _unpack(y: NDArray, shape: tuple[int, ...], names: tuple[str, ...]):
+    """Inverse of :func:`_pack`: ``(r, theta, est)``."""
+    n = int(np.prod(shape))
+    r = (y[:n] + 1j * y[n:2 * n]).reshape(shape)
+    theta = y[2 * n:3 * n].reshape(shape)
+    est = {}
+    for j, name in enumerate(names):
+        a = 3 * n + 2 * j * n
+        est[name] = (y[a:a + n] + 1j * y[a + n:a + 2 * n]).reshape(shape)
+    return r, theta, est
+
+
+def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
+    estimator = model.estimator
+    if estimator is not None and not estimator.continuous:
+        raise ConfigError(
+            "simulation.method",
+            f"the {estimator.kind} estimator is a discrete-time filter: it takes a "
+            "measurement and a consensus update every simulation.dt (Tables 5.1-5.3), "
+            "which an adaptive step size cannot honour; use method = 'rk4' (its "
+            "integration-error estimate is in metrics.json)")
+    if settings.control_dt is not None:
+        raise ConfigError("simulation.control_dt",
+                          "a held control rate needs method = 'rk4'; the adaptive method "
+                          "evaluates the control continuously (omit control_dt)")
+    shape = r.shape
+    every = settings.steps(settings.sample_dt, "sample_dt")
+    n_steps = settings.steps(settings.t_final, "t_final")
+    t_eval = np.arange(0, n_steps + 1, every) * settings.dt
+    if t_eval[-1] < settings.t_final:
+        t_eval = np.append(t_eval, settings.t_final)
+    t_eval[-1] = min(t_eval[-1], settings.t_final)
+    rng = model.measurement_rng(r.shape[0])
+    z0 = np.exp(1j * theta)
+    est0 = {} if estimator is None else estimator.initial_state(r, z0, rng)
+    names = tuple(est0)
+    guard = DivergenceGuard(model, r, None, settings.runaway_factor)
+    count = [0]
+
+    def fun(t, y):
+        rr, th, est = _unpack(y, shape, names)
+        if not np.all(np.isfinite(y)):
+            bad = ~(np.isfinite(rr) & np.isfinite(th))
+            for value in est.values():
+                bad |= ~np.isfinite(value)
+            raise StageNotFinite("state", float(t),
+                                 tuple(int(i) for i in np.argwhere(bad)[0]) if bad.any() else ())
+        rdot, thetadot, _, est_rates = _rates(t, rr, np.exp(1j * th), est, model)
+        count[0] += 1
+        if progress is not None:
+            progress(t)
+        return _pack(rdot, thetadot, est_rates)
+
+    # A noisy measurement (4.25) is drawn once per step dt and held over it, exactly as
+    # in the RK4 loop: integrate step by step then. Otherwise one call covers the run.
+    noisy = estimator is not None and getattr(estimator, "noise", None) is not None
+    bounds = (np.arange(n_steps + 1) * settings.dt) if noisy else np.array(
+        [0.0, settings.t_final])
+    bounds[-1] = settings.t_final
+    rec = _Recorder(t_eval.size, shape, model, on_sample)
+    y = _pack(r, theta, est0)
+    j = 0  # next sample
+    previous: tuple = ()
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        rr, th, est = _unpack(y, shape, names)
+        if estimator is not None:
+            estimator.begin_step(float(a), rr, rng)
+        while j < t_eval.size and t_eval[j] <= a + 1e-12 * max(1.0, abs(a)):
+            guard.check_all(float(a), rr, np.exp(1j * th), est, previous)
+            rec.record(float(a), rr, np.exp(1j * th), est, None)
+            previous = (float(a), rr, np.exp(1j * th), est)
+            j += 1
+        inside = t_eval[(t_eval > a + 1e-12 * max(1.0, abs(a))) & (t_eval < b)]
+        try:
+            sol = solve_ivp(fun, (float(a), float(b)), y, method=settings.adaptive_method,
+                            t_eval=np.append(inside, b), rtol=settings.rtol,
+                            atol=settings.atol, first_step=min(settings.dt, float(b - a)))
+        except StageNotFinite as exc:
+            when = float(b) if exc.t is None else exc.t
+            guard.diagnose(when, rr, np.exp(1j * th), est, previous, during_step=True,
+                           index=exc.index)
+            raise
+        if not sol.success:
+            raise DivergenceError(
+                f"the run diverged between t = {a:.6g} s and {b:.6g} s: solve_ivp "
+                f"({settings.adaptive_method}) failed: {sol.message}."
+                + guard.cause() + " Nothing was published.")
+        for k, t in enumerate(sol.t[:-1]):
+            ri, ti, ei = _unpack(sol.y[:, k], shape, names)
+            guard.check_all(float(t), ri, np.exp(1j * ti), ei, previous)
+            rec.record(float(t), ri, np.exp(1j * ti), ei, None)
+            previous = (float(t), ri, np.exp(1j * ti), ei)
+            j += 1
+        y = sol.y[:, -1]
+    rr, th, est = _unpack(y, shape, names)
+    if j < t_eval.size:
+        guard.check_all(float(t_eval[-1]), rr, np.exp(1j * th), est, previous)
+        rec.record(float(t_eval[-1]), rr, np.exp(1j * th), est, None)
+    traj = rec.trajectory(n_steps=int(t_eval.size), rhs_evaluations=count[0],
+                          integration_error={"method": f"solve_ivp {settings.adaptive_method}",
+                                             "rtol": settings.rtol, "atol": settings.atol,
+                                             "estimate": None})
+    traj.peak_turn_rate = np.max(np.abs(traj.u), axis=(0, 2))
+    return traj

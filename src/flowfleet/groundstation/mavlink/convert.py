@@ -1,0 +1,153 @@
+"""MAVLink's units and conventions to flowfleet's, and back: the only place they meet.
+
+MAVLink (and every autopilot behind it) uses scaled integers, degrees, the NED frame and
+angles clockwise from north, with roll positive right wing down. flowfleet's plant seam
+(:mod:`flowfleet.groundstation.plants.base`) uses SI units, complex ``east + i north`` positions in
+a
+local tangent frame, angles counter-clockwise from east and bank positive left wing down
+(so that (7.6) reads ``u = g tan(phi) / v0`` with u counter-clockwise). Every function
+here works on NumPy arrays over vehicles.
+
+========================  =============================  ==============================
+quantity                  MAVLink                        flowfleet
+========================  =============================  ==============================
+latitude, longitude       degE7 (GLOBAL_POSITION_INT)    local east + i north (m), pymap3d
+altitude                  mm above mean sea level        m above the local origin
+velocity                  cm/s, vx north, vy east        m/s, east + i north
+course, heading           rad or cdeg clockwise from N   rad counter-clockwise from east
+roll                      rad, > 0 right wing down       bank, > 0 left wing down
+yaw rate                  body rates p, q, r (rad/s)     heading rate, counter-clockwise
+wind (WIND, ArduPilot)    direction it blows *from*, deg air velocity east + i north (m/s)
+========================  =============================  ==============================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pymap3d
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "local_from_global", "global_from_local", "velocity_from_ned", "ned_from_velocity",
+    "angle_from_compass", "compass_from_angle", "bank_from_roll", "roll_from_bank",
+    "heading_rate_from_body_rates", "wind_from_mavlink", "mavlink_from_wind",
+    "quaternion_from_euler", "roll_from_quaternion",
+]
+
+
+def local_from_global(lat_e7: ArrayLike, lon_e7: ArrayLike, alt_mm: ArrayLike,
+                      origin: Sequence[float]) -> tuple[NDArray[np.complex128], NDArray]:
+    """Local ``east + i north`` (m) and height above the origin (m) of GLOBAL_POSITION_INT.
+
+    ``lat_e7``, ``lon_e7`` in degE7, ``alt_mm`` in mm above mean sea level; ``origin`` is
+    (latitude deg, longitude deg, height m) of the local East-North-Up frame (pymap3d,
+    WGS-84).
+    """
+    lat = np.asarray(lat_e7, dtype=float) * 1e-7
+    lon = np.asarray(lon_e7, dtype=float) * 1e-7
+    h = np.asarray(alt_mm, dtype=float) * 1e-3
+    e, n, u = pymap3d.geodetic2enu(lat, lon, h, float(origin[0]), float(origin[1]),
+                                   float(origin[2]))
+    return np.asarray(e, dtype=float) + 1j * np.asarray(n, dtype=float), np.asarray(u, float)
+
+
+def global_from_local(r: ArrayLike, up: ArrayLike, origin: Sequence[float]
+                      ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """GLOBAL_POSITION_INT's ``lat`` (degE7), ``lon`` (degE7), ``alt`` (mm MSL) of local points.
+
+    The inverse of :func:`local_from_global` (to MAVLink's resolution: 1e-7 deg, 1 mm).
+    """
+    r = np.asarray(r, dtype=complex)
+    lat, lon, h = pymap3d.enu2geodetic(r.real, r.imag, np.asarray(up, dtype=float),
+                                       float(origin[0]), float(origin[1]), float(origin[2]))
+    return (np.rint(np.asarray(lat) * 1e7).astype(np.int64),
+            np.rint(np.asarray(lon) * 1e7).astype(np.int64),
+            np.rint(np.asarray(h) * 1e3).astype(np.int64))
+
+
+def velocity_from_ned(vx_cm: ArrayLike, vy_cm: ArrayLike) -> NDArray[np.complex128]:
+    """Ground velocity ``east + i north`` (m/s) of GLOBAL_POSITION_INT's vx (north), vy (east)."""
+    return (np.asarray(vy_cm, dtype=float) + 1j * np.asarray(vx_cm, dtype=float)) * 0.01
+
+
+def ned_from_velocity(v: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """GLOBAL_POSITION_INT's ``vx`` (north), ``vy`` (east) in cm/s of a ground velocity (m/s)."""
+    v = np.asarray(v, dtype=complex)
+    return np.rint(v.imag * 100.0).astype(np.int64), np.rint(v.real * 100.0).astype(np.int64)
+
+
+def angle_from_compass(chi: ArrayLike) -> NDArray[np.float64]:
+    """Angle counter-clockwise from east (rad, in (-pi, pi]) of a bearing clockwise from north."""
+    a = 0.5 * math.pi - np.asarray(chi, dtype=float)
+    return np.angle(np.exp(1j * a))
+
+
+def compass_from_angle(gamma: ArrayLike) -> NDArray[np.float64]:
+    """Bearing clockwise from north (rad, in [0, 2 pi)) of an angle counter-clockwise from east."""
+    return np.mod(0.5 * math.pi - np.asarray(gamma, dtype=float), 2.0 * math.pi)
+
+
+def bank_from_roll(roll: ArrayLike) -> NDArray[np.float64]:
+    """flowfleet's bank (> 0 left wing down) of MAVLink's roll (> 0 right wing down), rad."""
+    return -np.asarray(roll, dtype=float)
+
+
+def roll_from_bank(bank: ArrayLike) -> NDArray[np.float64]:
+    """MAVLink's roll (> 0 right wing down) of flowfleet's bank (> 0 left wing down), rad."""
+    return -np.asarray(bank, dtype=float)
+
+
+def heading_rate_from_body_rates(roll: ArrayLike, pitch: ArrayLike, q: ArrayLike,
+                                 r: ArrayLike) -> NDArray[np.float64]:
+    """Counter-clockwise heading rate (rad/s) of ATTITUDE's roll, pitch and body rates q, r.
+
+    The Euler kinematics ``psi_dot = (q sin(roll) + r cos(roll)) / cos(pitch)`` give the
+    clockwise yaw rate; flowfleet's turn rate u~ of (7.8) is its negative.
+    """
+    roll = np.asarray(roll, dtype=float)
+    pitch = np.asarray(pitch, dtype=float)
+    psi_dot = ((np.asarray(q, dtype=float) * np.sin(roll)
+                + np.asarray(r, dtype=float) * np.cos(roll)) / np.cos(pitch))
+    return -psi_dot
+
+
+def wind_from_mavlink(direction_deg: ArrayLike, speed: ArrayLike) -> NDArray[np.complex128]:
+    """Air velocity ``east + i north`` (m/s) of ArduPilot's WIND (direction it blows from)."""
+    to = np.radians(np.asarray(direction_deg, dtype=float)) + math.pi   # where it blows to
+    s = np.asarray(speed, dtype=float)
+    return s * np.sin(to) + 1j * s * np.cos(to)
+
+
+def mavlink_from_wind(wind: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """WIND's ``direction`` (deg it blows from, [0, 360)) and ``speed`` (m/s) of a wind."""
+    w = np.asarray(wind, dtype=complex)
+    speed = np.abs(w)
+    to = np.degrees(np.arctan2(w.real, w.imag))                        # bearing it blows to
+    return np.mod(to + 180.0, 360.0), speed
+
+
+def quaternion_from_euler(roll: float, pitch: float = 0.0, yaw: float = 0.0
+                          ) -> tuple[float, float, float, float]:
+    """The attitude quaternion (w, x, y, z) of MAVLink Euler angles (rad, ZYX order)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def roll_from_quaternion(q: Sequence[float]) -> float:
+    """MAVLink roll (rad, > 0 right wing down) of an attitude quaternion (w, x, y, z).
+
+    Returns NaN for a quaternion that is not finite or far from unit length (a malformed
+    command carries no attitude).
+    """
+    w, x, y, z = (float(v) for v in q)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not math.isfinite(norm) or abs(norm - 1.0) > 0.05:
+        return math.nan
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    return math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))

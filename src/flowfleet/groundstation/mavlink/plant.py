@@ -1,0 +1,608 @@
+"""Real (or simulated) aircraft over MAVLink behind the plant seam, with a safety layer.
+
+:class:`MavlinkPlant` is a :class:`~flowfleet.groundstation.plants.base.Plant`:
+:meth:`~MavlinkPlant.
+advance` waits until wall-clock time ``t / speedup`` while it reads every connection,
+:meth:`~MavlinkPlant.telemetry` converts the newest checked messages of each vehicle
+(GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, WIND) to flowfleet's conventions, and
+:meth:`~MavlinkPlant.command_bank` sets the roll that is streamed to each vehicle with
+SET_ATTITUDE_TARGET at ``stream_rate`` (ArduPlane GUIDED holds a roll for GUID_TIMEOUT
+seconds, PX4 OFFBOARD needs more than 2 Hz). Altitude and airspeed stay with the
+autopilot: they are set once, at the start, by MAV_CMD_DO_CHANGE_SPEED and
+MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPilot).
+
+Safety, checked at every step:
+
+- every bank is clipped to our own bank limit, below the autopilot's roll limit;
+- only a vehicle in GUIDED (ArduPlane) or OFFBOARD (PX4) is ever commanded; a vehicle a
+  pilot or a failsafe took out of that mode is left alone, and taken back only if it is
+  put in that mode again;
+- link loss (no message for ``link_timeout``): nothing is sent to the vehicle, which its
+  own autopilot flies (ArduPlane's guided hold after GUID_TIMEOUT, its GCS failsafe);
+  when it is heard again the loop re-takes it only if it is still in GUIDED / OFFBOARD;
+- geofence: a vehicle farther than ``geofence`` from the formation center is put in
+  LOITER and never commanded again in this run;
+- :meth:`~MavlinkPlant.hand_back` (operator abort, an error, the end of the run) puts
+  every vehicle still under our control in LOITER or RTL and waits for its HEARTBEAT to
+  confirm.
+
+The ground-station loop's own hand-off (:meth:`~MavlinkPlant.release`, after
+``loop.loiter_after`` without data) stops the stream and leaves the vehicle to its
+autopilot; it sends no mode change, so that a returning link finds it in GUIDED.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.link import Reception, TelemetryLink
+from flowfleet.groundstation.mavlink.convert import (
+    angle_from_compass,
+    bank_from_roll,
+    heading_rate_from_body_rates,
+    local_from_global,
+    quaternion_from_euler,
+    roll_from_bank,
+    velocity_from_ned,
+    wind_from_mavlink,
+)
+from flowfleet.groundstation.mavlink.network import MavlinkNetwork, Received
+from flowfleet.groundstation.mavlink.preflight import (
+    FlySettings,
+    VehicleRecord,
+    discover,
+    gcs_heartbeat,
+    preflight_failures,
+)
+from flowfleet.groundstation.mavlink.protocol import (
+    PX4_ATTITUDE_MASK,
+    ROLL_ONLY_MASK,
+    arduplane_mode_number,
+    mavlink,
+    px4_custom_mode,
+)
+from flowfleet.groundstation.mavlink.status import StatusRow, StatusTable
+from flowfleet.groundstation.plants.base import Telemetry
+
+__all__ = ["MavlinkPlant", "MavlinkLink"]
+
+_FIELDS = ("lat", "lon", "alt", "vx", "vy", "roll", "pitch", "yaw", "q", "r", "airspeed",
+           "wind_dir", "wind_speed")
+
+
+class MavlinkPlant:
+    """N MAVLink aircraft, discovered and checked by :meth:`connect` (a ``Plant``).
+
+    Use :meth:`connect`; then :meth:`start` just before the loop's first step, and
+    :meth:`close` (which hands every vehicle back) at the end.
+    """
+
+    def __init__(self, net: MavlinkNetwork, records: dict[int, VehicleRecord],
+                 order: list[int], settings: FlySettings, *, origin: Sequence[float],
+                 bank_limit: float, airspeeds: NDArray, altitudes: NDArray, omega0: float,
+                 center: complex | None, geofence: float,
+                 status: StatusTable | None = None,
+                 on_event: Callable[[str], None] | None = None) -> None:
+        self.net = net
+        self.settings = settings
+        self.sysids = list(order)
+        self.records = [records[s] for s in order]
+        self.n_vehicles = n = len(order)
+        self.index = {s: k for k, s in enumerate(order)}
+        self.origin = tuple(float(v) for v in origin)
+        self.bank_limit = float(bank_limit)
+        self.airspeeds = np.asarray(airspeeds, dtype=float)
+        self.altitudes = np.asarray(altitudes, dtype=float)
+        self.omega0 = float(omega0)
+        self.center = center
+        self.geofence = float(geofence)
+        self.px4 = np.array([r.px4 for r in self.records])
+        self.status = status
+        self.on_event = on_event
+        self.events: list[tuple[float, int, str]] = []
+        self.speedup = float(settings.speedup)
+        self._wall0: float | None = None
+        self.t = 0.0
+        self.v = {name: np.full(n, np.nan) for name in _FIELDS}
+        self.pos_ms = np.full(n, np.nan)          # vehicle's time of the newest position
+        self.pos_time = np.full(n, np.nan)        # loop time it was received
+        self.pos_count = np.zeros(n, dtype=np.int64)
+        self.have = {k: np.zeros(n, dtype=bool) for k in ("pos", "att", "vfr", "wind")}
+        self.heard = np.full(n, np.nan)           # loop time of the newest message
+        self.mode_number = np.zeros(n, dtype=np.int64)
+        self.mode_names = [r.mode for r in self.records]
+        self.offset = np.full(n, -np.inf)         # vehicle clock - loop clock (s)
+        self.bank_ref = np.full(n, np.nan)
+        self.last_sent = np.full(n, -np.inf)
+        self.released = np.zeros(n, dtype=bool)   # by the loop (stale data)
+        self.fenced = np.zeros(n, dtype=bool)
+        self.handed = np.zeros(n, dtype=bool)     # handed back by us (abort, end)
+        self.lost = np.zeros(n, dtype=bool)
+        self.lost_at = np.full(n, np.nan)         # loop time the link was declared lost
+        self.beat = np.full(n, -np.inf)           # loop time of the newest HEARTBEAT
+        self.counters = {k: np.zeros(n, dtype=np.int64) for k in
+                         ("received", "lost", "commands_sent", "link_losses")}
+        self._seq = np.full(n, -1, dtype=np.int64)
+        self._guided = np.zeros(n, dtype=bool)
+        self._next_beat = -math.inf
+        self._ms = 0
+        #: Polled at every step; True ends the run like Ctrl-C (the ``q`` key).
+        self.abort_requested: Callable[[], bool] | None = None
+        self.fence_center: complex | None = None
+        for rec in self.records:
+            for m in rec.messages.values():
+                self._update(rec.sysid, m, math.nan)
+            self._update(rec.sysid, rec.heartbeat, math.nan)
+        net.set_systems(order)
+
+    # ------------------------------------------------------------------ connecting
+
+    @classmethod
+    def connect(cls, settings: FlySettings, *, n_vehicles: int, bank_limit: float,
+                airspeeds: NDArray, altitudes: NDArray, omega0: float,
+                center: complex | None, origin: Sequence[float], need_wind: bool,
+                telemetry_rate: float, tlog: Any = None, status: StatusTable | None = None,
+                on_event: Callable[[str], None] | None = None) -> MavlinkPlant:
+        """Open the connections, discover the vehicles and run every pre-flight check.
+
+        Raises
+        ------
+        ConfigError
+            (exit 2) naming each vehicle and each check it failed, or the connection that
+            cannot be opened; nothing has been commanded.
+        """
+        net = MavlinkNetwork(settings.connections, tlog=tlog)
+        try:
+            records = discover(net, n_vehicles, settings, telemetry_rate, need_wind)
+            if settings.sysids is not None:
+                order = [s for s in settings.sysids if s in records]
+            else:
+                order = sorted(records, key=lambda s: (records[s].connection, s))
+            names = [settings.connections[records[s].connection] for s in order]
+            now = time.time()
+            age = {s: (now - r.heartbeat_wall) * settings.speedup for s, r in records.items()}
+            dist = {}
+            for s in order:
+                p = records[s].messages.get("GLOBAL_POSITION_INT")
+                if p is not None:
+                    r, up = local_from_global([p.lat], [p.lon], [p.alt], origin)
+                    dist[s] = float(abs(r[0]))
+            failures = preflight_failures(records, order, names, n_vehicles, settings,
+                                          bank_limit, need_wind, age, dist)
+            if failures:
+                raise ConfigError("--connect", "pre-flight checks failed, nothing was "
+                                               "commanded:\n  " + "\n  ".join(failures))
+            radius = 1.0 / abs(omega0)
+            geofence = settings.geofence if settings.geofence is not None \
+                else max(1000.0, 5.0 * radius)
+            if not geofence > radius:
+                raise ConfigError("--geofence", f"{geofence:g} m does not contain the "
+                                                f"formation's circle (radius {radius:g} m); "
+                                                f"admissible: > {radius:g} m")
+            return cls(net, records, order, settings, origin=origin, bank_limit=bank_limit,
+                       airspeeds=airspeeds, altitudes=altitudes, omega0=omega0,
+                       center=center, geofence=geofence, status=status, on_event=on_event)
+        except BaseException:
+            net.close()
+            raise
+
+    # ------------------------------------------------------------------ clock
+
+    def _loop_time(self, mono: float | None = None) -> float:
+        if self._wall0 is None:
+            return 0.0
+        mono = time.monotonic() if mono is None else mono
+        return (mono - self._wall0) * self.speedup
+
+    def engage_offboard(self, wait: float = 3.0) -> None:
+        """PX4 vehicles in Hold: stream setpoints at their own roll, then switch to OFFBOARD.
+
+        PX4 accepts OFFBOARD only while setpoints stream and have streamed for a second, so
+        the stream starts first and MAV_CMD_DO_SET_MODE follows 1.2 s (of the run's time)
+        later; waits ``wait`` more wall-clock seconds for the HEARTBEATs to confirm. An
+        engaged vehicle keeps being sent the roll it had until the loop's first command.
+
+        Raises
+        ------
+        ConfigError
+            (exit 2) naming the vehicles that did not enter OFFBOARD; those that did are
+            handed back to LOITER.
+        """
+        want = self.px4 & ~self._guided
+        if not want.any():
+            return
+        for k in np.flatnonzero(want):
+            self._event(int(k), "streaming setpoints, switching to OFFBOARD")
+        period = 1.0 / (self.settings.stream_rate * self.speedup)
+        engaging = want.copy()
+        start = time.monotonic()
+        next_setpoint, next_mode = start, start + 1.2 / self.speedup
+        while want.any() and time.monotonic() < next_mode + wait:
+            now = time.monotonic()
+            if now >= next_setpoint:
+                for k in np.flatnonzero(want):
+                    self._send(int(k), self._setpoint(int(k), float(
+                        np.nan_to_num(self.v["roll"][k]))))
+                next_setpoint = now + period
+            if now >= next_mode:
+                for k in np.flatnonzero(want):
+                    self._set_mode(int(k), "offboard")
+                next_mode = now + 0.5
+            self.net.wait(0.01)
+            self._receive()
+            want &= ~self._guided
+        held = engaging & self._guided
+        self.bank_ref[held] = np.clip(bank_from_roll(np.nan_to_num(self.v["roll"][held])),
+                                      -self.bank_limit, self.bank_limit)
+        if want.any():
+            left = self.hand_back("loiter", reason="OFFBOARD refused")
+            raise ConfigError("--connect", "vehicle(s) " + ", ".join(
+                str(self.sysids[k]) for k in np.flatnonzero(want)) + " did not enter "
+                "OFFBOARD while setpoints streamed; nothing else was commanded"
+                + (f" (not confirmed back in LOITER: {left})" if left else ""))
+
+    def start(self) -> None:
+        """Time 0 of the run: set airspeed and altitude once, fix the geofence center."""
+        self.engage_offboard()
+        self._wall0 = time.monotonic()
+        self.t = 0.0
+        self.heard[:] = 0.0
+        self.pos_time[:] = np.where(self.have["pos"], 0.0, np.nan)
+        tel = self.telemetry()
+        if self.center is not None:
+            self.fence_center = complex(self.center)
+        else:
+            c = tel.position + 1j * np.exp(1j * tel.course) / self.omega0          # (3.1)
+            self.fence_center = complex(np.mean(c))
+        self._safety()                    # a vehicle outside the fence is never commanded
+        for k, rec in enumerate(self.records):
+            if rec.px4:
+                continue
+            self._send(k, mavlink.MAVLink_command_long_message(
+                rec.sysid, 1, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0,
+                float(self.airspeeds[k]), -1, 0, 0, 0, 0))
+            self._send(k, mavlink.MAVLink_command_int_message(
+                rec.sysid, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE, 0, 0, 0, 0, 0, 0, 0, 0,
+                float(self.altitudes[k])))
+
+    # ------------------------------------------------------------------ messages
+
+    def _send(self, k: int, message: Any) -> None:
+        self.net.send(self.records[k].connection, message)
+
+    def _event(self, k: int, text: str) -> None:
+        self.events.append((self.t, self.sysids[k], text))
+        line = f"t = {self.t:7.1f} s  vehicle {self.sysids[k]}: {text}"
+        if self.on_event is not None:
+            self.on_event(line)
+
+    def _update(self, sysid: int, m: Any, t: float) -> None:
+        k = self.index.get(sysid)
+        if k is None or m is None:
+            return
+        kind = m.get_type()
+        v = self.v
+        if kind == "GLOBAL_POSITION_INT":
+            v["lat"][k], v["lon"][k], v["alt"][k] = m.lat, m.lon, m.alt
+            v["vx"][k], v["vy"][k] = m.vx, m.vy
+            self.pos_ms[k] = m.time_boot_ms
+            self.pos_time[k] = t
+            self.pos_count[k] += 1
+            self.have["pos"][k] = True
+            if math.isfinite(t):
+                self.offset[k] = max(self.offset[k], m.time_boot_ms * 1e-3 - t)
+        elif kind == "ATTITUDE":
+            v["roll"][k], v["pitch"][k], v["yaw"][k] = m.roll, m.pitch, m.yaw
+            v["q"][k], v["r"][k] = m.pitchspeed, m.yawspeed
+            self.have["att"][k] = True
+        elif kind == "VFR_HUD":
+            v["airspeed"][k] = m.airspeed
+            self.have["vfr"][k] = True
+        elif kind == "WIND":
+            v["wind_dir"][k], v["wind_speed"][k] = m.direction, m.speed
+            self.have["wind"][k] = True
+        elif kind == "HEARTBEAT":
+            rec = self.records[k]
+            rec.heartbeat = m
+            self.beat[k] = t
+            self.mode_number[k] = m.custom_mode
+            name = rec.mode
+            if name != self.mode_names[k] and math.isfinite(t):
+                self._event(k, f"mode {self.mode_names[k]} -> {name}")
+            self.mode_names[k] = name
+            self._guided[k] = name == ("OFFBOARD" if rec.px4 else "GUIDED")
+        elif kind == "COMMAND_ACK":
+            if m.result != mavlink.MAV_RESULT_ACCEPTED and math.isfinite(t):
+                self._event(k, f"refused command {m.command} (MAV_RESULT {m.result})")
+
+    def _receive(self) -> None:
+        for r in self.net.poll():
+            self._accept(r)
+
+    def _accept(self, r: Received) -> None:
+        m = r.message
+        k = self.index.get(m.get_srcSystem())
+        if k is None:
+            return
+        if r.connection != self.records[k].connection:
+            return                     # the same id on another link: not this vehicle
+        t = self._loop_time()
+        seq = m.get_seq()
+        if self._seq[k] >= 0:
+            gap = (seq - self._seq[k] - 1) % 256
+            if gap < 128:
+                self.counters["lost"][k] += gap
+        self._seq[k] = seq
+        self.counters["received"][k] += 1
+        self.heard[k] = t
+        self._update(m.get_srcSystem(), m, t)
+
+    # ------------------------------------------------------------------ the seam
+
+    def telemetry(self) -> Telemetry:
+        """The newest checked report of every vehicle, in flowfleet's conventions."""
+        v = self.v
+        pos, up = local_from_global(np.nan_to_num(v["lat"]), np.nan_to_num(v["lon"]),
+                                    np.nan_to_num(v["alt"]), self.origin)
+        vel = velocity_from_ned(v["vx"], v["vy"])
+        wind = np.where(self.have["wind"], wind_from_mavlink(v["wind_dir"], v["wind_speed"]),
+                        np.nan + 0j)
+        valid = self.have["pos"] & self.have["att"] & self.have["vfr"]
+        stamp = np.where(np.isfinite(self.offset), self.pos_ms * 1e-3 - self.offset, np.nan)
+        return Telemetry(
+            stamp=stamp, position=np.where(self.have["pos"], pos, np.nan + 0j),
+            course=np.angle(vel), ground_speed=np.abs(vel), airspeed=v["airspeed"].copy(),
+            bank=bank_from_roll(v["roll"]),
+            turn_rate=heading_rate_from_body_rates(v["roll"], v["pitch"], v["q"], v["r"]),
+            altitude=np.where(self.have["pos"], up, np.nan), wind=wind, valid=valid,
+            heading=angle_from_compass(v["yaw"]))
+
+    def commanding(self) -> NDArray[np.bool_]:
+        """Vehicles a bank is streamed to now."""
+        return (np.isfinite(self.bank_ref) & self._guided & ~self.lost & ~self.fenced
+                & ~self.handed & ~self.released)
+
+    def command_bank(self, bank: NDArray[np.float64]) -> None:
+        """Set the bank (rad, > 0 counter-clockwise) streamed to each vehicle; NaN: keep.
+
+        The bank is clipped to our own limit; it is sent now to every vehicle it may be
+        sent to (see :meth:`commanding`), and then repeated at ``stream_rate``.
+        """
+        b = np.asarray(bank, dtype=float).reshape(-1)
+        if b.shape != (self.n_vehicles,):
+            raise ValueError(f"need {self.n_vehicles} bank commands, got {b.shape[0]}")
+        given = np.isfinite(b)
+        self.bank_ref = np.where(given, np.clip(b, -self.bank_limit, self.bank_limit),
+                                 self.bank_ref)
+        back = given & self.released
+        for k in np.flatnonzero(back):
+            self._event(int(k), "fresh data: the loop takes it back")
+        self.released &= ~given
+        self._stream(force=given)
+
+    def _stream(self, force: NDArray[np.bool_] | None = None) -> None:
+        t = self._loop_time()
+        due = self.commanding() & ((t - self.last_sent >= 1.0 / self.settings.stream_rate
+                                    - 1e-9) | (False if force is None else force))
+        for k in np.flatnonzero(due):
+            # our own time since boot, strictly increasing (receivers drop repeats)
+            self._ms = max(self._ms + 1, int(time.monotonic() * 1000.0) & 0x7FFFFFFF)
+            ms = self._ms
+            self._send(int(k), self._setpoint(int(k), float(roll_from_bank(self.bank_ref[k])),
+                                              ms))
+            self.last_sent[k] = t
+            self.counters["commands_sent"][k] += 1
+
+    def _setpoint(self, k: int, roll: float, ms: int | None = None) -> Any:
+        """SET_ATTITUDE_TARGET of roll ``roll`` (rad, aviation sign) for vehicle ``k``."""
+        if ms is None:
+            self._ms = max(self._ms + 1, int(time.monotonic() * 1000.0) & 0x7FFFFFFF)
+            ms = self._ms
+        rec = self.records[k]
+        if rec.px4:
+            q = quaternion_from_euler(roll, self.settings.px4_pitch, float(
+                np.nan_to_num(self.v["yaw"][k])))
+            mask, thrust = PX4_ATTITUDE_MASK, self.settings.px4_thrust
+        else:
+            q = quaternion_from_euler(roll)
+            mask, thrust = ROLL_ONLY_MASK, 0.0
+        return mavlink.MAVLink_set_attitude_target_message(
+            ms, rec.sysid, 1, mask, q, 0.0, 0.0, 0.0, thrust)
+
+    def release(self, which: NDArray[np.bool_], mode: str = "loiter") -> None:
+        """The loop's hand-off (no fresh data): stop streaming; the autopilot flies on.
+
+        No mode is sent (see the module docstring); ``mode`` is the loop's wish and is
+        kept for the record.
+        """
+        w = np.asarray(which, dtype=bool).reshape(-1) & ~self.released
+        for k in np.flatnonzero(w):
+            self._event(int(k), f"no fresh data: left to its autopilot (loop's {mode})")
+        self.released |= w
+
+    def advance(self, t: float) -> None:
+        """Wait until wall-clock time ``t / speedup`` of the run, reading every connection."""
+        if self._wall0 is None:
+            self.start()
+        deadline = self._wall0 + float(t) / self.speedup
+        while True:
+            self._receive()
+            self.t = self._loop_time()
+            self._safety()
+            self._stream()
+            self._beat()
+            if self.status is not None:
+                self.status.draw(self.t, self.status_rows())
+            if self.abort_requested is not None and self.abort_requested():
+                raise KeyboardInterrupt("operator abort")
+            now = time.monotonic()
+            if now >= deadline:
+                break
+            self.net.wait(min(deadline - now, 0.02))
+        self.t = float(t)
+
+    def _beat(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_beat:
+            self.net.broadcast(gcs_heartbeat())
+            self._next_beat = now + 1.0
+
+    # ------------------------------------------------------------------ safety
+
+    def _safety(self) -> None:
+        t = self.t
+        silent = (t - self.heard) > self.settings.link_timeout
+        for k in np.flatnonzero(silent & ~self.lost):
+            self.counters["link_losses"][k] += 1
+            self.lost_at[k] = t
+            self._event(int(k), f"link lost (nothing heard for {t - self.heard[k]:.1f} s): "
+                                "left to its autopilot's failsafe")
+        # back only once a HEARTBEAT sent after the loss says which mode the vehicle is in
+        # now: a position may arrive first, and the mode known from before the loss is stale
+        lost = silent | (self.lost & ~(self.beat > self.lost_at))
+        for k in np.flatnonzero(~lost & self.lost):
+            how = ("still in " + self.mode_names[k] + ": the loop re-takes it"
+                   if self._guided[k] else f"in {self.mode_names[k]}: not re-taken")
+            self._event(int(k), f"link back, {how}")
+        self.lost = lost
+        if self.fence_center is not None:
+            tel_pos = local_from_global(np.nan_to_num(self.v["lat"]),
+                                        np.nan_to_num(self.v["lon"]),
+                                        np.nan_to_num(self.v["alt"]), self.origin)[0]
+            d = np.abs(tel_pos - self.fence_center)
+            out = self.have["pos"] & (d > self.geofence) & ~self.fenced
+            for k in np.flatnonzero(out):
+                self._event(int(k), f"{d[k]:.0f} m from the formation center, outside the "
+                                    f"{self.geofence:g} m geofence: LOITER")
+                self._set_mode(int(k), "loiter")
+            self.fenced |= out
+
+    def _set_mode(self, k: int, mode: str) -> None:
+        rec = self.records[k]
+        if rec.px4:
+            base, custom = px4_custom_mode(mode.upper())
+            main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+            msg = mavlink.MAVLink_command_long_message(
+                rec.sysid, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, base, main, sub, 0, 0, 0, 0)
+        else:
+            msg = mavlink.MAVLink_command_long_message(
+                rec.sysid, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
+                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, arduplane_mode_number(mode),
+                0, 0, 0, 0, 0)
+        self._send(k, msg)
+
+    def hand_back(self, mode: str | None = None, reason: str = "end of the run",
+                  wait: float = 3.0) -> list[int]:
+        """Put every vehicle still in GUIDED / OFFBOARD in ``mode`` (LOITER or RTL).
+
+        Vehicles in any other mode are under a pilot's or a failsafe's authority and are
+        left alone. Waits up to ``wait`` wall-clock seconds for the HEARTBEATs to confirm;
+        returns the system ids that did not confirm.
+        """
+        mode = self.settings.abort_mode if mode is None else mode
+        target = self._guided & ~self.handed
+        if not target.any():
+            return []
+        want = mode.upper()
+        for k in np.flatnonzero(target):
+            self._event(int(k), f"{reason}: {want}")
+        self.handed |= target
+        deadline = time.monotonic() + wait
+        next_send = 0.0
+        pending = target.copy()
+        while pending.any() and time.monotonic() < deadline:
+            if time.monotonic() >= next_send:
+                for k in np.flatnonzero(pending):
+                    self._set_mode(int(k), mode)
+                next_send = time.monotonic() + 0.5
+            self.net.wait(0.05)
+            self._receive()
+            pending &= np.array([name != want for name in self.mode_names])
+        return [self.sysids[k] for k in np.flatnonzero(pending)]
+
+    # ------------------------------------------------------------------ the table
+
+    def status_rows(self) -> list[StatusRow]:
+        """One :class:`StatusRow` per vehicle."""
+        tel = self.telemetry()
+        omega0 = self.omega0
+        c = tel.position + 1j * np.exp(1j * tel.course) / omega0                  # (3.1)
+        center = self.center if self.center is not None else complex(np.nanmean(c))
+        dist = np.abs(np.abs(tel.position - center) - 1.0 / abs(omega0))
+        state = np.where(self.fenced, "geofence", np.where(
+            self.handed, "handed back", np.where(
+                self.lost, "link lost", np.where(
+                    self.released, "autopilot", np.where(
+                        ~self._guided, "not ours", np.where(
+                            self.commanding(), "flying", "waiting"))))))
+        return [StatusRow(self.sysids[k], self.mode_names[k], self.t - self.heard[k],
+                          self.bank_ref[k] if self.commanding()[k] else math.nan,
+                          tel.bank[k], dist[k], str(state[k])) for k in range(self.n_vehicles)]
+
+    def close(self) -> None:
+        """Close the connections (call :meth:`hand_back` first)."""
+        self.net.close()
+
+
+class MavlinkLink:
+    """The loop's link to a :class:`MavlinkPlant`: the network is the real one.
+
+    Duck-types :class:`~flowfleet.groundstation.link.TelemetryLink` for
+    :func:`flowfleet.groundstation.station.run_loop`:
+    :meth:`receive` reports the plant's newest checked telemetry (fresh where a new
+    GLOBAL_POSITION_INT arrived, received when it arrived), :meth:`uplink` passes the bank
+    straight to the plant, :meth:`in_outage` marks vehicles whose link is lost. Its
+    counters are those of a ``TelemetryLink``, filled from what MAVLink shows: position
+    reports received, sequence-number gaps (lost), stale or repeated stamps dropped
+    (out of order) and bank commands streamed.
+    """
+
+    COUNTERS = TelemetryLink.COUNTERS
+
+    def __init__(self, plant: MavlinkPlant) -> None:
+        self.plant = plant
+        self.n = plant.n_vehicles
+        self._seen = plant.pos_count.copy()
+        self._pending = np.full(self.n, np.nan)
+        self.counters = {name: np.zeros(self.n, dtype=np.int64) for name in self.COUNTERS}
+
+    def due(self, t: float) -> bool:
+        """Never: the vehicles send by themselves."""
+        return False
+
+    def send(self, telemetry: Telemetry, t: float) -> NDArray[np.bool_]:
+        """Nothing to do (the vehicles send by themselves)."""
+        return np.zeros(self.n, dtype=bool)
+
+    def receive(self, t: float) -> Reception:
+        """The newest checked telemetry of every vehicle."""
+        p = self.plant
+        fresh = p.pos_count > self._seen
+        self._seen = p.pos_count.copy()
+        c = self.counters
+        c["sent"][:] = p.pos_count
+        c["lost"][:] = p.counters["lost"]
+        c["commands_sent"][:] = p.counters["commands_sent"]
+        tel = p.telemetry()
+        return Reception(tel, fresh, p.pos_time.copy(), tel.stamp.copy())
+
+    def in_outage(self, t: float) -> NDArray[np.bool_]:
+        """Vehicles whose link is lost now."""
+        return self.plant.lost.copy()
+
+    def uplink(self, bank: NDArray[np.float64], t: float) -> None:
+        """Bank commands go straight to the plant (the network adds its own delay)."""
+        self._pending = np.asarray(bank, dtype=float).copy()
+
+    def deliver_commands(self, t: float) -> NDArray[np.float64]:
+        """The commands of the last :meth:`uplink`, once."""
+        out, self._pending = self._pending, np.full(self.n, np.nan)
+        return out

@@ -1,0 +1,365 @@
+"""Discovery of the vehicles by system id, and the checks before anything is commanded.
+
+:func:`discover` listens on every connection (sending the ground station's HEARTBEAT so
+that a vehicle behind a ``udpout``/``tcp`` connection hears of it), records each
+autopilot that sends a HEARTBEAT, requests its telemetry streams (REQUEST_DATA_STREAM
+for ArduPilot, MAV_CMD_SET_MESSAGE_INTERVAL for both) and reads the parameters the
+safety checks need. :func:`preflight_failures` then lists, per vehicle, every check it
+fails; :class:`~flowfleet.groundstation.mavlink.plant.MavlinkPlant` refuses to start (exit 2) if the
+list is not empty. Nothing but requests for data is sent before the checks pass.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.mavlink.network import MavlinkNetwork
+from flowfleet.groundstation.mavlink.protocol import mavlink, mode_name
+from flowfleet.groundstation.mavlink.vehicle import STREAM_GROUPS, TELEMETRY
+
+__all__ = ["FlySettings", "VehicleRecord", "discover", "preflight_failures", "gcs_heartbeat",
+           "ABORT_MODES"]
+
+#: Where an operator abort (and the end of a run) hands the vehicles.
+ABORT_MODES = ("loiter", "rtl")
+#: Parameters read before flight: the autopilot's roll limit and guided-roll timeout.
+ARDUPILOT_PARAMS = ("ROLL_LIMIT_DEG", "LIM_ROLL_CD", "GUID_TIMEOUT")
+PX4_PARAMS = ("FW_R_LIM", "COM_OF_LOSS_T")
+_REQUIRED = ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT")
+
+
+@dataclass(frozen=True)
+class FlySettings:
+    """The ground station's settings for flying real (or simulated) MAVLink aircraft.
+
+    Attributes
+    ----------
+    connections : tuple of str
+        Connection strings, one per link (a link may carry several vehicles).
+    bank_limit : float, optional
+        Our own bank limit (rad); default the scenario's ``loop.bank_max``. Must lie
+        below the autopilot's roll limit (ROLL_LIMIT_DEG / FW_R_LIM).
+    geofence : float, optional
+        Radius (m) about the formation center (``control.center``, else the mean circle
+        center (3.1) when the run starts); a vehicle beyond it is put in LOITER and not
+        commanded again. Default ``max(1000, 5 R)``.
+    link_timeout : float
+        Seconds (simulated) without any message after which a vehicle's link is lost: no
+        command is sent to it until it is heard again, and then only if it is still in
+        GUIDED / OFFBOARD.
+    abort_mode : {"loiter", "rtl"}
+        Mode every vehicle still under our control is put in on an operator abort, an
+        error, or the end of the run.
+    stream_rate : float
+        SET_ATTITUDE_TARGET messages per second per vehicle (Hz, > 2 for PX4, and faster
+        than 2 / GUID_TIMEOUT for ArduPlane).
+    telemetry_rate : float, optional
+        Telemetry rate requested (Hz); default the scenario's ``link.rate``.
+    speedup : float
+        Simulated vehicles run this many times faster than the wall clock (1 for real
+        aircraft).
+    discover_timeout : float
+        Wall-clock seconds to wait for every vehicle and its data.
+    heartbeat_timeout : float
+        A HEARTBEAT older than this (simulated s) is not fresh.
+    origin : (lat deg, lon deg, height m), optional
+        Local frame's origin; default the scenario's ``aircraft.origin`` or flowfleet's.
+    sysids : tuple of int, optional
+        The system ids to fly, in the scenario's vehicle order; default every vehicle
+        found, by connection then system id.
+    max_origin_distance : float
+        A vehicle farther than this (m) from the origin is refused (a wrong origin).
+    px4_thrust, px4_pitch : float
+        PX4 offboard attitude needs thrust (0..1) and pitch (rad): held constant.
+    """
+
+    connections: tuple[str, ...]
+    bank_limit: float | None = None
+    geofence: float | None = None
+    link_timeout: float = 3.0
+    abort_mode: str = "loiter"
+    stream_rate: float = 10.0
+    telemetry_rate: float | None = None
+    speedup: float = 1.0
+    discover_timeout: float = 10.0
+    heartbeat_timeout: float = 3.0
+    origin: tuple[float, float, float] | None = None
+    sysids: tuple[int, ...] | None = None
+    max_origin_distance: float = 50_000.0
+    px4_thrust: float = 0.5
+    px4_pitch: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.connections:
+            raise ConfigError("--connect", "give at least one connection, e.g. "
+                                           "--connect udp:127.0.0.1:14550")
+        if self.bank_limit is not None and not 0 < self.bank_limit < math.pi / 2:
+            raise ConfigError("--bank-limit", f"must lie in (0, 90) deg, got "
+                                              f"{math.degrees(self.bank_limit):g}")
+        if self.geofence is not None and not (math.isfinite(self.geofence)
+                                              and self.geofence > 0):
+            raise ConfigError("--geofence", f"must be a radius > 0 m, got {self.geofence}")
+        for name in ("link_timeout", "stream_rate", "speedup", "discover_timeout",
+                     "heartbeat_timeout", "max_origin_distance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError("--" + name.replace("_", "-"),
+                                  f"must be a finite number > 0, got {value}")
+        if self.telemetry_rate is not None and not 0 < self.telemetry_rate <= 50:
+            raise ConfigError("--telemetry-rate", f"must be in (0, 50] Hz, got "
+                                                  f"{self.telemetry_rate}")
+        if self.abort_mode not in ABORT_MODES:
+            raise ConfigError("--abort-mode", f"must be one of {list(ABORT_MODES)}, got "
+                                              f"{self.abort_mode!r}")
+        if self.sysids is not None:
+            if len(set(self.sysids)) != len(self.sysids):
+                raise ConfigError("--sysid", f"a system id is given twice: {self.sysids}")
+            if not all(1 <= s <= 254 for s in self.sysids):
+                raise ConfigError("--sysid", f"system ids are 1..254, got {self.sysids}")
+        if not 0 <= self.px4_thrust <= 1:
+            raise ConfigError("--px4-thrust", f"must be in [0, 1], got {self.px4_thrust}")
+
+
+@dataclass
+class VehicleRecord:
+    """What discovery learned of one vehicle."""
+
+    sysid: int
+    connection: int
+    address: Any
+    heartbeat: Any = None
+    heartbeat_wall: float = -math.inf
+    messages: dict[str, Any] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    addresses: set = field(default_factory=set)
+    connections: set = field(default_factory=set)
+
+    @property
+    def px4(self) -> bool:
+        """Whether the autopilot is PX4 (else ArduPilot)."""
+        return self.heartbeat is not None and \
+            self.heartbeat.autopilot == mavlink.MAV_AUTOPILOT_PX4
+
+    @property
+    def mode(self) -> str:
+        """The flight mode its last HEARTBEAT reports."""
+        hb = self.heartbeat
+        return "?" if hb is None else mode_name(hb.autopilot, hb.base_mode, hb.custom_mode)
+
+    def roll_limit(self) -> float | None:
+        """The autopilot's roll limit (rad), if it has told."""
+        p = self.params
+        if "ROLL_LIMIT_DEG" in p:
+            return math.radians(p["ROLL_LIMIT_DEG"])
+        if "LIM_ROLL_CD" in p:
+            return math.radians(p["LIM_ROLL_CD"] / 100.0)
+        if "FW_R_LIM" in p:
+            return math.radians(p["FW_R_LIM"])
+        return None
+
+    def wanted_params(self) -> tuple[str, ...]:
+        """Parameters still to read."""
+        names = PX4_PARAMS if self.px4 else ARDUPILOT_PARAMS
+        have = set(self.params)
+        if self.roll_limit() is not None:
+            have |= {"ROLL_LIMIT_DEG", "LIM_ROLL_CD", "FW_R_LIM"}
+        return tuple(n for n in names if n not in have)
+
+    def complete(self, need_wind: bool) -> bool:
+        """Whether every message and parameter the checks read has arrived."""
+        need = _REQUIRED + (("WIND",) if need_wind and not self.px4 else ())
+        timeout = "COM_OF_LOSS_T" if self.px4 else "GUID_TIMEOUT"
+        return (self.heartbeat is not None and all(k in self.messages for k in need)
+                and self.roll_limit() is not None and timeout in self.params)
+
+
+def gcs_heartbeat() -> Any:
+    """The ground station's HEARTBEAT."""
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                             0, 0, mavlink.MAV_STATE_ACTIVE, 3)
+
+
+def _request_data(net: MavlinkNetwork, rec: VehicleRecord, rate: float) -> None:
+    """Ask for the telemetry streams, both ways autopilots understand."""
+    for group in STREAM_GROUPS:
+        net.send(rec.connection, mavlink.MAVLink_request_data_stream_message(
+            rec.sysid, 1, group, max(1, int(round(rate))), 1))
+    for name in TELEMETRY:
+        msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+        net.send(rec.connection, mavlink.MAVLink_command_long_message(
+            rec.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / rate,
+            0, 0, 0, 0, 0))
+
+
+def _request_params(net: MavlinkNetwork, rec: VehicleRecord) -> None:
+    for name in rec.wanted_params():
+        net.send(rec.connection, mavlink.MAVLink_param_request_read_message(
+            rec.sysid, 1, name.encode(), -1))
+
+
+def _param_name(m: Any) -> str:
+    name = m.param_id
+    return (name.decode(errors="replace") if isinstance(name, bytes) else str(name)).rstrip("\0")
+
+
+def discover(net: MavlinkNetwork, n_vehicles: int, settings: FlySettings, rate: float,
+             need_wind: bool) -> dict[int, VehicleRecord]:
+    """Listen for the vehicles and their data (see the module docstring).
+
+    Returns every vehicle heard, by system id. Stops when ``n_vehicles`` (or the
+    ``settings.sysids``) are complete and at least 2.5 s have passed (two of their
+    HEARTBEATs: a second vehicle with the same system id shows), or at
+    ``settings.discover_timeout``.
+    """
+    start = time.monotonic()
+    settle = min(2.5, settings.discover_timeout)
+    records: dict[int, VehicleRecord] = {}
+    early: dict[int, dict[str, Any]] = {}     # data that arrived before a HEARTBEAT
+    next_beat = next_ask = start
+    while True:
+        now = time.monotonic()
+        if now >= next_beat:
+            net.broadcast(gcs_heartbeat())
+            next_beat = now + 0.5
+        if now >= next_ask:
+            for rec in records.values():
+                if not all(k in rec.messages for k in _REQUIRED):
+                    _request_data(net, rec, rate)
+                _request_params(net, rec)
+            next_ask = now + 1.0
+        for r in net.poll():
+            m = r.message
+            sysid = m.get_srcSystem()
+            kind = m.get_type()
+            rec = records.get(sysid)
+            if kind == "HEARTBEAT":
+                if m.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
+                    continue
+                if rec is None:
+                    rec = records[sysid] = VehicleRecord(sysid, r.connection, r.address)
+                    rec.messages.update(early.pop(sysid, {}))
+                    _request_data(net, rec, rate)
+                    _request_params(net, rec)
+                rec.heartbeat, rec.heartbeat_wall = m, r.wall
+                rec.connections.add(r.connection)
+                if r.address is not None:
+                    rec.addresses.add(r.address)
+                continue
+            if rec is None:
+                if kind != "PARAM_VALUE":
+                    early.setdefault(sysid, {})[kind] = m
+                continue
+            if kind == "PARAM_VALUE":
+                rec.params[_param_name(m)] = float(m.param_value)
+            else:
+                rec.messages[kind] = m
+        wanted = settings.sysids
+        chosen = ([records[s] for s in wanted if s in records] if wanted is not None
+                  else list(records.values()))
+        enough = len(chosen) >= (len(wanted) if wanted is not None else n_vehicles)
+        if enough and now - start >= settle and all(r.complete(need_wind) for r in chosen):
+            return records
+        if now - start >= settings.discover_timeout:
+            return records
+        net.wait(0.05)
+
+
+def preflight_failures(records: dict[int, VehicleRecord], order: list[int],
+                       names: list[str], n_vehicles: int, settings: FlySettings,
+                       bank_limit: float, need_wind: bool, heartbeat_age: dict[int, float],
+                       distance_from_origin: dict[int, float]) -> list[str]:
+    """Every failed check, one line each, naming the vehicle (system id, connection)."""
+    out: list[str] = []
+    if settings.sysids is not None:
+        for s in settings.sysids:
+            if s not in records:
+                out.append(f"vehicle with system id {s}: not heard on any connection "
+                           f"within {settings.discover_timeout:g} s")
+    if not records:
+        where = ", ".join(settings.connections)
+        out.append(f"no vehicle heard on {where} within {settings.discover_timeout:g} s: "
+                   "check the connection string, the port and that the autopilot is "
+                   "powered and sending")
+        return out
+    if len(order) != n_vehicles:
+        found = ", ".join(str(s) for s in order)
+        out.append(f"{len(order)} vehicle(s) to fly (system ids {found}), but the scenario "
+                   f"flies fleet.n_vehicles = {n_vehicles}")
+    stream_period = 1.0 / settings.stream_rate
+    for sysid, where in zip(order, names, strict=True):
+        rec = records[sysid]
+        who = f"vehicle {sysid} ({where})"
+        if len(rec.connections) > 1 or len(rec.addresses) > 1:
+            out.append(f"{who}: two vehicles send system id {sysid} (from "
+                       f"{len(rec.addresses | rec.connections)} places); give each "
+                       "aircraft its own SYSID_THISMAV / MAV_SYS_ID")
+        hb = rec.heartbeat
+        if hb.type != mavlink.MAV_TYPE_FIXED_WING:
+            out.append(f"{who}: not a fixed-wing aircraft (HEARTBEAT type {hb.type}, "
+                       f"MAV_TYPE_FIXED_WING = {mavlink.MAV_TYPE_FIXED_WING})")
+        if hb.autopilot not in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_AUTOPILOT_PX4):
+            out.append(f"{who}: autopilot {hb.autopilot} is neither ArduPilot nor PX4")
+        if not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            out.append(f"{who}: not armed")
+        if hb.system_status != mavlink.MAV_STATE_ACTIVE:
+            out.append(f"{who}: not flying (system status {hb.system_status}, "
+                       f"MAV_STATE_ACTIVE = {mavlink.MAV_STATE_ACTIVE})")
+        if rec.px4:
+            # PX4 enters OFFBOARD only while setpoints stream: the loop switches it
+            if rec.mode not in ("OFFBOARD", "LOITER"):
+                out.append(f"{who}: in mode {rec.mode}, not LOITER (Hold) or OFFBOARD: "
+                           "switch it to Hold first (the loop engages OFFBOARD)")
+        elif rec.mode != "GUIDED":
+            out.append(f"{who}: in mode {rec.mode}, not GUIDED: switch it to GUIDED first")
+        if heartbeat_age.get(sysid, math.inf) > settings.heartbeat_timeout:
+            out.append(f"{who}: no fresh HEARTBEAT (last {heartbeat_age.get(sysid):.1f} s "
+                       f"ago, limit {settings.heartbeat_timeout:g} s)")
+        gps = rec.messages.get("GPS_RAW_INT")
+        if gps is None:
+            out.append(f"{who}: sends no GPS_RAW_INT (GPS fix unknown)")
+        elif gps.fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+            out.append(f"{who}: no 3-D GPS fix (fix type {gps.fix_type}, need >= 3)")
+        for name in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"):
+            if name not in rec.messages:
+                out.append(f"{who}: sends no {name}")
+        if need_wind and not rec.px4 and "WIND" not in rec.messages:
+            out.append(f"{who}: sends no WIND, which loop.wind = \"autopilot\" needs; use "
+                       "loop.wind = \"known\" or \"observer\"")
+        if need_wind and rec.px4:
+            out.append(f"{who}: PX4 sends no WIND message; use loop.wind = \"known\" or "
+                       "\"observer\"")
+        limit = rec.roll_limit()
+        if limit is None:
+            out.append(f"{who}: did not report its roll limit (ROLL_LIMIT_DEG / LIM_ROLL_CD "
+                       "/ FW_R_LIM): cannot check that our bank limit lies below it")
+        elif not bank_limit < limit:
+            out.append(f"{who}: our bank limit {math.degrees(bank_limit):.4g} deg is not "
+                       f"below the autopilot's roll limit {math.degrees(limit):.4g} deg; "
+                       f"admissible: --bank-limit < {math.degrees(limit):.4g}")
+        if rec.px4:
+            if settings.stream_rate <= 2.0:
+                out.append(f"{who}: PX4 offboard needs setpoints faster than 2 Hz; "
+                           f"--stream-rate is {settings.stream_rate:g}")
+            loss = rec.params.get("COM_OF_LOSS_T")
+            if loss is not None and not stream_period < 0.5 * loss:
+                out.append(f"{who}: COM_OF_LOSS_T = {loss:g} s ends OFFBOARD after less "
+                           f"than two stream periods ({stream_period:g} s); admissible: "
+                           f"--stream-rate > {2.0 / loss:g} Hz")
+        else:
+            timeout = rec.params.get("GUID_TIMEOUT")
+            if timeout is None:
+                out.append(f"{who}: did not report GUID_TIMEOUT: cannot check the bank "
+                           "stream is faster than it")
+            elif not stream_period < 0.5 * timeout:
+                out.append(f"{who}: GUID_TIMEOUT = {timeout:g} s holds a roll for less than "
+                           f"two stream periods ({stream_period:g} s); admissible: "
+                           f"--stream-rate > {2.0 / timeout:g} Hz")
+        d = distance_from_origin.get(sysid, math.nan)
+        if math.isfinite(d) and d > settings.max_origin_distance:
+            out.append(f"{who}: {d / 1000:.1f} km from the local frame's origin; give "
+                       "--origin LAT,LON,ALT of the flying field")
+    return out

@@ -1,0 +1,361 @@
+"""MAVLink on the wire: connection strings, checked frame decoding, modes and tlogs.
+
+Everything that reaches the ground station or a simulated vehicle goes through
+:class:`FrameReader`: a datagram (or a chunk of a stream) is parsed by pymavlink's
+MAVLink 2 parser (which accepts MAVLink 1 too) and each message must pass, in order,
+
+1. its CRC (pymavlink's parser; a failed one becomes ``BAD_DATA`` and is dropped),
+2. the sender's system id (one the reader expects) and component id (the autopilot, 1),
+3. the message's own checks (:func:`check_message`: finite values in range),
+4. for a time-stamped message, a stamp newer than the last one accepted from that sender
+   (a duplicate or a reordered packet is dropped),
+
+or it is counted in :attr:`FrameReader.rejected` under the first check it failed and
+thrown away. Only messages that passed every check update state, are logged in the tlog
+and can lead to a command. A UDP datagram is parsed on its own: a truncated frame cannot
+eat into the next datagram.
+
+A tlog (:class:`Tlog`) is the format MAVProxy and pymavlink's tools read: each message's
+bytes preceded by its wall-clock time as a big-endian 64-bit count of microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import struct
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from flowfleet.core.errors import ConfigError
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+__all__ = [
+    "mavlink", "mavutil", "GCS_SYSTEM", "GCS_COMPONENT", "AUTOPILOT_COMPONENT",
+    "ARDUPLANE_MODES", "PX4_MODES", "arduplane_mode_number", "mode_name", "px4_custom_mode",
+    "ROLL_ONLY_MASK", "PX4_ATTITUDE_MASK", "Endpoint", "parse_connection",
+    "open_connection", "FrameReader", "check_message", "Tlog", "encoder",
+]
+
+#: The ground station's own system and component ids (MAVLink's convention for a GCS).
+GCS_SYSTEM = 255
+GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER
+#: The component id of an autopilot.
+AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+#: ArduPlane's flight modes, HEARTBEAT custom_mode -> name (pymavlink's table).
+ARDUPLANE_MODES: dict[int, str] = dict(mavutil.mode_mapping_bynumber(mavlink.MAV_TYPE_FIXED_WING))
+
+#: SET_ATTITUDE_TARGET type_mask that commands roll alone to ArduPlane: the attitude is
+#: used, the body pitch and yaw rate bits are set (ArduPlane reads them as "this Euler
+#: angle is not given") and the throttle is ignored, so TECS keeps altitude and airspeed.
+ROLL_ONLY_MASK = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                  | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+                  | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
+#: PX4 offboard attitude: attitude and thrust used, body rates ignored.
+PX4_ATTITUDE_MASK = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                     | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                     | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+
+
+def arduplane_mode_number(name: str) -> int:
+    """ArduPlane's custom_mode of a mode name (``"GUIDED"`` -> 15)."""
+    for number, mode in ARDUPLANE_MODES.items():
+        if mode == name.upper():
+            return number
+    raise ConfigError("mode", f"unknown ArduPlane mode {name!r}; admissible: "
+                              f"{sorted(ARDUPLANE_MODES.values())}")
+
+
+def px4_custom_mode(name: str) -> tuple[int, int]:
+    """PX4's (base_mode, custom_mode) of a mode name (``"OFFBOARD"``)."""
+    base, main, sub = mavutil.px4_map[name.upper()]
+    return base, (main << 16) | (sub << 24)
+
+
+#: PX4's flight modes, HEARTBEAT custom_mode -> name (main mode in bits 16-23, sub mode
+#: in bits 24-31, pymavlink's names: OFFBOARD = 6 << 16, LOITER = 4 << 16 | 3 << 24).
+PX4_MODES: dict[int, str] = {(main << 16) | (sub << 24): name
+                             for name, (_, main, sub) in mavutil.px4_map.items()}
+
+
+def mode_name(autopilot: int, base_mode: int, custom_mode: int) -> str:
+    """The flight mode a HEARTBEAT reports, by the autopilot's own numbering."""
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        return mavutil.interpret_px4_mode(base_mode, custom_mode)
+    return ARDUPLANE_MODES.get(int(custom_mode), f"MODE({int(custom_mode)})")
+
+
+def encoder(system: int, component: int) -> mavlink.MAVLink:
+    """A MAVLink 2 encoder that packs messages as ``system``/``component`` (no file)."""
+    mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+    mav.robust_parsing = True
+    return mav
+
+
+# --------------------------------------------------------------------------- connections
+
+_KINDS = ("udp", "udpin", "udpout", "tcp", "tcpin")
+_HOSTPORT = re.compile(r"^(?P<host>[A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(?P<port>\d{1,5})$")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed connection string: ``kind`` (udp, udpin, udpout, tcp, tcpin, serial)."""
+
+    text: str
+    kind: str
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 57600
+
+    @property
+    def datagram(self) -> bool:
+        """Whether each read is one whole datagram (UDP) rather than a stream chunk."""
+        return self.kind.startswith("udp")
+
+
+def parse_connection(text: str, field: str = "--connect") -> Endpoint:
+    """Check a connection string as MAVProxy and pymavlink write them.
+
+    ``udp:HOST:PORT`` (listen, as a ground station does for a vehicle's ``udpout``),
+    ``udpin:``, ``udpout:``, ``tcp:HOST:PORT`` (connect), ``tcpin:``, or a serial device
+    ``/dev/ttyUSB0[,BAUD]``. Raises :class:`ConfigError` naming ``field`` otherwise.
+    """
+    s = str(text).strip()
+    if s.startswith("/dev/") or re.match(r"^COM\d+", s):
+        dev, _, baud = s.partition(",")
+        if baud and not baud.isdigit():
+            raise ConfigError(field, f"{text!r}: the baud rate after ',' must be a number")
+        return Endpoint(s, "serial", device=dev, baud=int(baud) if baud else 57600)
+    kind, sep, rest = s.partition(":")
+    if not sep or kind not in _KINDS:
+        raise ConfigError(field, f"malformed connection string {text!r}; admissible: "
+                                 "udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT, "
+                                 "tcp:HOST:PORT, tcpin:HOST:PORT or a serial device "
+                                 "/dev/ttyXXX[,BAUD]")
+    m = _HOSTPORT.match(rest)
+    if m is None or not 0 < int(m["port"]) < 65536:
+        raise ConfigError(field, f"malformed connection string {text!r}: after '{kind}:' "
+                                 "give HOST:PORT with a port in 1..65535")
+    return Endpoint(s, kind, host=m["host"].strip("[]"), port=int(m["port"]))
+
+
+def open_connection(endpoint: Endpoint, system: int, component: int,
+                    field: str = "--connect") -> Any:
+    """Open the endpoint with pymavlink's :func:`mavutil.mavlink_connection`.
+
+    Refuses (ConfigError naming ``field``) a port that cannot be bound, a TCP peer that
+    does not answer, or a missing serial device.
+    """
+    try:
+        if endpoint.kind == "serial":
+            return mavutil.mavlink_connection(endpoint.device, baud=endpoint.baud,
+                                              source_system=system,
+                                              source_component=component)
+        if endpoint.kind == "tcp":
+            return mavutil.mavlink_connection(endpoint.text, source_system=system,
+                                              source_component=component, retries=1)
+        return mavutil.mavlink_connection(endpoint.text, source_system=system,
+                                          source_component=component)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(field, f"cannot open {endpoint.text!r}: {exc}; check the address, "
+                                 "the port and that the other end is running") from None
+    except Exception as exc:  # pymavlink raises bare Exceptions for unreachable peers
+        raise ConfigError(field, f"cannot open {endpoint.text!r}: {exc}") from None
+
+
+# --------------------------------------------------------------------------- checks
+
+def _finite(*values: float) -> bool:
+    return all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+
+
+def _check_heartbeat(m: Any) -> bool:
+    return 0 <= m.type < 64 and 0 <= m.autopilot < 32 and 0 <= m.system_status < 16
+
+
+def _check_position(m: Any) -> bool:
+    return (abs(m.lat) <= 900_000_000 and abs(m.lon) <= 1_800_000_000
+            and -1_000_000 < m.alt < 100_000_000
+            and max(abs(m.vx), abs(m.vy), abs(m.vz)) < 20_000)      # below 200 m/s
+
+
+def _check_attitude(m: Any) -> bool:
+    return (_finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
+            and abs(m.roll) <= math.pi + 1e-6 and abs(m.pitch) <= 0.5 * math.pi + 1e-6
+            and abs(m.yaw) <= 2 * math.pi + 1e-6
+            and max(abs(m.rollspeed), abs(m.pitchspeed), abs(m.yawspeed)) < 50.0)
+
+
+def _check_vfr(m: Any) -> bool:
+    return (_finite(m.airspeed, m.groundspeed, m.alt, m.climb)
+            and 0.0 <= m.airspeed < 200.0 and 0.0 <= m.groundspeed < 300.0)
+
+
+def _check_wind(m: Any) -> bool:
+    return _finite(m.direction, m.speed, m.speed_z) and 0.0 <= m.speed < 100.0 \
+        and -360.0 <= m.direction <= 360.0
+
+
+def _check_gps(m: Any) -> bool:
+    return 0 <= m.fix_type <= 8
+
+
+def _check_attitude_target(m: Any) -> bool:
+    return _finite(*m.q, m.thrust) and abs(sum(v * v for v in m.q) - 1.0) < 0.1
+
+
+def _check_param(m: Any) -> bool:
+    return _finite(m.param_value)
+
+
+_CHECKS: dict[str, Callable[[Any], bool]] = {
+    "HEARTBEAT": _check_heartbeat,
+    "GLOBAL_POSITION_INT": _check_position,
+    "ATTITUDE": _check_attitude,
+    "VFR_HUD": _check_vfr,
+    "WIND": _check_wind,
+    "GPS_RAW_INT": _check_gps,
+    "SET_ATTITUDE_TARGET": _check_attitude_target,
+    "PARAM_VALUE": _check_param,
+}
+#: Messages that carry the sender's time since boot (ms): stale or repeated stamps drop.
+_STAMPED = {"GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SET_ATTITUDE_TARGET"}
+
+
+def check_message(m: Any) -> bool:
+    """Whether a decoded message's values are finite and in their physical range."""
+    check = _CHECKS.get(m.get_type())
+    try:
+        return True if check is None else bool(check(m))
+    except (TypeError, ValueError, AttributeError):
+        return False
+
+
+class FrameReader:
+    """Checked decoding of what one connection receives (see the module docstring).
+
+    Parameters
+    ----------
+    systems : iterable of int, optional
+        System ids accepted; None accepts any (discovery).
+    components : iterable of int
+        Component ids accepted (the autopilot's by default).
+    types : iterable of str, optional
+        Message types of interest; others are dropped (counted as ``unhandled``).
+    datagram : bool
+        Parse each chunk on its own (UDP).
+    """
+
+    REASONS = ("bad_data", "system", "component", "unhandled", "values", "stale",
+               "malformed")
+
+    def __init__(self, systems: Iterable[int] | None = None,
+                 components: Iterable[int] = (AUTOPILOT_COMPONENT,),
+                 types: Iterable[str] | None = None, datagram: bool = True) -> None:
+        self.systems = None if systems is None else set(systems)
+        self.components = set(components)
+        self.types = None if types is None else set(types)
+        self.datagram = datagram
+        self._mav = encoder(0, 0)
+        self.accepted = 0
+        self.rejected: Counter[str] = Counter()
+        self._last_stamp: dict[tuple[int, int, str], int] = {}
+
+    def _reset(self) -> None:
+        mav = self._mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+
+    def feed(self, data: bytes) -> list[Any]:
+        """The messages in ``data`` that pass every check, in order of arrival."""
+        if not data:
+            return []
+        if self.datagram:
+            self._reset()
+        try:
+            raw = self._mav.parse_buffer(bytearray(data)) or []
+        except Exception:  # noqa: BLE001 - any parser failure drops the chunk
+            self.rejected["malformed"] += 1
+            self._reset()
+            return []
+        if self.datagram and self._mav.buf_len() > 0:
+            self.rejected["malformed"] += 1      # a truncated frame at the end
+        out = []
+        for m in raw:
+            reason = self._reason(m)
+            if reason is None:
+                self.accepted += 1
+                out.append(m)
+            else:
+                self.rejected[reason] += 1
+        return out
+
+    def _reason(self, m: Any) -> str | None:
+        kind = m.get_type()
+        if kind == "BAD_DATA":
+            return "bad_data"
+        sysid, compid = m.get_srcSystem(), m.get_srcComponent()
+        if self.systems is not None and sysid not in self.systems:
+            return "system"
+        if compid not in self.components:
+            return "component"
+        if self.types is not None and kind not in self.types:
+            return "unhandled"
+        if not check_message(m):
+            return "values"
+        if kind in _STAMPED:
+            key = (sysid, compid, kind)
+            stamp = int(getattr(m, "time_boot_ms", 0))
+            last = self._last_stamp.get(key)
+            if last is not None and stamp <= last:
+                return "stale"
+            self._last_stamp[key] = stamp
+        return None
+
+
+# --------------------------------------------------------------------------- tlog
+
+class Tlog:
+    """A MAVLink telemetry log: ``>Q`` microseconds since the epoch, then the frame.
+
+    Written to ``path`` with a line-buffered flush every ``flush_every`` seconds, so that
+    a flight that ends badly still leaves its log.
+    """
+
+    def __init__(self, path: str | Path, flush_every: float = 1.0) -> None:
+        self.path = Path(path)
+        self._fh = self.path.open("wb")
+        self._flush_every = flush_every
+        self._last_flush = time.monotonic()
+        self.count = 0
+
+    def write(self, frame: bytes | bytearray, stamp: float | None = None) -> None:
+        """Append one frame received or sent at wall time ``stamp`` (default: now)."""
+        if self._fh.closed:
+            return
+        t = time.time() if stamp is None else stamp
+        self._fh.write(struct.pack(">Q", int(t * 1e6)) + bytes(frame))
+        self.count += 1
+        now = time.monotonic()
+        if now - self._last_flush > self._flush_every:
+            self._fh.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        """Flush and close the file."""
+        if not self._fh.closed:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()

@@ -1,0 +1,236 @@
+"""Where a JSBSim aircraft is and what it can fly: local frames, aircraft look-up, envelopes.
+
+The local tangent plane of the plant (east + i north metres about a geodetic origin),
+the resolution of an aircraft name to a JSBSim model, the envelope of a bundled airframe
+computed from its coefficients (:mod:`flowfleet.groundstation.plants.airframe`), the refusals of
+airspeeds and bank limits outside it, and the dynamically similar conditions that carry
+the dissertation's 14 m/s flights to a faster aircraft.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import jsbsim
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.plants.airframe import (
+    AIRFRAMES,
+    Airframe,
+    bank_hold_yaw_stiffness,
+    bundled_root,
+    has_rudder,
+    max_level_airspeed,
+    stall_angle,
+    stall_speed,
+)
+
+__all__ = [
+    "Envelope",
+    "aircraft_envelope",
+    "resolve_aircraft",
+    "check_flight_conditions",
+    "check_directional_stability",
+    "local_from_geodetic",
+    "geodetic_from_local",
+    "similar_conditions",
+    "DEFAULT_ORIGIN",
+    "STALL_MARGIN",
+    "DEFAULT_BANK_MAX",
+    "DEFAULT_ALPHA_STALL",
+]
+
+_FT = 0.3048
+_WGS84_A = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+#: Default origin of the local tangent plane: latitude, longitude (deg), height (m).
+DEFAULT_ORIGIN = (39.16, -76.90, 0.0)
+#: Margin on the 1 g stall speed that the slowest admissible airspeed keeps (V >= 1.1 V_s).
+STALL_MARGIN = 1.1
+#: Bank limit assumed for a JSBSim aircraft without flowfleet envelope data (rad).
+DEFAULT_BANK_MAX = math.radians(45.0)
+#: Stall angle assumed for such an aircraft (rad), for loss detection.
+DEFAULT_ALPHA_STALL = math.radians(20.0)
+
+
+# --------------------------------------------------------------------------- frames
+
+
+def _radii(lat0: float) -> tuple[float, float]:
+    s2 = math.sin(lat0) ** 2
+    n = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * s2)
+    m = _WGS84_A * (1.0 - _WGS84_E2) / (1.0 - _WGS84_E2 * s2) ** 1.5
+    return n, m
+
+
+def local_from_geodetic(lat: ArrayLike, lon: ArrayLike, origin: Sequence[float]) -> NDArray:
+    """East + i north (m) of geodetic points (rad) in the tangent plane at ``origin`` (deg, deg, m).
+
+    The small-area projection on the WGS-84 ellipsoid: east = (lon - lon0)(N + h0) cos lat0,
+    north = (lat - lat0)(M + h0), with N, M the prime-vertical and meridian radii at lat0.
+    """
+    lat0, lon0, h0 = math.radians(origin[0]), math.radians(origin[1]), float(origin[2])
+    n, m = _radii(lat0)
+    east = (np.asarray(lon, dtype=float) - lon0) * (n + h0) * math.cos(lat0)
+    north = (np.asarray(lat, dtype=float) - lat0) * (m + h0)
+    return east + 1j * north
+
+
+def geodetic_from_local(r: ArrayLike, origin: Sequence[float]) -> tuple[NDArray, NDArray]:
+    """Geodetic latitude, longitude (rad) of local east + i north points (m); the inverse."""
+    lat0, lon0, h0 = math.radians(origin[0]), math.radians(origin[1]), float(origin[2])
+    n, m = _radii(lat0)
+    r = np.asarray(r, dtype=complex)
+    return lat0 + r.imag / (m + h0), lon0 + r.real / ((n + h0) * math.cos(lat0))
+
+
+def similar_conditions(airspeed: float, wind: float, radius: float, to_airspeed: float
+                       ) -> dict[str, float]:
+    """Wind, radius and time scale that keep a flight dynamically similar at another airspeed.
+
+    Same wind-to-airspeed ratio eta/v0 (so the same (7.5) geometry) and the same bank
+    angles: (7.6)-(7.7) give tan(phi) = v0^2 / (g R) on a circle of radius R in calm air,
+    so R scales with v0^2; times scale with R / v0, i.e. with v0.
+    """
+    k = to_airspeed / airspeed
+    return {"airspeed": to_airspeed, "wind": wind * k, "radius": radius * k**2, "time_scale": k}
+
+
+# --------------------------------------------------------------------------- aircraft
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """What an aircraft can fly at one altitude: airspeeds (m/s), bank and stall angle (rad)."""
+
+    stall_speed: float
+    min_airspeed: float
+    max_airspeed: float
+    bank_max: float
+    alpha_stall: float
+
+    def bank_limit(self, airspeed: float) -> float:
+        """Largest bank at ``airspeed`` clear of the margined stall: cos(phi) >= (1.1 V_s / V)^2."""
+        ratio = (STALL_MARGIN * self.stall_speed / airspeed) ** 2
+        stall_bank = math.acos(ratio) if ratio < 1.0 else 0.0
+        return min(self.bank_max, stall_bank)
+
+
+def resolve_aircraft(name: str) -> tuple[Path, str, Airframe | None]:
+    """Find a JSBSim aircraft by name: ``(root folder, model name, bundled airframe or None)``.
+
+    ``name`` is a bundled airframe (``"zagi"``, ``"aerosonde"``), an aircraft of the installed
+    ``jsbsim`` package (``"c172p"``, ...), or the path of an aircraft file
+    ``<folder>/<model>/<model>.xml``. Anything else is refused with a ConfigError.
+    """
+    if name in AIRFRAMES:
+        return bundled_root(), name, AIRFRAMES[name]
+    wheel = Path(jsbsim.get_default_root_dir())
+    if name and "/" not in name and (wheel / "aircraft" / name / f"{name}.xml").is_file():
+        return wheel, name, None
+    path = Path(name).expanduser()
+    if path.suffix == ".xml" and path.is_file() and path.parent.name == path.stem:
+        return path.parent.parent.parent, path.stem, None
+    known = sorted(p.name for p in (wheel / "aircraft").iterdir()
+                   if (p / f"{p.name}.xml").is_file())
+    raise ConfigError(
+        "aircraft.model",
+        f"unknown aircraft {name!r}: JSBSim has no model of that name. Admissible: a bundled "
+        f"airframe ({', '.join(sorted(AIRFRAMES))}), an aircraft of the jsbsim package "
+        f"({', '.join(known[:8])}, ... {len(known)} in all), or the path of an aircraft "
+        "file <folder>/<model>/<model>.xml")
+
+
+def aircraft_envelope(name: str, altitude: float = 0.0) -> Envelope | None:
+    """Envelope of a bundled airframe at ``altitude`` (m) from its coefficients; else None."""
+    af = AIRFRAMES.get(name)
+    if af is None:
+        return None
+    vs = stall_speed(af, altitude)
+    return Envelope(stall_speed=vs, min_airspeed=STALL_MARGIN * vs,
+                    max_airspeed=max_level_airspeed(af, altitude), bank_max=af.bank_max,
+                    alpha_stall=stall_angle(af))
+
+
+def check_directional_stability(name: str) -> None:
+    """Refuse a bundled airframe without rudder that a bank hold makes directionally divergent.
+
+    Such an airframe (:func:`~flowfleet.groundstation.plants.airframe.bank_hold_yaw_stiffness` <= 0)
+    yaws away from any sideslip once the autopilot holds its bank, at wings level as in
+    a turn: the Zagi of Beard & McLain's Table E.1 as printed is one (docs/aircraft.md).
+    Aircraft with a rudder, and JSBSim aircraft without flowfleet data, pass.
+    """
+    af = AIRFRAMES.get(name)
+    if af is None or has_rudder(af):
+        return
+    k = bank_hold_yaw_stiffness(af)
+    if k > 0:
+        return
+    raise ConfigError(
+        "aircraft.model",
+        f"{name}: cannot hold a bank: it has no rudder and with its bank held by the ailerons "
+        f"its yaw stiffness C_nb - C_nda C_lb / C_lda = {af.C_n_beta:.5g} - "
+        f"({af.C_n_da:.5g})({af.C_l_beta:.5g})/{af.C_l_da:.5g} = {k:.3g} per rad is not "
+        "positive, so it yaws away from any sideslip (docs/aircraft.md); admissible: an "
+        f"aircraft with a rudder or with a positive yaw stiffness, e.g. "
+        f"{', '.join(n for n in sorted(AIRFRAMES) if n != name)}")
+
+
+def check_flight_conditions(name: str, airspeed: ArrayLike, altitude: float,
+                            bank_limit: float | None) -> float:
+    """Refuse an airspeed or bank limit outside the aircraft's envelope; return the bank limit.
+
+    Airspeeds must lie in ``[1.1 V_s, V_max]`` (V_s the 1 g stall speed, V_max the fastest
+    level flight at full throttle); the bank limit must not exceed the aircraft's, nor the
+    bank at which the slowest aircraft's stall speed V_s / sqrt(cos phi) reaches 1.1 V_s
+    margin. ``bank_limit=None`` takes the largest admissible one. Aircraft without
+    envelope data are checked by JSBSim's trim instead (and get a 45 deg bank limit).
+    """
+    v = np.atleast_1d(np.asarray(airspeed, dtype=float))
+    if not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise ConfigError("aircraft.airspeed",
+                          f"airspeed must be a positive number of m/s, got {v.tolist()}")
+    env = aircraft_envelope(name, altitude)
+    if env is None:
+        limit = DEFAULT_BANK_MAX if bank_limit is None else float(bank_limit)
+        if not 0 < limit < math.pi / 2:
+            raise ConfigError("aircraft.bank_max",
+                              f"bank limit {math.degrees(limit):.4g} deg for {name!r}: "
+                              "admissible 0 < bank_max < 90 deg")
+        return limit
+    for k, vk in enumerate(v):
+        if vk < env.min_airspeed:
+            raise ConfigError(
+                "aircraft.airspeed",
+                f"aircraft {k} ({name}): airspeed {vk:.4g} m/s is below its envelope at "
+                f"{altitude:.4g} m: the stall speed is {env.stall_speed:.4g} m/s and the "
+                f"slowest admissible airspeed {STALL_MARGIN:g} V_s = {env.min_airspeed:.4g} m/s "
+                f"(admissible {env.min_airspeed:.4g} to {env.max_airspeed:.4g} m/s; to fly "
+                "the dissertation's 14 m/s tests fly the bundled zagi, or use "
+                "similar_conditions())")
+        if vk > env.max_airspeed:
+            raise ConfigError(
+                "aircraft.airspeed",
+                f"aircraft {k} ({name}): airspeed {vk:.4g} m/s is above its maximum level "
+                f"speed {env.max_airspeed:.4g} m/s at {altitude:.4g} m (full throttle thrust "
+                f"equals drag); admissible {env.min_airspeed:.4g} to {env.max_airspeed:.4g} m/s")
+    admissible = env.bank_limit(float(v.min()))
+    if bank_limit is None:
+        return admissible
+    limit = float(bank_limit)
+    if limit > admissible or limit <= 0:
+        why = (f"the aircraft's bank limit is {math.degrees(env.bank_max):.4g} deg"
+               if env.bank_max <= admissible + 1e-12 else
+               f"at {v.min():.4g} m/s it stalls beyond {math.degrees(admissible):.4g} deg "
+               f"(stall speed V_s / sqrt(cos phi) with V_s = {env.stall_speed:.4g} m/s and "
+               f"margin {STALL_MARGIN:g})")
+        raise ConfigError(
+            "aircraft.bank_max",
+            f"{name}: bank limit {math.degrees(limit):.4g} deg is beyond the aircraft's: {why}; "
+            f"admissible 0 < bank_max <= {math.degrees(admissible):.4g} deg")
+    return limit

@@ -1,0 +1,129 @@
+"""A plant flown at dynamically similar conditions, seen by the loop at the scenario's own.
+
+The dissertation's tests fly at v0 = 14 m/s on circles of 60-150 m in 2-5 m/s winds.
+An aircraft that cannot fly that slowly (the Aerosonde stalls at 15 m/s) flies the same
+tests dynamically similar at ``k`` times the airspeed: the wind-to-airspeed ratio of
+(7.5) and the bank angles of (7.6)-(7.7) are kept when velocities scale by ``k``,
+lengths by ``k^2`` (tan(phi) = v0^2 / (g R)) and times by ``k``
+(:func:`flowfleet.groundstation.plants.envelope.similar_conditions`). :class:`SimilarPlant` does
+that
+scaling at the seam, so the scenario, the ground station, the link and the metrics all
+stay in the dissertation's units:
+
+==================  ===================================================
+to the aircraft     ``t_aircraft = k t``, ``r_aircraft = k^2 r``,
+                    the wind ``f_aircraft(R, T) = k f(R / k^2, T / k)``
+from the aircraft   position / k^2, speeds and wind / k, turn rate * k,
+                    stamps / k; bank, course, heading, altitude unchanged
+==================  ===================================================
+
+What does not scale is the aircraft itself: its roll, pitch and airspeed responses keep
+their own time constants, so in the scenario's time they are ``k`` times faster than
+they are at the aircraft (a similar run is kinder to the inner loops than a flight of an
+aircraft that flies 14 m/s natively). The link and the ground station run in the
+scenario's time: a 3 Hz station is 3 / k Hz for the aircraft, the same updates per orbit
+as in the dissertation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.groundstation.plants.base import Telemetry
+from flowfleet.models.flows import Flow, FlowSample
+
+__all__ = ["ScaledFlow", "SimilarPlant"]
+
+
+class ScaledFlow(Flow):
+    """The flow ``k f(R / k^2, T / k)``: ``flow`` seen at dynamically similar conditions.
+
+    Derivatives follow by the chain rule: ``df/dx`` scales by ``1 / k``, ``df/dt`` is
+    unchanged.
+    """
+
+    kind = "scaled"
+
+    def __init__(self, flow: Flow, k: float) -> None:
+        self.flow = flow
+        self.k = float(k)
+
+    @property
+    def spatially_uniform(self) -> bool:  # type: ignore[override]
+        return bool(self.flow.spatially_uniform)
+
+    def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
+        k = self.k
+        s = self.flow.evaluate(np.asarray(r, dtype=complex) / k**2, t / k)
+        return FlowSample(k * s.f, s.dfdx / k, s.dfdy / k, s.dfdt)
+
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        f, fdot = self.flow.uniform_value(t / self.k)
+        return self.k * f, fdot
+
+    def sup_speed(self) -> float | None:
+        sup = self.flow.sup_speed()
+        return None if sup is None else self.k * sup
+
+    def to_config(self) -> dict[str, Any]:
+        return {"kind": self.kind, "k": self.k, "flow": self.flow.to_config()}
+
+
+class SimilarPlant:
+    """A plant flown at ``k`` times the scenario's airspeed, seen in the scenario's units.
+
+    Parameters
+    ----------
+    inner : Plant
+        The plant as built at the similar conditions (airspeeds ``k v0``, positions
+        ``k^2 r``, the flow :class:`ScaledFlow`).
+    k : float
+        Velocity scale (> 0); lengths scale by ``k^2``, times by ``k``.
+    """
+
+    def __init__(self, inner: Any, k: float) -> None:
+        if not k > 0:
+            raise ValueError("the similarity scale k must be > 0")
+        self.inner = inner
+        self.k = float(k)
+        self.n_vehicles = inner.n_vehicles
+
+    @property
+    def bank_limit(self) -> float | None:
+        """The aircraft's bank limit (rad): banks are the same at similar conditions."""
+        return getattr(self.inner, "bank_limit", None)
+
+    def _scaled(self, tel: Telemetry) -> Telemetry:
+        k = self.k
+        return replace(tel, stamp=np.asarray(tel.stamp) / k,
+                       position=np.asarray(tel.position) / k**2,
+                       ground_speed=np.asarray(tel.ground_speed) / k,
+                       airspeed=np.asarray(tel.airspeed) / k,
+                       turn_rate=np.asarray(tel.turn_rate) * k,
+                       wind=np.asarray(tel.wind) / k)
+
+    def telemetry(self) -> Telemetry:
+        """The inner plant's telemetry in the scenario's units."""
+        return self._scaled(self.inner.telemetry())
+
+    def command_bank(self, bank: NDArray[np.float64]) -> None:
+        """Bank commands pass unchanged (banks are kept by the similarity)."""
+        self.inner.command_bank(bank)
+
+    def advance(self, t: float) -> None:
+        """Advance the inner plant to its time ``k t``."""
+        self.inner.advance(self.k * float(t))
+
+    def release(self, which: NDArray[np.bool_], mode: str = "loiter") -> None:
+        """Hand the selected vehicles to their autopilot, as the inner plant does."""
+        self.inner.release(which, mode)
+
+    def close(self) -> None:
+        """Release what the inner plant holds."""
+        close = getattr(self.inner, "close", None)
+        if close is not None:
+            close()

@@ -1,0 +1,213 @@
+"""Controllers: thin holders of parameters that apply the pure steering laws of :mod:`.laws`.
+
+A controller maps the instantaneous kinematic state of all vehicles (arrays of
+shape ``(n_runs, n_vehicles)``) to the inertial steering nu. The simulator turns
+nu into the flow-relative turn rate u with (2.11).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.laws import steering as laws
+from flowfleet.laws.phase import TimePhase, phase_potential, phase_potential_gradient
+from flowfleet.models.graphs import Coupling
+
+__all__ = ["Controller", "CircularController", "TimeSplayController"]
+
+
+class Controller(ABC):
+    """Base class: ``steer(t, r, course_dir, s) -> nu`` plus diagnostics for the result."""
+
+    law: ClassVar[str] = ""
+    #: Name of the Lyapunov function the law's theorem says never increases.
+    lyapunov_name: ClassVar[str] = "S"
+
+    def __init__(self, omega0: ArrayLike, gain: ArrayLike, coupling: Coupling,
+                 center: complex | None = None, informed: ArrayLike | None = None) -> None:
+        self.omega0 = omega0
+        self.gain = gain
+        self.coupling = coupling
+        self.center = center
+        self.informed = None if informed is None else np.asarray(informed, dtype=float)
+
+    @property
+    def prescribed(self) -> bool:
+        """True when the formation center is prescribed by a virtual particle (§3.1.2)."""
+        return self.center is not None
+
+    def centers(self, r: NDArray, course_dir: NDArray) -> NDArray:
+        """Circle centers c_k, eq. (3.1)."""
+        return laws.circle_centers(r, course_dir, self.omega0)
+
+    @abstractmethod
+    def steer(self, t: float, r: NDArray, course_dir: NDArray, s: NDArray) -> NDArray:
+        """Inertial steering nu for every vehicle."""
+
+    def lyapunov(self, t: float, r: NDArray, course_dir: NDArray,
+                 s: NDArray) -> dict[str, NDArray]:
+        """Lyapunov functions along the run: S (3.4) and, if prescribed, S_tilde (3.8)."""
+        c = self.centers(r, course_dir)
+        out = {"S": self.coupling.lyapunov(c)}
+        if self.prescribed:
+            out["S_tilde"] = out["S"] + laws.prescribed_center_potential(
+                c, self.center, self.informed
+            )
+        return out
+
+
+class CircularController(Controller):
+    """Circular formation: arbitrary center (3.6, Theorem 1) or prescribed center (3.10, Theorem 2).
+
+    Parameters
+    ----------
+    omega0 : float or array
+        Signed curvature; the radius is 1/|omega0| and its sign the direction.
+    gain : float or array
+        K > 0.
+    coupling : Coupling
+        ``P c`` operator (all-to-all (3.3) or a graph Laplacian / N).
+    center : complex, optional
+        Prescribed center c0 of a virtual particle; ``None`` for an arbitrary center.
+    informed : array of {0, 1}, optional
+        a_k0 per vehicle, required with ``center``.
+    """
+
+    law = "circular"
+
+    def __init__(self, omega0: ArrayLike, gain: ArrayLike, coupling: Coupling,
+                 center: complex | None = None, informed: ArrayLike | None = None) -> None:
+        super().__init__(omega0, gain, coupling, center, informed)
+        if self.prescribed:
+            self.law = "prescribed_center"
+            self.lyapunov_name = "S_tilde"
+
+    def steer(self, t: float, r: NDArray, course_dir: NDArray, s: NDArray) -> NDArray:
+        c = self.centers(r, course_dir)
+        pc = self.coupling.apply(c)
+        if self.prescribed:
+            return laws.prescribed_center_steering(
+                s, course_dir, pc, c, self.center, self.informed, self.omega0, self.gain
+            )
+        return laws.circular_steering(s, course_dir, pc, self.omega0, self.gain)
+
+
+class TimeSplayController(Controller):
+    """Time-splay formation in eta0 e^{i(Omega t + xi0)}: (3.25, Theorem 3) or (3.31, Cor. 1).
+
+    Parameters
+    ----------
+    omega0, gain, coupling, center, informed
+        As for :class:`CircularController`; omega0 must satisfy Lemma 1 (3.15).
+    eta0, Omega, xi0 : float
+        The rotating flow the time-phase is defined for (§3.1.3).
+    phase_gains : array
+        K_1..K_M of the phase potential U^(M,N) (3.30).
+    v0 : float or array of shape (n_vehicles,)
+        Vehicle speed relative to the flow; one per vehicle for aircraft flying at
+        different airspeeds (§7.2, Fig. 7.13). Each vehicle's time-phase (3.19) then uses
+        the period of its own speed (and curvature); vehicles alike share one table.
+
+    ``omega0`` may also be one curvature per vehicle (shape ``(n_vehicles,)``), e.g. the
+    equal-period radii of :func:`~flowfleet.laws.phase.equal_period_curvatures`; the
+    centers (3.1) and the law then use each vehicle's own.
+    """
+
+    law = "timesplay"
+    lyapunov_name = "V"
+
+    def __init__(self, omega0: float | ArrayLike, gain: float, coupling: Coupling, *,
+                 eta0: float, Omega: float, xi0: float = 0.0, phase_gains: ArrayLike,
+                 v0: float | ArrayLike = 1.0, center: complex | None = None,
+                 informed: ArrayLike | None = None) -> None:
+        curv = np.asarray(omega0, dtype=float)
+        super().__init__(float(curv) if curv.ndim == 0 else curv.copy(), float(gain),
+                         coupling, center, informed)
+        if self.prescribed:
+            self.law = "prescribed_timesplay"
+        self.eta0, self.Omega, self.xi0 = float(eta0), float(Omega), float(xi0)
+        self.phase_gains = np.asarray(phase_gains, dtype=float)
+        speeds = np.asarray(v0, dtype=float)
+        n = coupling.n_vehicles
+        for name, what, a in (("v0", "speed", speeds), ("omega0", "curvature", curv)):
+            if a.ndim and a.shape != (n,):
+                raise ValueError(f"{name} must be a scalar or one {what} per vehicle, shape "
+                                 f"({n},); got shape {a.shape}")
+        if speeds.ndim == 0 and curv.ndim == 0:
+            self.phase = TimePhase(float(curv), self.eta0, self.Omega, float(speeds))
+            self._tables: list[TimePhase] = [self.phase]
+            self._group: NDArray | None = None
+        else:
+            pairs = np.stack(np.broadcast_arrays(np.broadcast_to(speeds, (n,)),
+                                                 np.broadcast_to(curv, (n,))), axis=-1)
+            unique, self._group = np.unique(pairs, axis=0, return_inverse=True)
+            self._group = np.asarray(self._group).reshape(-1)
+            self._tables = [TimePhase(float(w), self.eta0, self.Omega, float(v))
+                            for v, w in unique]
+            self.phase = self._tables[0] if len(unique) == 1 else TimePhase(
+                float(np.mean(curv)), self.eta0, self.Omega, float(np.mean(speeds)))
+        self.v0 = speeds
+
+    @property
+    def periods(self) -> NDArray:
+        """Period T (3.20) of each vehicle's circle, shape (n_vehicles,) (or one for all)."""
+        periods = np.array([table.period for table in self._tables])
+        return periods if self._group is None else periods[self._group]
+
+    def time_phase(self, t: float, course_dir: NDArray, lead: NDArray | None = None
+                   ) -> NDArray:
+        """Time-phase psi_k (3.19) from the rotated course gamma' = gamma - Omega t - xi0.
+
+        ``lead`` (s, per vehicle) advances each phase by 2 pi lead / T_k, its motion on
+        the reference circle in that time: phases of reports of different ages compared
+        at one instant.
+        """
+        gamma_prime = np.angle(course_dir) - self.Omega * t - self.xi0
+        if self._group is None:
+            psi = self.phase.time_phase(gamma_prime)
+        else:
+            psi = np.empty(gamma_prime.shape)
+            for g, table in enumerate(self._tables):  # one vectorized call per table
+                cols = self._group == g
+                psi[..., cols] = table.time_phase(gamma_prime[..., cols])
+        if lead is None:
+            return psi
+        return np.mod(psi + 2 * np.pi * np.asarray(lead) / self.periods, 2 * np.pi)
+
+    def steer(self, t: float, r: NDArray, course_dir: NDArray, s: NDArray,
+              lead: NDArray | None = None) -> NDArray:
+        """Inertial steering nu of (3.25)/(3.31); ``lead`` as in :meth:`time_phase`."""
+        c = self.centers(r, course_dir)
+        pc = self.coupling.apply(c)
+        dudpsi = phase_potential_gradient(self.time_phase(t, course_dir, lead),
+                                          self.phase_gains)
+        if self.prescribed:
+            return laws.prescribed_timesplay_steering(
+                s, course_dir, pc, c, self.center, self.informed, dudpsi,
+                self.omega0, self.Omega, self.gain,
+            )
+        return laws.timesplay_steering(s, course_dir, pc, dudpsi, self.omega0, self.Omega,
+                                       self.gain)
+
+    def lyapunov(self, t: float, r: NDArray, course_dir: NDArray,
+                 s: NDArray) -> dict[str, NDArray]:
+        """S (3.4), S_tilde (3.8) if prescribed, U (3.30) and V = S + |T| U/(2 pi) (3.22).
+
+        |T| instead of T extends (3.22) to a negative period (see ``laws._phase_term``).
+        With one speed per vehicle (no theorem covers that case) |T| is the mean of the
+        vehicles' |T_k|.
+        """
+        out = super().lyapunov(t, r, course_dir, s)
+        u = phase_potential(self.time_phase(t, course_dir), self.phase_gains)
+        base = out["S_tilde"] if self.prescribed else out["S"]
+        out["U"] = u
+        periods = np.asarray(getattr(self.phase, "period", 0.0))
+        if self._group is None and periods.ndim == 2:  # a batch's runs, each its own T
+            out["V"] = base + np.abs(periods[:, 0]) / (2 * np.pi) * u
+        else:
+            out["V"] = base + float(np.mean(np.abs(self.periods))) / (2 * np.pi) * u
+        return out

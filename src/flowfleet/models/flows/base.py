@@ -1,0 +1,117 @@
+"""The flowfield interface shared by every flow model.
+
+A flow maps complex positions ``r`` (array of any shape) and a time ``t``
+(float) to the complex flow velocity ``f(r, t)`` and its analytic derivatives
+``df/dx``, ``df/dy`` and ``df/dt``, all of the shape of ``r``. The derivatives
+feed the flow rate seen by a moving vehicle, eq. (2.10).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["FlowSample", "Flow", "SumFlow"]
+
+
+@dataclass(frozen=True)
+class FlowSample:
+    """Flow velocity and its partial derivatives at a set of points.
+
+    Attributes
+    ----------
+    f : ndarray of complex
+        Flow velocity ``f = u + i v`` at each point.
+    dfdx, dfdy, dfdt : ndarray of complex
+        Partial derivatives of ``f`` with respect to ``x = Re r``, ``y = Im r`` and ``t``.
+    """
+
+    f: NDArray[np.complex128]
+    dfdx: NDArray[np.complex128]
+    dfdy: NDArray[np.complex128]
+    dfdt: NDArray[np.complex128]
+
+    def __add__(self, other: FlowSample) -> FlowSample:
+        return FlowSample(
+            self.f + other.f,
+            self.dfdx + other.dfdx,
+            self.dfdy + other.dfdy,
+            self.dfdt + other.dfdt,
+        )
+
+
+class Flow(ABC):
+    """Base class of flowfields.
+
+    Subclasses implement :meth:`evaluate` (vectorized over positions of any
+    shape), :meth:`to_config` (a TOML-ready table that
+    :func:`flowfleet.models.flows.flow_from_config` turns back into an equal flow) and,
+    where it is known in closed form, :meth:`sup_speed`.
+    """
+
+    #: Registry name used in scenario files (``[flow] kind = "..."``).
+    kind: ClassVar[str] = ""
+    #: True when the flow does not depend on position.
+    spatially_uniform: ClassVar[bool] = False
+
+    @abstractmethod
+    def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
+        """Flow and its derivatives at positions ``r`` (complex, any shape) and time ``t``."""
+
+    def velocity(self, r: ArrayLike, t: float) -> NDArray[np.complex128]:
+        """Flow velocity only, f(r, t)."""
+        return self.evaluate(r, t).f
+
+    def sup_speed(self) -> float | None:
+        """Exact supremum of |f| over all positions and times, or ``None`` if unknown."""
+        return None
+
+    def uniform_value(self, t: float) -> tuple[complex, complex]:
+        """``(f, df/dt)`` of a spatially uniform flow at time ``t``, as complex numbers.
+
+        Only meaningful when :attr:`spatially_uniform` is true; the simulator uses it to
+        evaluate such a flow once per time instead of once per vehicle.
+        """
+        sample = self.evaluate(np.zeros(()), t)
+        return complex(sample.f), complex(sample.dfdt)
+
+    @abstractmethod
+    def to_config(self) -> dict[str, Any]:
+        """Parameters as a TOML table, including ``kind``."""
+
+    def __add__(self, other: Flow) -> Flow:
+        return SumFlow([self, other])
+
+
+class SumFlow(Flow):
+    """Superposition of flows, f = sum_j f_j (e.g. a steady wind plus a periodic gust)."""
+
+    kind = "sum"
+
+    def __init__(self, parts: list[Flow]) -> None:
+        flat: list[Flow] = []
+        for p in parts:
+            flat.extend(p.parts if isinstance(p, SumFlow) else [p])
+        if not flat:
+            raise ValueError("flow.parts: a sum of flows needs at least one part")
+        self.parts = flat
+
+    @property
+    def spatially_uniform(self) -> bool:  # type: ignore[override]
+        return all(p.spatially_uniform for p in self.parts)
+
+    def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
+        sample = self.parts[0].evaluate(r, t)
+        for p in self.parts[1:]:
+            sample = sample + p.evaluate(r, t)
+        return sample
+
+    def sup_speed(self) -> float | None:
+        return None
+
+    def to_config(self) -> dict[str, Any]:
+        return {"kind": self.kind, "parts": [p.to_config() for p in self.parts]}

@@ -1,0 +1,264 @@
+"""Communication topologies and the coupling operator P of (3.3).
+
+The steering laws of chapter 3 couple the vehicles through ``P c``. With
+all-to-all communication ``P = I - 1 1^T / N`` (3.3), which is ``L / N`` for
+the Laplacian ``L`` of the complete graph; a limited topology (the
+dissertation's reference [66]) replaces it by ``L / N`` of that graph. The
+all-to-all case is applied in O(N) as ``c - mean(c)``; any other graph as a
+sparse matrix product.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = [
+    "Coupling",
+    "AllToAll",
+    "GraphCoupling",
+    "complete_graph",
+    "circulant_graph",
+    "coupling_from_config",
+    "proximity_laplacian",
+]
+
+
+class Coupling(ABC):
+    """Linear coupling ``c -> P c`` over the last (vehicle) axis of an array."""
+
+    n_vehicles: int
+
+    @abstractmethod
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """Return ``P c`` for ``c`` of shape ``(..., n_vehicles)``."""
+
+    def lyapunov(self, c: NDArray[np.complex128]) -> NDArray[np.float64]:
+        """Center potential S = 1/2 <c, P c>, eq. (3.4), summed over vehicles."""
+        pc = self.apply(c)
+        return 0.5 * np.sum(c.real * pc.real + c.imag * pc.imag, axis=-1)
+
+    @abstractmethod
+    def to_config(self) -> dict[str, Any] | str:
+        """Description of the topology for scenario files and result attributes."""
+
+
+class AllToAll(Coupling):
+    """All-to-all coupling: the projection P of (3.3), applied in O(N)."""
+
+    def __init__(self, n_vehicles: int) -> None:
+        self.n_vehicles = int(n_vehicles)
+
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        # P c = c - mean(c); sum * (1/N) avoids np.mean's overhead on small fleets.
+        return c - c.sum(axis=-1, keepdims=True) * (1.0 / c.shape[-1])
+
+    def to_config(self) -> str:
+        return "all"
+
+
+class GraphCoupling(Coupling):
+    """Coupling ``P = L / N`` through the Laplacian of a communication graph.
+
+    Parameters
+    ----------
+    graph : networkx.Graph or networkx.DiGraph
+        Nodes must be exactly ``0 .. n_vehicles - 1``. An edge ``j -> k`` of a
+        directed graph means that vehicle ``k`` hears vehicle ``j``.
+    n_vehicles : int
+        Number of vehicles in the scenario.
+    allow_disconnected : bool
+        Accept a graph that is not (strongly) connected or not balanced. The
+        convergence theorems then do not apply.
+    allow_directed : bool
+        Accept a directed graph (strongly connected and balanced unless
+        ``allow_disconnected``); the chapter 3 Lyapunov argument does not cover it.
+    field : str
+        Scenario field named in error messages.
+    """
+
+    def __init__(
+        self,
+        graph: nx.Graph,
+        n_vehicles: int,
+        *,
+        allow_disconnected: bool = False,
+        allow_directed: bool = False,
+        field: str = "control.graph",
+        spec: Mapping[str, Any] | None = None,
+    ) -> None:
+        nodes = set(graph.nodes)
+        expected = set(range(n_vehicles))
+        if nodes != expected:
+            extra = sorted(nodes - expected)
+            missing = sorted(expected - nodes)
+            raise ConfigError(
+                field,
+                f"graph nodes must be the vehicles 0..{n_vehicles - 1}; "
+                f"unknown vehicles {extra[:10]}, vehicles without a node {missing[:10]}",
+            )
+        self.graph = graph
+        self.allow_directed = allow_directed
+        self.n_vehicles = int(n_vehicles)
+        self.directed = graph.is_directed()
+        self._spec = dict(spec) if spec is not None else None
+        order = list(range(n_vehicles))
+        adjacency = nx.to_scipy_sparse_array(graph, nodelist=order, weight=None, format="csr")
+        # Row k of the Laplacian collects the vehicles that k hears: in-neighbours.
+        a_in = adjacency.T.tocsr() if self.directed else adjacency
+        a_in = a_in.astype(float)
+        in_deg = np.asarray(a_in.sum(axis=1)).ravel()
+        self.laplacian = (sp.diags(in_deg) - a_in).tocsr()
+        self._scaled = (self.laplacian / n_vehicles).tocsr()
+        if not allow_disconnected:
+            self._check(field, in_deg, np.asarray(a_in.sum(axis=0)).ravel())
+
+    def _check(self, field: str, in_deg: NDArray, out_deg: NDArray) -> None:
+        if self.n_vehicles == 1:
+            return
+        if self.directed:
+            if not self.allow_directed:
+                raise ConfigError(
+                    field,
+                    "directed communication graph: the Lyapunov functions of Theorems 1-3 "
+                    "need a symmetric Laplacian (their rate involves (L + L^T)/2, while the "
+                    "control uses L), so convergence is not proved; use an undirected graph "
+                    "(directed = false) or set allow_directed = true to run anyway",
+                )
+            if not nx.is_strongly_connected(self.graph):
+                n_comp = nx.number_strongly_connected_components(self.graph)
+                raise ConfigError(
+                    field,
+                    "communication graph must be strongly connected so that null(L) = span{1} "
+                    f"(condition of Theorem 1 with limited communication); it has {n_comp} "
+                    "strongly connected components (set allow_disconnected = true to run anyway)",
+                )
+            if not np.allclose(in_deg, out_deg):
+                bad = np.flatnonzero(~np.isclose(in_deg, out_deg))
+                raise ConfigError(
+                    field,
+                    "directed communication graph must be balanced (in-degree = out-degree) for "
+                    "S = <c, P c>/2 to be a Lyapunov function; unbalanced vehicles "
+                    f"{bad[:10].tolist()} (set allow_disconnected = true to run anyway)",
+                )
+        elif not nx.is_connected(self.graph):
+            comps = [sorted(c) for c in nx.connected_components(self.graph)]
+            raise ConfigError(
+                field,
+                "communication graph must be connected so that null(L) = span{1} (condition of "
+                f"Theorem 1 with limited communication); it has {len(comps)} components, e.g. "
+                f"{comps[0][:10]} and {comps[1][:10]} "
+                "(set allow_disconnected = true to run anyway)",
+            )
+
+    def apply(self, c: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        flat = c.reshape(-1, self.n_vehicles)
+        out = (self._scaled @ flat.T).T
+        return np.asarray(out).reshape(c.shape)
+
+    def to_config(self) -> dict[str, Any]:
+        if self._spec is not None:
+            return dict(self._spec)
+        return {
+            "kind": "edges",
+            "edges": [[int(a), int(b)] for a, b in self.graph.edges],
+            "directed": self.directed,
+        }
+
+
+def complete_graph(n_vehicles: int) -> nx.Graph:
+    """All-to-all topology as a graph (its Laplacian / N is P of (3.3))."""
+    return nx.complete_graph(n_vehicles)
+
+
+def circulant_graph(n_vehicles: int, offsets: list[int]) -> nx.Graph:
+    """Circulant topology: vehicle k hears k +/- j for each j in ``offsets`` (Fig. 5.3)."""
+    return nx.circulant_graph(n_vehicles, offsets)
+
+
+def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
+                         field: str = "control.graph") -> Coupling:
+    """Build the coupling from a scenario's ``graph`` entry.
+
+    ``"all"`` (default) is the O(N) projection (3.3); ``"ring"``, ``"complete"`` or a
+    table ``{kind = "ring" | "circulant" | "complete" | "edges", ...}`` gives a graph
+    Laplacian. The entry is validated by :func:`flowfleet.config.schema.parse_control_graph`;
+    a graph that is not connected (or, if directed, not balanced) is refused by
+    :class:`GraphCoupling` unless ``allow_disconnected``.
+    """
+    from flowfleet.config.schema import parse_control_graph
+
+    graph = parse_control_graph(spec, field)
+    kind = graph if isinstance(graph, str) else graph.kind
+    if kind == "all":
+        return AllToAll(n_vehicles)
+    table = {"kind": kind} if isinstance(graph, str) else graph.to_table()
+    allow = getattr(graph, "allow_disconnected", False)
+    if kind == "complete":
+        g = complete_graph(n_vehicles)
+    elif kind == "ring":
+        g = circulant_graph(n_vehicles, [1]) if n_vehicles > 2 else nx.path_graph(n_vehicles)
+    elif kind == "circulant":
+        bad = [o for o in graph.offsets if not 0 < o < max(n_vehicles, 2)]
+        if bad:
+            raise ConfigError(f"{field}.offsets",
+                              f"offsets {bad[:10]} are not in 1..{n_vehicles - 1} (vehicle k "
+                              "hears k +/- offset)")
+        g = circulant_graph(n_vehicles, graph.offsets)
+    else:
+        g = nx.DiGraph() if graph.directed else nx.Graph()
+        g.add_nodes_from(range(n_vehicles))
+        g.add_edges_from(tuple(e) for e in graph.edges)
+    return GraphCoupling(g, n_vehicles, allow_disconnected=allow,
+                         allow_directed=getattr(graph, "allow_directed", False), field=field,
+                         spec=table)
+
+
+def proximity_laplacian(r: NDArray[np.complex128], radius: float
+                        ) -> tuple[sp.csr_array, NDArray[np.int_], NDArray[np.int_]]:
+    """Laplacian of the time-varying proximity graph: k and j talk when |r_k - r_j| < radius.
+
+    The undirected, distance-limited topology of Fig. 5.5. For positions of shape
+    ``(n_runs, n_vehicles)`` the runs are independent, so the result is block diagonal
+    over runs, of size ``n_runs * n_vehicles``.
+
+    Returns
+    -------
+    laplacian : scipy.sparse.csr_array
+        Block-diagonal graph Laplacian, rows in run-major order.
+    n_components : ndarray of int, shape (n_runs,)
+        Connected components of each run's graph (1 = connected).
+    labels : ndarray of int, shape (n_runs, n_vehicles)
+        Component label of each vehicle within its run.
+    """
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    r = np.atleast_2d(np.asarray(r, dtype=complex))
+    runs, n = r.shape
+    rows, cols = [], []
+    n_comp = np.empty(runs, dtype=int)
+    labels = np.empty((runs, n), dtype=int)
+    for b in range(runs):  # one k-d tree per run; the pairs come out vectorized
+        pts = np.column_stack([r[b].real, r[b].imag])
+        pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        pairs = pairs[np.abs(r[b, pairs[:, 0]] - r[b, pairs[:, 1]]) < radius]
+        rows.append(pairs[:, 0] + b * n)
+        cols.append(pairs[:, 1] + b * n)
+        adj = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        n_comp[b], labels[b] = connected_components(adj, directed=False)
+    i = np.concatenate(rows) if rows else np.empty(0, int)
+    j = np.concatenate(cols) if cols else np.empty(0, int)
+    size = runs * n
+    adj = sp.coo_array((np.ones(2 * i.size), (np.concatenate([i, j]), np.concatenate([j, i]))),
+                       shape=(size, size)).tocsr()
+    degree = np.asarray(adj.sum(axis=1)).ravel()
+    return (sp.diags_array(degree) - adj).tocsr(), n_comp, labels

@@ -1,0 +1,177 @@
+"""Planar self-propelled particle in a flowfield (dissertation ch. 2).
+
+Conventions
+-----------
+Positions and velocities are complex numbers ``x + iy`` in arrays of any shape;
+the simulator uses ``(n_runs, n_vehicles)``. Angles are in radians. The
+flow-relative heading is ``theta``; the inertial course is ``gamma``; a *course
+direction* is the unit complex number ``exp(i gamma)``. The speed relative to the
+flow is ``v0`` (unit speed in chapters 2-6, the airspeed in chapter 7).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.core.errors import FlowSpeedError
+
+__all__ = [
+    "inner",
+    "inertial_velocity",
+    "inertial_speed",
+    "course_from_heading",
+    "heading_from_course",
+    "flow_time_derivative",
+    "inertial_turn_rate",
+    "flow_relative_turn_rate",
+    "turn_rate_kernel",
+    "speed_kernel",
+    "saturate",
+    "check_moderate_flow",
+]
+
+
+def inner(x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
+    """Inner product <x, y> = Re(conj(x) y) of complex numbers (footnote of (2.8))."""
+    return (np.conj(x) * np.asarray(y)).real
+
+
+def inertial_velocity(theta: ArrayLike, f: ArrayLike, v0: float = 1.0) -> NDArray[np.complex128]:
+    """Inertial velocity r_dot = v0 exp(i theta) + f, eq. (2.1).
+
+    Parameters
+    ----------
+    theta : array_like
+        Flow-relative heading (rad).
+    f : array_like of complex
+        Flow velocity at the vehicle, same shape as ``theta`` (broadcastable).
+    v0 : float
+        Speed relative to the flow.
+    """
+    return v0 * np.exp(1j * np.asarray(theta)) + np.asarray(f)
+
+
+def inertial_speed(gamma: ArrayLike, f: ArrayLike, v0: float = 1.0) -> NDArray[np.float64]:
+    """Inertial speed s from the course and the flow, eq. (2.15)/(2.18) (and (7.5) for v0 != 1).
+
+    ``s = <e^{i gamma}, f> + sqrt(v0^2 - <i e^{i gamma}, f>^2)``; requires |f| < v0.
+    """
+    e = np.exp(1j * np.asarray(gamma))
+    f = np.asarray(f)
+    cross = inner(1j * e, f)
+    return inner(e, f) + np.sqrt(v0**2 - cross**2)
+
+
+def course_from_heading(theta: ArrayLike, f: ArrayLike, v0: float = 1.0) -> NDArray[np.float64]:
+    """Inertial course gamma = arg(v0 e^{i theta} + f), eq. (2.7)."""
+    return np.angle(inertial_velocity(theta, f, v0))
+
+
+def heading_from_course(gamma: ArrayLike, f: ArrayLike, v0: float = 1.0) -> NDArray[np.float64]:
+    """Flow-relative heading theta from the inertial course, eqs. (2.5)-(2.6).
+
+    ``v0 e^{i theta} = s e^{i gamma} - f`` with s from (2.15).
+    """
+    s = inertial_speed(gamma, f, v0)
+    return np.angle(s * np.exp(1j * np.asarray(gamma)) - np.asarray(f))
+
+
+def flow_time_derivative(
+    dfdx: ArrayLike, dfdy: ArrayLike, dfdt: ArrayLike, rdot: ArrayLike
+) -> NDArray[np.complex128]:
+    """Rate of change of the flow seen by a moving vehicle, eq. (2.10).
+
+    ``f_dot = (df/dx) x_dot + (df/dy) y_dot + df/dt`` where ``rdot = x_dot + i y_dot``.
+    """
+    rdot = np.asarray(rdot)
+    return np.asarray(dfdx) * rdot.real + np.asarray(dfdy) * rdot.imag + np.asarray(dfdt)
+
+
+def inertial_turn_rate(
+    u: ArrayLike, course_dir: ArrayLike, s: ArrayLike, f: ArrayLike, fdot: ArrayLike
+) -> NDArray[np.float64]:
+    """Inertial steering nu = gamma_dot from the flow-relative turn rate u, eq. (2.9).
+
+    ``nu = (1 - <e^{i gamma}, f>/s) u + <i e^{i gamma}, f_dot>/s``.
+    """
+    e = np.asarray(course_dir)
+    s = np.asarray(s)
+    return ((s - inner(e, f)) * np.asarray(u) + inner(1j * e, fdot)) / s
+
+
+def flow_relative_turn_rate(
+    nu: ArrayLike, course_dir: ArrayLike, s: ArrayLike, f: ArrayLike, fdot: ArrayLike
+) -> NDArray[np.float64]:
+    """Flow-relative turn rate u that realizes the inertial steering nu, eq. (2.11).
+
+    ``u = (s nu - <i e^{i gamma}, f_dot>) / (s - <e^{i gamma}, f>)``; the
+    denominator is positive whenever |f| < v0.
+
+    Parameters
+    ----------
+    nu : array_like
+        Inertial steering (rad/s).
+    course_dir : array_like of complex
+        ``exp(i gamma)``, the unit vector of the inertial velocity.
+    s : array_like
+        Inertial speed (2.15).
+    f, fdot : array_like of complex
+        Flow at the vehicle and its rate of change along the path (2.10).
+    """
+    e = np.asarray(course_dir)
+    s = np.asarray(s)
+    return (s * np.asarray(nu) - inner(1j * e, fdot)) / (s - inner(e, f))
+
+
+@njit(cache=True, error_model="numpy")
+def turn_rate_kernel(nu, e, s, f, fdot):
+    """Flow-relative turn rate (2.11) of one vehicle, compiled form of
+    :func:`flow_relative_turn_rate` (same operation order as the simulator's NumPy form)."""
+    num = s * nu - (e.real * fdot.imag - e.imag * fdot.real)
+    return num / (s - (e.real * f.real + e.imag * f.imag))
+
+
+@njit(cache=True, error_model="numpy")
+def speed_kernel(v):
+    """Magnitude |v| of one velocity, the inertial speed s = |r_dot| of (2.1), compiled form
+    of ``np.abs``: sqrt(x^2 + y^2) without hypot's overflow guard, which speeds of order v0
+    never need (hypot was a third of the compiled loop's time); agrees with ``np.abs`` to
+    an ulp."""
+    return math.sqrt(v.real * v.real + v.imag * v.imag)
+
+
+def saturate(u: ArrayLike, u_max: float | ArrayLike) -> NDArray[np.float64]:
+    """Turn-rate saturation sat(u; u_max), eq. (2.2). ``u_max = inf`` gives (2.3)."""
+    u_max = np.asarray(u_max, dtype=float)
+    return np.clip(u, -u_max, u_max)
+
+
+def check_moderate_flow(
+    f: ArrayLike, v0: float, t: float, r: ArrayLike | None = None, what: str = "flow"
+) -> None:
+    """Refuse a flow as fast as the vehicle: |f| < v0 is required by (2.4).
+
+    Raises
+    ------
+    FlowSpeedError
+        Naming the time, the place and the size of the worst violation.
+    """
+    speed = np.abs(np.asarray(f))
+    worst = float(np.max(speed)) if speed.size else 0.0
+    if not np.isfinite(worst):
+        raise FlowSpeedError(f"{what}: flow is NaN or infinite at t = {t:.6g}")
+    if worst >= v0:
+        idx = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        where = ""
+        if r is not None:
+            rr = np.broadcast_to(np.asarray(r), speed.shape)[idx]
+            where = f" at r = ({rr.real:.6g}, {rr.imag:.6g})"
+        raise FlowSpeedError(
+            f"{what}: moderate-flow assumption |f| < v0 (eq. 2.4) violated at t = {t:.6g}"
+            f"{where} (index {tuple(int(i) for i in idx)}): |f| = {worst:.6g} >= v0 = {v0:.6g}, "
+            f"exceeds the admissible bound by {worst - v0:.3g}"
+        )

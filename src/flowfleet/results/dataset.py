@@ -1,0 +1,214 @@
+"""Result datasets: a run as an ``xarray.Dataset`` that describes itself, saved as NetCDF.
+
+Dimensions are ``time`` x ``run`` x ``vehicle`` (time first). Attributes record the
+full scenario (as JSON), the seed, the steering law and its parameters, and the
+package version, so metrics and figures are functions of the Dataset alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from flowfleet import __version__
+from flowfleet.config import LAWS, ScenarioConfig
+from flowfleet.core.errors import ConfigError
+from flowfleet.engines.simulation import Trajectory
+
+__all__ = ["to_dataset", "save_dataset", "load_dataset", "scenario_of", "publish_file"]
+
+
+def _var(data, dims, units: str, long_name: str) -> xr.Variable:
+    return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
+
+
+def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
+               estimator_params: dict | None = None) -> xr.Dataset:
+    """Pack a trajectory and its scenario into a self-describing Dataset."""
+    tv = ("time", "run", "vehicle")
+    omega0 = cfg.control.omega0
+    rdot = cfg.fleet.speed * np.exp(1j * traj.theta) + traj.flow
+    speed = np.abs(rdot)
+    course_dir = rdot / speed
+    centers = traj.r + 1j * course_dir / omega0  # (3.1)
+    data = {
+        "x": _var(traj.r.real, tv, "m", "position, east (Re r)"),
+        "y": _var(traj.r.imag, tv, "m", "position, north (Im r)"),
+        "theta": _var(traj.theta, tv, "rad", "flow-relative heading theta"),
+        "gamma": _var(np.angle(course_dir), tv, "rad", "inertial course gamma (2.7)"),
+        "speed": _var(speed, tv, "m s-1", "inertial speed s (2.15)"),
+        "center_x": _var(centers.real, tv, "m", "circle center c, east (3.1)"),
+        "center_y": _var(centers.imag, tv, "m", "circle center c, north (3.1)"),
+        "nu": _var(traj.nu, tv, "rad s-1", "inertial steering nu"),
+        "u": _var(traj.u, tv, "rad s-1", "flow-relative turn rate command u (2.11)"),
+        "flow_x": _var(traj.flow.real, tv, "m s-1", "flow at vehicle, east"),
+        "flow_y": _var(traj.flow.imag, tv, "m s-1", "flow at vehicle, north"),
+    }
+    if traj.psi is not None:
+        data["psi"] = _var(traj.psi, tv, "rad", "time-phase psi (3.19)")
+    est_names = {"r_hat": ("m", "estimated position r_hat (4.2)"),
+                 "f_hat": ("m s-1", "estimated flow f_hat (4.2)"),
+                 "r_measured": ("m", "measured position r + g (4.25)"),
+                 "z1": ("m", "position estimate error z1 = r_hat - r (4.3)"),
+                 "z2": ("m s-1", "flow estimate error z2 = f_hat - f (4.3)")}
+    est_names.update({
+        "a_hat": ("1", "coefficient estimates a_hat_k (5.6)"),
+        "coef_error": ("1", "max_n |a_hat_k,n - a_n|"),
+        "graph_components": ("1", "connected components of the communication graph"),
+        "graph_label": ("1", "communication-graph component of each vehicle"),
+    })
+    for key, values in traj.estimator.items():
+        units, long_name = est_names.get(key, ("1", key))
+        values = np.asarray(values)
+        if key == "a_hat":
+            dims = ("time", "run", "vehicle", "coefficient")
+            data["a_hat_re"] = _var(values.real, dims, units, f"{long_name}, real part")
+            data["a_hat_im"] = _var(values.imag, dims, units, f"{long_name}, imaginary part")
+            continue
+        dims = tv[: values.ndim]
+        if np.iscomplexobj(values):
+            data[f"{key}_x"] = _var(values.real, dims, units, f"{long_name}, east")
+            data[f"{key}_y"] = _var(values.imag, dims, units, f"{long_name}, north")
+        else:
+            data[key] = _var(values, dims, units, long_name)
+    names = {"S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
+             "U": "phase potential U (3.30)", "V": "composite potential V (3.22)",
+             "S_hat": "estimated-state potential S^ (4.7)",
+             "S_tilde_hat": "estimated-state augmented potential (4.12)",
+             "U_hat": "phase potential of the estimated time-phases (3.30)",
+             "V_hat": "estimated-state composite potential V^ (4.21)"}
+    for key, values in traj.lyapunov.items():
+        data[f"lyapunov_{key}"] = _var(values, ("time", "run"), "m2", names.get(key, key))
+    if traj.peak_turn_rate is not None:
+        data["peak_turn_rate"] = _var(traj.peak_turn_rate, ("run",), "rad s-1",
+                                      "largest commanded |u| over all steps")
+    c = cfg.control
+    attrs = {
+        "title": cfg.title,
+        "scenario": cfg.name,
+        "figure": cfg.figure,
+        "law": c.law,
+        "theorem": LAWS[c.law],
+        "omega0": omega0,
+        "radius": 1.0 / abs(omega0),
+        "gain": c.gain,
+        "v0": cfg.fleet.speed,
+        "u_max": cfg.fleet.u_max,
+        "n_vehicles": cfg.fleet.n_vehicles,
+        "runs": cfg.fleet.runs,
+        "seed": cfg.fleet.seed,
+        "feasibility": feasibility,
+        "flow_kind": cfg.flow.kind,
+        "method": cfg.simulation.method,
+        "dt": cfg.simulation.dt,
+        "n_steps": traj.n_steps,
+        "rhs_evaluations": traj.rhs_evaluations,
+        "wall_time_s": traj.wall_time_s,
+        "integrator_path": traj.path,
+        "flowfleet_version": __version__,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "scenario_json": cfg.to_json(),
+        "Conventions": "CF-1.8",
+    }
+    if c.center is not None:
+        attrs["center_x"] = c.center.real
+        attrs["center_y"] = c.center.imag
+        attrs["informed"] = np.asarray(cfg.informed, dtype=np.int32)
+    if c.phase_gain:
+        attrs["phase_gain"] = c.phase_gain
+    if cfg.estimation is not None:
+        e = cfg.estimation
+        attrs["estimator"] = e.kind
+        for key, value in (estimator_params or {}).items():
+            if key in ("basis", "a_true", "region"):
+                continue
+            attrs[key if key.startswith("lemma8_") else f"estimator_{key}"] = value
+        if e.noise is not None:
+            attrs["noise_kind"] = e.noise.kind
+            attrs["noise_sigma"] = getattr(e.noise, "sigma", 0.0)
+            attrs["noise_bound"] = getattr(e.noise, "bound", 0.0)
+        attrs["lemma8_epsilon"] = getattr(e, "epsilon", 0.99)
+        for key, value in (estimator_params or {}).items():
+            if key == "basis":
+                attrs["basis_json"] = json.dumps(value, sort_keys=True)
+            elif key == "a_true" and value is not None:
+                attrs["a_true_re"] = np.real(value)
+                attrs["a_true_im"] = np.imag(value)
+            elif key == "region":
+                attrs["region"] = np.asarray(value, dtype=float)
+        if "a_hat" in traj.estimator and "region" not in attrs:
+            pad = 0.1 * (np.ptp(traj.r.real) + np.ptp(traj.r.imag)) / 2 + 1e-9
+            attrs["region"] = np.array([traj.r.real.min() - pad, traj.r.real.max() + pad,
+                                        traj.r.imag.min() - pad, traj.r.imag.max() + pad])
+    m = cfg.metrics
+    for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
+                "lyapunov_rtol", "convergence_window", "integration_tolerance"):
+        if getattr(m, key, None) is not None:
+            attrs[f"metrics_{key}"] = getattr(m, key)
+    err = traj.integration_error
+    if err:
+        attrs["integration_error_method"] = str(err.get("method", ""))
+        est = err.get("estimate")
+        attrs["integration_error_estimate"] = float("nan") if est is None else float(est)
+        attrs["integration_error_json"] = json.dumps(
+            {k: v for k, v in err.items() if k not in ("method", "estimate", "per_run")},
+            sort_keys=True, default=float)
+        if err.get("per_run") is not None:
+            data["integration_error"] = _var(np.asarray(err["per_run"], dtype=float), ("run",),
+                                             "1", "RK4 step-doubling global error estimate "
+                                                  "of the run, relative to its scale")
+    coords = {
+        "time": ("time", traj.time, {"units": "s", "long_name": "time"}),
+        "run": ("run", np.arange(traj.r.shape[1])),
+        "vehicle": ("vehicle", np.arange(traj.r.shape[2])),
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def scenario_of(ds: xr.Dataset) -> dict:
+    """The scenario table a Dataset was produced from."""
+    return json.loads(ds.attrs["scenario_json"])
+
+
+def save_dataset(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write NetCDF atomically: to a temporary file first, renamed only once complete."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".nc", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        publish_file(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def publish_file(tmp: str | Path, path: Path) -> None:
+    """Give a finished temporary file the usual permissions and move it into place."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
+def load_dataset(path: str | Path) -> xr.Dataset:
+    """Open a saved result (loaded into memory)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("result", f"no result file at {path}")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise ConfigError("result", f"{path} is not a flowfleet result: {exc}") from exc
+    if "informed" in ds.attrs:  # netCDF returns a length-1 attribute as a scalar
+        ds.attrs["informed"] = np.atleast_1d(ds.attrs["informed"])
+    return ds

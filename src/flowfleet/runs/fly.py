@@ -1,0 +1,293 @@
+"""``flowfleet fly``: a ground-station scenario flown on MAVLink aircraft, end to end.
+
+:func:`fly` checks the scenario exactly as ``flowfleet run`` does (the ch. 7 conditions
+of :func:`~flowfleet.runs.groundstation.build_groundstation`), then discovers and checks the
+vehicles (:meth:`~flowfleet.groundstation.mavlink.plant.MavlinkPlant.connect`), and runs the same
+ground-station loop (:func:`~flowfleet.groundstation.station.run_loop`) with the MAVLink plant in
+place of
+a simulated one and the real network in place of the modelled link. The run ends with
+the same Dataset, metrics and figures as any run, published through
+:func:`~flowfleet.runs.scenario.run_scenario` only when complete, with the flight's tlog
+(``flight.tlog``) beside them. Whatever ends the run — its end, an error, Ctrl-C, the
+``q`` key, SIGTERM — every vehicle still under control is first handed back to its
+autopilot (``abort_mode``), and the tlog is kept even when nothing else is published.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flowfleet.config import ScenarioConfig
+from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.mavlink.preflight import FlySettings
+from flowfleet.runs.scenario import RunResult, check_output_dir, run_scenario
+
+__all__ = ["fly", "fly_result", "FlySettings"]
+
+
+@contextlib.contextmanager
+def _abort_keys(enabled: bool) -> Iterator[Any]:
+    """While flying, a ``q`` (or ``a``) typed on the terminal aborts; yields a poll()."""
+    if not enabled or not sys.stdin.isatty():
+        yield None
+        return
+    import select
+    import termios
+    import tty
+
+    fd = sys.stdin.fileno()
+    old = termios.tcgetattr(fd)
+
+    def poll() -> bool:
+        ready, _, _ = select.select([fd], [], [], 0)
+        return bool(ready) and os.read(fd, 1).lower() in (b"q", b"a")
+
+    try:
+        tty.setcbreak(fd)
+        yield poll
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, old)
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM during a flight ends it like Ctrl-C (every vehicle handed back)."""
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt("SIGTERM")
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:          # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _origin(cfg: ScenarioConfig, settings: FlySettings) -> tuple[float, float, float]:
+    if settings.origin is not None:
+        return tuple(float(v) for v in settings.origin)      # type: ignore[return-value]
+    table = cfg.groundstation.aircraft.table
+    origin = getattr(table, "origin", None)
+    if origin is not None:
+        return tuple(float(v) for v in origin)                # type: ignore[return-value]
+    from flowfleet.groundstation.plants.envelope import DEFAULT_ORIGIN
+
+    return DEFAULT_ORIGIN
+
+
+def with_mavlink_measurement(cfg: ScenarioConfig) -> ScenarioConfig:
+    """``cfg`` with ``loop.pid.measurement = "auto"`` resolved for MAVLink: ``"sample"``.
+
+    A MAVLink packet is composed of separate messages (ATTITUDE, GLOBAL_POSITION_INT), so
+    its heading is not taken at its stamp, which the interval turn rate of (7.8) needs;
+    a scenario that sets ``"interval"`` (or ``"sample"``) keeps it.
+    """
+    if cfg.loop is not None and cfg.loop.pid.measurement == "auto":
+        return cfg.with_value("loop.pid.measurement", "sample")
+    return cfg
+
+
+def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | None = None,
+               status: Any = None, quiet: bool = False, keys: bool = True,
+               on_sample: Any = None) -> RunResult:
+    """Fly the scenario on the MAVLink vehicles and return its result (writes no files
+    but the tlog at ``tlog_path``). ``on_sample`` is handed a
+    :class:`~flowfleet.runs.live.LoopSamples` after each recorded sample (the live page).
+
+    Raises
+    ------
+    ConfigError
+        (exit 2) for a scenario the ground station refuses, a malformed or unreachable
+        connection, or a failed pre-flight check; nothing has been commanded.
+    DivergenceError
+        (exit 4) when the station computes a non-finite command, estimate or position, or
+        an aircraft leaves the ``simulation.runaway_factor`` box (the same
+        :class:`~flowfleet.engines.divergence.LoopGuard` as a simulated ground-station run); the
+        guard tests the station's outputs before anything is sent, so a NaN never reaches
+        an autopilot, and every vehicle is handed back to ``--abort-mode``.
+    KeyboardInterrupt
+        After an operator abort, once every vehicle has been handed back.
+    """
+    from flowfleet.groundstation.mavlink.plant import MavlinkLink, MavlinkPlant
+    from flowfleet.groundstation.mavlink.protocol import Tlog
+    from flowfleet.groundstation.station import run_loop
+    from flowfleet.results.metrics import compute_metrics
+    from flowfleet.runs.groundstation import _dataset, build_groundstation
+    from flowfleet.runs.live import loop_hook
+
+    gs = cfg.groundstation
+    if gs is None or gs.experiment != "formation":
+        raise ConfigError("loop", "flowfleet fly flies a ground-station formation scenario "
+                                  "(a [loop] table, not a bank sweep), e.g. hil7.9")
+    cfg = with_mavlink_measurement(cfg)
+    gs = cfg.groundstation
+    n = cfg.fleet.n_vehicles
+    if cfg.fleet.runs != 1:
+        raise ConfigError("fleet.runs", f"real aircraft fly one run, got {cfg.fleet.runs}")
+    bank_limit = settings.bank_limit if settings.bank_limit is not None else gs.loop.bank_max
+    airspeeds = np.asarray(gs.aircraft.airspeeds, dtype=float)
+    altitudes = np.broadcast_to(np.asarray(gs.aircraft.altitude, dtype=float), (n,))
+    center = cfg.control.center
+    origin = _origin(cfg, settings)
+    rate = settings.telemetry_rate if settings.telemetry_rate is not None else gs.link.rate
+    notes: list[str] = []
+
+    def event(line: str) -> None:
+        notes.append(line)
+        if status is not None:
+            status.note(line)
+        elif not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    tlog = Tlog(tlog_path) if tlog_path is not None else None
+    holder: dict[str, Any] = {}
+
+    def plant_factory() -> MavlinkPlant:
+        plant = MavlinkPlant.connect(
+            settings, n_vehicles=n, bank_limit=bank_limit, airspeeds=airspeeds,
+            altitudes=altitudes, omega0=cfg.control.omega0, center=center, origin=origin,
+            need_wind=gs.loop.wind == "autopilot", telemetry_rate=rate, tlog=tlog,
+            status=status, on_event=event)
+        holder["plant"] = plant
+        return plant
+
+    sim = cfg.simulation
+    try:
+        run = build_groundstation(cfg, plant_factory=plant_factory, link_factory=MavlinkLink)
+        plant: MavlinkPlant = holder["plant"]
+        with _abort_keys(keys) as poll, _sigterm_interrupts():
+            plant.abort_requested = poll
+            plant.start()
+            try:
+                rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
+                               sample_dt=sim.sample_dt if sim.sample_dt is not None
+                               else sim.dt, flow=run.flow, guard=run.guard,
+                               on_sample=loop_hook(on_sample, cfg, run))
+            except KeyboardInterrupt:
+                left = plant.hand_back(reason="operator abort")
+                _warn_left(left, event)
+                raise
+            except BaseException as exc:
+                left = plant.hand_back(reason=f"run stopped ({type(exc).__name__})")
+                _warn_left(left, event)
+                raise
+            left = plant.hand_back(reason="end of the run")
+            _warn_left(left, event)
+            if status is not None:
+                status.draw(plant.t, plant.status_rows(), force=True)
+    finally:
+        plant = holder.get("plant")
+        if plant is not None:
+            plant.close()
+        if tlog is not None:
+            tlog.close()
+    ds = _dataset(rec, cfg, run)
+    ds.attrs.update({
+        "plant": "mavlink", "mavlink": 1,
+        "mavlink_connections": "\n".join(settings.connections),
+        "mavlink_sysids": np.asarray(plant.sysids, dtype=np.int64),
+        "mavlink_events": "\n".join(f"t = {t:.2f} s  vehicle {s}: {text}"
+                                    for t, s, text in plant.events),
+        "mavlink_frames_rejected": "; ".join(f"{k} {v}" for k, v in
+                                             sorted(plant.net.rejected().items())) or "none",
+        "mavlink_bank_limit_deg": math.degrees(bank_limit),
+        "mavlink_geofence_m": plant.geofence, "mavlink_link_timeout_s": settings.link_timeout,
+        "mavlink_stream_rate_hz": settings.stream_rate, "mavlink_telemetry_rate_hz": rate,
+        "mavlink_abort_mode": settings.abort_mode, "mavlink_speedup": settings.speedup,
+        "mavlink_origin": np.asarray(origin, dtype=float),
+        "link_rate": rate, "link_latency": 0.0, "link_jitter": 0.0, "link_loss": "network",
+        "link_mean_loss": float(np.sum(plant.counters["lost"])
+                                / max(1, np.sum(plant.counters["lost"])
+                                      + np.sum(plant.counters["received"]))),
+        "link_outages": np.zeros(0),
+    })
+    files = [tlog_path] if tlog_path is not None else []
+    return RunResult(ds, compute_metrics(ds), attachments=files)
+
+
+def _warn_left(left: list[int], event: Any) -> None:
+    if left:
+        event("WARNING: no HEARTBEAT confirmed the hand-back of vehicle(s) "
+              + ", ".join(str(s) for s in left) + ": check them on your own ground station")
+
+
+def fly(cfg: ScenarioConfig, settings: FlySettings, out: str | Path, *, force: bool = False,
+        figures: bool = True, t_final: float | None = None, status: Any = None,
+        quiet: bool = False, keys: bool = True, on_sample: Any = None) -> RunResult:
+    """Fly ``cfg`` on MAVLink aircraft and publish result.nc, metrics.json, figures and
+    flight.tlog in ``out`` (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : ScenarioConfig
+        A ground-station scenario (``[loop]``), one run.
+    settings : FlySettings
+        Connections and safety settings.
+    out : path
+        Output folder (refused if it holds a result, unless ``force``).
+    t_final : float, optional
+        Overrides ``simulation.t_final`` (s).
+    status : StatusTable, optional
+        The terminal table (``None``: events are printed to stderr unless ``quiet``).
+    keys : bool
+        Abort with ``q`` typed on the terminal.
+    on_sample : callable, optional
+        Handed a :class:`~flowfleet.runs.live.LoopSamples` after each recorded sample (e.g. a
+        :class:`~flowfleet.runs.live.LiveFeed`, ``flowfleet fly --live``).
+
+    Returns
+    -------
+    RunResult
+        With ``files`` the published paths. After an abort or an error nothing but the
+        tlog is written: ``flight.tlog`` (or ``flight-N.tlog`` beside an older one).
+    """
+    out_path = Path(out)
+    if t_final is not None:
+        if not (math.isfinite(t_final) and t_final > 0):
+            raise ConfigError("--t-final", f"must be > 0 s, got {t_final}")
+        cfg = cfg.with_values({"simulation.t_final": float(t_final)})
+    check_output_dir(out_path, force)
+    out_path.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".flight-", dir=out_path))
+    tlog_path = work / "flight.tlog"
+    try:
+        return run_scenario(cfg, out_path, force=force, figures=figures,
+                            runner=lambda c: fly_result(c, settings, tlog_path, status,
+                                                        quiet, keys, on_sample))
+    except BaseException:
+        if tlog_path.exists() and tlog_path.stat().st_size > 0:
+            kept = _keep(tlog_path, out_path)
+            print(f"flowfleet: the flight's tlog is kept at {kept}", file=sys.stderr)
+        raise
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _keep(tlog: Path, out: Path) -> Path:
+    target = out / "flight.tlog"
+    k = 1
+    while target.exists():
+        target = out / f"flight-{k}.tlog"
+        k += 1
+    os.replace(tlog, target)
+    return target
+
+
+def with_settings(settings: FlySettings, **changes: Any) -> FlySettings:
+    """A copy of ``settings`` with some fields replaced (re-checked)."""
+    return replace(settings, **changes)

@@ -1,0 +1,300 @@
+"""Run a scenario end to end: config -> simulation -> Dataset -> metrics and figures on disk.
+
+The scenario is validated and its objects built first, then the output folder is
+checked, created and locked (:class:`flowfleet.runs.outdir.OutputFolder`), then the run is
+simulated, and only a complete run is published: its files are written into a staging
+folder and moved into place at the end, so a failed, diverged or interrupted run leaves
+no file that looks like a result.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import xarray as xr
+
+from flowfleet.config import ScenarioConfig
+from flowfleet.config.builders import build_simulation
+from flowfleet.core.errors import IntegrationErrorWarning
+from flowfleet.engines.simulation import Trajectory, simulate
+from flowfleet.results.dataset import save_dataset, to_dataset
+from flowfleet.results.metrics import compute_metrics
+from flowfleet.runs.outdir import RESULT_FILES, OutputFolder
+
+__all__ = ["RunResult", "prepare", "release", "run", "run_scenario", "check_output_dir",
+           "simulate_dataset", "trajectory_dataset", "RESULT_FILES"]
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the Dataset, its metrics and the files written."""
+
+    dataset: xr.Dataset
+    metrics: dict[str, Any]
+    files: list[Path] = field(default_factory=list)
+    #: Finished files made during the run (e.g. a flight's tlog), published with it.
+    attachments: list[Path] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PreparedBatch:
+    """A batch whose every point was validated (:func:`flowfleet.runs.batch.validate_points`)."""
+
+    points: list[dict]
+    replicates: list[int]
+
+
+def batched(cfg: ScenarioConfig) -> bool:
+    """Whether :func:`run_scenario` runs ``cfg`` as a batch (:func:`~.batch.run_batch`).
+
+    A batch is a simulator scenario with a ``[batch]`` table or more than one run."""
+    return getattr(cfg, "loop", None) is None and (getattr(cfg, "batch", None) is not None
+                                                     or cfg.fleet.runs > 1)
+
+
+def prepare(cfg: ScenarioConfig) -> Any:
+    """Build a scenario's simulation objects and run every check that needs them.
+
+    All refusals a scenario can meet before any work (exit 2: feasibility, gains, the
+    ch. 7 envelope and bank conditions) happen here, so :func:`run_scenario` calls it
+    before it touches the output folder. Returns what :func:`run` takes as ``prepared``:
+    the tuple of :func:`flowfleet.config.builders.build_simulation`, or for a ground-station
+    scenario the :class:`~flowfleet.runs.groundstation.GroundStationRun` (None for a bank
+    sweep, whose checks need no plant); release one that is not run with
+    :func:`release`.
+    """
+    if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
+        from flowfleet.runs.groundstation import prepare_groundstation
+
+        return prepare_groundstation(cfg)
+    if getattr(cfg, "batch", None) is not None:  # every point, before any work
+        from flowfleet.runs.batch import scenario_batch, validate_points
+
+        points, replicates = scenario_batch(cfg)
+        validate_points(cfg, points)
+        return PreparedBatch(points, replicates)
+    return build_simulation(cfg)
+
+
+def release(prepared: Any) -> None:
+    """Free what :func:`prepare` built and :func:`run` did not fly (a JSBSim plant)."""
+    plant = getattr(prepared, "plant", None)
+    close = getattr(plant, "close", None)
+    if close is not None:
+        close()
+
+
+def run(cfg: ScenarioConfig, *, progress: bool = False,
+        on_sample: Callable[[Trajectory], None] | None = None,
+        prepared: Any = None) -> RunResult:
+    """Simulate a validated scenario in memory (no files).
+
+    ``on_sample`` is passed to :func:`~flowfleet.engines.simulation.simulate` (called with the
+    trajectory so far after each recorded sample, e.g. by the live page). ``prepared``
+    is the output of :func:`prepare` when the caller built it already. A ground-station
+    scenario (a ``[loop]`` table, ch. 7) is flown by the loop
+    (:func:`flowfleet.runs.groundstation.run_groundstation`; ``on_sample`` is then called with
+    a :class:`~flowfleet.runs.live.LoopSamples`). A run whose integration-error
+    estimate exceeds its tolerance emits an
+    :class:`~flowfleet.core.errors.IntegrationErrorWarning` (also listed under ``warnings``
+    in the metrics).
+    """
+    if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
+        from flowfleet.runs.groundstation import run_groundstation
+
+        ds = run_groundstation(cfg, progress=progress, prepared=prepared,
+                               on_sample=on_sample)
+        return _result(ds)
+    return _result(simulate_dataset(cfg, progress=progress, on_sample=on_sample,
+                                    prepared=prepared))
+
+
+def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
+                     on_sample: Callable[[Trajectory], None] | None = None,
+                     prepared: Any = None) -> xr.Dataset:
+    """Simulate a validated scenario of the simulator (ch. 3-6) into its result Dataset.
+
+    What :func:`run` does before the metrics; ``prepared`` is the tuple of
+    :func:`flowfleet.config.builders.build_simulation` (built here when None).
+    """
+    model, r0, th0, settings, verdict = build_simulation(cfg) if prepared is None else prepared
+    bar = None
+    callback = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False,
+                   mininterval=0.5, disable=None)  # disable=None: no bar when not a terminal
+
+        def callback(t: float) -> None:
+            bar.update(min(t, settings.t_final) - bar.n)
+
+    try:
+        traj = simulate(model, r0, th0, settings, callback, on_sample)
+    finally:
+        if bar is not None:
+            bar.close()
+    return trajectory_dataset(cfg, model, traj, verdict)
+
+
+def trajectory_dataset(cfg: ScenarioConfig, model: Any, traj: Trajectory,
+                       verdict: str) -> xr.Dataset:
+    """The result Dataset of a simulated trajectory of ``cfg`` (built as ``model``)."""
+    params = None
+    if model.estimator is not None:
+        params = model.estimator.to_config()
+        lemma8 = getattr(model.estimator, "lemma8", None)
+        constants = lemma8(cfg.estimation.epsilon) if lemma8 is not None else None
+        if constants is not None:
+            params.update({f"lemma8_{k}": v for k, v in constants.items()})
+    ds = to_dataset(traj, cfg, verdict, params)
+    if cfg.target is not None:  # ch. 6: the inertial frame and the target's track as well
+        from flowfleet.results.target_frames import add_target_frames
+
+        tracker = params if cfg.target.tracker is not None else None
+        ds = add_target_frames(ds, model.flow, cfg, tracker)
+    return ds
+
+
+def _result(ds: xr.Dataset) -> RunResult:
+    """The metrics of a finished run; its integration-error warnings as warnings too."""
+    metrics = compute_metrics(ds)
+    for message in metrics.get("warnings", []):
+        warnings.warn(message, IntegrationErrorWarning, stacklevel=3)
+    return RunResult(ds, metrics)
+
+
+def _run_batch(cfg: ScenarioConfig, prepared: Any, workers: int | None,
+               progress: bool) -> RunResult:
+    """A batch through :func:`flowfleet.runs.batch.run_batch`; metrics of a ``[batch]`` per run."""
+    from flowfleet.runs.batch import batch_result_metrics, run_batch, scenario_batch
+
+    points, replicates = (scenario_batch(cfg) if prepared is None
+                          else (prepared.points, prepared.replicates))
+    result = run_batch(cfg, points, replicates, workers=workers,
+                       progress=progress and workers in (1, None))
+    if getattr(cfg, "batch", None) is None:  # fleet.runs > 1: the metrics of a batch of seeds
+        return _result(result.dataset)
+    metrics = batch_result_metrics(result.dataset)
+    for message in metrics["warnings"]:
+        warnings.warn(message, IntegrationErrorWarning, stacklevel=3)
+    return RunResult(result.dataset, metrics)
+
+
+def check_output_dir(out: Path, force: bool) -> None:
+    """Refuse an output folder that is a file, cannot be created or written, or holds a
+    result (unless ``force``); nothing is created (:meth:`OutputFolder.check`)."""
+    OutputFolder(out, force).check()
+
+
+def _write_json(data: dict, path: Path) -> None:
+    with path.open("w") as fh:
+        json.dump(data, fh, indent=2, sort_keys=True, allow_nan=False, default=lambda o: None)
+        fh.write("\n")
+
+
+def _clean(obj: Any) -> Any:
+    """Replace NaN/inf by None so the JSON is strict."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
+        return None
+    return obj
+
+
+def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: bool = False,
+                 progress: bool = False, figures: bool = True, view: bool = False,
+                 on_sample: Callable[[Trajectory], None] | None = None,
+                 runner: Callable[[ScenarioConfig], RunResult] | None = None,
+                 workers: int | None = 1) -> RunResult:
+    """Run a scenario and, if ``out`` is given, write ``result.nc``, ``metrics.json`` and PNGs.
+
+    Parameters
+    ----------
+    cfg : ScenarioConfig
+        Validated scenario (see :func:`flowfleet.config.scenarios.load_scenario`).
+    out : path, optional
+        Output folder; refused if it already holds a result (unless ``force``), cannot
+        be written, or is in use by another run. Checked and locked before simulating.
+    force : bool
+        Overwrite an existing result.
+    progress : bool
+        Show progress bars (simulation and figures).
+    figures : bool
+        Also draw the scenario's figures.
+    view : bool
+        Also write the interactive page ``view.html`` (:mod:`flowfleet.figures.viewer`).
+    on_sample : callable, optional
+        Called after each recorded sample with the trajectory so far (see :func:`run`).
+    runner : callable, optional
+        Produces the result instead of :func:`run` (``flowfleet fly``: real aircraft),
+        inside the locked folder; its :attr:`RunResult.attachments` are published with
+        the result.
+    workers : int or None
+        Processes a batch (a ``[batch]`` table, or ``fleet.runs > 1``) is split across
+        (:func:`flowfleet.runs.batch.run_batch`; None: all cores for a batch large enough to
+        gain from a pool); the result is the same for every count.
+        A ``[batch]`` result's ``metrics.json`` holds the batch summary and one entry
+        per run (:func:`flowfleet.runs.batch.batch_result_metrics`); its figures are those of
+        run 0.
+
+    Raises
+    ------
+    ConfigError
+        Invalid scenario, or an output folder that cannot be used (exit 2).
+    DivergenceError, FlowSpeedError, VehicleLostError
+        The run stopped mid-way (exit 4, 3, 5); nothing is published.
+    """
+    as_batch = runner is None and on_sample is None and batched(cfg)
+    if out is None:
+        if as_batch:
+            return _run_batch(cfg, None, workers, progress)
+        return (run(cfg, progress=progress, on_sample=on_sample) if runner is None
+                else runner(cfg))
+    # a scenario refused here leaves no folder behind (a runner builds its own objects)
+    prepared = prepare(cfg) if runner is None else None
+    if as_batch and not isinstance(prepared, PreparedBatch):
+        prepared = None  # fleet.runs > 1: run_batch builds each worker's share
+    try:
+        folder = OutputFolder(out, force).open()
+    except BaseException:
+        release(prepared)
+        raise
+    with folder:
+        if as_batch:
+            result = _run_batch(cfg, prepared, workers, progress)
+        else:
+            result = (run(cfg, progress=progress, on_sample=on_sample, prepared=prepared)
+                      if runner is None else runner(cfg))
+        staging = folder.staging
+        names: list[str] = []
+        for path in result.attachments:  # copied: the original survives a failed publish
+            shutil.copy2(path, staging / path.name)
+            names.append(path.name)
+        if figures:
+            from flowfleet.figures import scenario_figures
+
+            drawn = result.dataset
+            if "batch_json" in drawn.attrs and getattr(cfg, "batch", None) is not None:
+                from flowfleet.runs.batch import select_run
+
+                drawn = select_run(drawn, 0)  # the figures of the first run
+            names.extend(p.name for p in scenario_figures(drawn, staging,
+                                                          progress=progress))
+        if view:
+            from flowfleet.figures.viewer import write_view
+
+            names.append(write_view(result.dataset, staging / "view.html").path.name)
+        result.metrics["files"] = sorted(names + list(RESULT_FILES))
+        _write_json(_clean(result.metrics), staging / "metrics.json")
+        save_dataset(result.dataset, staging / "result.nc")
+        result.files.extend(folder.publish(names + ["metrics.json", "result.nc"]))
+    return result

@@ -1,0 +1,120 @@
+"""Parameter grids of a sweep: ``--vary path=a:b:n`` or ``--vary path=v1,v2,...``.
+
+A grid is the Cartesian product of the varied values, the first ``--vary`` varying
+slowest. Every path is a dotted TOML key of the scenario (``control.gain``,
+``flow.parts[0].eta0``); an unknown one is refused naming the closest valid key.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flowfleet.config import ScenarioConfig
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["Axis", "parse_vary", "parse_values", "check_path", "grid_points"]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One varied parameter: its dotted TOML path and its values (in sweep order)."""
+
+    path: str
+    values: tuple[float | int, ...]
+
+
+def _number(text: str, field: str) -> float | int:
+    text = text.strip()
+    try:
+        value: float | int = int(text)
+    except ValueError:
+        try:
+            value = float(text)
+        except ValueError:
+            raise ConfigError(field, f"{text!r} is not a number; a value list is "
+                                     "'a:b:n' (n values from a to b) or 'v1,v2,...'") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(field, f"{text!r} is not a finite number")
+    return value
+
+
+def parse_values(text: str, field: str = "--vary") -> tuple[float | int, ...]:
+    """The values of ``a:b:n`` (``numpy.linspace(a, b, n)``, n >= 1) or ``v1,v2,...``."""
+    text = text.strip()
+    if not text:
+        raise ConfigError(field, "no values; give 'a:b:n' or 'v1,v2,...'")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ConfigError(field, f"{text!r}: a range is 'a:b:n' (start, stop, count)")
+        a, b = float(_number(parts[0], field)), float(_number(parts[1], field))
+        n = _number(parts[2], field)
+        if not isinstance(n, int) or n < 1:
+            raise ConfigError(field, f"{text!r}: the count n of 'a:b:n' must be an "
+                                     f"integer >= 1, not {parts[2]!r}")
+        return tuple(float(v) for v in np.linspace(a, b, n))
+    values = tuple(_number(v, field) for v in text.split(","))
+    if len(set(values)) != len(values):
+        raise ConfigError(field, f"{text!r} repeats a value; each grid value once")
+    return values
+
+
+def parse_vary(spec: str) -> Axis:
+    """One ``--vary`` option: ``"control.gain=0.02:0.2:10"`` -> :class:`Axis`."""
+    path, sep, values = spec.partition("=")
+    path = path.strip()
+    if not sep or not path:
+        raise ConfigError("--vary", f"{spec!r}: expected PATH=VALUES, e.g. "
+                                    "control.gain=0.02:0.2:10 or control.omega0=0.05,0.1")
+    return Axis(path, parse_values(values, f"--vary {path}"))
+
+
+def check_path(cfg: ScenarioConfig, path: str, sample: float | int) -> None:
+    """Refuse a path that is not a key of the scenario, naming the closest one.
+
+    A key that the scenario leaves at its default (or unset) is accepted when the schema
+    knows it; the value itself is validated with the whole grid (:func:`grid_points`).
+    """
+    try:
+        cfg.value(path)
+        return
+    except ConfigError:
+        pass
+    try:
+        cfg.with_value(path, sample)
+    except ConfigError as exc:
+        if exc.field == path and any(s in exc.message for s in (
+                "no key", "has no entry", "is a value", "a path is")):
+            raise ConfigError(f"--vary {path}", f"unknown parameter path: {exc.message}") \
+                from None
+        # the path exists; a bad value is reported with the grid's points
+
+
+def grid_points(axes: Sequence[Axis]) -> list[dict[str, float | int]]:
+    """The grid's points, ``{path: value}``, the first axis varying slowest."""
+    paths = [a.path for a in axes]
+    if len(set(paths)) != len(paths):
+        dup = sorted({p for p in paths if paths.count(p) > 1})
+        raise ConfigError("--vary", f"{', '.join(dup)} varied twice; one --vary per path")
+    if not axes:
+        return [{}]
+    return [dict(zip(paths, combo, strict=True))
+            for combo in itertools.product(*(a.values for a in axes))]
+
+
+def axes_from(vary: Mapping[str, Sequence[float | int]] | Sequence[Axis | str]) -> list[Axis]:
+    """Axes from a mapping ``{path: values}``, :class:`Axis` objects or ``--vary`` strings."""
+    if isinstance(vary, Mapping):
+        out = []
+        for path, values in vary.items():
+            vals = tuple(values)
+            if not vals:
+                raise ConfigError(f"--vary {path}", "no values")
+            out.append(Axis(str(path), vals))
+        return out
+    return [a if isinstance(a, Axis) else parse_vary(a) for a in vary]
