@@ -39,6 +39,7 @@ import numpy as np
 from scipy.integrate import quad, solve_ivp
 from scipy.interpolate import CubicSpline
 
+from flowfleet.core.memory import retain_heap_memory
 from flowfleet.config.builders import build_simulation, initial_conditions
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.engines.compiled.drivers import WORK_BYTES_PER_VEHICLE
@@ -381,6 +382,7 @@ def bench_memory() -> None:
 
 
 def main() -> None:
+    retain_heap_memory()  # as `flowfleet run` does
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats, smaller sizes")
     parser.add_argument("--part", default="all",

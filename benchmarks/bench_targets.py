@@ -26,6 +26,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from flowfleet.core.memory import retain_heap_memory  # noqa: E402
 from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate  # noqa: E402
 from flowfleet.estimation.estimators import ObserverEstimator  # noqa: E402
 from flowfleet.laws import CircularController  # noqa: E402
@@ -82,6 +83,7 @@ def track_speed(n: int, t_final: float, velocity: str, observer: bool) -> float:
 
 
 def main() -> None:
+    retain_heap_memory()  # as `flowfleet run` does
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
     args = parser.parse_args()

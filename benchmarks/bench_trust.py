@@ -28,6 +28,7 @@ import warnings
 
 import numpy as np
 
+from flowfleet.core.memory import retain_heap_memory
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
 from flowfleet.config.scenarios import load_scenario
@@ -139,6 +140,7 @@ def bench_figures(quick: bool) -> None:
 
 
 def main() -> None:
+    retain_heap_memory()  # as `flowfleet run` does
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats, 2e4 vehicles")
     parser.add_argument("--overhead-only", action="store_true", help="skip the figures")

@@ -15,6 +15,7 @@ from flowfleet.config.builders import build_simulation
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
 from flowfleet.engines.compiled import drivers as compiled
 from flowfleet.engines.compiled import loop as compiled_loop
+from flowfleet.engines.compiled.per_run import simulate_runs
 from flowfleet.engines.simulation import simulate
 from flowfleet.laws import phase_gradient_kernel, phase_potential, phase_potential_gradient
 from flowfleet.laws.phase import TimePhase, time_phase_kernel
@@ -161,7 +162,7 @@ def test_runs_with_their_own_parameters_match_separate_runs():
         th0s.append(th0[0])
         singles.append(simulate(model, r0, th0, dataclasses.replace(settings, path="numpy")))
     assert base["control"]["gain"] == 0.05
-    grid = compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+    grid = simulate_runs(models, np.array(r0s), np.array(th0s), settings)
     assert grid.r.shape == (singles[0].time.size, 3, 5)
     for j, ref in enumerate(singles):
         _close(grid.r[:, j], ref.r[:, 0])
@@ -177,7 +178,7 @@ def test_a_failing_run_of_a_grid_names_itself():
         r0s.append(r0[0])
         th0s.append(th0[0])
     with pytest.raises(DivergenceError, match="run 1 of the batch"):
-        compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+        simulate_runs(models, np.array(r0s), np.array(th0s), settings)
 
 
 @pytest.mark.parametrize("flow", [UniformFlow(0.3 - 0.2j), RotatingFlow(0.5, -0.02, 0.3),
@@ -285,7 +286,7 @@ def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monk
 def assert_points_equal_alone(cfg, ds, points, reps, names) -> None:
     """Each point of the batch Dataset ``ds`` (point-major runs, replicates ``reps``)
     equals that point simulated alone on the NumPy path, variable by variable."""
-    from flowfleet.runs.scenario import simulate_dataset
+    from flowfleet.runs.single import simulate_dataset
 
     n = len(reps)
     for k, point in enumerate(points):

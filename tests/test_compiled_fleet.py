@@ -19,8 +19,8 @@ from test_compiled import (
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
 from flowfleet.core.errors import FlowSpeedError
-from flowfleet.engines.compiled import drivers as compiled
 from flowfleet.engines.compiled import fleet as compiled_fleet
+from flowfleet.engines.compiled.per_run import simulate_runs
 from flowfleet.engines.simulation import simulate
 from flowfleet.models.flows import RotatingFlow
 
@@ -133,7 +133,7 @@ def test_runs_with_their_own_parameters_on_threads_match_separate_runs(fleet_cal
     threads = numba.get_num_threads()
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     try:
-        grid = compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+        grid = simulate_runs(models, np.array(r0s), np.array(th0s), settings)
     finally:
         numba.set_num_threads(threads)
     if numba.config.NUMBA_NUM_THREADS > 1:

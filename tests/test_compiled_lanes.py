@@ -21,8 +21,8 @@ from flowfleet.core.trig import (
     cos_sin_kernel,
     cos_sin_select_kernel,
 )
-from flowfleet.engines.compiled import drivers as compiled
 from flowfleet.engines.compiled import lanes as compiled_lanes
+from flowfleet.engines.compiled.per_run import simulate_runs
 from flowfleet.engines.simulation import simulate
 from flowfleet.laws.phase import mod_two_pi_kernel, mod_two_pi_select_kernel
 from flowfleet.models.flows import RotatingFlow
@@ -160,7 +160,7 @@ def test_runs_with_their_own_parameters_on_threads_match_separate_runs(lane_call
     threads = numba.get_num_threads()
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     try:
-        grid = compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+        grid = simulate_runs(models, np.array(r0s), np.array(th0s), settings)
     finally:
         numba.set_num_threads(threads)
     assert lane_calls
@@ -179,7 +179,7 @@ def test_a_failing_run_of_a_lane_group_names_itself(lane_calls):
         r0s.append(r0[0])
         th0s.append(th0[0])
     with pytest.raises(DivergenceError, match="run 9 of the batch"):
-        compiled.simulate_runs(models, np.array(r0s), np.array(th0s), settings)
+        simulate_runs(models, np.array(r0s), np.array(th0s), settings)
     assert lane_calls
 
 

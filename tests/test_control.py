@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from flowfleet.config import parse_scenario
+from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError
 from flowfleet.engines.simulation import SimulationSettings, VehicleModel, simulate
 from flowfleet.laws import (
@@ -43,7 +44,6 @@ from flowfleet.models.graphs import (
     GraphCoupling,
     circulant_graph,
     complete_graph,
-    coupling_from_config,
 )
 from flowfleet.models.kinematics import inner
 

@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from flowfleet.config.tables import flow_from_config
 from flowfleet.core.errors import ConfigError
 from flowfleet.models.flows import (
     BASES,
@@ -26,7 +27,6 @@ from flowfleet.models.flows import (
     SumFlow,
     TimeVaryingUniformFlow,
     UniformFlow,
-    flow_from_config,
     random_cosine_flow,
 )
 from flowfleet.models.flows.gusts import GustFlow

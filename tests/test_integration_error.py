@@ -52,11 +52,14 @@ def test_estimate_scales_as_dt4_and_bounds_the_true_error(reference):
 def test_near_the_lemma1_boundary_the_default_dt_warns_and_suggests_one():
     # Omega / omega0 = 0.499 next to 1 - eta0 = 0.5: the time-phase integrand (3.18) is
     # nearly singular and V (3.22) jumps with dt = 0.5
-    # dt = 0.5 is unstable there, so round-off differences grow 1e10-fold in 20 s: the
-    # exact figures below are the NumPy reference's; the compiled loop warns as well
+    # dt = 0.5 is unstable there, so round-off differences grow 1e10-fold in 20 s: even the
+    # NumPy reference's figures depend on the alignment of its temporaries in the heap
+    # (NumPy's SIMD sums), i.e. on what the process ran before. What holds whatever the
+    # round-off: the estimate is far past the tolerance and the suggested dt is at least
+    # 10x smaller than 0.5. The compiled loop warns as well.
     src = short("fig3.2", t_final=300.0, sample_dt=2.0,
                 **{"flow.Omega": 0.0499, "simulation.path": "numpy"})
-    with pytest.warns(IntegrationErrorWarning, match="use simulation.dt = 0.05 or smaller"):
+    with pytest.warns(IntegrationErrorWarning, match=r"use simulation.dt = 0\.0\d+ or smaller"):
         res = run(parse_scenario(src))
     src["simulation"]["path"] = "compiled"
     with pytest.warns(IntegrationErrorWarning, match=r"use simulation.dt = 0\.0\d+ or smaller"):
@@ -65,7 +68,8 @@ def test_near_the_lemma1_boundary_the_default_dt_warns_and_suggests_one():
     m = res.metrics
     assert m["integration_error_estimate"] > 1.0
     assert m["integration_error"]["ok"] is False
-    assert m["integration_error"]["suggested_dt"] == 0.05
+    assert m["integration_error"]["suggested_dt"] <= 0.05
+    assert f"simulation.dt = {m['integration_error']['suggested_dt']:g}" in m["warnings"][0]
     assert m["warnings"] == [m["integration_error"]["warning"]]
 
 

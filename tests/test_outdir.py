@@ -10,6 +10,7 @@ import pytest
 from _scenarios import call, spawn, toml_text, wait_for_lock
 
 import flowfleet.runs.scenario
+import flowfleet.runs.single
 from flowfleet.runs.outdir import LOCK_NAME, OutputFolder
 
 
@@ -32,7 +33,7 @@ def no_simulation(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("simulated before the output folder was checked")
 
-    monkeypatch.setattr(flowfleet.runs.scenario, "simulate", refuse)
+    monkeypatch.setattr(flowfleet.runs.single, "simulate", refuse)
 
 
 # --------------------------------------------------------------------------- checks first

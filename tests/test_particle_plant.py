@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from flowfleet.config.tables import flow_from_config
 from flowfleet.core.errors import ConfigError, FlowSpeedError
 from flowfleet.groundstation.plants import GRAVITY, Plant
 from flowfleet.groundstation.plants.particle import ParticleAircraft, ParticlePlant
-from flowfleet.models.flows import GustFlow, TimeVaryingUniformFlow, UniformFlow, flow_from_config
+from flowfleet.models.flows import GustFlow, TimeVaryingUniformFlow, UniformFlow
 
 
 def _plant(n=1, wind=0j, airspeed=14.0, heading=0.0, position=0j, dt=0.02, flow=None, **kw):

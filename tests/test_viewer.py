@@ -1062,8 +1062,7 @@ def test_the_new_flight_metrics_are_consistent_with_the_reported_ones():
 
 
 def test_the_loop_hands_each_sample_to_on_sample():
-    from flowfleet.runs.groundstation import run_groundstation
-    from flowfleet.runs.live import LoopSamples
+    from flowfleet.runs.groundstation import LoopSamples, run_groundstation
 
     cfg = short_config("hil7.13", samples=16)
     seen, parts = [], {}

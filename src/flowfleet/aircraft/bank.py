@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError, FeasibilityError
-from flowfleet.groundstation.plants.base import GRAVITY
+from flowfleet.core.units import GRAVITY
 
 __all__ = [
     "turn_rate_from_bank",

@@ -22,6 +22,7 @@ import numpy as np
 
 from flowfleet import __version__
 from flowfleet.core.errors import ConfigError, FlowfleetError, IntegrationErrorWarning
+from flowfleet.core.memory import retain_heap_memory
 
 __all__ = ["main", "build_parser"]
 
@@ -212,12 +213,12 @@ def _cmd_bank_feasibility(args: argparse.Namespace) -> int:
                                      fields={"airspeed": "--airspeed", "wind": "--wind",
                                              "radius": "--radius", "bank_max": "--bank-max"})
     if args.figure:
-        from flowfleet.figures import _save_png
         from flowfleet.figures.aircraft import plot_bank_feasibility
+        from flowfleet.figures.common import save_png
 
         path = Path(args.figure)
         path.parent.mkdir(parents=True, exist_ok=True)
-        _save_png(plot_bank_feasibility(args.airspeed, wind, radius=args.radius,
+        save_png(plot_bank_feasibility(args.airspeed, wind, radius=args.radius,
                                         bank_max_deg=args.bank_max), path, 110)
         report["figure"] = str(path)
     if args.json:
@@ -433,7 +434,7 @@ def _cmd_aircraft(args: argparse.Namespace) -> int:
             rel = f"{100 * (u - u76) / u76:+.2f} %" if u76 else ""
             print(f"  wind {w:4g} m/s  bank {b:5.1f} deg: {u:.5f} rad/s vs {u76:.5f}  {rel}")
     if args.out:
-        from flowfleet.figures import DPI, _save_png
+        from flowfleet.figures.common import DPI, save_png
         from flowfleet.figures.jsbsim import plot_bank_step, plot_turn_rate_vs_bank
 
         out = Path(args.out)
@@ -442,7 +443,7 @@ def _cmd_aircraft(args: argparse.Namespace) -> int:
                                   aircraft=args.model, bank_limit=limit)
         for name, fig in (("bank_step.png", plot_bank_step(step)),
                           ("turn_rate_vs_bank.png", plot_turn_rate_vs_bank(ds))):
-            print(f"  wrote {_save_png(fig, out / name, DPI)}")
+            print(f"  wrote {save_png(fig, out / name, DPI)}")
     return 0
 
 
@@ -623,6 +624,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread: leave SIGTERM alone
         previous = None
+    retain_heap_memory()  # process-wide allocator setting for the simulations below
     try:
         return int(args.func(args))
     except ConfigError as exc:

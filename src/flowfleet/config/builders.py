@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.schema.control import graph_spec
+from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, FeasibilityError
 from flowfleet.core.streams import replicate_seed
 from flowfleet.engines.simulation import SimulationSettings, VehicleModel
@@ -27,7 +28,6 @@ from flowfleet.laws import (
     splay_gains,
 )
 from flowfleet.models.flows import Flow, RotatingFlow, UniformFlow
-from flowfleet.models.graphs import coupling_from_config
 
 __all__ = [
     "build_flow",

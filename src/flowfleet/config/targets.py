@@ -25,6 +25,7 @@ from flowfleet.targets.tracks import (
     bundled_track_path,
     read_track,
     to_local,
+    track_matches_digest,
 )
 
 if TYPE_CHECKING:
@@ -74,8 +75,6 @@ def local_track(target: TrackTarget) -> LocalTrack:
     Read once per file content (SHA-256) and reading parameters; a file that no longer has
     the SHA-256 the scenario records is refused.
     """
-    from flowfleet.config.schema.conditions import track_matches_digest
-
     key = (*_file_key(target), target.max_speed, target.fix_rate)
     if key not in _LOCAL:  # read the file, then check that it is the one the scenario names
         path = track_file(target.track)

@@ -9,14 +9,16 @@ counts.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 from flowfleet.core.errors import ConfigError
 
 __all__ = ["MemoryEstimate", "available_memory", "run_memory", "require_memory",
-           "format_bytes", "BYTES_PER_VALUE"]
+           "format_bytes", "retain_heap_memory", "BYTES_PER_VALUE"]
 
 #: Bytes of one recorded value (float64).
 BYTES_PER_VALUE = 8
@@ -136,3 +138,33 @@ def require_memory(estimate: MemoryEstimate, available: int | None = None) -> No
         f"machine has available; admissible: at most {format_bytes(available)}: raise "
         "simulation.sample_dt (fewer samples), or lower fleet.runs or fleet.n_vehicles",
     )
+
+
+_heap_tuned = False
+
+
+def retain_heap_memory() -> bool:
+    """Keep freed NumPy temporaries in the process heap instead of unmapping them (glibc).
+
+    Process-wide, so it is set by the command that runs simulations (``flowfleet run``,
+    ``sweep``, ``study``...) and by the benchmarks, never at import. Each vectorized step
+    allocates and frees arrays of N x runs elements; by default glibc returns such blocks
+    to the OS at once and every new temporary page-faults again, which on a virtual
+    machine costs more than the arithmetic (8x measured on a step at N = 100 000).
+    Raising the mmap and trim thresholds keeps the memory for reuse. Does nothing off
+    Linux/glibc or with ``FLOWFLEET_NO_MALLOPT=1``. Returns True if the thresholds are set.
+    """
+    global _heap_tuned
+    if _heap_tuned:
+        return True
+    if os.environ.get("FLOWFLEET_NO_MALLOPT") or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        libc.mallopt(m_mmap_threshold, 1 << 25)
+        libc.mallopt(m_trim_threshold, (1 << 31) - 1)
+    except (OSError, AttributeError):  # not glibc
+        return False
+    _heap_tuned = True
+    return True

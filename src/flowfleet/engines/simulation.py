@@ -31,180 +31,24 @@ Floating-point warnings inside the loop are silenced: the guard reports what the
 
 from __future__ import annotations
 
-import ctypes
 import math
-import os
-import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
-from flowfleet.core.streams import RunGenerators
-from flowfleet.engines.divergence import DEFAULT_RUNAWAY_FACTOR, DivergenceGuard, StageNotFinite
+from flowfleet.engines.divergence import DivergenceGuard, StageNotFinite
+from flowfleet.engines.model import SimulationSettings, Trajectory, VehicleModel, length_scale
 from flowfleet.engines.steperror import StepDoubling
 from flowfleet.estimation.base import Estimator
-from flowfleet.laws import Controller, TimeSplayController
-from flowfleet.models.flows import Flow
+from flowfleet.laws import TimeSplayController
 from flowfleet.models.kinematics import check_moderate_flow
 
 __all__ = ["VehicleModel", "SimulationSettings", "Trajectory", "vehicle_rates", "simulate"]
-
-
-@dataclass
-class VehicleModel:
-    """What the right-hand side needs: flow, controller and vehicle limits.
-
-    Parameters
-    ----------
-    flow : Flow
-        The (known) flowfield.
-    controller : Controller
-        Maps the kinematic state to the inertial steering nu.
-    v0 : float
-        Speed relative to the flow (1 in ch. 2-6).
-    u_max : float or array of shape (n_runs, 1)
-        Turn-rate bound of (2.2); ``inf`` for the unconstrained model (2.3); one per run
-        for a batch whose runs differ in it.
-    check_flow : bool
-        Stop with :class:`FlowSpeedError` as soon as |f| >= v0 anywhere.
-    estimator : Estimator, optional
-        What the vehicles know of the flow when it is not given (ch. 4-5); ``None`` means
-        the controller uses the true flow (ch. 3).
-    seed : int
-        The scenario's seed: run k's measurement noise is drawn from replicate
-        ``replicates[k]``'s stream (:class:`~flowfleet.core.streams.RunGenerators`).
-    replicates : tuple of int, optional
-        Replicate index of each run; default ``0, 1, ..., n_runs - 1``.
-    """
-
-    flow: Flow
-    controller: Controller
-    v0: float = 1.0
-    u_max: float = math.inf
-    check_flow: bool = True
-    estimator: Estimator | None = None
-    seed: int = 0
-    replicates: tuple[int, ...] | None = None
-
-    def measurement_rng(self, n_runs: int) -> RunGenerators | None:
-        """The measurement-noise generator of the runs: row k from replicate k's stream.
-
-        None without an estimator (nothing is measured)."""
-        if self.estimator is None:
-            return None
-        reps = self.replicates if self.replicates is not None else tuple(range(n_runs))
-        if len(reps) != n_runs:
-            raise ConfigError("fleet.runs", f"{len(reps)} replicates for {n_runs} runs")
-        return RunGenerators(self.seed, reps)
-
-
-@dataclass
-class SimulationSettings:
-    """Time grid and integrator.
-
-    Parameters
-    ----------
-    t_final : float
-        End time (s); the run starts at 0.
-    dt : float
-        RK4 step (also the first step of the adaptive method).
-    sample_dt : float
-        Interval of the recorded samples; a multiple of ``dt``.
-    control_dt : float or None
-        Zero-order-hold update interval of the turn-rate command (a multiple of
-        ``dt``); ``None`` evaluates the control continuously (at every RK stage).
-    method : {"rk4", "adaptive"}
-        Fixed-step RK4, or SciPy ``solve_ivp`` (``adaptive_method``) with ``rtol``/``atol``.
-    runaway_factor : float
-        A vehicle farther than this many formation scales (the largest of the radius,
-        the initial spread and the distance to a prescribed center) from the fleet's
-        starting centroid has run away: the run stops with a
-        :class:`~flowfleet.core.errors.DivergenceError`. ``inf`` disables the test (not the
-        finiteness test).
-    path : {"auto", "compiled", "numpy"}
-        Which implementation integrates an RK4 run: the compiled loop
-        (:mod:`flowfleet.engines.compiled.drivers`, known-flow laws of ch. 3), the NumPy reference,
-        or
-        ``"auto"``: compiled when the model has a compiled form and no ``on_sample`` hook
-        is given, else NumPy.
-    """
-
-    t_final: float
-    dt: float
-    sample_dt: float
-    control_dt: float | None = None
-    method: str = "rk4"
-    adaptive_method: str = "DOP853"
-    rtol: float = 1e-9
-    atol: float = 1e-9
-    runaway_factor: float = DEFAULT_RUNAWAY_FACTOR
-    path: str = "auto"
-
-    def steps(self, interval: float, name: str) -> int:
-        n = interval / self.dt
-        k = round(n)
-        if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-            raise ConfigError(f"simulation.{name}",
-                              f"must be a positive integer multiple of simulation.dt = {self.dt}"
-                              f" (got {interval})")
-        return k
-
-
-@dataclass
-class Trajectory:
-    """Raw samples of a run, arrays of shape ``(n_samples, n_runs, n_vehicles)``."""
-
-    time: NDArray
-    r: NDArray
-    theta: NDArray
-    nu: NDArray
-    u: NDArray
-    lyapunov: dict[str, NDArray] = field(default_factory=dict)
-    psi: NDArray | None = None
-    flow: NDArray | None = None
-    estimator: dict[str, NDArray] = field(default_factory=dict)
-    peak_turn_rate: NDArray | None = None  # (n_runs,) max |u| commanded at any step
-    wall_time_s: float = 0.0
-    n_steps: int = 0
-    rhs_evaluations: int = 0
-    #: Step-doubling error estimate of an RK4 run (:meth:`StepDoubling.summary`), or the
-    #: adaptive method's tolerances.
-    integration_error: dict = field(default_factory=dict)
-    #: Which implementation ran: ``"numpy"`` or ``"compiled"``
-    # (:mod:`flowfleet.engines.compiled.drivers`).
-    path: str = "numpy"
-
-
-_HEAP_TUNED = False
-
-
-def _retain_heap_memory() -> None:
-    """Keep freed NumPy temporaries in the heap instead of unmapping them (glibc only).
-
-    Each vectorized step allocates and frees arrays of N x runs elements. By default glibc
-    returns such blocks to the OS at once, so every new temporary page-faults again; on a
-    virtual machine this costs more than the arithmetic (measured 8x on a step at
-    N = 100 000). Raising the mmap and trim thresholds keeps the memory for reuse. Set
-    ``FLOWFLEET_NO_MALLOPT=1`` to leave the allocator alone.
-    """
-    global _HEAP_TUNED
-    if _HEAP_TUNED:
-        return
-    _HEAP_TUNED = True
-    if os.environ.get("FLOWFLEET_NO_MALLOPT") or not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3
-        libc.mallopt(m_mmap_threshold, 1 << 25)
-        libc.mallopt(m_trim_threshold, (1 << 31) - 1)
-    except (OSError, AttributeError):  # not glibc
-        pass
 
 
 def _flow_sample(t: float, r: NDArray, model: VehicleModel):
@@ -444,6 +288,9 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
         reason = compiled.unsupported_reason(model, settings, r.shape[0])
         if reason is None:
             traj = compiled.simulate_compiled(model, r, theta, settings)
+            if traj is None:  # a run failed a check: the reference raises its error
+                traj = simulate(model, r, theta, replace(settings, path="numpy"))
+                traj.path = "numpy (replay of a compiled run that failed its checks)"
             if progress is not None:
                 progress(settings.t_final)
             if on_sample is not None:
@@ -453,7 +300,6 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
         if settings.path == "compiled":
             raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; "
                                                  "use path = 'auto' or 'numpy'")
-    _retain_heap_memory()
     start = time.perf_counter()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if settings.method == "rk4":
@@ -517,19 +363,6 @@ def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: Veh
     return r, z, est, u
 
 
-def _length_scale(model: VehicleModel, n_runs: int | None = None) -> float | NDArray:
-    """The formation radius 1/|omega0|, else 1 m; per run (shape (n_runs,)) when given.
-
-    Parameters stacked over a batch's runs (shape (n_runs, 1)) give each run its own.
-    """
-    omega0 = np.abs(np.asarray(getattr(model.controller, "omega0", 1.0), dtype=float))
-    if not np.all(omega0 > 0):
-        return 1.0 if n_runs is None else np.ones(n_runs)
-    if n_runs is None or omega0.ndim < 2 or omega0.shape[0] != n_runs:
-        return float(np.max(1.0 / omega0))
-    return np.max((1.0 / omega0).reshape(n_runs, -1), axis=1)
-
-
 def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
     # Estimator states (a dict of arrays, empty with a known flow) are integrated alongside.
     dt = settings.dt
@@ -546,7 +379,7 @@ def _simulate_rk4(model, r, theta, settings, progress, on_sample=None) -> Trajec
     rng = model.measurement_rng(r.shape[0])
     est = {} if estimator is None else estimator.initial_state(r, z, rng)
     guard = DivergenceGuard(model, r, dt, settings.runaway_factor)
-    doubling = StepDoubling(n_steps, _length_scale(model, r.shape[0]), model.v0,
+    doubling = StepDoubling(n_steps, length_scale(model, r.shape[0]), model.v0,
                             getattr(estimator, "state_units", None))
     full_every = guard.full_every
     bound = guard.bound

@@ -15,13 +15,11 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import xarray as xr
-from matplotlib.figure import Figure
 
 from flowfleet.figures.common import (
     _TWO_PI,
@@ -30,6 +28,7 @@ from flowfleet.figures.common import (
     _check_ds,
     _uniform_beta,
     max_required_turn_rate,
+    save_png,
 )
 from flowfleet.figures.estimation import (
     _lemma8_of,
@@ -64,22 +63,6 @@ __all__ = [
     "TRACKS_START_FRACTION",
     "DPI",
 ]
-
-def _save_png(fig: Figure, path: Path, dpi: int) -> Path:
-    """Save ``fig`` to ``path`` atomically (temporary ``.partial-*`` file, then rename)."""
-    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".png", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        fig.clear()
-    return path
-
 
 def scenario_figure_jobs(ds: xr.Dataset, run: int = 0) -> list[tuple[str, Any]]:
     """The figures :func:`scenario_figures` writes, as ``(file name, make)`` pairs.
@@ -208,7 +191,7 @@ def scenario_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str],
         for name, make in jobs:
             if bar is not None:
                 bar.set_postfix_str(name, refresh=False)
-            paths.append(_save_png(make(), out / name, dpi))
+            paths.append(save_png(make(), out / name, dpi))
             if bar is not None:
                 bar.update()
     finally:

@@ -343,9 +343,9 @@ def aircraft_figures(ds: xr.Dataset, out_dir: str | os.PathLike[str], run: int =
                      dpi: int | None = None) -> list[Path]:
     """Write the ch. 7 PNGs of a ground-station Dataset (:func:`aircraft_figure_jobs`),
     each atomically."""
-    from flowfleet.figures import DPI, _save_png
+    from flowfleet.figures.common import DPI, save_png
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dpi = DPI if dpi is None else dpi
-    return [_save_png(make(), out / name, dpi) for name, make in aircraft_figure_jobs(ds, run)]
+    return [save_png(make(), out / name, dpi) for name, make in aircraft_figure_jobs(ds, run)]

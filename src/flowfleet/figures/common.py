@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 import textwrap
 import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -187,7 +190,7 @@ def _check_ds(ds: Any) -> None:
 
 def _flow_quiver(ax: Axes, ds: xr.Dataset, t: float, bounds: tuple[float, ...]) -> None:
     """Faint quiver of a spatially varying flow at time ``t`` over ``bounds``."""
-    from flowfleet.models.flows import flow_from_config
+    from flowfleet.config.tables import flow_from_config
 
     table = _scenario(ds).get("flow")
     if not table:
@@ -219,3 +222,17 @@ def _flow_quiver(ax: Axes, ds: xr.Dataset, t: float, bounds: tuple[float, ...]) 
             transform=ax.transAxes, fontsize=7, color="tab:blue", va="bottom")
 
 
+def save_png(fig: Figure, path: Path, dpi: int) -> Path:
+    """Save ``fig`` to ``path`` atomically (temporary ``.partial-*`` file, then rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".png", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=dpi)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        fig.clear()
+    return path

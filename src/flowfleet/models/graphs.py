@@ -11,7 +11,7 @@ sparse matrix product.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import networkx as nx
@@ -26,8 +26,8 @@ __all__ = [
     "AllToAll",
     "GraphCoupling",
     "complete_graph",
+    "coupling_of_kind",
     "circulant_graph",
-    "coupling_from_config",
     "proximity_laplacian",
 ]
 
@@ -184,42 +184,36 @@ def circulant_graph(n_vehicles: int, offsets: list[int]) -> nx.Graph:
     return nx.circulant_graph(n_vehicles, offsets)
 
 
-def coupling_from_config(spec: str | Mapping[str, Any], n_vehicles: int,
-                         field: str = "control.graph") -> Coupling:
-    """Build the coupling from a scenario's ``graph`` entry.
+def coupling_of_kind(kind: str, n_vehicles: int, *, offsets: Sequence[int] = (),
+                     edges: Sequence[Sequence[int]] = (), directed: bool = False,
+                     allow_disconnected: bool = False, allow_directed: bool = False,
+                     field: str = "graph", spec: Mapping[str, Any] | None = None) -> Coupling:
+    """The coupling of a graph kind: ``"all"`` is the O(N) projection (3.3), ``"complete"``,
+    ``"ring"``, ``"circulant"`` (k hears k +/- each offset) and ``"edges"`` a Laplacian.
 
-    ``"all"`` (default) is the O(N) projection (3.3); ``"ring"``, ``"complete"`` or a
-    table ``{kind = "ring" | "circulant" | "complete" | "edges", ...}`` gives a graph
-    Laplacian. The entry is validated by :func:`flowfleet.config.schema.parse_control_graph`;
-    a graph that is not connected (or, if directed, not balanced) is refused by
-    :class:`GraphCoupling` unless ``allow_disconnected``.
+    A graph that is not connected (or, if directed, not balanced) is refused by
+    :class:`GraphCoupling` unless ``allow_disconnected``; errors name ``field``.
     """
-    from flowfleet.config.schema import parse_control_graph
-
-    graph = parse_control_graph(spec, field)
-    kind = graph if isinstance(graph, str) else graph.kind
     if kind == "all":
         return AllToAll(n_vehicles)
-    table = {"kind": kind} if isinstance(graph, str) else graph.to_table()
-    allow = getattr(graph, "allow_disconnected", False)
+    table = dict(spec) if spec is not None else {"kind": kind}
     if kind == "complete":
         g = complete_graph(n_vehicles)
     elif kind == "ring":
         g = circulant_graph(n_vehicles, [1]) if n_vehicles > 2 else nx.path_graph(n_vehicles)
     elif kind == "circulant":
-        bad = [o for o in graph.offsets if not 0 < o < max(n_vehicles, 2)]
+        bad = [o for o in offsets if not 0 < o < max(n_vehicles, 2)]
         if bad:
             raise ConfigError(f"{field}.offsets",
                               f"offsets {bad[:10]} are not in 1..{n_vehicles - 1} (vehicle k "
                               "hears k +/- offset)")
-        g = circulant_graph(n_vehicles, graph.offsets)
+        g = circulant_graph(n_vehicles, list(offsets))
     else:
-        g = nx.DiGraph() if graph.directed else nx.Graph()
+        g = nx.DiGraph() if directed else nx.Graph()
         g.add_nodes_from(range(n_vehicles))
-        g.add_edges_from(tuple(e) for e in graph.edges)
-    return GraphCoupling(g, n_vehicles, allow_disconnected=allow,
-                         allow_directed=getattr(graph, "allow_directed", False), field=field,
-                         spec=table)
+        g.add_edges_from(tuple(e) for e in edges)
+    return GraphCoupling(g, n_vehicles, allow_disconnected=allow_disconnected,
+                         allow_directed=allow_directed, field=field, spec=table)
 
 
 def proximity_laplacian(r: NDArray[np.complex128], radius: float

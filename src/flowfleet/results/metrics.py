@@ -454,7 +454,7 @@ def _json_attr(ds: xr.Dataset, key: str) -> Any:
 
 def _true_flow(ds: xr.Dataset) -> Flow:
     """The true flow, rebuilt from the ``flow`` table of ``scenario_json``."""
-    from flowfleet.models.flows import flow_from_config
+    from flowfleet.config.tables import flow_from_config
 
     table = (_json_attr(ds, "scenario_json") or {}).get("flow")
     if not table:
@@ -469,6 +469,7 @@ def _estimator_basis(ds: xr.Dataset) -> Basis:
     ``basis = "flow"`` in the scenario (or no basis recorded at all) means the true
     flow's own basis (Tables 5.1-5.3).
     """
+    from flowfleet.config.tables import basis_from_config
     from flowfleet.models import flows
 
     table = _json_attr(ds, "basis_json")
@@ -482,8 +483,7 @@ def _estimator_basis(ds: xr.Dataset) -> Basis:
                 return flow.basis
             raise ValueError("the Dataset records no estimator basis (attribute basis_json) "
                              "and the true flow is not a basis flow")
-    parse = getattr(flows, "basis_from_config", None) or flows._parse_basis_table
-    return parse(table, "basis_json")
+    return basis_from_config(table, "basis_json")
 
 
 def _true_coefficients(ds: xr.Dataset, basis: Basis | None = None) -> NDArray | None:

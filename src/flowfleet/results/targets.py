@@ -137,7 +137,8 @@ def wind_flow(ds: xr.Dataset) -> Flow:
     """
     import json
 
-    from flowfleet.models.flows import UniformFlow, flow_from_config
+    from flowfleet.config.tables import flow_from_config
+    from flowfleet.models.flows import UniformFlow
 
     _require_target(ds)
     try:

@@ -320,7 +320,7 @@ def _compiled_groups(cfgs: Sequence[ScenarioConfig],
     (then each group runs alone, and a failing run raises its own error)."""
     from flowfleet.config.builders import build_simulation
     from flowfleet.engines.compiled import drivers as compiled
-    from flowfleet.runs.scenario import trajectory_dataset
+    from flowfleet.runs.single import trajectory_dataset
 
     prepared = []
     for point, reps, _ in groups:
@@ -360,7 +360,7 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
     group on its own, vectorized over its replicates.
     """
     from flowfleet.config.builders import build_simulation
-    from flowfleet.runs.scenario import simulate_dataset
+    from flowfleet.runs.single import simulate_dataset
 
     if not progress and len(groups) > 1:
         fused = _compiled_groups(cfgs, groups)   # None: not one compiled call
@@ -390,7 +390,7 @@ def _run_stacked(cfgs, groups, labels, progress) -> list[xr.Dataset]:
     """All groups of a share as one simulation with per-run parameter arrays."""
     from flowfleet.config.builders import build_simulation
     from flowfleet.engines.simulation import simulate
-    from flowfleet.runs.scenario import trajectory_dataset
+    from flowfleet.runs.single import trajectory_dataset
 
     counts = [len(reps) for _, reps, _ in groups]
     every = [j for _, reps, _ in groups for j in reps]

@@ -107,7 +107,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
                on_sample: Any = None) -> RunResult:
     """Fly the scenario on the MAVLink vehicles and return its result (writes no files
     but the tlog at ``tlog_path``). ``on_sample`` is handed a
-    :class:`~flowfleet.runs.live.LoopSamples` after each recorded sample (the live page).
+    :class:`~flowfleet.runs.groundstation.LoopSamples` after each recorded sample (the live page).
 
     Raises
     ------
@@ -127,8 +127,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     from flowfleet.groundstation.mavlink.protocol import Tlog
     from flowfleet.groundstation.station import run_loop
     from flowfleet.results.metrics import compute_metrics
-    from flowfleet.runs.groundstation import _dataset, build_groundstation
-    from flowfleet.runs.live import loop_hook
+    from flowfleet.runs.groundstation import _dataset, build_groundstation, loop_hook
 
     gs = cfg.groundstation
     if gs is None or gs.experiment != "formation":
@@ -247,8 +246,8 @@ def fly(cfg: ScenarioConfig, settings: FlySettings, out: str | Path, *, force: b
     keys : bool
         Abort with ``q`` typed on the terminal.
     on_sample : callable, optional
-        Handed a :class:`~flowfleet.runs.live.LoopSamples` after each recorded sample (e.g. a
-        :class:`~flowfleet.runs.live.LiveFeed`, ``flowfleet fly --live``).
+        Handed a :class:`~flowfleet.runs.groundstation.LoopSamples` after each recorded
+        sample (e.g. a :class:`~flowfleet.runs.live.LiveFeed`, ``flowfleet fly --live``).
 
     Returns
     -------

@@ -14,6 +14,7 @@ and compares the measured turn rate with (7.6).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from flowfleet.config import ScenarioConfig
 from flowfleet.config.builders import build_controller, initial_conditions
 from flowfleet.config.groundstation import GroundStationConfig
 from flowfleet.config.schema.control import graph_spec
+from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, DivergenceError, FeasibilityError
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import TelemetryLink
@@ -44,10 +46,9 @@ from flowfleet.groundstation.station import (
 from flowfleet.laws import TimeSplayController, feasibility, splay_gains
 from flowfleet.laws.phase import equal_period_curvatures
 from flowfleet.models.flows import Flow, UniformFlow
-from flowfleet.models.graphs import coupling_from_config
 
 __all__ = ["GroundStationRun", "build_groundstation", "build_plant", "prepare_groundstation",
-           "run_groundstation", "run_bank_sweep", "loop_guard"]
+           "run_groundstation", "run_bank_sweep", "loop_guard", "LoopSamples", "loop_hook"]
 
 
 @dataclass
@@ -420,7 +421,7 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
 
     ``prepared`` is the output of :func:`prepare_groundstation` when the caller built it
     already (its plant is closed here, whatever happens). ``on_sample`` is called after
-    each recorded sample of the loop with a :class:`flowfleet.runs.live.LoopSamples` of the
+    each recorded sample of the loop with a :class:`flowfleet.runs.groundstation.LoopSamples` of the
     samples so far (e.g. the live page).
 
     Raises
@@ -436,8 +437,6 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     run = build_groundstation(cfg) if prepared is None else prepared
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
-    from flowfleet.runs.live import loop_hook
-
     try:
         rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                        sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
@@ -591,3 +590,52 @@ def _sweep_attrs(cfg: ScenarioConfig, gs: GroundStationConfig, winds: NDArray, w
         "scenario_json": cfg.to_json(),
         "Conventions": "CF-1.8",
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopSamples:
+    """What the ground-station loop hands its ``on_sample`` hook (via :func:`loop_hook`):
+    its samples so far and how to pack them into the run's Dataset.
+
+    Attributes
+    ----------
+    record : flowfleet.groundstation.station.LoopRecord
+        The samples so far: ``record.time`` holds them, the other arrays their rows
+        ``:len(record.time)`` (views of the loop's arrays).
+    cfg : ScenarioConfig
+        The scenario flown.
+    run : flowfleet.runs.groundstation.GroundStationRun
+        Its plant, link and station.
+    """
+
+    record: Any
+    cfg: Any
+    run: Any
+
+    @property
+    def time(self) -> np.ndarray:
+        """Times of the samples so far (s)."""
+        return self.record.time
+
+    def dataset(self, lo: int, hi: int) -> xr.Dataset:
+        """The result Dataset of the samples ``lo:hi``, packed as a finished run's is."""
+        rec, sl = self.record, slice(lo, hi)
+        part = dataclasses.replace(
+            rec, time=rec.time[sl], values={k: v[sl] for k, v in rec.values.items()},
+            lyapunov={k: v[sl] for k, v in rec.lyapunov.items()},
+            psi=None if rec.psi is None else rec.psi[sl])
+        return _dataset(part, self.cfg, self.run)
+
+
+def loop_hook(on_sample: Callable[[LoopSamples], None] | None, cfg: Any, run: Any
+              ) -> Callable[[Any], None] | None:
+    """The ``on_sample`` of :func:`~flowfleet.groundstation.station.run_loop` that hands
+    ``on_sample`` a :class:`LoopSamples` of ``cfg`` and ``run`` after each sample (None for
+    None)."""
+    if on_sample is None:
+        return None
+
+    def hook(record: Any) -> None:
+        on_sample(LoopSamples(record, cfg, run))
+
+    return hook

@@ -8,7 +8,7 @@ turns the samples it has not seen yet into a result Dataset with
 :mod:`flowfleet.results.metrics` -- the same functions as for a finished result. For a
 ground-station run (ch. 7: ``flowfleet run hil7.9 --live``, ``flowfleet fly --live``) it is
 the loop's ``on_sample`` hook (:func:`flowfleet.groundstation.station.run_loop`): it is handed
-:class:`LoopSamples`, turned into the run's Dataset as
+:class:`~flowfleet.runs.groundstation.LoopSamples`, turned into the run's Dataset as
 :func:`flowfleet.runs.groundstation.run_groundstation` packs it, and the page also shows each
 aircraft's bank, wind estimate and link state, the center error of
 :func:`flowfleet.results.flight.center_errors` and the bank commanded and measured.
@@ -43,7 +43,7 @@ from flowfleet.engines.simulation import Trajectory
 from flowfleet.results import flight as _fm
 from flowfleet.results import metrics as _metrics
 
-__all__ = ["LiveFeed", "LiveServer", "LoopSamples", "loop_hook", "scenario_page", "serve_live",
+__all__ = ["LiveFeed", "LiveServer", "scenario_page", "serve_live",
            "DEFAULT_HOST", "DEFAULT_PORT", "DATA_NAMES", "MAX_HISTORY", "TRAIL_SAMPLES",
            "LIVE_AIRCRAFT", "LOOPBACK", "MAX_DUTY"]
 
@@ -77,57 +77,6 @@ def _rows(traj: Trajectory, lo: int, hi: int) -> Trajectory:
         psi=None if traj.psi is None else traj.psi[sl],
         flow=None if traj.flow is None else traj.flow[sl],
         estimator={k: v[sl] for k, v in traj.estimator.items()})
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopSamples:
-    """What the ground-station loop hands its ``on_sample`` hook (via :func:`loop_hook`):
-    its samples so far and how to pack them into the run's Dataset.
-
-    Attributes
-    ----------
-    record : flowfleet.groundstation.station.LoopRecord
-        The samples so far: ``record.time`` holds them, the other arrays their rows
-        ``:len(record.time)`` (views of the loop's arrays).
-    cfg : ScenarioConfig
-        The scenario flown.
-    run : flowfleet.runs.groundstation.GroundStationRun
-        Its plant, link and station.
-    """
-
-    record: Any
-    cfg: Any
-    run: Any
-
-    @property
-    def time(self) -> np.ndarray:
-        """Times of the samples so far (s)."""
-        return self.record.time
-
-    def dataset(self, lo: int, hi: int) -> xr.Dataset:
-        """The result Dataset of the samples ``lo:hi``, packed as a finished run's is."""
-        from flowfleet.runs.groundstation import _dataset
-
-        rec, sl = self.record, slice(lo, hi)
-        part = dataclasses.replace(
-            rec, time=rec.time[sl], values={k: v[sl] for k, v in rec.values.items()},
-            lyapunov={k: v[sl] for k, v in rec.lyapunov.items()},
-            psi=None if rec.psi is None else rec.psi[sl])
-        return _dataset(part, self.cfg, self.run)
-
-
-def loop_hook(on_sample: Callable[[LoopSamples], None] | None, cfg: Any, run: Any
-              ) -> Callable[[Any], None] | None:
-    """The ``on_sample`` of :func:`~flowfleet.groundstation.station.run_loop` that hands
-    ``on_sample`` a :class:`LoopSamples` of ``cfg`` and ``run`` after each sample (None for
-    None)."""
-    if on_sample is None:
-        return None
-
-    def hook(record: Any) -> None:
-        on_sample(LoopSamples(record, cfg, run))
-
-    return hook
 
 
 def _finite(values: Any) -> list:
@@ -187,7 +136,7 @@ class LiveFeed:
     @classmethod
     def for_scenario(cls, cfg: Any, max_vehicles: int = 200) -> LiveFeed:
         """A feed for a scenario run by :func:`flowfleet.runs.scenario.run_scenario` (a
-        ground-station scenario's loop hands it :class:`LoopSamples`).
+        ground-station scenario's loop hands it :class:`~flowfleet.runs.groundstation.LoopSamples`).
 
         Raises
         ------

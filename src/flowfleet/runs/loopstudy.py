@@ -184,7 +184,7 @@ def summarize(rows: Sequence[dict[str, Any]], threshold: float = 1.0) -> list[di
 
 def write_study(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     """Write ``loop_study.csv``, ``loop_study.json`` (rows and summary) and the figure."""
-    from flowfleet.figures import _save_png
+    from flowfleet.figures.common import save_png
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -201,7 +201,7 @@ def write_study(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     tmp.write_text(json.dumps({"rows": list(rows), "summary": summarize(rows)}, indent=2))
     tmp.replace(out / "loop_study.json")
     paths.append(out / "loop_study.json")
-    paths.append(_save_png(plot_study(rows), out / "loop_study.png", 110))
+    paths.append(save_png(plot_study(rows), out / "loop_study.png", 110))
     return paths
 
 

@@ -8,18 +8,14 @@ observer of chapters 3-4 applies there unchanged.
 * :mod:`.tracks` -- GPS tracks (GPX with gpxpy, CSV) -> local East-North (pymap3d);
 * :mod:`.frames` -- the target-frame flow, frame transforms and (6.9)-(6.15);
 * :mod:`.feasibility` -- Lemma 2 (3.38) in the accelerating frame, smallest radii;
-* :mod:`.metrics` -- distance to the target-centred circle, maneuvers, re-convergence;
 * :mod:`.tracker` -- the target from range and bearing only (beyond the dissertation);
 * :mod:`.control` -- time-splay about a track target (beyond the dissertation);
-* :mod:`.scenario`, :mod:`.dataset` -- the ``[target]`` table and both frames in results.
+
+The ``[target]`` table is built by :mod:`flowfleet.config.targets`; the target metrics
+and both frames in a result are :mod:`flowfleet.results.targets` and
+:mod:`flowfleet.results.target_frames`.
 """
 
-from flowfleet.results.targets import (
-    circle_distance,
-    detect_maneuvers,
-    reconvergence_times,
-    target_metrics,
-)
 from flowfleet.targets.feasibility import (
     max_turn_rate_for_motion,
     max_turn_rate_moving_target,
@@ -88,8 +84,4 @@ __all__ = [
     "smallest_radius_moving_target",
     "smallest_radius_for_motion",
     "target_feasibility",
-    "circle_distance",
-    "detect_maneuvers",
-    "reconvergence_times",
-    "target_metrics",
 ]

@@ -50,6 +50,8 @@ __all__ = [
     "read_track",
     "to_local",
     "load_track_motion",
+    "fix_rate_only_without_timestamps",
+    "track_matches_digest",
 ]
 
 #: Tracks shipped with flowfleet (``[target] track = "<name>"``), see ``data/tracks/NOTICE``.
@@ -159,8 +161,6 @@ def _check_coordinates(lat: NDArray, lon: NDArray, field_: str) -> None:
 def _times(stamps: list[Any], n: int, fix_rate: float | None, field_: str
            ) -> tuple[NDArray, str, bool]:
     """Seconds since the first fix from datetimes / seconds, or from a fix rate."""
-    from flowfleet.config.schema.conditions import fix_rate_only_without_timestamps
-
     have = [s is not None for s in stamps]
     for key, message in fix_rate_only_without_timestamps(any(have), fix_rate):
         raise ConfigError(field_ if key == "track" else f"target.{key}", message)
@@ -452,3 +452,31 @@ def load_track_motion(path: str | Path, length_unit: float, *, velocity: str = "
     positions = (local.east + 1j * local.north) / length_unit
     motion = TrackMotion(local.time, positions, velocity, smoothing_time, name=str(path))
     return motion, local
+
+
+def fix_rate_only_without_timestamps(timed: bool, fix_rate: float | None
+                                     ) -> list[tuple[str, str]]:
+    """§6.4: the target velocity is distance over time between fixes, so a track needs times.
+
+    Times come from the file's timestamps or, for a track without any, from ``fix_rate``
+    (fixes equally spaced); a fix rate for a timed track is refused, not silently ignored.
+    Fields are relative to ``[target]``; :func:`read_track` calls this check when it reads
+    a track's timestamps, and the scenario schema before.
+    """
+    if not timed and fix_rate is None:
+        return [("track", "the track has no timestamps, so the target's velocity (§6.4: "
+                          "distance between fixes over time) is undefined; give the fix rate, "
+                          "e.g. target.fix_rate = 1.0 (Hz) or --fix-rate 1")]
+    if timed and fix_rate is not None:
+        return [("fix_rate", "the track has its own timestamps; a fix rate is only for tracks "
+                             "without them (remove fix_rate)")]
+    return []
+
+
+def track_matches_digest(recorded: str | None, actual: str) -> list[tuple[str, str]]:
+    """A recorded scenario flies the same track file: its SHA-256 equals ``target.sha256``."""
+    if recorded is not None and actual and recorded != actual:
+        return [("sha256", f"the track file's SHA-256 is {actual}, not the recorded {recorded}: "
+                           "the file changed since the scenario was recorded; give the "
+                           "original file, or remove sha256 to fly this one")]
+    return []

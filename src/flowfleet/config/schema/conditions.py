@@ -17,6 +17,7 @@ the balance of a consensus graph (Tables 5.2-5.3) and, about a moving target, Le
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from flowfleet.core.errors import ConfigError
@@ -28,6 +29,7 @@ from flowfleet.core.memory import (
     run_memory,
 )
 from flowfleet.core.memory import require_memory as _require_memory
+from flowfleet.targets.tracks import fix_rate_only_without_timestamps, track_matches_digest
 
 if TYPE_CHECKING:
     from flowfleet.config.schema.scenario import ScenarioConfig
@@ -109,16 +111,16 @@ def harmonics_at_most_n(harmonics: int | None, n: int) -> Problems:
     return []
 
 
-def coupling_graph_connected(spec: Any, n: int) -> Problems:
+def coupling_graph_connected(graph: Mapping[str, Any], n: int) -> Problems:
     """Theorem 1 with limited communication: a connected (balanced, if directed) graph.
 
-    The graph is built (:func:`flowfleet.models.graphs.coupling_from_config`) and its
-    connectivity and balance checked, so null(L) = span{1}.
+    The graph (the arguments of :func:`flowfleet.models.graphs.coupling_of_kind`) is built
+    and its connectivity and balance checked, so null(L) = span{1}.
     """
-    from flowfleet.models.graphs import coupling_from_config
+    from flowfleet.models.graphs import coupling_of_kind
 
     try:
-        coupling_from_config(spec, n, "control.graph")
+        coupling_of_kind(n_vehicles=n, field="control.graph", **graph)
     except ConfigError as err:
         return [(err.field, err.message)]
     return []
@@ -296,33 +298,6 @@ def turn_period_and_radius(speed: float, period: float | None,
                                f"{period:g} has radius rho = eta0 T/(2 pi) = {implied:.6g} "
                                f"(a_O = (eta0^2/rho) i e^(i 2 pi t/T), §6.3); got {radius:g}: "
                                "give two of the three")]
-    return []
-
-
-def fix_rate_only_without_timestamps(timed: bool, fix_rate: float | None) -> Problems:
-    """§6.4: the target velocity is distance over time between fixes, so a track needs times.
-
-    Times come from the file's timestamps or, for a track without any, from ``fix_rate``
-    (fixes equally spaced); a fix rate for a timed track is refused, not silently ignored.
-    Fields are relative to ``[target]``; :mod:`flowfleet.targets.tracks` calls this check
-    when it reads a track's timestamps.
-    """
-    if not timed and fix_rate is None:
-        return [("track", "the track has no timestamps, so the target's velocity (§6.4: "
-                          "distance between fixes over time) is undefined; give the fix rate, "
-                          "e.g. target.fix_rate = 1.0 (Hz) or --fix-rate 1")]
-    if timed and fix_rate is not None:
-        return [("fix_rate", "the track has its own timestamps; a fix rate is only for tracks "
-                             "without them (remove fix_rate)")]
-    return []
-
-
-def track_matches_digest(recorded: str | None, actual: str) -> Problems:
-    """A recorded scenario flies the same track file: its SHA-256 equals ``target.sha256``."""
-    if recorded is not None and actual and recorded != actual:
-        return [("sha256", f"the track file's SHA-256 is {actual}, not the recorded {recorded}: "
-                           "the file changed since the scenario was recorded; give the "
-                           "original file, or remove sha256 to fly this one")]
     return []
 
 

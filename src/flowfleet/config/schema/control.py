@@ -87,6 +87,18 @@ ControlGraph = tagged("kind", "graph kind", AllGraph, CompleteGraph, RingGraph, 
                       EdgesGraph, shorthand=("all", "complete", "ring"))
 
 
+def graph_arguments(graph: Any) -> dict[str, Any]:
+    """A validated graph as the keyword arguments of
+    :func:`flowfleet.models.graphs.coupling_of_kind` (less the fleet size and field)."""
+    if isinstance(graph, str):
+        return {"kind": graph}
+    return {"kind": graph.kind, "offsets": getattr(graph, "offsets", ()),
+            "edges": getattr(graph, "edges", ()), "directed": getattr(graph, "directed", False),
+            "allow_disconnected": getattr(graph, "allow_disconnected", False),
+            "allow_directed": getattr(graph, "allow_directed", False),
+            "spec": graph.to_table()}
+
+
 def graph_spec(graph: Any) -> str | dict[str, Any]:
     """A validated graph as the ``str`` or ``dict`` the graph builders take."""
     return graph if isinstance(graph, str) else graph.to_table()

@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 from pydantic import BaseModel, Discriminator, Tag, ValidationError
 from pydantic.fields import FieldInfo
 
-from flowfleet.config.schema.base import _SHORT, CONDITION, UnionInfo, union_info
+from flowfleet.config.schema.unions import CONDITION, SHORTHAND_TAG, UnionInfo, union_info
 from flowfleet.core.errors import ConfigError
 
 __all__ = ["ScenarioError", "render", "MAX_PROBLEMS", "closest"]
@@ -160,7 +160,7 @@ def _locate(root: Any, loc: tuple[Any, ...], prefix: str) -> _Where:
         if info is not None:
             members = _members(base)
             if isinstance(comp, str) and comp in members:
-                if comp == _SHORT:
+                if comp == SHORTHAND_TAG:
                     w.shorthand_of = info
                 else:
                     pending = (info, comp)

@@ -28,7 +28,7 @@ from pydantic import ConfigDict, Field, ValidationError, model_validator
 from flowfleet.config.schema import conditions
 from flowfleet.config.schema.base import Table, refuse_all
 from flowfleet.config.schema.batch import BatchLists
-from flowfleet.config.schema.control import ControlSpec, graph_spec
+from flowfleet.config.schema.control import ControlSpec, graph_arguments
 from flowfleet.config.schema.estimation import EstimationSpec
 from flowfleet.config.schema.flows import FlowSpec
 from flowfleet.config.schema.groundstation import (
@@ -152,7 +152,7 @@ class ScenarioConfig(Table):
                                                                  _law_theorem(c.law))
             problems += conditions.informed_vehicles_exist(c.informed, n)
         problems += conditions.harmonics_at_most_n(c.harmonics, n)
-        problems += conditions.coupling_graph_connected(graph_spec(c.graph), n)
+        problems += conditions.coupling_graph_connected(graph_arguments(c.graph), n)
         est = self.estimation
         if est is not None and est.kind == "consensus":
             problems += conditions.consensus_graph_on_fleet(est.graph, n)
@@ -413,8 +413,8 @@ def _set(doc: dict[str, Any], path: str, value: Any, root: type[Table]) -> None:
 
 def _table_model(root: type[Table], doc: dict[str, Any], done: str) -> type[Table] | None:
     """The model class (variant) of the table at path ``done`` of ``doc``."""
-    from flowfleet.config.schema.base import union_info
     from flowfleet.config.schema.render import _locate, _members, _unwrap
+    from flowfleet.config.schema.unions import union_info
 
     loc: list[Any] = []
     node: Any = doc

@@ -65,12 +65,13 @@ from flowfleet.engines.compiled.loop import (
     clear_cache,
 )
 from flowfleet.engines.divergence import DivergenceGuard
+from flowfleet.engines.model import Trajectory, length_scale
 from flowfleet.engines.steperror import StepDoubling
 from flowfleet.laws import CircularController, TimeSplayController
 from flowfleet.models.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 from flowfleet.models.graphs import AllToAll
 
-__all__ = ["unsupported_reason", "simulate_compiled", "simulate_runs", "simulate_groups",
+__all__ = ["unsupported_reason", "simulate_compiled", "simulate_groups",
            "clear_cache", "KERNEL_MODULES", "WORK_BYTES_PER_VEHICLE"]
 
 #: Flow classes of the compiled path and their kind codes.
@@ -220,7 +221,7 @@ def _bounds(models: Sequence, counts: Sequence[int], r: NDArray, dt: float,
     return out
 
 
-def _integrate_packed(models, counts, r, theta, settings):
+def integrate_packed(models, counts, r, theta, settings):
     """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
 
     Returns (one trajectory per group, or None on a failure; the first failing run)."""
@@ -235,7 +236,6 @@ def _integrate_packed(models, counts, r, theta, settings):
         integrate_lanes_serial,
         lanes_loop_applies,
     )
-    from flowfleet.engines.simulation import Trajectory, _length_scale
 
     runs, n = r.shape
     dt = settings.dt
@@ -307,7 +307,7 @@ def _integrate_packed(models, counts, r, theta, settings):
     for model, count in zip(models, counts, strict=True):
         g = slice(a, a + count)
         a += count
-        doubling = StepDoubling(n_steps, _length_scale(model), float(model.v0),
+        doubling = StepDoubling(n_steps, length_scale(model), float(model.v0),
                                 getattr(model.estimator, "state_units", None))
         if n_dbl:
             doubling.add_max_rows({key: dbl[:, g, c] for c, key in enumerate(keys)})
@@ -327,15 +327,14 @@ def _integrate_packed(models, counts, r, theta, settings):
     return out, -1
 
 
-def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
+def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings) -> Trajectory | None:
     """:func:`flowfleet.engines.simulation.simulate` on the compiled loop (RK4, known flow).
 
-    Same arguments and result as ``simulate``; raises :class:`ConfigError` naming
+    Same arguments and result as ``simulate``, or None when a run fails one of the
+    loop's checks: the caller then replays the run on the NumPy reference, which raises
+    the run's error with its full diagnosis. Raises :class:`ConfigError` naming
     ``simulation.path`` when the model has no compiled form (:func:`unsupported_reason`).
-    A failing run is replayed by the NumPy reference, which raises its error.
     """
-    from flowfleet.engines.simulation import simulate
-
     r = np.array(r0, dtype=complex, ndmin=2)
     theta = np.array(theta0, dtype=float, ndmin=2)
     reason = unsupported_reason(model, settings, r.shape[0])
@@ -343,18 +342,8 @@ def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings):
         raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; use "
                                              "path = 'auto' or 'numpy'")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        trajs, _ = _integrate_packed([model], [r.shape[0]], r, theta, settings)
-    if trajs is None:  # the reference path raises the run's error with its diagnosis
-        traj = simulate(model, r, theta, _numpy_settings(settings))
-        traj.path = "numpy (replay of a compiled run that failed its checks)"
-        return traj
-    return trajs[0]
-
-
-def _numpy_settings(settings):
-    from dataclasses import replace
-
-    return replace(settings, path="numpy")
+        trajs, _ = integrate_packed([model], [r.shape[0]], r, theta, settings)
+    return None if trajs is None else trajs[0]
 
 
 def simulate_groups(models: Sequence, counts: Sequence[int], r0: NDArray, theta0: NDArray,
@@ -378,70 +367,7 @@ def simulate_groups(models: Sequence, counts: Sequence[int], r0: NDArray, theta0
         return None
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            trajs, _ = _integrate_packed(list(models), list(counts), r, theta, settings)
+            trajs, _ = integrate_packed(list(models), list(counts), r, theta, settings)
     except ConfigError:  # groups that cannot share a call
         return None
     return trajs
-
-
-def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
-    """Runs with their own parameters in one compiled call: run j follows ``models[j]``.
-
-    Parameters
-    ----------
-    models : sequence of VehicleModel
-        One per run (length ``n_runs``), sharing the law, the flow kind, the estimator
-        kind and the number of phase harmonics; gains, radius, flow parameters, u_max,
-        center, informed set, observer gains may differ. Every model must be supported
-        (:func:`unsupported_reason`).
-    r0 : ndarray of complex, shape (n_runs, n_vehicles)
-    theta0 : ndarray of float, shape (n_runs, n_vehicles)
-    settings : SimulationSettings
-
-    Returns
-    -------
-    Trajectory
-        Arrays ``(n_samples, n_runs, n_vehicles)``; each run has its own runaway box and
-        step-doubling estimate (as if it ran alone). A failing run is replayed alone by the
-        NumPy reference, whose error (message prefixed with the run's index) is raised.
-    """
-    from flowfleet.engines.simulation import Trajectory, simulate
-
-    r = np.array(r0, dtype=complex, ndmin=2)
-    theta = np.array(theta0, dtype=float, ndmin=2)
-    if len(models) != r.shape[0]:
-        raise ConfigError("batch", f"{len(models)} models for {r.shape[0]} runs")
-    for j, model in enumerate(models):
-        reason = unsupported_reason(model, settings)
-        if reason is not None:
-            raise ConfigError("simulation.path", f"run {j}: 'compiled' is not available: "
-                                                 f"{reason}")
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        trajs, bad = _integrate_packed(list(models), [1] * len(models), r, theta, settings)
-    if trajs is None:
-        try:
-            simulate(models[bad], r[bad:bad + 1], theta[bad:bad + 1], _numpy_settings(settings))
-        except (ConfigError, ArithmeticError, RuntimeError) as exc:
-            exc.args = (f"run {bad} of the batch: {exc.args[0]}",) + exc.args[1:] \
-                if exc.args else exc.args
-            raise
-        raise RuntimeError(f"run {bad} failed the compiled loop's checks but not the NumPy "
-                           "reference's; rerun with simulation.path = 'numpy'")
-    first = trajs[0]
-    cat = np.concatenate
-    errors = [t.integration_error for t in trajs]
-    per_run = [e["per_run"][0] if e.get("per_run") else None for e in errors]
-    merged = dict(errors[0])
-    merged["per_run"] = None if per_run[0] is None else per_run
-    merged["estimate"] = None if per_run[0] is None else max(per_run)
-    return Trajectory(
-        time=first.time, r=cat([t.r for t in trajs], axis=1),
-        theta=cat([t.theta for t in trajs], axis=1), nu=cat([t.nu for t in trajs], axis=1),
-        u=cat([t.u for t in trajs], axis=1),
-        lyapunov={k: cat([t.lyapunov[k] for t in trajs], axis=1) for k in first.lyapunov},
-        psi=None if first.psi is None else cat([t.psi for t in trajs], axis=1),
-        flow=cat([t.flow for t in trajs], axis=1),
-        estimator={k: cat([t.estimator[k] for t in trajs], axis=1) for k in first.estimator},
-        peak_turn_rate=cat([t.peak_turn_rate for t in trajs]), n_steps=first.n_steps,
-        rhs_evaluations=first.rhs_evaluations, integration_error=merged,
-        wall_time_s=sum(t.wall_time_s for t in trajs), path="compiled")

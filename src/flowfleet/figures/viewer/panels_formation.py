@@ -30,7 +30,7 @@ def _legend(fig) -> None:
 
 def rebuild_flow(ds):
     """The scenario's true flow, rebuilt from the ``scenario_json`` attribute."""
-    from flowfleet.models.flows import flow_from_config
+    from flowfleet.config.tables import flow_from_config
 
     try:
         table = json.loads(ds.attrs["scenario_json"]).get("flow")

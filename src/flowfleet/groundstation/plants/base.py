@@ -23,10 +23,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["GRAVITY", "Telemetry", "Plant"]
+from flowfleet.core.units import GRAVITY
 
-#: Standard gravity g (m s-2) of the coordinated-turn relation (7.6).
-GRAVITY = 9.80665
+__all__ = ["GRAVITY", "Telemetry", "Plant"]
 
 
 @dataclass(frozen=True)

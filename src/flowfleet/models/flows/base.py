@@ -49,7 +49,7 @@ class Flow(ABC):
 
     Subclasses implement :meth:`evaluate` (vectorized over positions of any
     shape), :meth:`to_config` (a TOML-ready table that
-    :func:`flowfleet.models.flows.flow_from_config` turns back into an equal flow) and,
+    :func:`flowfleet.config.tables.flow_from_config` turns back into an equal flow) and,
     where it is known in closed form, :meth:`sup_speed`.
     """
 

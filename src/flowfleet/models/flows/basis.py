@@ -289,7 +289,7 @@ class IndexedCosineBasis(Basis):
         Non-empty list of distinct pairs ``(j, k)`` of integers >= 0.
     field : str, optional
         Dotted name used in error messages. Default ``"flow.basis"`` (as for
-        :class:`CosineBasis`; :func:`flowfleet.models.flows.basis_from_config` renames it to
+        :class:`CosineBasis`; :func:`flowfleet.config.tables.basis_from_config` renames it to
         the table being parsed, e.g. ``estimation.basis``).
 
     Attributes

@@ -1,0 +1,68 @@
+"""One simulator run of a scenario (ch. 2-6) into its result Dataset.
+
+:func:`simulate_dataset` builds (or takes) the scenario's objects, integrates them with
+:func:`flowfleet.engines.simulation.simulate` and packs the trajectory with
+:func:`trajectory_dataset`; both :mod:`flowfleet.runs.scenario` and the batches of
+:mod:`flowfleet.runs.batch` use them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import xarray as xr
+
+from flowfleet.config import ScenarioConfig
+from flowfleet.config.builders import build_simulation
+from flowfleet.engines.simulation import Trajectory, simulate
+from flowfleet.results.dataset import to_dataset
+
+__all__ = ["simulate_dataset", "trajectory_dataset"]
+
+
+def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
+                     on_sample: Callable[[Trajectory], None] | None = None,
+                     prepared: Any = None) -> xr.Dataset:
+    """Simulate a validated scenario of the simulator (ch. 3-6) into its result Dataset.
+
+    What :func:`run` does before the metrics; ``prepared`` is the tuple of
+    :func:`flowfleet.config.builders.build_simulation` (built here when None).
+    """
+    model, r0, th0, settings, verdict = build_simulation(cfg) if prepared is None else prepared
+    bar = None
+    callback = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False,
+                   mininterval=0.5, disable=None)  # disable=None: no bar when not a terminal
+
+        def callback(t: float) -> None:
+            bar.update(min(t, settings.t_final) - bar.n)
+
+    try:
+        traj = simulate(model, r0, th0, settings, callback, on_sample)
+    finally:
+        if bar is not None:
+            bar.close()
+    return trajectory_dataset(cfg, model, traj, verdict)
+
+
+def trajectory_dataset(cfg: ScenarioConfig, model: Any, traj: Trajectory,
+                       verdict: str) -> xr.Dataset:
+    """The result Dataset of a simulated trajectory of ``cfg`` (built as ``model``)."""
+    params = None
+    if model.estimator is not None:
+        params = model.estimator.to_config()
+        lemma8 = getattr(model.estimator, "lemma8", None)
+        constants = lemma8(cfg.estimation.epsilon) if lemma8 is not None else None
+        if constants is not None:
+            params.update({f"lemma8_{k}": v for k, v in constants.items()})
+    ds = to_dataset(traj, cfg, verdict, params)
+    if cfg.target is not None:  # ch. 6: the inertial frame and the target's track as well
+        from flowfleet.results.target_frames import add_target_frames
+
+        tracker = params if cfg.target.tracker is not None else None
+        ds = add_target_frames(ds, model.flow, cfg, tracker)
+    return ds
