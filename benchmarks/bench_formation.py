@@ -39,9 +39,9 @@ import numpy as np
 from scipy.integrate import quad, solve_ivp
 from scipy.interpolate import CubicSpline
 
-from flowfleet.core.memory import retain_heap_memory
 from flowfleet.config.builders import build_simulation, initial_conditions
 from flowfleet.config.scenarios import load_scenario
+from flowfleet.core.memory import retain_heap_memory
 from flowfleet.engines.compiled.drivers import WORK_BYTES_PER_VEHICLE
 from flowfleet.engines.compiled.fleet import FLEET_BYTES_PER_VEHICLE, FLEET_MIN_VEHICLES
 from flowfleet.engines.compiled.lanes import LANES

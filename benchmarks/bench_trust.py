@@ -28,11 +28,11 @@ import warnings
 
 import numpy as np
 
-from flowfleet.core.memory import retain_heap_memory
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import IntegrationErrorWarning
+from flowfleet.core.memory import retain_heap_memory
 from flowfleet.engines.simulation import SimulationSettings, _rk4_step, simulate
 from flowfleet.figures import scenario_figures
 from flowfleet.runs.scenario import run
