@@ -8,7 +8,9 @@ where many processes start at once on a cold cache, e.g. the test processes of
 ``pytest -n auto`` or the workers of a sweep, which would each compile the same loop.
 
 Run: ``python scripts/compile_loops.py [general|fleet|lanes ...]`` (default all, one after
-the other; CI starts one process per loop).
+the other; CI starts one process per loop). It first refreshes the cache
+(:func:`flowfleet.engines.compiled.loop.refresh_cache`: entries compiled against kernels
+that changed since are deleted), then compiles what is missing.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from flowfleet.config.builders import build_simulation
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.engines.compiled.fleet import FLEET_MIN_VEHICLES
 from flowfleet.engines.compiled.lanes import LANES
+from flowfleet.engines.compiled.loop import refresh_cache
 from flowfleet.engines.simulation import simulate
 
 #: The scenario each loop is compiled with and the runs that reach its serial form (on
@@ -64,6 +67,8 @@ def main() -> None:
     unknown = [n for n in names if n not in LOOPS]
     if unknown:
         parser.error(f"unknown loop {unknown[0]!r}; choose from {', '.join(LOOPS)}")
+    if refresh_cache():
+        print("cache: a kernel changed since the loops were compiled; their entries deleted")
     for name in names:
         print(f"{name} loop: ready in {compile_loop(name):.1f} s")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -246,17 +247,76 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
     kept.write_bytes(b"")
     stamp = folder / "compiled.kernels.sha256"
     stamp.write_text("an older kernel source")
-    marker = folder / "compiled_loop._integrate-0.py0.nbi"
-    marker.write_bytes(b"")
+    # the three loops' entries, named as numba names them (after the file's stem)
+    markers = [folder / "loop._integrate-0.py0.nbi", folder / "loop._integrate-0.py0.1.nbc",
+               folder / "fleet.integrate_fleet-0.py0.nbi",
+               folder / "lanes.integrate_lanes_serial-0.py0.nbi"]
+    for marker in markers:
+        marker.write_bytes(b"")
     # a kernel that inlines one from a changed module goes too (numba would keep it)
     kernel = folder / "phase.phase_potential_kernel-1.py311.nbc"
     kernel.write_bytes(b"")
-    compiled_loop._refresh_cache()
-    assert not marker.exists() and not kernel.exists() and kept.exists()
+    assert compiled_loop.refresh_cache()
+    assert not any(m.exists() for m in markers) and not kernel.exists() and kept.exists()
     assert stamp.read_text() == compiled_loop._kernel_stamp()
-    marker.write_bytes(b"")  # an unchanged stamp keeps the cache
-    compiled_loop._refresh_cache()
-    assert marker.exists()
+    markers[0].write_bytes(b"")  # an unchanged stamp keeps the cache
+    assert not compiled_loop.refresh_cache()
+    assert markers[0].exists()
+
+
+def test_the_cache_is_refreshed_once_per_process_before_the_first_loop(monkeypatch):
+    calls = []
+    monkeypatch.setattr(compiled_loop, "_refreshed", False)
+    monkeypatch.setattr(compiled_loop, "_cache_dir", lambda: calls.append(1))  # no cache
+    compiled_loop.refresh_cache_once()
+    compiled_loop.refresh_cache_once()
+    assert calls == [1]
+    # and the drivers ask for it before they run a loop
+    asked = []
+    monkeypatch.setattr(compiled, "refresh_cache_once", lambda: asked.append(1))
+    fast, _ = _both(_edit("fig3.2", 4.0, {}))
+    assert fast.path == "compiled" and asked == [1]
+
+
+def _cache_files(root):
+    return {str(p.relative_to(root)): (p.stat().st_mtime_ns, p.read_bytes())
+            for p in root.rglob("*") if p.is_file()}
+
+
+def test_importing_the_loops_leaves_their_cache_alone_until_refresh_cache(tmp_path):
+    # fresh processes with their own cache folder (NUMBA_CACHE_DIR): importing the loop
+    # modules writes, changes and deletes no file there; refresh_cache() does, when asked
+    import os
+    import subprocess
+    import sys
+
+    cache = tmp_path / "numba-cache"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    imports = ("import flowfleet.engines.compiled.drivers, flowfleet.engines.compiled.fleet, "
+               "flowfleet.engines.compiled.lanes; from flowfleet.engines.compiled import loop; ")
+
+    def python(code):
+        out = subprocess.run([sys.executable, "-c", imports + code], env=env, check=True,
+                             capture_output=True, text=True, timeout=300)
+        return out.stdout.strip()
+
+    folder = python("print(loop._cache_dir())")
+    if folder == "None":
+        pytest.skip("numba keeps no cache locator here")
+    folder = Path(folder)
+    assert folder.is_relative_to(cache)
+    # numba makes its folders when it decorates a cache=True function; no file in them
+    assert _cache_files(cache) == {}
+    stale = [folder / "compiled.kernels.sha256", folder / "loop._integrate-1.py311.nbi",
+             folder / "fleet.integrate_fleet-1.py311.1.nbc"]
+    for path in stale:
+        path.write_text("compiled against older kernels")
+    before = _cache_files(cache)
+    python("pass")
+    assert _cache_files(cache) == before
+    assert python("print(loop.refresh_cache())") == "True"
+    assert not stale[1].exists() and not stale[2].exists()
+    assert stale[0].read_text() == compiled_loop._kernel_stamp()
 
 
 def test_a_batch_grid_runs_in_one_compiled_call_and_equals_its_points_alone(monkeypatch):

@@ -28,8 +28,9 @@ uniform in space) run on the lane loop of :mod:`flowfleet.engines.compiled.lanes
 integrates that many runs side by side in vector instructions and gives each run the
 bits it has on the general loop alone.
 
-The loops' on-disk cache is refreshed when a kernel they call changed
-(:func:`clear_cache` does it by hand; :mod:`flowfleet.engines.compiled.loop`).
+The loops' on-disk cache is refreshed when a kernel they call changed, once per process
+before the first loop runs (:func:`~flowfleet.engines.compiled.loop.refresh_cache`, not at
+import; :func:`clear_cache` clears it by hand).
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ from flowfleet.engines.compiled.loop import (
     _integrate,
     _integrate_serial,
     clear_cache,
+    refresh_cache_once,
 )
 from flowfleet.engines.divergence import DivergenceGuard
 from flowfleet.engines.model import Trajectory, length_scale
@@ -237,6 +239,7 @@ def integrate_packed(models, counts, r, theta, settings):
         lanes_loop_applies,
     )
 
+    refresh_cache_once()  # before any loop of this process loads from the disk cache
     runs, n = r.shape
     dt = settings.dt
     n_steps = settings.steps(settings.t_final, "t_final")

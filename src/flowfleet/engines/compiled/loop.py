@@ -17,16 +17,19 @@ The arguments (parameters per run, state, sample arrays) are packed by
 :mod:`flowfleet.engines.compiled.drivers`, which also replays a failed run on the NumPy reference.
 
 numba's on-disk cache tracks the source file of the cached function only; the loops call
-kernels from other files. At import this module hashes those files (and itself, for the
-one-pass loop of :mod:`flowfleet.engines.compiled.fleet`) and, when they changed, deletes the
-loops' cache entries so that they are recompiled against them (:func:`clear_cache` does
-it by hand).
+kernels from other files. :func:`refresh_cache` hashes those files (and this one, for the
+one-pass loop of :mod:`flowfleet.engines.compiled.fleet`) and, when they changed, deletes
+the loops' cache entries so that they are recompiled against them (:func:`clear_cache`
+deletes them unconditionally). It is an explicit step, not an import side effect: the
+drivers run it once per process before the first loop call (:func:`refresh_cache_once`),
+and ``scripts/compile_loops.py`` before it compiles.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +57,8 @@ from flowfleet.models.flows.uniform import (
 )
 from flowfleet.models.kinematics import speed_kernel, turn_rate_kernel
 
-__all__ = ["clear_cache", "KERNEL_MODULES", "WORK_BYTES_PER_VEHICLE"]
+__all__ = ["clear_cache", "refresh_cache", "refresh_cache_once", "KERNEL_MODULES",
+           "WORK_BYTES_PER_VEHICLE"]
 
 #: Modules whose kernels the loop calls (their changes invalidate the loop's cache).
 KERNEL_MODULES = (_laws, _phase, _uniform, _periodic, _kinematics, _trig)
@@ -464,6 +468,17 @@ def _integrate_serial(n_steps, dt, every, dbl_every, bounds, r0, z0, est0, law, 
 
 # --------------------------------------------------------------------------- cache
 
+#: The files of the compiled loops, side by side in one folder: numba names a function's
+#: cache entries after its file (``<file stem>.<function>-<line>.pyXY.nbi``, the index,
+#: and ``.<n>.nbc``, the code), in the folder its cache locator chose for that folder.
+_LOOP_FILES = ("loop.py", "fleet.py", "lanes.py")
+#: The hash of the kernel sources the cached loops were compiled against, beside them.
+_STAMP_FILE = "compiled.kernels.sha256"
+
+_refresh_lock = threading.Lock()
+_refreshed = False  # refresh_cache() ran in this process
+
+
 def _kernel_stamp() -> str:
     """Hash of the kernel modules and of this one (whose kernels the one-pass loop of
     :mod:`flowfleet.engines.compiled.fleet` calls)."""
@@ -473,36 +488,49 @@ def _kernel_stamp() -> str:
     return digest.hexdigest()
 
 
+def _cache_folder(function) -> Path | None:
+    """The folder numba caches ``function`` (a ``cache=True`` dispatcher) in, or None.
+
+    Read from the dispatcher's ``stats.cache_path`` (its cache locator's choice:
+    ``NUMBA_CACHE_DIR``, ``__pycache__`` beside the source, or the user-wide cache
+    folder), rather than from the private ``_cache`` attribute; None for a function
+    numba keeps no cache of."""
+    path = getattr(getattr(function, "stats", None), "cache_path", None)
+    return Path(path) if path else None
+
+
 def _cache_dir() -> Path | None:
-    try:
-        return Path(_integrate._cache._cache_path)  # numba's locator (private API)
-    except AttributeError:
-        return None
+    """numba's cache folder of the loops (that of :func:`_integrate`; the loops of
+    :mod:`~flowfleet.engines.compiled.fleet` and :mod:`~flowfleet.engines.compiled.lanes`
+    sit beside this file, so theirs is the same)."""
+    return _cache_folder(_integrate)
 
 
 def _module_cache_dir(module) -> Path | None:
     """numba's cache folder of a kernel module (that of a cached function defined in it)."""
     for value in vars(module).values():
         py_func = getattr(value, "py_func", None)
-        path = getattr(getattr(value, "_cache", None), "_cache_path", None)
-        if path and py_func is not None and py_func.__module__ == module.__name__:
-            return Path(path)
+        folder = _cache_folder(value) if py_func is not None else None
+        if folder is not None and py_func.__module__ == module.__name__:
+            return folder
     return None
 
 
 def clear_cache() -> int:
     """Delete the compiled loops' cache files (this module's and those of
-    :mod:`flowfleet.engines.compiled.fleet` and :mod:`flowfleet.engines.compiled.lanes`) and those
-    of the
-    kernel modules (:data:`KERNEL_MODULES`): numba keys a cached function to its own
-    source file only, and a kernel inlined from another module (the angles of
-    :mod:`flowfleet.core.trig` in the flows and the phase potential) would stay as it was
-    compiled. Returns how many files were removed."""
+    :mod:`flowfleet.engines.compiled.fleet` and :mod:`flowfleet.engines.compiled.lanes`)
+    and those of the kernel modules (:data:`KERNEL_MODULES`): numba keys a cached
+    function to its own source file only, and a kernel inlined from another module (the
+    angles of :mod:`flowfleet.core.trig` in the flows and the phase potential) would stay
+    as it was compiled. Returns how many files were removed.
+
+    Deleting the files is numba's documented way to clear a cache; numba rebuilds a
+    missing index or code file by compiling again. A process that has already loaded a
+    loop keeps the loaded code until it exits."""
     entries = []
     folder = _cache_dir()
     if folder is not None:
-        entries += [(folder, stem) for stem in ("compiled_loop", "compiled_fleet",
-                                                "compiled_lanes")]
+        entries += [(folder, Path(name).stem) for name in _LOOP_FILES]
     for module in KERNEL_MODULES:
         kernel_folder = _module_cache_dir(module)
         if kernel_folder is not None:
@@ -520,16 +548,45 @@ def clear_cache() -> int:
     return removed
 
 
-def _refresh_cache() -> None:
-    """Drop the loop's cache when a kernel module changed since it was compiled."""
+def refresh_cache() -> bool:
+    """Drop the loops' on-disk cache if a kernel they call changed since it was compiled.
+
+    numba's cache index tracks the source file of the cached function only, and the
+    loops call (inline) kernels from the files of :data:`KERNEL_MODULES`. This hashes
+    those files and this one and compares the hash with the one stored beside the cache
+    (``compiled.kernels.sha256``); when they differ it deletes the loops' and the kernel
+    modules' cache entries (:func:`clear_cache`), so that the next call compiles them
+    against the current kernels, and stores the new hash. Returns True if it cleared.
+
+    Nothing does this at import. :mod:`flowfleet.engines.compiled.drivers` calls
+    :func:`refresh_cache_once` before it first runs a loop in a process, and
+    ``scripts/compile_loops.py`` calls this before compiling. Call it before a process
+    first calls a loop (or a kernel) itself: code loaded already is not replaced.
+    """
+    with _refresh_lock:
+        return _refresh()
+
+
+def refresh_cache_once() -> None:
+    """:func:`refresh_cache` unless it already ran in this process (the drivers call
+    this before they run a loop)."""
+    with _refresh_lock:
+        if not _refreshed:
+            _refresh()
+
+
+def _refresh() -> bool:
+    """:func:`refresh_cache`, its lock held."""
+    global _refreshed
+    _refreshed = True
     folder = _cache_dir()
     if folder is None:
-        return
-    stamp_file = folder / "compiled.kernels.sha256"
+        return False
+    stamp_file = folder / _STAMP_FILE
     stamp = _kernel_stamp()
     try:
         if stamp_file.read_text() == stamp:
-            return
+            return False
     except OSError:
         pass
     clear_cache()
@@ -538,6 +595,4 @@ def _refresh_cache() -> None:
         stamp_file.write_text(stamp)
     except OSError:
         pass
-
-
-_refresh_cache()
+    return True
