@@ -14,6 +14,7 @@ from scipy.optimize import brentq
 
 from flowfleet.core.errors import ConfigError, FeasibilityError
 from flowfleet.laws import feasibility as fz
+from flowfleet.laws.circle_inputs import check_direction
 from flowfleet.models.kinematics import flow_relative_turn_rate, inertial_speed, inertial_turn_rate
 
 FAST = settings(max_examples=60, deadline=None)
@@ -475,7 +476,7 @@ def test_smallest_radius_just_above_feasible_just_below_not(
     u_max, flow, Omega, v0, timesplay, direction
 ):
     r = fz.smallest_feasible_radius(u_max, flow, Omega, v0, timesplay, direction)
-    d = fz._check_direction(direction, Omega)
+    d = check_direction(direction, Omega)
     assert math.isfinite(r) and r > 0
     assert _feasible(r * (1 + 1e-9), u_max, flow, Omega, v0, timesplay, d)
     assert not _feasible(r * (1 - 1e-9), u_max, flow, Omega, v0, timesplay, d)

@@ -20,7 +20,7 @@ from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import ConfigError, FeasibilityError
 from flowfleet.engines.simulation import simulate
 from flowfleet.laws import TimePhase
-from flowfleet.results.metrics import center_offset, center_spread, radius_error, splay_error
+from flowfleet.results.formation import center_offset, center_spread, radius_error, splay_error
 from flowfleet.runs.scenario import run
 
 PERIODIC = {

@@ -381,16 +381,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_metrics(args: argparse.Namespace) -> int:
     from flowfleet.results.dataset import load_dataset
-    from flowfleet.results.metrics import compute_metrics
+    from flowfleet.results.metrics import compute_metrics, strict_json
     from flowfleet.results.requirements import check_result
-    from flowfleet.runs.scenario import _clean
 
     ds = load_dataset(args.result)
     check_result(ds, "metrics", str(args.result))
     from flowfleet.runs.batch import batch_result_metrics, is_batch
 
     metrics = batch_result_metrics(ds) if is_batch(ds) else compute_metrics(ds)
-    print(json.dumps(_clean(metrics), indent=2))
+    print(json.dumps(strict_json(metrics), indent=2))
     return 0
 
 

@@ -389,7 +389,7 @@ def flow_error_over_region(
 ) -> float:
     """Region mean of the percent flow error ``100 |f^ - f| / rms_region |f|``.
 
-    The definition of :func:`flowfleet.results.metrics.flow_percent_error` (Fig. 5.6(b)): on a
+    The definition of :func:`flowfleet.results.estimation.flow_percent_error` (Fig. 5.6(b)): on a
     ``grid x grid`` lattice of ``region``, ``f^ = psi^T a^`` (5.1) and ``rms_region |f|``
     is the root-mean-square true speed there.
 

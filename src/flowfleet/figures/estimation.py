@@ -27,7 +27,7 @@ from flowfleet.figures.common import (
     _values,
     _vehicle_colors,
 )
-from flowfleet.results import metrics as _metrics
+from flowfleet.results import estimation as _estimation
 
 
 def plot_estimated_tracks(ds: xr.Dataset, run: int = 0, t_range: tuple[float, float] | None = None,
@@ -150,7 +150,7 @@ _MAX_COEFFICIENT_LABELS = 12
 def _coefficient_names(ds: xr.Dataset, size: int) -> list[str]:
     """``a1 .. al`` (1-based as in (5.1)); with the ``(j, k)`` modes of a cosine basis (5.10)."""
     try:
-        basis = _metrics._estimator_basis(ds)
+        basis = _estimation.estimator_basis(ds)
     except ValueError:
         basis = None
     indices = getattr(basis, "indices", None)
@@ -193,22 +193,22 @@ def plot_coefficient_errors(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
         If ``run`` or ``vehicle`` is out of range.
     """
     _check_ds(ds)
-    _metrics._require_coefficients(ds, "plot_coefficient_errors")
+    _estimation.require_coefficients(ds, "plot_coefficient_errors")
     sub = _one_run(ds, run)
-    k = _metrics._index(vehicle, sub.sizes["vehicle"], "vehicle", "vehicle(s)")
+    k = _estimation.checked_index(vehicle, sub.sizes["vehicle"], "vehicle", "vehicle(s)")
     time = sub["time"].values
     dims = ("time", "run", "vehicle", "coefficient")
     a_hat = (sub["a_hat_re"].transpose(*dims).values[:, 0, k]
              + 1j * sub["a_hat_im"].transpose(*dims).values[:, 0, k])  # (time, l)
     size = a_hat.shape[1]
     # the same errors metrics.json reports: against a(t), drifting if the flow drifts
-    errors = _metrics.coefficient_errors(ds)
+    errors = _estimation.coefficient_errors(ds)
     names = _coefficient_names(ds, size)
     labelled = size <= _MAX_COEFFICIENT_LABELS
     colors = _vehicle_colors(size)
     fig, ax = _new_axes(ax, _SERIES_SIZE)
     if errors is not None:
-        j = _metrics._index(run, ds.sizes["run"], "run", "run(s)")
+        j = _estimation.checked_index(run, ds.sizes["run"], "run", "run(s)")
         err = errors[:, j, k]
         finite = err[np.isfinite(err)]
         peak = float(finite.max()) if finite.size else 0.0
@@ -219,7 +219,7 @@ def plot_coefficient_errors(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
             ax.plot(time, _positive(err[:, n], floor), color=colors[n], lw=1.0,
                     label=label if labelled else None)
         final = err[-1]
-        worst = _metrics.coefficient_metrics(ds)["final_coefficient_error"]
+        worst = _estimation.coefficient_metrics(ds)["final_coefficient_error"]
         if worst is not None:
             ax.plot([], [], " ", label=f"final_coefficient_error (all vehicles): {worst:.3g}")
         elif not np.any(np.isfinite(final)):
@@ -253,7 +253,7 @@ def plot_coefficient_errors(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
 
 
 def _time_index(sub: xr.Dataset, time_index: int) -> int:
-    return _metrics._index(time_index, sub.sizes["time"], "time_index", "time sample(s)")
+    return _estimation.checked_index(time_index, sub.sizes["time"], "time_index", "time sample(s)")
 
 
 def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_index: int = -1,
@@ -263,7 +263,7 @@ def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_i
     The tracks up to sample ``time_index`` are drawn light, the positions at that
     sample as dots (the chosen vehicle as a star). Both flows are evaluated on a
     ``grid x grid`` lattice over the Dataset's ``region`` (see
-    :func:`flowfleet.results.metrics.estimated_flow_field`) and drawn to the same scale, the
+    :func:`flowfleet.results.estimation.estimated_flow_field`) and drawn to the same scale, the
     longest arrow being 90 % of the lattice spacing.
 
     Parameters
@@ -293,10 +293,10 @@ def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_i
         If ``run``, ``vehicle`` or ``time_index`` is out of range.
     """
     _check_ds(ds)
-    gx, gy, f, f_hat = _metrics.estimated_flow_field(ds, run, vehicle, time_index, grid)
+    gx, gy, f, f_hat = _estimation.estimated_flow_field(ds, run, vehicle, time_index, grid)
     sub = _one_run(ds, run)
     n = sub.sizes["vehicle"]
-    k = _metrics._index(vehicle, n, "vehicle", "vehicle(s)")
+    k = _estimation.checked_index(vehicle, n, "vehicle", "vehicle(s)")
     i = _time_index(sub, time_index)
     t = float(sub["time"].values[i])
     x = _values(sub, "x")[: i + 1]
@@ -361,7 +361,7 @@ def plot_flow_percent_error(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
     """Map of the percent flowfield error of one vehicle's estimate, Fig. 5.6(b).
 
     ``100 |f^_k - f| / rms_region |f|`` over the Dataset's ``region`` (see
-    :func:`flowfleet.results.metrics.flow_percent_error`: relative to the RMS true flow speed
+    :func:`flowfleet.results.estimation.flow_percent_error`: relative to the RMS true flow speed
     over the region, so the map stays finite where ``f`` vanishes), with a colorbar,
     the region mean in the title and the vehicles' positions at that time.
 
@@ -392,11 +392,11 @@ def plot_flow_percent_error(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
         If ``run``, ``vehicle`` or ``time_index`` is out of range.
     """
     _check_ds(ds)
-    gx, gy, f, f_hat = _metrics.estimated_flow_field(ds, run, vehicle, time_index, grid)
-    percent, mean = _metrics._percent_error(f, f_hat)
+    gx, gy, f, f_hat = _estimation.estimated_flow_field(ds, run, vehicle, time_index, grid)
+    percent, mean = _estimation.percent_error(f, f_hat)
     sub = _one_run(ds, run)
     n = sub.sizes["vehicle"]
-    k = _metrics._index(vehicle, n, "vehicle", "vehicle(s)")
+    k = _estimation.checked_index(vehicle, n, "vehicle", "vehicle(s)")
     i = _time_index(sub, time_index)
     t = float(sub["time"].values[i])
     fig, ax = _new_axes(ax, (7.4, 6.0))

@@ -172,7 +172,7 @@ def _phase_gaps(psi: NDArray) -> NDArray:
     """Consecutive time-phase gaps, shape (time, N), in cyclic order starting at vehicle 0.
 
     At each time the phases are sorted (mod 2 pi) and the gaps taken with wrap-around,
-    exactly as :func:`flowfleet.results.metrics.splay_error` does; the gaps are then rotated so
+    exactly as :func:`flowfleet.results.formation.splay_error` does; the gaps are then rotated so
     column 0 is the gap ahead of vehicle 0, which keeps the curves continuous when a
     phase wraps past 2 pi.
     """

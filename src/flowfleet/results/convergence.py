@@ -24,6 +24,8 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from flowfleet.results.formation import center_offset, center_spread, radius_error, splay_error
+
 __all__ = [
     "LADDER",
     "MAX_LISTED_RUNS",
@@ -93,10 +95,8 @@ def convergence_window(ds: xr.Dataset, per_run: bool = False) -> float | NDArray
 
 def formation_errors(ds: xr.Dataset) -> dict[str, NDArray]:
     """The formation metrics of the law, shape (time, run) each (m; splay: rad)."""
-    from flowfleet.results import metrics as mt
-
-    compute = {"center_spread": mt.center_spread, "radius_error": mt.radius_error,
-               "center_offset": mt.center_offset, "splay_error": mt.splay_error}
+    compute = {"center_spread": center_spread, "radius_error": radius_error,
+               "center_offset": center_offset, "splay_error": splay_error}
     return {name: compute[name](ds) for name in formation_errors_names(ds)}
 
 

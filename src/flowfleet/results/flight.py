@@ -36,6 +36,12 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from flowfleet.results.convergence import (
+    MAX_LISTED_RUNS,
+    convergence_window,
+    time_within_tolerance,
+)
+
 __all__ = [
     "center_errors",
     "mean_after",
@@ -165,8 +171,6 @@ def hold_window(ds: xr.Dataset) -> float:
     ``metrics.convergence_window``, else the longer of one orbit and 10 % of the run);
     0 for a Dataset without the ground speed it needs (a hand-built one).
     """
-    from flowfleet.results.convergence import convergence_window
-
     if "speed" not in ds and ds.attrs.get("metrics_convergence_window") is None:
         return 0.0
     return convergence_window(ds)
@@ -225,8 +229,6 @@ def center_error_verdict(ds: xr.Dataset, tolerance: float | None = None,
         ``within_tolerance_from`` (the worst run's time after which the error stays
         within; None if it ends outside).
     """
-    from flowfleet.results.convergence import MAX_LISTED_RUNS, time_within_tolerance
-
     t = ds["time"].values
     tol = float(ds.attrs.get("reconverge_tolerance", 0.05)) if tolerance is None else tolerance
     hold = hold_window(ds) if window is None else float(window)

@@ -3,18 +3,20 @@
 Length tolerances are fractions of the radius 1/|omega0|; the splay tolerance is a
 fraction of the ideal gap 2 pi / N. Batch results report the worst run.
 
-The chapter-5 metrics (:func:`estimated_flow_field`, :func:`flow_percent_error`,
-:func:`coefficient_metrics`) need a run with a basis-function flow estimator, whose
-Dataset holds the coefficient estimates ``a_hat_re``, ``a_hat_im``.
+:func:`compute_metrics` gathers every metric of a result as a JSON-ready dict and
+:func:`per_run_metrics` those of each run. The error series it reduces are in
+:mod:`flowfleet.results.formation`; the chapter-5 metrics of a run with a basis-function
+flow estimator (:func:`estimated_flow_field`, :func:`flow_percent_error`,
+:func:`coefficient_metrics`) in :mod:`flowfleet.results.estimation`. Both are
+re-exported here, so every name of ``__all__`` is importable from this module.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from types import SimpleNamespace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -28,12 +30,28 @@ from flowfleet.results.convergence import (
     time_within_tolerance,
     tolerances,
 )
+from flowfleet.results.estimation import (
+    MAX_DISCONNECTIONS,
+    coefficient_errors,
+    coefficient_metrics,
+    estimated_flow_field,
+    flow_percent_error,
+    json_attr,
+    true_coefficients_over_time,
+)
+from flowfleet.results.formation import (
+    center_offset,
+    center_spread,
+    centers,
+    flow_estimate_error,
+    position_estimate_error,
+    radius_error,
+    splay_error,
+)
 from flowfleet.results.requirements import _OBSERVERS
 
-if TYPE_CHECKING:
-    from flowfleet.models.flows import Basis, Flow
-
 __all__ = [
+    "strict_json",
     "centers",
     "center_spread",
     "center_offset",
@@ -55,54 +73,6 @@ __all__ = [
     "true_coefficients_over_time",
     "MAX_DISCONNECTIONS",
 ]
-
-#: Most disconnection intervals listed by :func:`coefficient_metrics`.
-MAX_DISCONNECTIONS = 20
-
-
-def centers(ds: xr.Dataset) -> NDArray[np.complex128]:
-    """Circle centers c_k (3.1), shape (time, run, vehicle)."""
-    return ds.variables["center_x"].values + 1j * ds.variables["center_y"].values
-
-
-def center_spread(ds: xr.Dataset) -> NDArray:
-    """Spread of the centers, max_k |c_k - mean(c)|, shape (time, run); zero iff P c = 0 (3.3)."""
-    c = centers(ds)
-    return np.max(np.abs(c - c.mean(axis=-1, keepdims=True)), axis=-1)
-
-
-def center_offset(ds: xr.Dataset) -> NDArray:
-    """Distance of the centers to the prescribed c0, max_k |c_k - c0|, shape (time, run)."""
-    c0 = complex(ds.attrs["center_x"], ds.attrs["center_y"])
-    return np.max(np.abs(centers(ds) - c0), axis=-1)
-
-
-def radius_error(ds: xr.Dataset) -> NDArray:
-    """max_k | |r_k - c| - 1/|omega0| | with c the mean center (or c0), shape (time, run)."""
-    r = ds.variables["x"].values + 1j * ds.variables["y"].values
-    if "center_x" in ds.attrs:
-        ref = complex(ds.attrs["center_x"], ds.attrs["center_y"])
-    else:
-        ref = centers(ds).mean(axis=-1, keepdims=True)
-    return np.max(np.abs(np.abs(r - ref) - ds.attrs["radius"]), axis=-1)
-
-
-def splay_error(ds: xr.Dataset) -> NDArray:
-    """Largest deviation of consecutive time-phase gaps from 2 pi/N, shape (time, run)."""
-    psi = np.sort(np.mod(ds.variables["psi"].values, 2 * np.pi), axis=-1)
-    n = psi.shape[-1]
-    gaps = np.diff(np.concatenate([psi, psi[..., :1] + 2 * np.pi], axis=-1), axis=-1)
-    return np.max(np.abs(gaps - 2 * np.pi / n), axis=-1)
-
-
-def position_estimate_error(ds: xr.Dataset) -> NDArray:
-    """Position estimate error |z1| = |r_hat - r| (4.3), shape (time, run, vehicle)."""
-    return np.hypot(ds.variables["z1_x"].values, ds.variables["z1_y"].values)
-
-
-def flow_estimate_error(ds: xr.Dataset) -> NDArray:
-    """Flow estimate error |z2| = |f_hat - f| (4.3), shape (time, run, vehicle)."""
-    return np.hypot(ds.variables["z2_x"].values, ds.variables["z2_y"].values)
 
 
 def lyapunov_max_increase(values: NDArray, rtol: float) -> tuple[float, bool]:
@@ -161,7 +131,7 @@ def steady_flow_turn_rates(ds: xr.Dataset) -> dict[str, float | None]:
                                     "smallest_feasible_radius": None}
     if str(ds.attrs.get("flow_kind", "")) != "uniform" or result_kind(ds.attrs) == "target":
         return out  # in a target's frame B the equivalent flow (6.2) is not steady
-    value = (_json_attr(ds, "scenario_json") or {}).get("flow", {}).get("value")
+    value = (json_attr(ds, "scenario_json") or {}).get("flow", {}).get("value")
     if isinstance(value, list | tuple) and len(value) == 2:
         beta = abs(complex(float(value[0]), float(value[1])))
     elif isinstance(value, int | float):
@@ -415,361 +385,13 @@ def per_run_metrics(ds: xr.Dataset) -> list[dict[str, Any]]:
     return out
 
 
-# --------------------------------------------------------------------------- chapter 5
-
-
-def _require_coefficients(ds: Any, what: str) -> None:
-    """Raise unless ``ds`` is a result Dataset of a basis-function flow estimator."""
-    if not isinstance(ds, xr.Dataset):
-        raise TypeError(f"{what} expects a flowfleet result xarray.Dataset, "
-                        f"got {type(ds).__name__}")
-    missing = [name for name in ("a_hat_re", "a_hat_im") if name not in ds]
-    if missing:
-        raise ValueError(f"{what} needs a run with a basis-function flow estimator "
-                         "([estimation] kind = 'information' or 'consensus', ch. 5); the "
-                         f"Dataset has no {' or '.join(missing)}")
-
-
-def _index(value: Any, size: int, name: str, noun: str) -> int:
-    """``value`` as a non-negative index into ``size`` items (negative counts from the end)."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{name} must be an integer index, got {value!r}")
-    if not -size <= value < size:
-        raise IndexError(f"{name}={value} is out of range: the dataset holds {size} {noun}")
-    return int(value) % size
-
-
-def _json_attr(ds: xr.Dataset, key: str) -> Any:
-    """A JSON-valued attribute decoded (``None`` when absent)."""
-    value = ds.attrs.get(key)
-    if isinstance(value, bytes):
-        value = value.decode()
-    if not isinstance(value, str):
-        return value
-    try:
-        return json.loads(value)
-    except ValueError as err:
-        raise ValueError(f"attribute {key!r} is not valid JSON: {err}") from None
-
-
-def _true_flow(ds: xr.Dataset) -> Flow:
-    """The true flow, rebuilt from the ``flow`` table of ``scenario_json``."""
-    from flowfleet.config.tables import flow_from_config
-
-    table = (_json_attr(ds, "scenario_json") or {}).get("flow")
-    if not table:
-        raise ValueError("the Dataset records no true flow (no 'flow' table in the "
-                         "scenario_json attribute)")
-    return flow_from_config(table)
-
-
-def _estimator_basis(ds: xr.Dataset) -> Basis:
-    """The basis the estimator uses: ``basis_json``, else the scenario's estimation basis.
-
-    ``basis = "flow"`` in the scenario (or no basis recorded at all) means the true
-    flow's own basis (Tables 5.1-5.3).
-    """
-    from flowfleet.config.tables import basis_from_config
-    from flowfleet.models import flows
-
-    table = _json_attr(ds, "basis_json")
-    if table is None:
-        spec = (_json_attr(ds, "scenario_json") or {}).get("estimation", {}).get("basis", "flow")
-        if isinstance(spec, Mapping):
-            table = spec
-        else:
-            flow = _true_flow(ds)
-            if isinstance(flow, flows.BasisFlow):
-                return flow.basis
-            raise ValueError("the Dataset records no estimator basis (attribute basis_json) "
-                             "and the true flow is not a basis flow")
-    return basis_from_config(table, "basis_json")
-
-
-def _true_coefficients(ds: xr.Dataset, basis: Basis | None = None) -> NDArray | None:
-    """True coefficients ``a`` when the true flow lies in the estimator's basis, else None.
-
-    Read from the ``a_true_re``, ``a_true_im`` attributes; without them, taken from the
-    scenario's flow when it is a basis flow on the same basis.
-    """
-    size = int(ds.sizes["coefficient"]) if "coefficient" in ds.dims else None
-    if "a_true_re" in ds.attrs:
-        re = np.atleast_1d(np.asarray(ds.attrs["a_true_re"], dtype=float))
-        im = np.atleast_1d(np.asarray(ds.attrs.get("a_true_im", np.zeros_like(re)), dtype=float))
-        a = re + 1j * im
-    else:
-        from flowfleet.models.flows import BasisFlow
-
-        try:
-            flow = _true_flow(ds)
-            basis = _estimator_basis(ds) if basis is None else basis
-        except ValueError:
-            return None
-        if not (isinstance(flow, BasisFlow) and flow.basis.to_config() == basis.to_config()):
-            return None
-        a = np.asarray(flow.coefficients, dtype=complex)
-    if size is not None and a.shape != (size,):
-        raise ValueError(f"the true coefficients have shape {a.shape} but the Dataset holds "
-                         f"{size} coefficient(s)")
-    return a
-
-
-def _region(ds: xr.Dataset, basis: Basis | None = None) -> tuple[float, float, float, float]:
-    """``(xmin, xmax, ymin, ymax)`` of the ``region`` attribute.
-
-    Without one: ``[0, X] x [0, Y]`` of a cosine basis (5.10), else the bounding box of
-    all tracks.
-    """
-    value = _json_attr(ds, "region")
-    if value is not None:
-        try:
-            box = tuple(float(v) for v in np.asarray(value, dtype=float).ravel())
-        except (TypeError, ValueError):
-            box = ()
-        if (len(box) != 4 or not all(math.isfinite(v) for v in box)
-                or not (box[0] < box[1] and box[2] < box[3])):
-            raise ValueError(f"attribute region must be [xmin, xmax, ymin, ymax] with "
-                             f"xmin < xmax and ymin < ymax, got {value!r}")
-        return box  # type: ignore[return-value]
-    if basis is not None and getattr(basis, "kind", "") in ("cosine", "cosine_indexed"):
-        return 0.0, float(basis.X), 0.0, float(basis.Y)
-    x, y = ds["x"].values, ds["y"].values
-    return (float(np.nanmin(x)), float(np.nanmax(x)), float(np.nanmin(y)), float(np.nanmax(y)))
-
-
-def estimated_flow_field(
-    ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_index: int = -1, grid: int = 41
-) -> tuple[NDArray, NDArray, NDArray[np.complex128], NDArray[np.complex128]]:
-    """True and estimated flowfields over the assessment region (Fig. 5.6).
-
-    The estimate of vehicle k at sample ``time_index`` is ``f^_k(r) = psi(r)^T a^_k``
-    (5.1) with the Dataset's basis (attribute ``basis_json``) and that vehicle's
-    coefficient estimates ``a_hat``; the true flow is rebuilt from the scenario's
-    ``flow`` table and evaluated at the sample's time.
-
-    Parameters
-    ----------
-    ds : xarray.Dataset
-        A result Dataset of a run with a basis-function flow estimator.
-    run : int, optional
-        Which run of a batch. Default 0.
-    vehicle : int, optional
-        Which vehicle's estimate; default the last (the dissertation's k = 15 of N = 15).
-    time_index : int, optional
-        Index of the time sample; default the last.
-    grid : int, optional
-        Grid points per axis (>= 2). Default 41.
-
-    Returns
-    -------
-    X, Y : ndarray, shape (grid, grid)
-        Grid coordinates over the ``region`` attribute ``[xmin, xmax, ymin, ymax]``
-        (``X`` varies along axis 1, ``Y`` along axis 0, as for ``pcolormesh``). Without
-        a ``region`` attribute: ``[0, X] x [0, Y]`` of a cosine basis, else the
-        bounding box of the tracks.
-    f_true, f_hat : ndarray of complex, shape (grid, grid)
-        True flow ``f`` and estimated flow ``f^_k`` on the grid (NaN where the estimate
-        is not finite).
-
-    Raises
-    ------
-    ValueError
-        If the Dataset has no coefficient estimates, ``grid < 2``, or the basis,
-        region or true flow cannot be rebuilt.
-    IndexError
-        If ``run``, ``vehicle`` or ``time_index`` is out of range.
-    """
-    _require_coefficients(ds, "estimated_flow_field")
-    if isinstance(grid, bool) or not isinstance(grid, int | np.integer) or grid < 2:
-        raise ValueError(f"grid must be an integer >= 2, got {grid!r}")
-    re = ds["a_hat_re"].transpose("time", "run", "vehicle", "coefficient").values
-    im = ds["a_hat_im"].transpose("time", "run", "vehicle", "coefficient").values
-    i = _index(time_index, re.shape[0], "time_index", "time sample(s)")
-    j = _index(run, re.shape[1], "run", "run(s)")
-    k = _index(vehicle, re.shape[2], "vehicle", "vehicle(s)")
-    a_hat = re[i, j, k] + 1j * im[i, j, k]
-    basis = _estimator_basis(ds)
-    if a_hat.shape != (basis.size,):
-        raise ValueError(f"the Dataset holds {a_hat.size} coefficient(s) but its basis "
-                         f"{basis!r} has {basis.size}")
-    x0, x1, y0, y1 = _region(ds, basis)
-    gx, gy = np.meshgrid(np.linspace(x0, x1, int(grid)), np.linspace(y0, y1, int(grid)))
-    r = gx + 1j * gy
-    t = float(ds["time"].values[i])
-    f_true = np.asarray(_true_flow(ds).velocity(r, t), dtype=np.complex128)
-    if np.all(np.isfinite(a_hat)):
-        f_hat = np.asarray(basis.combine(r, a_hat)[0], dtype=np.complex128)
-    else:  # e.g. a singular information matrix before enough measurements
-        f_hat = np.full(r.shape, complex(np.nan, np.nan))
-    return gx, gy, f_true, f_hat
-
-
-def flow_percent_error(
-    ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_index: int = -1, grid: int = 41
-) -> tuple[NDArray, float]:
-    """Percent flowfield error of one vehicle's estimate over the region, Fig. 5.6(b).
-
-    ``100 |f^_k(r) - f(r)| / rms_region |f|``, where ``rms_region |f|`` is the
-    root-mean-square true flow speed over the grid. Normalising by the region's RMS
-    speed rather than by the local ``|f(r)|`` keeps the map finite (and meaningful)
-    where the true flow nearly vanishes; a perfect estimate gives 0 and ``f^ = 0``
-    gives ``100 |f| / rms|f|`` (region mean ``100 mean|f| / rms|f|``, at most 100).
-
-    Parameters
-    ----------
-    ds, run, vehicle, time_index, grid
-        As for :func:`estimated_flow_field`.
-
-    Returns
-    -------
-    percent : ndarray, shape (grid, grid)
-        The percent-error map on the grid of :func:`estimated_flow_field`; all NaN when
-        the true flow is zero over the whole region (no scale to compare with).
-    mean : float
-        Its mean over the grid (the region mean); NaN when the map is.
-    """
-    _, _, f_true, f_hat = estimated_flow_field(ds, run, vehicle, time_index, grid)
-    return _percent_error(f_true, f_hat)
-
-
-def _percent_error(f_true: NDArray, f_hat: NDArray) -> tuple[NDArray, float]:
-    """``100 |f_hat - f_true| / rms|f_true|`` and its mean (all NaN if ``f_true`` is 0)."""
-    rms = float(np.sqrt(np.mean(np.abs(f_true) ** 2)))
-    if not (math.isfinite(rms) and rms > 0.0):
-        return np.full(np.shape(f_true), np.nan), math.nan
-    percent = 100.0 * np.abs(f_hat - f_true) / rms
-    return percent, float(np.mean(percent))
-
-
-def _disconnections(time: NDArray, comps: NDArray) -> list[dict[str, Any]]:
-    """Intervals with more than one graph component, per run, in time order.
-
-    ``start`` is the first disconnected sample; ``end`` the first connected sample
-    after it (the reconnection), or the last sample when the run ends disconnected.
-    """
-    out = []
-    for j in range(comps.shape[1]):  # loop over runs, not a time step
-        bad = np.asarray(comps[:, j] > 1, dtype=np.int8)
-        edges = np.diff(np.concatenate([[0], bad, [0]]))
-        for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
-            t0 = float(time[s])
-            t1 = float(time[min(e, time.size - 1)])
-            out.append({"run": int(j), "start": t0, "end": t1, "duration": t1 - t0})
-    return out
-
-
-def _finite_or_none(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
-
-
-def true_coefficients_over_time(ds: xr.Dataset) -> NDArray[np.complex128] | None:
-    """True coefficients a(t) at every sample, shape (time, l); None if not in the basis.
-
-    Constant coefficients are repeated; a drifting flow (``coefficients_at``) gives the
-    drifting ones, the values the estimates are meant to track.
-    """
-    a = _true_coefficients(ds)
-    if a is None:
+def strict_json(obj: Any) -> Any:
+    """``obj`` (metrics: dicts, lists, numbers) with NaN and infinities replaced by None,
+    so that it is strict JSON (``allow_nan=False``)."""
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
         return None
-    time = np.asarray(ds["time"].values, dtype=float)
-    try:
-        flow = _true_flow(ds)
-    except ValueError:
-        flow = None
-    at = getattr(flow, "coefficients_at", None)
-    if at is None:
-        return np.broadcast_to(a, (time.size, a.size)).copy()
-    values = np.asarray(at(time[:, None]), dtype=complex)
-    if values.shape != (time.size, a.size):
-        raise ValueError(f"the drifting coefficients have shape {values.shape}, expected "
-                         f"{(time.size, a.size)}")
-    return values
-
-
-def coefficient_errors(ds: xr.Dataset) -> NDArray[np.float64] | None:
-    """|a^_k,n(t) - a_n(t)| of every vehicle and coefficient, shape (time, run, vehicle, l).
-
-    Against the true coefficients at each sample (:func:`true_coefficients_over_time`,
-    so a drifting flow is compared with its drifting coefficients); None when the true
-    flow is not in the estimator's basis.
-    """
-    _require_coefficients(ds, "coefficient_errors")
-    a = true_coefficients_over_time(ds)
-    if a is None:
-        return None
-    dims = ("time", "run", "vehicle", "coefficient")
-    a_hat = ds["a_hat_re"].transpose(*dims).values + 1j * ds["a_hat_im"].transpose(*dims).values
-    return np.abs(a_hat - a[:, None, None, :])
-
-
-def coefficient_metrics(ds: xr.Dataset) -> dict[str, Any]:
-    """Metrics of a basis-function flow estimator run (ch. 5) as a JSON-ready dict.
-
-    A pure function of the Dataset; batch results report the worst run for the
-    coefficient error and pool all runs for the graph statistics.
-
-    Parameters
-    ----------
-    ds : xarray.Dataset
-        A result Dataset of a run with a basis-function flow estimator.
-
-    Returns
-    -------
-    dict
-        With the keys below (floats, ints, lists and None only).
-
-        final_coefficient_error : float or None
-            Largest final ``max_n |a^_k,n - a_n(t)|`` over vehicles and runs, from
-            :func:`coefficient_errors` (the drifting coefficients of a drifting flow);
-            None when the true flow is not in the basis.
-        flow_percent_error : float or None
-            Region mean of :func:`flow_percent_error` of the last vehicle (the
-            dissertation's k = 15), run 0, at the final time; None when the true flow is
-            zero over the region.
-        graph_connected_fraction : float or None
-            Fraction of (time, run) samples with ``graph_components == 1``; None without
-            a ``graph_components`` variable.
-        disconnections : list of dict
-            The first :data:`MAX_DISCONNECTIONS` intervals with more than one component,
-            each ``{run, start, end, duration}`` (seconds): ``start`` is the first
-            disconnected sample, ``end`` the first connected one after it (or the last
-            sample if the run ends disconnected).
-        disconnection_count : int
-            How many such intervals there are in all.
-
-    Raises
-    ------
-    ValueError
-        If the Dataset has no coefficient estimates.
-    """
-    _require_coefficients(ds, "coefficient_metrics")
-    errors = coefficient_errors(ds)
-    err = np.full((1,), np.nan) if errors is None else np.max(errors, axis=-1)
-    final = np.asarray(err[-1], dtype=float)
-    out: dict[str, Any] = {
-        "final_coefficient_error": (float(np.nanmax(final)) if np.any(np.isfinite(final))
-                                    else None),
-        "flow_percent_error": _finite_or_none(flow_percent_error(ds, 0, -1, -1)[1]),
-    }
-    if "graph_components" in ds:
-        comps = np.asarray(ds["graph_components"].transpose("time", "run").values, dtype=float)
-        known = np.isfinite(comps)
-        out["graph_connected_fraction"] = (float(np.mean(comps[known] == 1)) if known.any()
-                                           else None)
-        # an unknown (NaN) component count is left out of the fraction and counts as
-        # connected in the intervals
-        intervals = _disconnections(ds["time"].values, np.where(known, comps, 1.0))
-    else:
-        out["graph_connected_fraction"] = None
-        intervals = []
-    if "graph_label" in ds:
-        labels = ds["graph_label"].transpose("time", "run", "vehicle").values
-        times = ds["time"].values
-        for item in intervals[:MAX_DISCONNECTIONS]:
-            i = int(np.searchsorted(times, item["start"]))
-            row = labels[i, int(item["run"])].astype(int)
-            main = np.bincount(row).argmax()
-            item["vehicles"] = [int(k) for k in np.flatnonzero(row != main)]
-    out["disconnections"] = intervals[:MAX_DISCONNECTIONS]
-    out["disconnection_count"] = len(intervals)
-    return out
+    return obj

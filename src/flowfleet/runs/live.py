@@ -128,9 +128,9 @@ class LiveFeed:
         self.n_runs: int | None = None
         self.t_now: float | None = None
         self.lyapunov_name = ""
-        from flowfleet.figures.viewer.context import _even_indices, vehicle_palette
+        from flowfleet.figures.viewer.context import even_indices, vehicle_palette
 
-        self._pick, self._palette = _even_indices, vehicle_palette  # imported before the run
+        self._pick, self._palette = even_indices, vehicle_palette  # imported before the run
         self._render_status()
 
     @classmethod

@@ -24,7 +24,7 @@ from flowfleet.config.builders import build_simulation
 from flowfleet.core.errors import IntegrationErrorWarning
 from flowfleet.engines.simulation import Trajectory
 from flowfleet.results.dataset import save_dataset
-from flowfleet.results.metrics import compute_metrics
+from flowfleet.results.metrics import compute_metrics, strict_json
 from flowfleet.runs.outdir import RESULT_FILES, OutputFolder
 from flowfleet.runs.single import simulate_dataset, trajectory_dataset
 
@@ -153,17 +153,6 @@ def _write_json(data: dict, path: Path) -> None:
         fh.write("\n")
 
 
-def _clean(obj: Any) -> Any:
-    """Replace NaN/inf by None so the JSON is strict."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
-        return None
-    return obj
-
-
 def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: bool = False,
                  progress: bool = False, figures: bool = True, view: bool = False,
                  on_sample: Callable[[Trajectory], None] | None = None,
@@ -248,7 +237,7 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
 
             names.append(write_view(result.dataset, staging / "view.html").path.name)
         result.metrics["files"] = sorted(names + list(RESULT_FILES))
-        _write_json(_clean(result.metrics), staging / "metrics.json")
+        _write_json(strict_json(result.metrics), staging / "metrics.json")
         save_dataset(result.dataset, staging / "result.nc")
         result.files.extend(folder.publish(names + ["metrics.json", "result.nc"]))
     return result

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 __all__ = ["ViewSelection", "ViewContext", "select_view", "GLUE_JS", "PLAY_JS",
            "MAX_VEHICLES", "MAX_FRAMES", "MAX_RUNS", "MAX_SERIES", "FRAME_BUDGET",
-           "MAX_FIELD_FRAMES", "CHUNK_ELEMENTS"]
+           "MAX_FIELD_FRAMES", "CHUNK_ELEMENTS", "even_indices"]
 
 #: Defaults of :func:`select_view`: vehicles drawn, slider frames, runs offered by the run
 #: selector, and points per time series.
@@ -41,7 +41,7 @@ MAX_FIELD_FRAMES = 200
 CHUNK_ELEMENTS = 4_000_000
 
 
-def _even_indices(n: int, m: int) -> NDArray[np.int64]:
+def even_indices(n: int, m: int) -> NDArray[np.int64]:
     """At most ``m`` indices spread evenly over ``range(n)``, first and last included."""
     if n <= m:
         return np.arange(n)
@@ -107,13 +107,13 @@ def select_view(ds: xr.Dataset, max_vehicles: int = MAX_VEHICLES, max_frames: in
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     n_t, n_r, n_v = ds.sizes["time"], ds.sizes["run"], ds.sizes["vehicle"]
     runs = np.arange(min(n_r, int(max_runs)))
-    vehicles = _even_indices(n_v, int(max_vehicles))
+    vehicles = even_indices(n_v, int(max_vehicles))
     budget = max(MIN_FRAMES, FRAME_BUDGET // (runs.size * vehicles.size))
     return ViewSelection(
         runs=runs,
-        frames=_even_indices(n_t, max(min(int(max_frames), budget), 2)),
+        frames=even_indices(n_t, max(min(int(max_frames), budget), 2)),
         vehicles=vehicles,
-        series=_even_indices(n_t, max(int(max_series), 2)),
+        series=even_indices(n_t, max(int(max_series), 2)),
         n_runs=n_r, n_times=n_t, n_vehicles=n_v,
     )
 
@@ -249,7 +249,7 @@ class ViewContext:
     def field_frames(self) -> NDArray[np.int64]:
         """At most :data:`MAX_FIELD_FRAMES` slider frames (positions into the frames) at
         which to evaluate a field drawn over a grid; pass them to :meth:`frame_source`."""
-        return _even_indices(self.sel.frames.size, MAX_FIELD_FRAMES)
+        return even_indices(self.sel.frames.size, MAX_FIELD_FRAMES)
 
     def frame_source(self, key: str, columns: dict[str, NDArray],
                      constant: dict[str, Any] | None = None, per_run: bool = True,

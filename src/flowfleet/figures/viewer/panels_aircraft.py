@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 
-from flowfleet.figures.viewer.context import ViewContext, _even_indices, positive_floor
+from flowfleet.figures.viewer.context import ViewContext, even_indices, positive_floor
 from flowfleet.figures.viewer.panels_formation import SERIES_COLORS, _legend, flow_arrows
 from flowfleet.figures.viewer.registry import PanelUnavailable, register_panel
 from flowfleet.results import flight as _fm
@@ -59,7 +59,7 @@ _WIND_LABELS = {"autopilot": "autopilot's wind estimate",
 def _line_positions(ctx: ViewContext) -> np.ndarray:
     """Positions into the drawn vehicles of the aircraft drawn as lines (at most
     :data:`MAX_LINES`), said once in the notes when fewer than those drawn."""
-    pos = _even_indices(ctx.sel.vehicles.size, MAX_LINES)
+    pos = even_indices(ctx.sel.vehicles.size, MAX_LINES)
     if pos.size < ctx.sel.vehicles.size and "aircraft_lines" not in ctx.cache:
         ctx.cache["aircraft_lines"] = True
         ctx.note(f"The chapter 7 time series draw {pos.size} of the {ctx.sel.vehicles.size} "
@@ -125,7 +125,7 @@ def _thinned(items: list[dict], n_runs: int, limit: int | None = None) -> tuple[
     for group in by_run:
         if len(group) > limit:
             dropped = True
-            group = [group[i] for i in _even_indices(len(group), limit)]
+            group = [group[i] for i in even_indices(len(group), limit)]
         kept.extend(group)
     return kept, dropped
 
@@ -406,7 +406,7 @@ def _phase_gaps(ctx: ViewContext) -> None:
     n = ctx.ds.sizes["vehicle"]
     if n < 2:
         raise PanelUnavailable("a single aircraft has no phase gap")
-    gaps = _even_indices(n, MAX_LINES) if n > 2 else np.array([0])
+    gaps = even_indices(n, MAX_LINES) if n > 2 else np.array([0])
     values = ctx.series_metric(lambda s: _fm.phase_gaps(s)[..., gaps])         # (R, S, G)
     fig = ctx.series_figure("time-phase gaps (3.19)" if n > 2
                             else "time-phase difference of the two aircraft (3.19)",

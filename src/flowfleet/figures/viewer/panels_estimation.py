@@ -20,7 +20,8 @@ from flowfleet.figures.viewer.panels_formation import (
     flow_arrows,
 )
 from flowfleet.figures.viewer.registry import PanelUnavailable, register_panel
-from flowfleet.results import metrics as _metrics
+from flowfleet.results import estimation as _estimation
+from flowfleet.results import formation as _formation
 
 #: Grid points per axis of the true/estimated flow figures.
 FLOW_GRID = 13
@@ -56,7 +57,7 @@ def _field_frames(ctx: ViewContext, vehicle: int) -> tuple:
         hat_run = []
         for i in ctx.sel.frames[ctx.field_frames()]:
             try:
-                gx, gy, ft, fh = _metrics.estimated_flow_field(ctx.ds, int(run), vehicle,
+                gx, gy, ft, fh = _estimation.estimated_flow_field(ctx.ds, int(run), vehicle,
                                                                int(i), FLOW_GRID)
             except (ValueError, IndexError, KeyError) as err:
                 raise PanelUnavailable(f"the flow estimate cannot be evaluated ({err})") from None
@@ -111,8 +112,8 @@ def _flow_estimate(ctx: ViewContext) -> None:
 def _estimator_errors(ctx: ViewContext) -> None:
     from bokeh.models import Span
 
-    z1 = ctx.series_metric(lambda s: _metrics.position_estimate_error(s).max(axis=-1))
-    z2 = ctx.series_metric(lambda s: _metrics.flow_estimate_error(s).max(axis=-1))
+    z1 = ctx.series_metric(lambda s: _formation.position_estimate_error(s).max(axis=-1))
+    z2 = ctx.series_metric(lambda s: _formation.flow_estimate_error(s).max(axis=-1))
     fig = ctx.series_figure("estimator errors, largest over the vehicles (4.3)", "m, m/s")
     src = ctx.series_source("errors", {"z1": positive_floor(z1)[0], "z2": positive_floor(z2)[0]})
     fig.line("t", "z1", source=src, line_color="black", line_width=1.3,
@@ -158,7 +159,7 @@ def _flow_percent_error(ctx: ViewContext) -> None:
     for j, run in enumerate(ctx.sel.runs):
         for i, index in enumerate(ctx.sel.frames[at]):
             try:
-                values[j, i] = _metrics.flow_percent_error(ctx.ds, int(run), -1, int(index),
+                values[j, i] = _estimation.flow_percent_error(ctx.ds, int(run), -1, int(index),
                                                            41)[1]
             except (ValueError, IndexError, KeyError) as err:
                 raise PanelUnavailable(f"the flow error cannot be evaluated ({err})") from None

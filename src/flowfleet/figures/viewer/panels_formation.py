@@ -15,7 +15,7 @@ import numpy as np
 from flowfleet.figures.common import _LAW_LYAPUNOV, _LYAPUNOV_LABELS, _TWO_PI
 from flowfleet.figures.viewer.context import ViewContext, positive_floor
 from flowfleet.figures.viewer.registry import PanelUnavailable, register_panel
-from flowfleet.results import metrics as _metrics
+from flowfleet.results import formation as _formation
 
 SERIES_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf")
 LYAPUNOV_KEYS = ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat")
@@ -154,7 +154,7 @@ def _centers(ctx: ViewContext) -> None:
 
 def formation_center(ds) -> np.ndarray:
     """c0 when prescribed, else the mean circle center (3.1), shape (time, run)."""
-    c = _metrics.centers(ds)
+    c = _formation.centers(ds)
     if "center_x" in ds.attrs and "center_y" in ds.attrs:
         c0 = complex(float(ds.attrs["center_x"]), float(ds.attrs["center_y"]))
         return np.full(c.shape[:2], c0)
@@ -206,14 +206,14 @@ def _metric_series(ctx: ViewContext, key: str, title: str, y_label: str, fn, tol
                 needs=("center_x", "center_y"), order=10)
 def _center_spread(ctx: ViewContext) -> None:
     _metric_series(ctx, "center_spread", "center spread max_k |c_k − mean c| (3.3)", "m",
-                   _metrics.center_spread, "center", float(ctx.ds.attrs.get("radius", 1.0)))
+                   _formation.center_spread, "center", float(ctx.ds.attrs.get("radius", 1.0)))
 
 
 @register_panel("radius_error", "radius error max_k | |r_k − c| − 1/|ω0| |", kind="series",
                 needs=("x", "y", "center_x", "center_y"), needs_attrs=("radius",), order=20)
 def _radius_error(ctx: ViewContext) -> None:
     _metric_series(ctx, "radius_error", "radius error max_k | |r_k − c| − 1/|ω0| |", "m",
-                   _metrics.radius_error, "radius", float(ctx.ds.attrs["radius"]))
+                   _formation.radius_error, "radius", float(ctx.ds.attrs["radius"]))
 
 
 @register_panel("center_offset", "center offset max_k |c_k − c0| (prescribed center)",
@@ -222,7 +222,7 @@ def _radius_error(ctx: ViewContext) -> None:
                 hint="a law with a prescribed center c0")
 def _center_offset(ctx: ViewContext) -> None:
     _metric_series(ctx, "center_offset", "center offset max_k |c_k − c0|", "m",
-                   _metrics.center_offset, "offset", float(ctx.ds.attrs["radius"]))
+                   _formation.center_offset, "offset", float(ctx.ds.attrs["radius"]))
 
 
 @register_panel("splay_error", "splay error: largest deviation of the time-phase gaps from 2π/N",
@@ -231,7 +231,7 @@ def _center_offset(ctx: ViewContext) -> None:
 def _splay_error(ctx: ViewContext) -> None:
     n = ctx.ds.sizes["vehicle"]
     _metric_series(ctx, "splay_error", "splay error: max |Δψ − 2π/N| (3.19)", "rad",
-                   _metrics.splay_error, "splay", _TWO_PI / n)
+                   _formation.splay_error, "splay", _TWO_PI / n)
 
 
 @register_panel("lyapunov", "Lyapunov functions S, S~, V (and estimated-state forms)",

@@ -1,0 +1,94 @@
+"""Validation of the parameters of a circle in a flow (dissertation §3.1.3-§3.2).
+
+Shared by Lemma 1 (:mod:`flowfleet.laws.lemma1`), the required turn rate of Lemmas 2-3
+(:mod:`flowfleet.laws.turn_rate`) and Theorems 4-6 (:mod:`flowfleet.laws.feasibility`):
+each check converts one parameter (speed ``v0``, flow speed, turn-rate bound ``u_max``,
+curvature ``omega0``, radius, direction ``sgn(omega0)``) to a number and refuses an
+inadmissible value with a :class:`~flowfleet.core.errors.ConfigError` or
+:class:`~flowfleet.core.errors.FeasibilityError` that names it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from flowfleet.core.errors import ConfigError, FeasibilityError
+
+__all__ = [
+    "finite",
+    "check_v0",
+    "check_flow",
+    "check_u_max",
+    "check_omega0",
+    "check_radius",
+    "check_direction",
+]
+
+
+def finite(value: Any, name: str, field: str | None = None) -> float:
+    """Convert to float and refuse NaN/inf, naming the parameter."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(field or name, f"{name} must be a real number, got {value!r}") from exc
+    if not math.isfinite(x):
+        raise ConfigError(field or name, f"{name} must be finite, got {x!r}")
+    return x
+
+
+def check_v0(v0: Any) -> float:
+    x = finite(v0, "v0")
+    if x <= 0.0:
+        raise ConfigError("v0", f"speed relative to the flow must satisfy v0 > 0, got v0 = {x:.6g}")
+    return x
+
+
+def check_flow(flow: Any, v0: float, name: str) -> float:
+    """Flow magnitude |beta| or |eta0|; refuse |flow| >= v0 (moderate flow, eq. (2.4))."""
+    x = finite(flow, name, "flow")
+    if abs(x) >= v0:
+        raise ConfigError(
+            "flow",
+            f"moderate-flow assumption |f| < v0 (eq. (2.4)) violated: |{name}| = {abs(x):.6g}"
+            f" >= v0 = {v0:.6g}; admissible |{name}| < {v0:.6g}",
+        )
+    return x
+
+
+def check_u_max(u_max: Any) -> float:
+    x = finite(u_max, "u_max")
+    if x <= 0.0:
+        raise ConfigError(
+            "u_max", f"turn-rate bound must satisfy u_max > 0 (eq. (2.2)), got u_max = {x:.6g}"
+        )
+    return x
+
+
+def check_omega0(omega0: Any, field: str = "omega0") -> float:
+    x = finite(omega0, "omega0", field)
+    if x == 0.0:
+        raise FeasibilityError(
+            field,
+            "the circular control requires ω0 ≠ 0 (Theorem 1, eq. (3.6); radius |ω0|^-1 must be"
+            " finite); admissible: any finite ω0 ≠ 0",
+        )
+    return x
+
+
+def check_radius(radius: Any) -> float:
+    x = finite(radius, "radius")
+    if x <= 0.0:
+        raise ConfigError(
+            "radius", f"circle radius |ω0|^-1 must satisfy radius > 0, got radius = {x:.6g}"
+        )
+    return x
+
+
+def check_direction(direction: Any, Omega: float) -> int:
+    """sgn(omega0); ``None`` means the sign of Omega (+1 when Omega = 0)."""
+    if direction is None:
+        return -1 if Omega < 0 else 1
+    if direction not in (1, -1) or isinstance(direction, bool):
+        raise ConfigError("direction", f"direction = sgn(ω0) must be +1 or -1, got {direction!r}")
+    return int(direction)
