@@ -126,6 +126,19 @@ RECORDING_ONLY: dict[str, str] = {
     "reason": "why this t_final (documentation only)",
 }
 
+#: Runs of a bundled scenario with extra ``flowfleet run`` options or another
+#: ``simulation.path``, recorded under their own name: code paths no bundled scenario takes
+#: as it is (name: scenario, options, path or None, why).
+VARIANTS: dict[str, tuple[str, tuple[str, ...], str | None, str]] = {
+    "hil7.9+particle": ("hil7.9", ("--plant", "particle"), None,
+                        "the ground-station loop on the ch. 2 particle plant"),
+    "fly7.16+particle": ("fly7.16", ("--plant", "particle"), None,
+                         "the particle plant through a link outage"),
+    "fig3.2+numpy": ("fig3.2", (), "numpy", "the NumPy reference simulator"),
+    "fig4.1+numpy": ("fig4.1", (), "numpy", "the NumPy simulator with observer states"),
+    "fig6.2+numpy": ("fig6.2", (), "numpy", "the NumPy simulator in a target's frame"),
+}
+
 RUN_TIMEOUT_S = 1200.0  # one scenario's run; a run that takes longer is recorded as such
 
 
@@ -177,6 +190,19 @@ def _simulation_span(text: str) -> tuple[int, int]:
         raise ValueError("no [simulation] table")
     following = re.compile(r"(?m)^[ \t]*\[").search(text, header.end())
     return header.end(), len(text) if following is None else following.start()
+
+
+def with_simulation_path(text: str, path: str) -> str:
+    """``text`` with ``[simulation] path = "<path>"`` (added as the table's first line, or
+    replacing the one there); checked by parsing both, as :func:`with_t_final`."""
+    start, end = _simulation_span(text)
+    body = re.sub(r"(?m)^[ \t]*path[ \t]*=.*\n", "", text[start:end])
+    new = text[:start] + f"\npath = {json.dumps(path)}" + body + text[end:]
+    before, after = tomllib.loads(text), tomllib.loads(new)
+    before["simulation"]["path"] = path
+    if before != after:
+        raise ValueError("setting simulation.path changed something else")
+    return new
 
 
 def with_t_final(text: str, t_final: float) -> str:
@@ -412,7 +438,9 @@ def record(command: list[str], jobs: int, only: list[str] | None = None,
     """
     started = datetime.now(UTC).isoformat(timespec="seconds")
     clock = time.perf_counter()
-    names, listing = bundled_scenarios(command)
+    bundled, listing = bundled_scenarios(command)
+    variants = {k: v for k, v in VARIANTS.items() if v[0] in bundled}
+    names = bundled + list(variants)
     if only:
         unknown = sorted(set(only) - set(names))
         if unknown:
@@ -420,11 +448,17 @@ def record(command: list[str], jobs: int, only: list[str] | None = None,
         names = [n for n in names if n in only]
     plans = {}
     for name in names:
-        shown = cli(command, "show", name)
+        scenario, options, path, why = variants.get(name, (name, (), None, ""))
+        shown = cli(command, "show", scenario)
         if shown.returncode != 0:
-            sys.exit(f"behaviour_snapshot: flowfleet show {name} exited {shown.returncode}")
+            sys.exit(f"behaviour_snapshot: flowfleet show {scenario} exited "
+                     f"{shown.returncode}")
+        text = shown.stdout if path is None else with_simulation_path(shown.stdout, path)
         old = (baseline or {}).get("scenarios", {}).get(name)
-        plans[name] = plan(name, shown.stdout, old["t_final"]["used"] if old else None)
+        plans[name] = plan(scenario, text, old["t_final"]["used"] if old else None)
+        if scenario != name:
+            plans[name]["command"] += list(options)
+            plans[name]["notes"].append(f"variant of {scenario}: {why}")
 
     def cost(name: str) -> float:  # the slow ones first, so that the jobs end together
         table = tomllib.loads(plans[name]["_text"])

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.engines import rk4
 from flowfleet.engines.divergence import DivergenceGuard, StageNotFinite
 from flowfleet.engines.model import SimulationSettings, Trajectory, VehicleModel, length_scale
 from flowfleet.engines.steperror import StepDoubling
@@ -323,43 +324,26 @@ def _prefix(traj: Trajectory, n: int) -> Trajectory:
 
 def _rk4_step(t: float, dt: float, r: NDArray, z: NDArray, est: dict, model: VehicleModel,
               u_hold: NDArray | None):
-    """One classical RK4 step of (2.1) and the estimator states: ``(r, z, est, u at t)``.
+    """One classical RK4 step (:func:`flowfleet.engines.rk4.step`) of (2.1) and the
+    estimator states: ``(r, z, est, u at t)``.
 
     The heading is carried as the unit complex number z = e^{i theta} (z_dot = i theta_dot
     z) so that no trigonometric function is evaluated per stage; z is renormalized.
     """
-    half = 0.5 * dt
-    sixth = dt / 6.0
+    keys = tuple(est)
+
+    def stage_rates(s, y):
+        kr, w, _, ke = _rates(s, y[0], y[1], dict(zip(keys, y[2:], strict=True)), model,
+                              u_hold)
+        return (kr, 1j * w * y[1], *[ke[k] for k in keys])
+
     k1r, w1, u, k1e = _rates(t, r, z, est, model, u_hold)
-    k1z = 1j * w1 * z
-    z2 = z + half * k1z
-    e2 = {k: v + half * k1e[k] for k, v in est.items()}
-    k2r, w2, _, k2e = _rates(t + half, r + half * k1r, z2, e2, model, u_hold)
-    k2z = 1j * w2 * z2
-    z3 = z + half * k2z
-    e3 = {k: v + half * k2e[k] for k, v in est.items()}
-    k3r, w3, _, k3e = _rates(t + half, r + half * k2r, z3, e3, model, u_hold)
-    k3z = 1j * w3 * z3
-    z4 = z + dt * k3z
-    e4 = {k: v + dt * k3e[k] for k, v in est.items()}
-    k4r, w4, _, k4e = _rates(t + dt, r + dt * k3r, z4, e4, model, u_hold)
-    k4z = 1j * w4 * z4
-    k2r += k3r
-    k2r *= 2.0
-    k2r += k1r
-    k2r += k4r
-    k2r *= sixth
-    r = r + k2r
-    k2z += k3z
-    k2z *= 2.0
-    k2z += k1z
-    k2z += k4z
-    k2z *= sixth
-    z = z + k2z
+    y = rk4.step(stage_rates, t, (r, z, *est.values()), dt,
+                 k1=(k1r, 1j * w1 * z, *[k1e[k] for k in keys]))
+    r, z = y[0], y[1]
     z *= 1.0 / np.abs(z)
-    if est:
-        est = {k: v + sixth * (k1e[k] + 2.0 * (k2e[k] + k3e[k]) + k4e[k])
-               for k, v in est.items()}
+    if keys:
+        est = dict(zip(keys, y[2:], strict=True))
     return r, z, est, u
 
 

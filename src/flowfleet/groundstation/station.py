@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from flowfleet.aircraft.bank import bank_from_turn_rate
 from flowfleet.aircraft.pid import PIDGains, TurnRatePID
 from flowfleet.core.errors import ConfigError, DivergenceError, VehicleLostError
+from flowfleet.engines import rk4
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import Reception, TelemetryLink
 from flowfleet.groundstation.plants.base import GRAVITY, Plant, Telemetry
@@ -245,20 +246,15 @@ class _Observer:
             w0, w1 = self._w, air_velocity
             rh, fh = self.r_hat.copy(), self.f_hat.copy()
 
-            def rates(tau, rh, fh):
+            def rates(tau, y):
+                rh, fh = y
                 rm = r0 + (r1 - r0) * tau
                 w = w0 + (w1 - w0) * tau
                 inn = rh - rm
                 return span * (w + fh - s.K1 * inn), span * (-s.K2 * inn + 1j * s.Omega * fh)
 
-            for j in range(n_sub):
-                tau = j * h
-                a1, b1 = rates(tau, rh, fh)
-                a2, b2 = rates(tau + h / 2, rh + h / 2 * a1, fh + h / 2 * b1)
-                a3, b3 = rates(tau + h / 2, rh + h / 2 * a2, fh + h / 2 * b2)
-                a4, b4 = rates(tau + h, rh + h * a3, fh + h * b3)
-                rh = rh + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-                fh = fh + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+            for j in range(n_sub):  # the sum of the rates in this observer's order
+                rh, fh = rk4.step(rates, j * h, (rh, fh), h, grouping="sequential")
             self.r_hat = np.where(go, rh, self.r_hat)
             self.f_hat = np.where(go, fh, self.f_hat)
         self._t = np.where(fresh, t_meas, self._t)

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
 from flowfleet.core.streams import RunStreams, as_streams
+from flowfleet.engines import rk4
 from flowfleet.groundstation.plants.base import GRAVITY, Telemetry
 from flowfleet.models.flows import Flow, UniformFlow
 from flowfleet.models.kinematics import flow_relative_turn_rate
@@ -392,20 +393,13 @@ class ParticlePlant:
                     f"{speed[k]:.6g} m/s >= airspeed {va_now[k]:.6g} m/s; admissible: wind "
                     "below the airspeed everywhere the aircraft fly")
         ref = self._reference_bank()
-        r, th, ph, w = self.r, self.theta, self.phi, self.wind_estimate
-        hh = 0.5 * h
-        a1, b1, c1, d1 = self._rates(t, r, th, ph, w, ref, va)
-        a2, b2, c2, d2 = self._rates(t + hh, r + hh * a1, th + hh * b1, ph + hh * c1,
-                                     w + hh * d1, ref, va)
-        a3, b3, c3, d3 = self._rates(t + hh, r + hh * a2, th + hh * b2, ph + hh * c2,
-                                     w + hh * d2, ref, va)
-        a4, b4, c4, d4 = self._rates(t + h, r + h * a3, th + h * b3, ph + h * c3,
-                                     w + h * d3, ref, va)
-        sixth = h / 6.0
-        self.r = r + sixth * (a1 + 2.0 * (a2 + a3) + a4)
-        self.theta = np.mod(th + sixth * (b1 + 2.0 * (b2 + b3) + b4) + np.pi, 2 * np.pi) - np.pi
-        self.phi = ph + sixth * (c1 + 2.0 * (c2 + c3) + c4)
-        self.wind_estimate = w + sixth * (d1 + 2.0 * (d2 + d3) + d4)
+
+        def rates(s, y):
+            return self._rates(s, *y, ref, va)
+
+        self.r, theta, self.phi, self.wind_estimate = rk4.step(
+            rates, t, (self.r, self.theta, self.phi, self.wind_estimate), h)
+        self.theta = np.mod(theta + np.pi, 2 * np.pi) - np.pi
         self.t = t + h
         self._wander(h)
         self._draw_report_noise()
