@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from flowfleet.core.errors import DivergenceError
+from flowfleet.core.errors import DivergenceError, RunFailure
 
 __all__ = ["DivergenceGuard", "LoopGuard", "DEFAULT_RUNAWAY_FACTOR", "StageNotFinite"]
 
@@ -144,8 +144,10 @@ class DivergenceGuard:
 
     # ------------------------------------------------------------------ diagnosis
 
-    def _culprit(self, arrays: dict[str, NDArray]) -> tuple[str, tuple[int, ...], str] | None:
-        """The first bad entry: (name, index, what is wrong), positions checked for runaway."""
+    def _culprit(self, arrays: dict[str, NDArray]
+                 ) -> tuple[str, tuple[int, ...], str, float | None, float | None] | None:
+        """The first bad entry: (name, index, what is wrong, value, limit), positions
+        checked for runaway (value: the distance from the start; limit: the box's)."""
         for name, value in arrays.items():
             v = np.asarray(value)
             if v.ndim == 0 or v.size == 0:
@@ -153,15 +155,17 @@ class DivergenceGuard:
             bad = ~np.isfinite(v)
             if bad.any():
                 idx = tuple(int(i) for i in np.argwhere(bad)[0])
-                return name, idx, "became non-finite (NaN or infinite)"
+                return name, idx, "became non-finite (NaN or infinite)", None, None
             if name in ("r", "r_hat") and math.isfinite(self.factor):
                 far = np.abs(v - self.start) > self.factor * self.scale
                 if far.any():
                     idx = tuple(int(i) for i in np.argwhere(far)[0])
-                    return name, idx, (f"ran away: {float(np.abs(v[idx] - self.start)):.4g} m "
+                    dist = float(np.abs(v[idx] - self.start))
+                    return name, idx, (f"ran away: {dist:.4g} m "
                                        f"from the start, beyond {self.factor:g} x the "
                                        f"formation scale {self.scale:.4g} m "
-                                       "(simulation.runaway_factor)")
+                                       "(simulation.runaway_factor)"), dist, \
+                        self.factor * self.scale
         return None
 
     def _growth(self, previous: tuple) -> str:
@@ -201,30 +205,25 @@ class DivergenceGuard:
             if not idx and u_step is not None and u_step.size:
                 mag = np.where(np.isfinite(u_step), np.abs(u_step), np.inf)
                 idx = tuple(int(i) for i in np.unravel_index(int(np.argmax(mag)), mag.shape))
-            found = ("r", idx, what)
+            found = ("r", idx, what, None, None)
         if found is None:
             return
-        name, idx, what = found
+        name, idx, what, value, limit = found
         t_prev = previous[0] if previous else None
-        where = ""
-        if len(idx) >= 2:
-            where = f", run {idx[0]}, vehicle {idx[1]}"
-        elif len(idx) == 1:
-            where = f", run {idx[0]}"
-        when = f"t = {t:.6g} s"
-        if t_prev is not None and t_prev != t and self.dt is not None:
-            when += f" (in the step from {t_prev:.6g} s)"
-        message = f"the run diverged at {when}{where}: {_NAMES.get(name, name)} {what}."
-        message += self._growth(previous)
+        notes = self._growth(previous)
         if u_step is not None and u_step.size:
             mag = np.where(np.isfinite(u_step), np.abs(u_step), np.inf)
             k = tuple(int(i) for i in np.unravel_index(int(np.argmax(mag)), mag.shape))
             where_u = f" (run {k[0]}, vehicle {k[1]})" if len(k) == 2 else ""
-            message += (f" At the start of that step the largest turn-rate command was "
-                        f"|u| = {float(mag[k]):.4g} rad/s{where_u}.")
-        message += self.cause()
-        message += " Nothing was published."
-        raise DivergenceError(message)
+            notes += (f" At the start of that step the largest turn-rate command was "
+                      f"|u| = {float(mag[k]):.4g} rad/s{where_u}.")
+        notes += self.cause()
+        raise DivergenceError(RunFailure(
+            "diverged", what, _NAMES.get(name, name), time=float(t),
+            step_from=(float(t_prev) if t_prev is not None and t_prev != t
+                       and self.dt is not None else None),
+            run=idx[0] if idx else None, vehicle=idx[1] if len(idx) >= 2 else None,
+            value=value, limit=limit, notes=notes))
 
     def cause(self) -> str:
         """The likely cause: the stability limits the step passes, with the largest dt."""
@@ -313,15 +312,13 @@ class LoopGuard:
         self.factor = float(runaway_factor)
         self.hints = dict(hints or {})
 
-    def _where(self, k: int) -> str:
-        run, vehicle = divmod(int(k), self.n_vehicles)
-        return f"run {run}, vehicle {vehicle}"
-
-    def _fail(self, t: float, k: int, name: str, what: str, kind: str) -> None:
+    def _fail(self, t: float, k: int, name: str, what: str, kind: str,
+              value: float | None = None, limit: float | None = None) -> None:
         hint = self.hints.get(kind, "")
-        raise DivergenceError(f"the run diverged at t = {t:.6g} s, {self._where(k)}: "
-                              f"{_LOOP_NAMES.get(name, name)} {what}."
-                              + (f" {hint}" if hint else "") + " Nothing was published.")
+        run, vehicle = divmod(int(k), self.n_vehicles)
+        raise DivergenceError(RunFailure(
+            "diverged", what, _LOOP_NAMES.get(name, name), time=float(t), run=run,
+            vehicle=vehicle, value=value, limit=limit, notes=f" {hint}" if hint else ""))
 
     def _finite(self, t: float, arrays: dict[str, Any], where: NDArray | None,
                 kind: str) -> None:
@@ -363,7 +360,8 @@ class LoopGuard:
                 self._fail(t, k, "position", f"ran away: {float(dist[k]):.4g} m from its "
                                              f"run's start, beyond {self.factor:g} x the "
                                              f"formation scale {self.scale:.4g} m "
-                                             "(simulation.runaway_factor)", "runaway")
+                                             "(simulation.runaway_factor)", "runaway",
+                           float(dist[k]), self.factor * self.scale)
 
     def check_station(self, t: float, station: Any) -> None:
         """What the ground station decided at ``t``: finite for every vehicle it commands.

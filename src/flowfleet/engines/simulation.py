@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError, RunFailure
 from flowfleet.engines import rk4
 from flowfleet.engines.divergence import DivergenceGuard, StageNotFinite
 from flowfleet.engines.model import SimulationSettings, Trajectory, VehicleModel, length_scale
@@ -69,7 +69,9 @@ def _flow_sample(t: float, r: NDArray, model: VehicleModel):
             if not np.all(np.isfinite(r)):
                 raise StageNotFinite("position")  # a diverged state, not a fast flow
             check_moderate_flow(f, model.v0, t, r)
-            raise FlowSpeedError(f"flow is NaN at t = {t:.6g}")
+            raise FlowSpeedError(RunFailure("flow speed", "is NaN", "flow", time=float(t),
+                                            equation="2.4",
+                                            description=f"flow is NaN at t = {t:.6g}"))
     return sample
 
 
@@ -511,10 +513,9 @@ def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> T
                            index=exc.index)
             raise
         if not sol.success:
-            raise DivergenceError(
-                f"the run diverged between t = {a:.6g} s and {b:.6g} s: solve_ivp "
-                f"({settings.adaptive_method}) failed: {sol.message}."
-                + guard.cause() + " Nothing was published.")
+            raise DivergenceError(RunFailure(
+                "diverged", f"failed: {sol.message}", f"solve_ivp ({settings.adaptive_method})",
+                between=(float(a), float(b)), notes=guard.cause()))
         for k, t in enumerate(sol.t[:-1]):
             ri, ti, ei = _unpack(sol.y[:, k], shape, names)
             guard.check_all(float(t), ri, np.exp(1j * ti), ei, previous)

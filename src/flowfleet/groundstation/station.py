@@ -36,8 +36,9 @@ true state (finite, no vehicle run away; the plants test their own states every 
 a failure stops the run with a :class:`~flowfleet.core.errors.DivergenceError` naming the
 time, run, vehicle and quantity.
 A plant's own :class:`~flowfleet.core.errors.DivergenceError` or
-:class:`~flowfleet.core.errors.VehicleLostError` naming an aircraft is re-raised with the
-run and vehicle that aircraft is.
+:class:`~flowfleet.core.errors.VehicleLostError` about an aircraft (its failure's
+:attr:`~flowfleet.core.errors.RunFailure.aircraft`) is re-raised with the run and vehicle
+that aircraft is.
 """
 
 from __future__ import annotations
@@ -53,7 +54,13 @@ from numpy.typing import NDArray
 
 from flowfleet.aircraft.bank import bank_from_turn_rate
 from flowfleet.aircraft.pid import PIDGains, TurnRatePID
-from flowfleet.core.errors import ConfigError, DivergenceError, VehicleLostError
+from flowfleet.core.errors import (
+    ConfigError,
+    DivergenceError,
+    RunError,
+    RunFailure,
+    VehicleLostError,
+)
 from flowfleet.engines import rk4
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import Reception, TelemetryLink
@@ -650,7 +657,9 @@ def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: 
         if guard is not None:
             guard.check_state(t, tel)
         elif not np.all(np.isfinite(r)):
-            raise DivergenceError(f"a vehicle's position became non-finite at t = {t:.6g} s")
+            raise DivergenceError(RunFailure(
+                "diverged", "became non-finite", "position", time=float(t),
+                description=f"a vehicle's position became non-finite at t = {t:.6g} s"))
         gamma = np.asarray(tel.course, dtype=float)
         s = np.asarray(tel.ground_speed, dtype=float)
         theta = (tel.heading if tel.heading is not None
@@ -695,20 +704,14 @@ def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: 
                       dict(station.counters), station.pid.stamp_fallbacks.copy(), peak)
 
 
-def _reraise_for_vehicle(exc: Exception, n_vehicles: int) -> None:
-    """Re-raise a plant's error about flat aircraft ``exc.aircraft`` naming its run and
-    vehicle (a no-op when the plant did not say which aircraft)."""
-    k = getattr(exc, "aircraft", None)
-    if k is None:
+def _reraise_for_vehicle(exc: RunError, n_vehicles: int) -> None:
+    """Re-raise a plant's error about flat aircraft ``exc.failure.aircraft`` naming its run
+    and vehicle (a no-op when the plant did not say which aircraft, or the run is named)."""
+    failure = exc.failure
+    if failure.aircraft is None or failure.run is not None:
         return
-    run, vehicle = divmod(int(k), int(n_vehicles))
-    detail, when = getattr(exc, "detail", None), getattr(exc, "time", None)
-    if detail is not None and when is not None and isinstance(exc, DivergenceError):
-        new = type(exc)(f"the run diverged at t = {when:.6g} s, run {run}, vehicle {vehicle}: "
-                        f"{detail} Nothing was published.")
-    else:
-        new = type(exc)(f"run {run}, vehicle {vehicle}: {exc}. Nothing was published.")
-    raise new from None
+    run, vehicle = divmod(int(failure.aircraft), int(n_vehicles))
+    raise type(exc)(failure.at_vehicle(run, vehicle)) from None
 
 
 def loop_attrs(config: LoopConfig) -> dict[str, Any]:

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.core.errors import FlowSpeedError
+from flowfleet.core.errors import FlowSpeedError, RunFailure
 
 __all__ = [
     "inner",
@@ -163,15 +163,18 @@ def check_moderate_flow(
     speed = np.abs(np.asarray(f))
     worst = float(np.max(speed)) if speed.size else 0.0
     if not np.isfinite(worst):
-        raise FlowSpeedError(f"{what}: flow is NaN or infinite at t = {t:.6g}")
+        raise FlowSpeedError(RunFailure(
+            "flow speed", "is NaN or infinite", what, time=float(t), limit=float(v0),
+            equation="2.4", description=f"{what}: flow is NaN or infinite at t = {t:.6g}"))
     if worst >= v0:
         idx = np.unravel_index(int(np.argmax(speed)), speed.shape)
         where = ""
         if r is not None:
             rr = np.broadcast_to(np.asarray(r), speed.shape)[idx]
             where = f" at r = ({rr.real:.6g}, {rr.imag:.6g})"
-        raise FlowSpeedError(
-            f"{what}: moderate-flow assumption |f| < v0 (eq. 2.4) violated at t = {t:.6g}"
-            f"{where} (index {tuple(int(i) for i in idx)}): |f| = {worst:.6g} >= v0 = {v0:.6g}, "
-            f"exceeds the admissible bound by {worst - v0:.3g}"
-        )
+        raise FlowSpeedError(RunFailure(
+            "flow speed", "|f| >= v0", what, time=float(t), value=worst, limit=float(v0),
+            equation="2.4", description=(
+                f"{what}: moderate-flow assumption |f| < v0 (eq. 2.4) violated at t = {t:.6g}"
+                f"{where} (index {tuple(int(i) for i in idx)}): |f| = {worst:.6g} >= "
+                f"v0 = {v0:.6g}, exceeds the admissible bound by {worst - v0:.3g}")))

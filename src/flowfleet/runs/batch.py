@@ -41,7 +41,7 @@ import xarray as xr
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.schema.batch import FIXED_PATHS, fixed_path_reason
 from flowfleet.config.schema.render import ScenarioError
-from flowfleet.core.errors import ConfigError, FlowfleetError, IntegrationErrorWarning
+from flowfleet.core.errors import ConfigError, FlowfleetError, IntegrationErrorWarning, RunError
 from flowfleet.runs.batch_results import (
     _assemble,
     _base,
@@ -226,7 +226,9 @@ def validate_points(cfg: ScenarioConfig,
             check_conditions(one, flow)
             build_estimator(one, flow)
         except ConfigError as exc:
-            for field, message in getattr(exc, "problems", [(exc.field, exc.message)]):
+            found = (exc.problems if isinstance(exc, ScenarioError)
+                     else [(exc.field, exc.message)])
+            for field, message in found:
                 hits = [p for p in values if field == p or field.startswith(f"{p}.")]
                 where = (f'batch."{hits[0]}"{_positions(cfg, hits[0], values[hits[0]])}'
                          if hits else f"batch point {k}")
@@ -294,22 +296,25 @@ def _renamed(exc: FlowfleetError, rows: Sequence[tuple[int, int, int]],
              labels: Sequence[str]) -> FlowfleetError:
     """The run's error naming its batch run, point and replicate.
 
-    ``rows`` are (batch run, point, replicate) of the simulated runs; the error's "run i"
-    is the i-th of them.
+    ``rows`` are (batch run, point, replicate) of the simulated runs; a failure's run i
+    (:attr:`~flowfleet.core.errors.RunFailure.run`) is the i-th of them. A failure that
+    names no run, and any other error, is labelled with the batch runs simulated.
     """
-    import re
-
-    text = str(exc)
-    found = re.search(r"\brun (\d+)", text)
-    if found is not None and int(found.group(1)) < len(rows):
-        k, point, rep = rows[int(found.group(1))]
+    run = exc.failure.run if isinstance(exc, RunError) else None
+    if run is not None and 0 <= run < len(rows):
+        k, point, rep = rows[run]
         where = f"batch run {k} (point {point}: {labels[point]}; replicate {rep})"
-        text = text[:found.start()] + f"run {k}" + text[found.end():]
     else:
+        k = None
         ks = sorted({r[0] for r in rows})
         where = (f"batch runs {ks[0]}-{ks[-1]} (points "
                  f"{', '.join(str(p) for p in sorted({r[1] for r in rows}))})")
-    return type(exc)(*_error_args(exc, f"{where}: {text}"))
+    if isinstance(exc, RunError):
+        failure = exc.failure if k is None else exc.failure.with_run(k)
+        return type(exc)(failure.within(where))
+    if isinstance(exc, ConfigError):
+        return type(exc)(exc.field, f"{where}: {exc}")
+    return type(exc)(f"{where}: {exc}")
 
 
 def _compiled_groups(cfgs: Sequence[ScenarioConfig],
@@ -337,13 +342,6 @@ def _compiled_groups(cfgs: Sequence[ScenarioConfig],
         return None
     return [trajectory_dataset(cfg, prep[0], traj, prep[4]) for traj, (cfg, prep) in
             zip(trajs, prepared, strict=True)]
-
-
-def _error_args(exc: Exception, message: str) -> tuple:
-    """Constructor arguments of ``type(exc)`` carrying ``message``."""
-    if isinstance(exc, ConfigError):
-        return (exc.field, message)
-    return (message,)
 
 
 def _rows(groups: Sequence[tuple[int, tuple[int, ...], int]]) -> list[tuple[int, int, int]]:

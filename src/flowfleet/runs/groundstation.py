@@ -30,7 +30,7 @@ from flowfleet.config.builders import build_controller, initial_conditions
 from flowfleet.config.groundstation import GroundStationConfig
 from flowfleet.config.schema.control import graph_spec
 from flowfleet.config.tables import coupling_from_config
-from flowfleet.core.errors import ConfigError, DivergenceError, FeasibilityError
+from flowfleet.core.errors import ConfigError, DivergenceError, FeasibilityError, RunFailure
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import TelemetryLink
 from flowfleet.groundstation.plants.base import GRAVITY, Plant
@@ -564,9 +564,11 @@ def _sweep_finite(t: float, wind: complex, rows: dict[str, list[NDArray]]) -> No
         bad = ~np.isfinite(values[-1])
         if bad.any():
             k = int(np.argmax(bad))
-            raise DivergenceError(f"the bank sweep diverged at t = {t:.6g} s in the "
-                                  f"{abs(wind):g} m/s wind, aircraft {k}: {key} became "
-                                  "non-finite. Nothing was published.")
+            raise DivergenceError(RunFailure(
+                "diverged", "became non-finite", key, time=float(t), aircraft=k,
+                description=f"the bank sweep diverged at t = {t:.6g} s in the "
+                            f"{abs(wind):g} m/s wind, aircraft {k}: {key} became "
+                            "non-finite. Nothing was published."))
 
 
 def _sweep_attrs(cfg: ScenarioConfig, gs: GroundStationConfig, winds: NDArray, wall: float,

@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from flowfleet.core.errors import ConfigError
+from flowfleet.core.errors import ConfigError, RunError
 from flowfleet.engines.compiled.drivers import integrate_packed, unsupported_reason
 from flowfleet.engines.model import Trajectory
 from flowfleet.engines.simulation import simulate
@@ -40,7 +40,9 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
     Trajectory
         Arrays ``(n_samples, n_runs, n_vehicles)``; each run has its own runaway box and
         step-doubling estimate (as if it ran alone). A failing run is replayed alone by the
-        NumPy reference, whose error (message prefixed with the run's index) is raised.
+        NumPy reference, whose error is raised labelled ``run j of the batch``
+        (:meth:`~flowfleet.core.errors.RunFailure.within`; the failure itself names run 0,
+        the replay's only run).
     """
     r = np.array(r0, dtype=complex, ndmin=2)
     theta = np.array(theta0, dtype=float, ndmin=2)
@@ -57,9 +59,12 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
         try:
             simulate(models[bad], r[bad:bad + 1], theta[bad:bad + 1],
                      replace(settings, path="numpy"))
-        except (ConfigError, ArithmeticError, RuntimeError) as exc:
-            exc.args = (f"run {bad} of the batch: {exc.args[0]}",) + exc.args[1:] \
-                if exc.args else exc.args
+        except RunError as exc:
+            raise type(exc)(exc.failure.within(f"run {bad} of the batch")) from exc
+        except ConfigError as exc:
+            raise type(exc)(exc.field, f"run {bad} of the batch: {exc.message}") from exc
+        except (ArithmeticError, RuntimeError) as exc:  # not ours: its text is left alone
+            exc.add_note(f"(in run {bad} of the batch, replayed by the NumPy reference)")
             raise
         raise RuntimeError(f"run {bad} failed the compiled loop's checks but not the NumPy "
                            "reference's; rerun with simulation.path = 'numpy'")

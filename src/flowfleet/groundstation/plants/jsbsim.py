@@ -34,7 +34,12 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.core.errors import ConfigError, DivergenceError, VehicleLostError
+from flowfleet.core.errors import (
+    ConfigError,
+    DivergenceError,
+    RunFailure,
+    VehicleLostError,
+)
 from flowfleet.groundstation.plants.airframe import Airframe, level_trim
 from flowfleet.groundstation.plants.autopilot import (
     GAIN_ORDER,
@@ -697,39 +702,43 @@ class JSBSimPlant:
         return np.clip(ff + 1.5 * err, -self.bank_limit, self.bank_limit)
 
     def _raise_lost(self, code: int) -> None:
-        """Raise the error ``_observe_step``'s ``code`` stands for, naming aircraft and time."""
+        """Raise the error ``_observe_step``'s ``code`` stands for, naming aircraft and time
+        (:attr:`~flowfleet.core.errors.RunFailure.aircraft`: the loop names its run and
+        vehicle)."""
         x = self._x.T
+        t = float(self.time)
         if code == 1 or not np.all(np.isfinite(x)):
             k = int(np.flatnonzero(~np.all(np.isfinite(x), axis=0))[0])
-            raise _about(DivergenceError(f"aircraft {k} ({self.aircraft}): the flight model "
-                                         f"returned a non-finite state at t = "
-                                         f"{self.time:.3f} s"), k)
+            raise DivergenceError(RunFailure(
+                "diverged", "became non-finite", "flight model state", time=t, aircraft=k,
+                description=f"aircraft {k} ({self.aircraft}): the flight model returned a "
+                            f"non-finite state at t = {self.time:.3f} s"))
         hagl = x[_HAGL] * _FT
         if np.any(hagl <= GROUND_CLEARANCE):
             k = int(np.argmin(hagl))
-            raise _about(VehicleLostError(f"aircraft {k} ({self.aircraft}) hit the ground at "
-                                          f"t = {self.time:.2f} s (centre of gravity "
-                                          f"{hagl[k]:.2f} m above the terrain, less than "
-                                          f"{GROUND_CLEARANCE:g} m)"), k)
+            raise VehicleLostError(RunFailure(
+                "vehicle lost", "hit the ground", "height above the terrain", time=t,
+                aircraft=k, value=float(hagl[k]), limit=GROUND_CLEARANCE,
+                description=f"aircraft {k} ({self.aircraft}) hit the ground at "
+                            f"t = {self.time:.2f} s (centre of gravity "
+                            f"{hagl[k]:.2f} m above the terrain, less than "
+                            f"{GROUND_CLEARANCE:g} m)"))
         if np.any(self._stall_time >= 0.5):
             k = int(np.argmax(self._stall_time))
             rate = abs(self._turn_rate()[k])
             what = "spins" if rate > 1.0 else "stalls"
-            raise _about(VehicleLostError(
-                f"aircraft {k} ({self.aircraft}) {what} at t = {self.time:.2f} s: angle of "
-                f"attack {math.degrees(x[_ALPHA][k]):.1f} deg above its stall angle "
-                f"{math.degrees(self.alpha_stall):.1f} deg for 0.5 s"
-                + (f", yaw rate {rate:.2f} rad/s" if what == "spins" else "")), k)
+            raise VehicleLostError(RunFailure(
+                "vehicle lost", what, "angle of attack", time=t, aircraft=k,
+                value=float(x[_ALPHA][k]), limit=float(self.alpha_stall), description=(
+                    f"aircraft {k} ({self.aircraft}) {what} at t = {self.time:.2f} s: angle "
+                    f"of attack {math.degrees(x[_ALPHA][k]):.1f} deg above its stall angle "
+                    f"{math.degrees(self.alpha_stall):.1f} deg for 0.5 s"
+                    + (f", yaw rate {rate:.2f} rad/s" if what == "spins" else ""))))
         if np.any(np.abs(x[_PHI]) > math.pi / 2):
             k = int(np.argmax(np.abs(x[_PHI])))
-            raise _about(VehicleLostError(f"aircraft {k} ({self.aircraft}) lost control at "
-                                          f"t = {self.time:.2f} s: bank "
-                                          f"{math.degrees(-x[_PHI][k]):.0f} deg beyond 90 deg"),
-                         k)
-
-
-def _about(err: Exception, k: int) -> Exception:
-    """``err`` marked with the flat index of the aircraft it is about (the ground-station
-    loop re-raises it naming that aircraft's run and vehicle)."""
-    err.aircraft = k  # type: ignore[attr-defined]
-    return err
+            raise VehicleLostError(RunFailure(
+                "vehicle lost", "lost control", "bank", time=t, aircraft=k,
+                value=float(-x[_PHI][k]), limit=math.pi / 2,
+                description=f"aircraft {k} ({self.aircraft}) lost control at "
+                            f"t = {self.time:.2f} s: bank "
+                            f"{math.degrees(-x[_PHI][k]):.0f} deg beyond 90 deg"))

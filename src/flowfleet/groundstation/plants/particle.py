@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
+from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError, RunFailure
 from flowfleet.core.streams import RunStreams, as_streams
 from flowfleet.engines import rk4
 from flowfleet.groundstation.plants.base import GRAVITY, Telemetry
@@ -292,10 +292,9 @@ class ParticlePlant:
             name, k = found[0], int(np.argmax(found[1]))
             what = ("left (-90, 90) deg, where the coordinated turn (7.6) has no meaning"
                     if name == "bank phi" and np.isfinite(self.phi[k]) else "became non-finite")
-        detail = f"{name} {what}." + self._stiffness(h)
-        err = DivergenceError(f"aircraft {k} at t = {self.t:.6g} s: {detail}")
-        err.aircraft, err.time, err.detail = k, self.t, detail  # for the loop's message
-        raise err
+        # the flat aircraft index: the loop names its run and vehicle (RunFailure.at_vehicle)
+        raise DivergenceError(RunFailure("diverged", what, name, time=float(self.t),
+                                         aircraft=k, notes=self._stiffness(h)))
 
     def _stiffness(self, h: float) -> str:
         """The RK4 limits of the plant's first-order responses that the step h passes."""
@@ -387,11 +386,14 @@ class ParticlePlant:
                 k = int(np.argmax(np.where(np.isfinite(speed), speed - va_now, np.inf)))
                 if not (np.isfinite(speed[k]) and np.isfinite(self.r[k])):
                     self._check_state(h)  # a diverged state, not a fast wind
-                raise FlowSpeedError(
-                    f"aircraft {k}: moderate-flow assumption |f| < v0 (2.4) violated at t = "
-                    f"{t:.6g} s at ({self.r[k].real:.6g}, {self.r[k].imag:.6g}) m: wind "
-                    f"{speed[k]:.6g} m/s >= airspeed {va_now[k]:.6g} m/s; admissible: wind "
-                    "below the airspeed everywhere the aircraft fly")
+                raise FlowSpeedError(RunFailure(
+                    "flow speed", "|f| >= v0", "wind", time=float(t), aircraft=k,
+                    value=float(speed[k]), limit=float(va_now[k]), equation="2.4",
+                    description=(
+                        f"aircraft {k}: moderate-flow assumption |f| < v0 (2.4) violated at "
+                        f"t = {t:.6g} s at ({self.r[k].real:.6g}, {self.r[k].imag:.6g}) m: "
+                        f"wind {speed[k]:.6g} m/s >= airspeed {va_now[k]:.6g} m/s; "
+                        "admissible: wind below the airspeed everywhere the aircraft fly")))
         ref = self._reference_bank()
 
         def rates(s, y):
