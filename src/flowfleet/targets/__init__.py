@@ -13,46 +13,52 @@ observer of chapters 3-4 applies there unchanged.
 
 The ``[target]`` table is built by :mod:`flowfleet.config.targets`; the target metrics
 and both frames in a result are :mod:`flowfleet.results.targets` and
-:mod:`flowfleet.results.target_frames`.
+:mod:`flowfleet.results.target_frames`. The names below are imported from their modules on
+first use (:mod:`flowfleet.core.lazy`): reading a track does not load SciPy.
 """
 
-from flowfleet.targets.feasibility import (
-    max_turn_rate_for_motion,
-    max_turn_rate_moving_target,
-    moving_target_turn_rate_bound,
-    required_turn_rate_on_circle,
-    smallest_radius_for_motion,
-    smallest_radius_moving_target,
-    target_feasibility,
-)
-from flowfleet.targets.frames import (
-    TargetFrameFlow,
-    equivalent_flow,
-    relative_course_rate,
-    relative_speed_rate,
-    relative_speed_rate_from_steering,
-    relative_velocity,
-    to_inertial_frame,
-    to_target_frame,
-)
-from flowfleet.targets.motions import (
-    ConstantVelocityMotion,
-    ShuttleMotion,
-    TargetMotion,
-    TrackMotion,
-    TurnMotion,
-    shuttle_acceleration,
-    shuttle_position,
-    shuttle_velocity,
-)
-from flowfleet.targets.tracks import (
-    GpsTrack,
-    LocalTrack,
-    load_track_motion,
-    read_csv,
-    read_gpx,
-    read_track,
-)
+from typing import TYPE_CHECKING
+
+from flowfleet.core.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from flowfleet.targets.feasibility import (
+        max_turn_rate_for_motion,
+        max_turn_rate_moving_target,
+        moving_target_turn_rate_bound,
+        required_turn_rate_on_circle,
+        smallest_radius_for_motion,
+        smallest_radius_moving_target,
+        target_feasibility,
+    )
+    from flowfleet.targets.frames import (
+        TargetFrameFlow,
+        equivalent_flow,
+        relative_course_rate,
+        relative_speed_rate,
+        relative_speed_rate_from_steering,
+        relative_velocity,
+        to_inertial_frame,
+        to_target_frame,
+    )
+    from flowfleet.targets.motions import (
+        ConstantVelocityMotion,
+        ShuttleMotion,
+        TargetMotion,
+        TrackMotion,
+        TurnMotion,
+        shuttle_acceleration,
+        shuttle_position,
+        shuttle_velocity,
+    )
+    from flowfleet.targets.tracks import (
+        GpsTrack,
+        LocalTrack,
+        load_track_motion,
+        read_csv,
+        read_gpx,
+        read_track,
+    )
 
 __all__ = [
     "TargetMotion",
@@ -85,3 +91,17 @@ __all__ = [
     "smallest_radius_for_motion",
     "target_feasibility",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, {
+    ".feasibility": ["max_turn_rate_for_motion", "max_turn_rate_moving_target",
+                     "moving_target_turn_rate_bound", "required_turn_rate_on_circle",
+                     "smallest_radius_for_motion", "smallest_radius_moving_target",
+                     "target_feasibility"],
+    ".frames": ["TargetFrameFlow", "equivalent_flow", "relative_course_rate",
+                "relative_speed_rate", "relative_speed_rate_from_steering", "relative_velocity",
+                "to_inertial_frame", "to_target_frame"],
+    ".motions": ["ConstantVelocityMotion", "ShuttleMotion", "TargetMotion", "TrackMotion",
+                 "TurnMotion", "shuttle_acceleration", "shuttle_position", "shuttle_velocity"],
+    ".tracks": ["GpsTrack", "LocalTrack", "load_track_motion", "read_csv", "read_gpx",
+                "read_track"],
+})
