@@ -8,12 +8,15 @@ feed the flow rate seen by a moving vehicle, eq. (2.10).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.core.errors import ConfigError
 
 __all__ = ["FlowSample", "Flow", "SumFlow"]
 
@@ -115,3 +118,33 @@ class SumFlow(Flow):
 
     def to_config(self) -> dict[str, Any]:
         return {"kind": self.kind, "parts": [p.to_config() for p in self.parts]}
+
+
+# Parameter checks of the flow models, here beside the interface (no compiled code), so
+# that the models without kernels and the scenario checks load without numba.
+
+
+def _finite_real(value: Any, field: str) -> float:
+    """Return ``value`` as a finite float or raise :class:`ConfigError` naming ``field``."""
+    if isinstance(value, bool):
+        raise ConfigError(field, f"must be a finite real number, got the boolean {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"must be a finite real number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ConfigError(field, f"must be a finite real number, got {out!r}")
+    return out
+
+
+def _finite_complex(value: Any, field: str) -> complex:
+    """Return ``value`` as a finite complex or raise :class:`ConfigError` naming ``field``."""
+    if isinstance(value, bool):
+        raise ConfigError(field, f"must be a finite complex number, got the boolean {value!r}")
+    try:
+        out = complex(value)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"must be a finite complex number, got {value!r}") from None
+    if not (math.isfinite(out.real) and math.isfinite(out.imag)):
+        raise ConfigError(field, f"must be a finite complex number, got {out!r}")
+    return out

@@ -21,8 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
-from flowfleet.models.flows.base import Flow, FlowSample
-from flowfleet.models.flows.uniform import _finite_real
+from flowfleet.models.flows.base import Flow, FlowSample, _finite_real
 
 __all__ = [
     "Basis",

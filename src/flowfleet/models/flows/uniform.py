@@ -16,9 +16,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.core.errors import ConfigError
 from flowfleet.core.trig import cos_sin_kernel
-from flowfleet.models.flows.base import Flow, FlowSample
+from flowfleet.models.flows.base import Flow, FlowSample, _finite_complex, _finite_real
 
 __all__ = [
     "UniformFlow",
@@ -79,32 +78,6 @@ def rotating_flow_values(t, eta0, Omega, xi0):
     cos_phase, sin_phase = cos_sin_kernel(Omega * t + xi0)
     f = eta0 * complex(cos_phase, sin_phase)
     return f, 1j * Omega * f
-
-
-def _finite_real(value: Any, field: str) -> float:
-    """Return ``value`` as a finite float or raise :class:`ConfigError` naming ``field``."""
-    if isinstance(value, bool):
-        raise ConfigError(field, f"must be a finite real number, got the boolean {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(field, f"must be a finite real number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ConfigError(field, f"must be a finite real number, got {out!r}")
-    return out
-
-
-def _finite_complex(value: Any, field: str) -> complex:
-    """Return ``value`` as a finite complex or raise :class:`ConfigError` naming ``field``."""
-    if isinstance(value, bool):
-        raise ConfigError(field, f"must be a finite complex number, got the boolean {value!r}")
-    try:
-        out = complex(value)
-    except (TypeError, ValueError):
-        raise ConfigError(field, f"must be a finite complex number, got {value!r}") from None
-    if not (math.isfinite(out.real) and math.isfinite(out.imag)):
-        raise ConfigError(field, f"must be a finite complex number, got {out!r}")
-    return out
 
 
 def _uniform_sample(r: ArrayLike, f: complex, dfdt: complex) -> FlowSample:
