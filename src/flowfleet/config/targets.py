@@ -16,9 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from flowfleet.core.errors import ConfigError
 from flowfleet.models.flows import Flow
-from flowfleet.targets.feasibility import check_target_speed
-from flowfleet.targets.frames import TargetFrameFlow
-from flowfleet.targets.motions import TargetMotion, TrackMotion
+from flowfleet.targets.motions import TargetMotion, TrackMotion, check_target_speed
 from flowfleet.targets.tracks import (
     BUNDLED_TRACKS,
     LocalTrack,
@@ -31,6 +29,7 @@ from flowfleet.targets.tracks import (
 if TYPE_CHECKING:
     from flowfleet.config.schema import ScenarioConfig
     from flowfleet.config.schema.target import TrackTarget
+    from flowfleet.targets.frames import TargetFrameFlow
 
 __all__ = ["motion_from_config", "local_track", "target_frame_flow", "track_file",
            "track_digest", "length_unit", "with_track", "target_attributes"]
@@ -115,6 +114,8 @@ def motion_from_config(target: Any, fleet_speed: float = 1.0
 
 def target_frame_flow(cfg: ScenarioConfig, wind: Flow) -> TargetFrameFlow:
     """The equivalent flow of frame B for a scenario with a ``[target]`` table (§6.1)."""
+    from flowfleet.targets.frames import TargetFrameFlow  # the flows' compiled kernels
+
     if cfg.target is None:
         raise ConfigError("target", "the scenario has no [target] table")
     motion, _ = motion_from_config(cfg.target, cfg.fleet.speed)

@@ -42,7 +42,7 @@ from flowfleet.core.errors import ConfigError, FeasibilityError
 from flowfleet.laws import feasibility as ch3
 from flowfleet.models.flows import UniformFlow
 from flowfleet.targets.frames import TargetFrameFlow
-from flowfleet.targets.motions import TargetMotion, TrackMotion
+from flowfleet.targets.motions import TargetMotion, TrackMotion, check_target_speed
 
 __all__ = [
     "required_turn_rate_on_circle",
@@ -316,29 +316,6 @@ def smallest_radius_for_motion(flow: TargetFrameFlow, u_max: float, direction: i
 
 
 # --------------------------------------------------------------------------- scenarios
-
-
-def check_target_speed(motion: TargetMotion, v0: float, speed_unit: str = "",
-                       scale: float = 1.0, field: str = "target") -> None:
-    """Refuse a target as fast as the vehicles: |v_O| < v0, the moderate flow (2.4) in frame B.
-
-    Raises
-    ------
-    ConfigError
-        Naming the time and the speed (in ``speed_unit`` units of ``scale`` each).
-    """
-    peak = motion.peak_speed()
-    if peak < v0:
-        return
-    when = getattr(motion, "peak_speed_time", None)
-    t = when() if callable(when) else 0.0
-    unit = f" {speed_unit}" if speed_unit else ""
-    raise ConfigError(
-        field,
-        f"the target moves at |v_O| = {peak * scale:.6g}{unit} at t = {t:.6g} s, as fast as the "
-        f"vehicles (v0 = {v0 * scale:.6g}{unit}): in the target frame the flow -v_O breaks the "
-        f"moderate-flow assumption |f| < v0 of (2.4); admissible |v_O| < {v0 * scale:.6g}{unit}",
-    )
 
 
 def target_feasibility(flow: TargetFrameFlow, omega0: float, u_max: float, v0: float = 1.0,

@@ -39,6 +39,7 @@ __all__ = [
     "shuttle_position",
     "turn_state",
     "smoothing_penalty",
+    "check_target_speed",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -520,3 +521,26 @@ class TrackMotion(TargetMotion):
         if self.smoothing_time is not None:
             out["smoothing_time"] = self.smoothing_time
         return out
+
+
+def check_target_speed(motion: TargetMotion, v0: float, speed_unit: str = "",
+                       scale: float = 1.0, field: str = "target") -> None:
+    """Refuse a target as fast as the vehicles: |v_O| < v0, the moderate flow (2.4) in frame B.
+
+    Raises
+    ------
+    ConfigError
+        Naming the time and the speed (in ``speed_unit`` units of ``scale`` each).
+    """
+    peak = motion.peak_speed()
+    if peak < v0:
+        return
+    when = getattr(motion, "peak_speed_time", None)
+    t = when() if callable(when) else 0.0
+    unit = f" {speed_unit}" if speed_unit else ""
+    raise ConfigError(
+        field,
+        f"the target moves at |v_O| = {peak * scale:.6g}{unit} at t = {t:.6g} s, as fast as the "
+        f"vehicles (v0 = {v0 * scale:.6g}{unit}): in the target frame the flow -v_O breaks the "
+        f"moderate-flow assumption |f| < v0 of (2.4); admissible |v_O| < {v0 * scale:.6g}{unit}",
+    )
