@@ -115,8 +115,12 @@ def coupling_graph_connected(graph: Mapping[str, Any], n: int) -> Problems:
     """Theorem 1 with limited communication: a connected (balanced, if directed) graph.
 
     The graph (the arguments of :func:`flowfleet.models.graphs.coupling_of_kind`) is built
-    and its connectivity and balance checked, so null(L) = span{1}.
+    and its connectivity and balance checked, so null(L) = span{1}. All-to-all
+    communication, the projection P of (3.3), holds for every N: it needs no graph (nor
+    networkx and SciPy to build one).
     """
+    if graph["kind"] == "all":
+        return []
     from flowfleet.models.graphs import coupling_of_kind
 
     try:

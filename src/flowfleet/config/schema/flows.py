@@ -37,8 +37,6 @@ from flowfleet.models.flows.basis import (
 from flowfleet.models.flows.basis import random_cosine_flow as _random_cosine_flow
 from flowfleet.models.flows.drifting import DriftingBasisFlow
 from flowfleet.models.flows.gusts import GustFlow
-from flowfleet.models.flows.periodic import PeriodicFlow
-from flowfleet.models.flows.uniform import RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 
 __all__ = ["FlowSpec", "BasisSpec", "UniformFlowSpec", "TimeVaryingUniformFlowSpec",
            "RotatingFlowSpec", "PeriodicFlowSpec", "SumFlowSpec", "BasisFlowSpec",
@@ -129,6 +127,8 @@ class UniformFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import UniformFlow  # compiled kernels: numba
+
         return UniformFlow(self.value)
 
 
@@ -148,6 +148,8 @@ class TimeVaryingUniformFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import TimeVaryingUniformFlow  # compiled kernels: numba
+
         return TimeVaryingUniformFlow(**self.model_dump(exclude={"kind"}))
 
 
@@ -161,6 +163,8 @@ class RotatingFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import RotatingFlow  # compiled kernels: numba
+
         return RotatingFlow(self.eta0, self.Omega, self.xi0)
 
 
@@ -175,6 +179,8 @@ class PeriodicFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.periodic import PeriodicFlow  # compiled kernels: numba
+
         return PeriodicFlow(self.amplitude, self.time_freq, self.space_freq, self.phase)
 
 

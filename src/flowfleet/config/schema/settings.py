@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
@@ -20,7 +20,9 @@ from flowfleet.config.schema.base import (
     tagged,
 )
 from flowfleet.engines.divergence import DEFAULT_RUNAWAY_FACTOR
-from flowfleet.engines.simulation import SimulationSettings
+
+if TYPE_CHECKING:
+    from flowfleet.engines.simulation import SimulationSettings
 
 __all__ = ["ScenarioMeta", "FleetTable", "RandomStart", "GivenStart", "InitialSpec",
            "SimulationTable", "ChecksTable", "MetricsTable"]
@@ -116,6 +118,8 @@ class SimulationTable(Table):
 
     def settings(self) -> SimulationSettings:
         """The simulator's settings object (``sample_dt`` defaults to ``dt``)."""
+        from flowfleet.engines.simulation import SimulationSettings  # SciPy, the laws: numba
+
         return SimulationSettings(self.t_final, self.dt,
                                   self.sample_dt if self.sample_dt is not None else self.dt,
                                   self.control_dt, self.method, self.adaptive_method,
