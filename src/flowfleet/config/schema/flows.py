@@ -3,7 +3,9 @@
 A variant checks its own keys, types and ranges; its ``build()`` makes the flow object
 (:mod:`flowfleet.models.flows`). The validator of each variant builds it once, so a check
 that only the flow class makes (a coefficient list that does not match the basis
-size, a duplicated index pair) is reported at load time under its TOML key.
+size, a duplicated index pair) is reported at load time under its TOML key. The flows with
+compiled kernels (uniform, rotating, periodic) are imported by their ``build()``, so that
+validating a scenario loads no numba.
 """
 
 from __future__ import annotations
