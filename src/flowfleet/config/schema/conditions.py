@@ -116,10 +116,10 @@ def coupling_graph_connected(graph: Mapping[str, Any], n: int) -> Problems:
 
     The graph (the arguments of :func:`flowfleet.models.graphs.coupling_of_kind`) is built
     and its connectivity and balance checked, so null(L) = span{1}. All-to-all
-    communication, the projection P of (3.3), holds for every N: it needs no graph (nor
-    networkx and SciPy to build one).
+    communication (the projection P of (3.3)) is connected for every N: it passes without
+    a graph being built (nor networkx and SciPy imported).
     """
-    if graph["kind"] == "all":
+    if graph.get("kind") == "all":
         return []
     from flowfleet.models.graphs import coupling_of_kind
 
