@@ -3,7 +3,9 @@
 A variant checks its own keys, types and ranges; its ``build()`` makes the flow object
 (:mod:`flowfleet.models.flows`). The validator of each variant builds it once, so a check
 that only the flow class makes (a coefficient list that does not match the basis
-size, a duplicated index pair) is reported at load time under its TOML key.
+size, a duplicated index pair) is reported at load time under its TOML key. The flows with
+compiled kernels (uniform, rotating, periodic) are imported by their ``build()``, so that
+validating a scenario loads no numba.
 """
 
 from __future__ import annotations
@@ -37,8 +39,6 @@ from flowfleet.models.flows.basis import (
 from flowfleet.models.flows.basis import random_cosine_flow as _random_cosine_flow
 from flowfleet.models.flows.drifting import DriftingBasisFlow
 from flowfleet.models.flows.gusts import GustFlow
-from flowfleet.models.flows.periodic import PeriodicFlow
-from flowfleet.models.flows.uniform import RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 
 __all__ = ["FlowSpec", "BasisSpec", "UniformFlowSpec", "TimeVaryingUniformFlowSpec",
            "RotatingFlowSpec", "PeriodicFlowSpec", "SumFlowSpec", "BasisFlowSpec",
@@ -129,6 +129,8 @@ class UniformFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import UniformFlow  # compiled kernels: numba
+
         return UniformFlow(self.value)
 
 
@@ -148,6 +150,8 @@ class TimeVaryingUniformFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import TimeVaryingUniformFlow  # compiled kernels: numba
+
         return TimeVaryingUniformFlow(**self.model_dump(exclude={"kind"}))
 
 
@@ -161,6 +165,8 @@ class RotatingFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.uniform import RotatingFlow  # compiled kernels: numba
+
         return RotatingFlow(self.eta0, self.Omega, self.xi0)
 
 
@@ -175,6 +181,8 @@ class PeriodicFlowSpec(Table):
 
     def build(self) -> Flow:
         """The flow object."""
+        from flowfleet.models.flows.periodic import PeriodicFlow  # compiled kernels: numba
+
         return PeriodicFlow(self.amplitude, self.time_freq, self.space_freq, self.phase)
 
 
