@@ -32,10 +32,6 @@ _TRACK_SIZE = (8.6, 6.0)
 _SERIES_SIZE = (7.0, 4.0)
 #: Flow kinds that do not depend on position (no quiver is drawn for them).
 _UNIFORM_KINDS = frozenset({"uniform", "rotating", "time_varying_uniform"})
-#: The Lyapunov function each law's proof uses (as in
-# :func:`flowfleet.results.metrics.compute_metrics`).
-_LAW_LYAPUNOV = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
-                 "prescribed_timesplay": "V"}
 _LYAPUNOV_LABELS = {"S": "S (3.4)", "S_tilde": "S~ = S + S0 (3.8)", "V": "V = S + T U/2π (3.22)",
                     "S_hat": "S^ (4.7), estimated centers + observer errors",
                     "S_tilde_hat": "S~^ (4.12), estimated, prescribed center",

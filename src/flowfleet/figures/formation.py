@@ -14,7 +14,6 @@ from matplotlib.patches import Circle
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.figures.common import (
-    _LAW_LYAPUNOV,
     _LYAPUNOV_LABELS,
     _SERIES_SIZE,
     _TRACK_SIZE,
@@ -37,6 +36,7 @@ from flowfleet.figures.common import (
     _vehicle_colors,
     max_required_turn_rate,
 )
+from flowfleet.laws.lyapunov import LAW_LYAPUNOV
 from flowfleet.results import metrics as _metrics
 
 
@@ -449,7 +449,7 @@ def plot_lyapunov(ds: xr.Dataset, run: int = 0, ax: Axes | None = None) -> Figur
     fig, ax = _new_axes(ax, _SERIES_SIZE)
     peak = max((float(np.nanmax(v)) for v, _ in series.values() if v.size), default=0.0)
     floor = 1e-14 * peak if peak > 0 else 1e-12 * float(ds.attrs.get("radius", 1.0)) ** 2
-    main = _LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")))
+    main = LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")))
     if main is not None and "estimator" in ds.attrs:
         main += "_hat"
     rtol = float(ds.attrs.get("metrics_lyapunov_rtol", 1e-6))

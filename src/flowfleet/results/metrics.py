@@ -22,6 +22,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from flowfleet.laws.lyapunov import lyapunov_function
 from flowfleet.results.convergence import (
     convergence_metrics,
     convergence_verdict,
@@ -176,9 +177,7 @@ def _final_errors_by_run(ds: xr.Dataset, errors: dict[str, NDArray]) -> dict[str
 
 def _lyapunov_name(attrs: Mapping[str, Any]) -> str:
     """The Lyapunov function of the law (with the observer's term: ``_hat``)."""
-    name = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
-            "prescribed_timesplay": "V"}[attrs["law"]]
-    return name + "_hat" if "estimator" in attrs else name
+    return lyapunov_function(str(attrs["law"]), "estimator" in attrs)
 
 
 def _head_entries(ds: xr.Dataset) -> dict[str, Any]:

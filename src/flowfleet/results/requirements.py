@@ -38,6 +38,7 @@ from typing import Any
 import xarray as xr
 
 from flowfleet.core.errors import ConfigError
+from flowfleet.laws.lyapunov import LAW_LYAPUNOV
 
 __all__ = ["Requirement", "REQUIREMENTS", "RESULT_KINDS", "FORMATION_KINDS", "result_kind",
            "register_requirement", "check_result", "missing_requirements"]
@@ -124,8 +125,7 @@ def _has_tracker(attrs: Mapping[str, Any]) -> bool:
 
 
 def _lyapunov_variable(attrs: Mapping[str, Any]) -> str:
-    name = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
-            "prescribed_timesplay": "V"}.get(_law(attrs), "S")
+    name = LAW_LYAPUNOV.get(_law(attrs), "S")
     return f"lyapunov_{name}" + ("_hat" if "estimator" in attrs else "")
 
 

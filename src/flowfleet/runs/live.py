@@ -40,6 +40,7 @@ import xarray as xr
 
 from flowfleet.core.errors import ConfigError, FlowfleetError
 from flowfleet.engines.simulation import Trajectory
+from flowfleet.laws.lyapunov import LAW_LYAPUNOV
 from flowfleet.results import flight as _fm
 from flowfleet.results import metrics as _metrics
 
@@ -62,10 +63,6 @@ MAX_DUTY = 0.05
 MAX_HISTORY = 2000
 #: Samples of each vehicle's trail.
 TRAIL_SAMPLES = 60
-#: Lyapunov function of each law's theorem (as in
-# :func:`flowfleet.results.metrics.compute_metrics`).
-_LAW_LYAPUNOV = {"circular": "S", "prescribed_center": "S_tilde", "timesplay": "V",
-                 "prescribed_timesplay": "V"}
 
 
 def _rows(traj: Trajectory, lo: int, hi: int) -> Trajectory:
@@ -216,7 +213,7 @@ class LiveFeed:
                   "radius_error": _metrics.radius_error(run0)[:, 0]}
         if "psi" in ds:
             series["splay_error"] = _metrics.splay_error(run0)[:, 0]
-        key = _LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")), "")
+        key = LAW_LYAPUNOV.get(str(ds.attrs.get("law", "")), "")
         if "estimator" in ds.attrs:
             key += "_hat"
         if f"lyapunov_{key}" in ds:
@@ -324,7 +321,7 @@ def scenario_page(cfg: Any, t_final: float | None = None) -> bytes:
     from flowfleet.figures.viewer.live_page import live_page
 
     law = cfg.control.law
-    key = _LAW_LYAPUNOV.get(law, "") + ("_hat" if cfg.estimation is not None else "")
+    key = LAW_LYAPUNOV.get(law, "") + ("_hat" if cfg.estimation is not None else "")
     center = cfg.control.center if cfg.control.center is not None else 0j
     aircraft, bank_max, wind = 0, None, "autopilot"
     if getattr(cfg, "loop", None) is not None:  # ch. 7: the aircraft panels too

@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 
-from flowfleet.figures.common import _LAW_LYAPUNOV, _LYAPUNOV_LABELS, _TWO_PI
+from flowfleet.figures.common import _LYAPUNOV_LABELS, _TWO_PI
 from flowfleet.figures.viewer.context import ViewContext, positive_floor
 from flowfleet.figures.viewer.registry import PanelUnavailable, register_panel
+from flowfleet.laws.lyapunov import LAW_LYAPUNOV
 from flowfleet.results import formation as _formation
 
 SERIES_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf")
@@ -238,7 +239,7 @@ def _splay_error(ctx: ViewContext) -> None:
                 kind="series", needs_any=tuple(f"lyapunov_{k}" for k in LYAPUNOV_KEYS),
                 order=50)
 def _lyapunov(ctx: ViewContext) -> None:
-    main = _LAW_LYAPUNOV.get(str(ctx.ds.attrs.get("law", "")))
+    main = LAW_LYAPUNOV.get(str(ctx.ds.attrs.get("law", "")))
     if main is not None and "estimator" in ctx.ds.attrs:
         main += "_hat"
     fig = ctx.series_figure("Lyapunov functions (log scale)", "m²")

@@ -4,30 +4,33 @@
   behind the :class:`~flowfleet.groundstation.plants.base.Plant` seam: discovery by system id,
   pre-flight checks (:mod:`.preflight`), telemetry decoding (:mod:`.convert`, pymap3d),
   bank streaming with SET_ATTITUDE_TARGET, the safety layer, the tlog;
-- :func:`fly` (:mod:`.flight`): a ground-station scenario flown on them, published like any
-  run (``flowfleet fly``);
 - :class:`SimulatedVehicle` (:mod:`.vehicle`): any one-vehicle plant behind a MAVLink
   endpoint that behaves like ArduPlane (``flowfleet vehicle``);
 - :mod:`.protocol`: connection strings, checked frame decoding, modes, tlogs.
 
-The submodules import pymavlink; they are loaded on first use.
+The submodules import pymavlink; they are loaded on first use (:mod:`flowfleet.core.lazy`).
+A ground-station scenario flown on these aircraft and published like any run
+(``flowfleet fly``) is :func:`flowfleet.runs.fly.fly`, a layer above.
 """
 
-from __future__ import annotations
+from typing import TYPE_CHECKING
 
-import importlib
-from typing import Any
+from flowfleet.core.lazy import lazy_exports
 
-__all__ = ["MavlinkPlant", "MavlinkLink", "FlySettings", "fly", "fly_result",
-           "SimulatedVehicle", "VehicleSettings", "FrameReader", "Tlog", "StatusTable"]
+if TYPE_CHECKING:
+    from flowfleet.groundstation.mavlink.plant import MavlinkLink, MavlinkPlant
+    from flowfleet.groundstation.mavlink.preflight import FlySettings
+    from flowfleet.groundstation.mavlink.protocol import FrameReader, Tlog
+    from flowfleet.groundstation.mavlink.status import StatusTable
+    from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
 
-_WHERE = {"MavlinkPlant": "plant", "MavlinkLink": "plant", "FlySettings": "preflight",
-          "fly": "flight", "fly_result": "flight", "SimulatedVehicle": "vehicle",
-          "VehicleSettings": "vehicle", "FrameReader": "protocol", "Tlog": "protocol",
-          "StatusTable": "status"}
+__all__ = ["MavlinkPlant", "MavlinkLink", "FlySettings", "SimulatedVehicle", "VehicleSettings",
+           "FrameReader", "Tlog", "StatusTable"]
 
-
-def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, {
+    ".plant": ["MavlinkPlant", "MavlinkLink"],
+    ".preflight": ["FlySettings"],
+    ".vehicle": ["SimulatedVehicle", "VehicleSettings"],
+    ".protocol": ["FrameReader", "Tlog"],
+    ".status": ["StatusTable"],
+})
