@@ -7,53 +7,12 @@ PID term on the turn-rate error ``z = u - u~`` (desired minus measured heading r
     z~(t) = alpha z(t - dt) + (1 - alpha) z(t)                             (smoothing)
     phi_C = phi_A + phi_P                                                  (7.9)
 
-Two forms of the derivative term (docs/aircraft.md, "The PID's derivative"):
-
-- ``derivative = "filtered"`` (the default): the derivative of the *measured* turn rate,
-  low-passed with a stated time constant ``tau_d`` and computed from the packets' own
-  stamp intervals, ``d_k = (tau_d d_{k-1} + u~_k - u~_{k-1}) / (tau_d + dt_k)`` (the
-  backward-Euler form of ``tau_d d' + d = du~/dt``, stable for any interval), and
-  ``phi_P = K_P z - K_D d + K_I int z``. On the measurement, a step of the law's u
-  (a new packet moving nu) does not kick the bank; the filter caps the derivative's
-  gain at ``K_D / tau_d`` for any content faster than ``1 / tau_d``, where the printed
-  form's reaches ``K_D / dt`` (3 K_D at 3 Hz) at a quarter of the sampling rate.
-  ``tau_d`` defaults to the PID's own derivative time ``T_d = K_D / K_P`` (1 s for the
-  dissertation's gains): the derivative's high-frequency gain is then at most K_P.
-- ``derivative = "printed"``: (7.8) as printed, the difference quotient of the
-  smoothed error. The printed smoothing averages the current and the previous *raw*
-  error (a two-tap filter); ``smoothing = "exponential"`` uses the previous *smoothed*
-  error instead (a recursive first-order low-pass), which the text's "first-order
-  smoothing" may mean (docs/errata.md, ch. 7). The dissertation does not give alpha;
-  the default is 0.5.
-
-Two measurements of the turn rate u~ (docs/aircraft.md, "What limits the flight-like
-runs"):
-
-- ``measurement = "interval"`` (the default): the mean rate of the flow-relative heading
-  theta over each packet interval, ``u~_k = wrap(theta_k - theta_ref) / dt_k``, from the
-  headings the packets report (or (2.5)-(2.6) from course, ground speed and wind). The
-  integral of (7.8) is then exact, ``int z = int u dtau - (theta - theta_0)``: the
-  heading error, whatever the rate does between packets. A rate sampled at ~3 Hz is not:
-  each sample counts for a whole interval, so fast content in the rate (a 6-DOF
-  aircraft's yaw and sideslip transient at every change of bank) is aliased into the
-  integral, and with the loop's own bank steps at the tick phase-locked to the samples
-  it biases it.
-- ``measurement = "sample"``: the rate the packet carries, as (7.8) prints it ("the
-  measured turn-rate as given by the autopilot").
-
-The derivative and the integral use the time between the vehicle's own time stamps of
-consecutive packets. A stamp that is missing (NaN), does not increase, or disagrees with
-the ground station's receive times by more than ``stamp_tolerance`` seconds is not
-trusted: the interval falls back to the receive times and the fallback is counted (the
-dissertation's first flight days failed on unpopulated stamps, §7.3). The interval
-measurement keeps one clock per stretch of packets, since ``int u dt - delta theta``
-does not cancel a clock error the way ``z dt`` does on a circle: a packet without a
-trusted stamp that follows a stamped one holds the last rate and leaves its heading
-change to the next stamped interval (bridged on the vehicle's clock); after
-``stamp_tolerance`` seconds without a trusted stamp, or when there were none, the
-receive times are the clock.
-
-Everything is vectorized over vehicles: arrays of shape ``(n_vehicles,)``.
+The derivative is ``"filtered"`` (default: of the measured rate, low-passed with
+``tau_d``) or ``"printed"``; the measured rate is the mean over each packet interval
+(``"interval"``, default) or the packet's own (``"sample"``); intervals come from the
+vehicle's time stamps while they are trusted. docs/aircraft.md ("The turn-rate PID in
+detail") gives the formulas and the reasons. Everything is vectorized over vehicles:
+arrays of shape ``(n_vehicles,)``.
 """
 
 from __future__ import annotations

@@ -71,7 +71,7 @@ def scenario_figure_jobs(ds: xr.Dataset, run: int = 0) -> list[tuple[str, Any]]:
     is called (the tests draw them without writing files).
     """
     _check_ds(ds)
-    if ds.attrs.get("method") == "groundstation":  # ch. 7: see plotting.aircraft
+    if ds.attrs.get("method") == "groundstation":  # ch. 7: see figures.aircraft
         from flowfleet.figures.aircraft import aircraft_figure_jobs
 
         return aircraft_figure_jobs(ds, run)

@@ -1,4 +1,4 @@
-"""Controllers: thin holders of parameters that apply the pure steering laws of :mod:`.laws`.
+"""Controllers: thin holders of parameters that apply the pure steering laws of :mod:`.steering`.
 
 A controller maps the instantaneous kinematic state of all vehicles (arrays of
 shape ``(n_runs, n_vehicles)``) to the inertial steering nu. The simulator turns

@@ -9,7 +9,7 @@ it and turns its samples into a :class:`~flowfleet.engines.simulation.Trajectory
 
 Parameters are arrays over runs (omega0, K, u_max, flow parameters, phase gains, center,
 informed vehicles, time-phase tables), so a grid of parameters x seeds is one call
-(:func:`simulate_runs`).
+(:func:`flowfleet.engines.compiled.per_run.simulate_runs`).
 
 Guarantees kept from the NumPy loop: the per-step runaway box of
 :class:`~flowfleet.engines.divergence.DivergenceGuard` (plus finiteness of headings and turn rates
