@@ -208,16 +208,16 @@ def test_cosine_fast_combination_matches_definition() -> None:
 def test_cosine_basis_refuses_bad_parameters() -> None:
     with pytest.raises(ConfigError) as info:
         CosineBasis(50, 50, 0, 3)
-    assert info.value.field == "flow.basis.n_x"
+    assert info.value.field == "n_x"
     with pytest.raises(ConfigError) as info:
         CosineBasis(50, 50, 3, -1)
-    assert info.value.field == "flow.basis.n_y"
+    assert info.value.field == "n_y"
     with pytest.raises(ConfigError) as info:
         CosineBasis(0.0, 50, 3, 3)
-    assert info.value.field == "flow.basis.X"
+    assert info.value.field == "X"
     with pytest.raises(ConfigError) as info:
         CosineBasis(50, -2.0, 3, 3)
-    assert info.value.field == "flow.basis.Y"
+    assert info.value.field == "Y"
     with pytest.raises(ConfigError):
         CosineBasis(50, 50, 2.5, 3)
 
@@ -225,11 +225,11 @@ def test_cosine_basis_refuses_bad_parameters() -> None:
 def test_basis_flow_refuses_bad_coefficients() -> None:
     with pytest.raises(ConfigError) as info:
         BasisFlow(SinCosBasis(), [0.5, 0.5, 0.5])
-    assert info.value.field == "flow.coefficients"
+    assert info.value.field == "coefficients"
     assert "4" in info.value.message
     with pytest.raises(ConfigError) as info:
         BasisFlow(SinCosBasis(), [0.5, np.nan, 0.5, 0.5])
-    assert info.value.field == "flow.coefficients"
+    assert info.value.field == "coefficients"
 
 
 def _grid_max(flow: BasisFlow, X: float, Y: float, m: int) -> float:
@@ -258,7 +258,7 @@ def test_random_cosine_flow() -> None:
     assert coef[0, 0] > coef[5, 5]
     with pytest.raises(ConfigError) as info:
         random_cosine_flow(50.0, 50.0, 4, 3, -0.1, np.random.default_rng(0))
-    assert info.value.field == "flow.random.max_speed"
+    assert info.value.field == "max_speed"  # the domain's parameter; the schema relabels it
 
 
 # ----------------------------------------------------------------------- sup_speed

@@ -157,11 +157,11 @@ def _region(region: Any) -> tuple[float, float, float, float]:
 
 
 def _dictionary(X: Any, Y: Any, n_x: Any, n_y: Any, field: str = _FIELD) -> CosineBasis:
-    """``CosineBasis(X, Y, n_x, n_y)``; its errors renamed ``<field>.X`` etc."""
+    """``CosineBasis(X, Y, n_x, n_y)``; its errors (naming ``X``, ``n_x``...) under ``field``."""
     try:
         return CosineBasis(X, Y, n_x, n_y)
     except ConfigError as err:
-        raise ConfigError(field + err.field[len("flow.basis") :], err.message) from None
+        raise ConfigError(f"{field}.{err.field}", err.message) from None
 
 
 # --------------------------------------------------------------------------- selection

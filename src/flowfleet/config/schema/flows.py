@@ -46,17 +46,17 @@ __all__ = ["FlowSpec", "BasisSpec", "UniformFlowSpec", "TimeVaryingUniformFlowSp
            "IndexedCosineBasisSpec", "RandomCoefficients"]
 
 
-def _built(obj: Table, make: Any, prefix: str) -> Any:
-    """Call a constructor; report its ConfigError under the key of this table."""
+def _built(make: Any, names: dict[str, str] | None = None) -> Any:
+    """Call a domain constructor; report its ConfigError under this table's key.
+
+    The domain names its own parameter (``eta0``, ``X``, ``max_speed``); ``names`` maps
+    a parameter to the key of this table where they differ (``max_speed`` ->
+    ``random.max_speed``), and pydantic's location of the table supplies the rest of
+    the path (``flow.parts[1].``)."""
     try:
         return make()
     except ConfigError as err:
-        name = err.field
-        for head in (prefix, "flow"):
-            if name == head or name.startswith(head + "."):
-                name = name[len(head) + 1:]
-                break
-        refuse(name, err.message)
+        refuse((names or {}).get(err.field, err.field), err.message)
 
 
 # --------------------------------------------------------------------------- bases
@@ -88,8 +88,7 @@ class CosineBasisSpec(Table):
 
     def build(self) -> Basis:
         """The basis object."""
-        return _built(self, lambda: CosineBasis(self.X, self.Y, self.n_x, self.n_y),
-                      "flow.basis")
+        return _built(lambda: CosineBasis(self.X, self.Y, self.n_x, self.n_y))
 
 
 class IndexedCosineBasisSpec(Table):
@@ -108,8 +107,7 @@ class IndexedCosineBasisSpec(Table):
 
     def build(self) -> Basis:
         """The basis object."""
-        return _built(self, lambda: IndexedCosineBasis(self.X, self.Y, self.indices,
-                                                       field="flow.basis"), "flow.basis")
+        return _built(lambda: IndexedCosineBasis(self.X, self.Y, self.indices))
 
 
 #: A basis table, selected by its ``kind``.
@@ -233,11 +231,12 @@ class BasisFlowSpec(Table):
         basis = self.basis.build()
         if self.random is not None:
             r = self.random
-            return _built(self, lambda: _random_cosine_flow(
+            return _built(lambda: _random_cosine_flow(
                 basis.X, basis.Y, basis.n_x, basis.n_y, r.max_speed,
-                np.random.default_rng(r.seed), r.decay), "flow")
-        return _built(self, lambda: BasisFlow(basis, np.array(self.coefficients, complex)),
-                      "flow")
+                np.random.default_rng(r.seed), r.decay),
+                {"max_speed": "random.max_speed", "decay": "random.decay",
+                 "rng": "random.seed"})
+        return _built(lambda: BasisFlow(basis, np.array(self.coefficients, complex)))
 
 
 class DriftingBasisFlowSpec(Table):
@@ -259,9 +258,9 @@ class DriftingBasisFlowSpec(Table):
     def build(self) -> Flow:
         """The flow object."""
         basis = self.basis.build()
-        return _built(self, lambda: DriftingBasisFlow(
+        return _built(lambda: DriftingBasisFlow(
             basis, np.array(self.coefficients, complex),
-            [[z.real, z.imag] for z in self.drift], self.period, self.phase), "flow")
+            [[z.real, z.imag] for z in self.drift], self.period, self.phase))
 
 
 class GustFlowSpec(Table):

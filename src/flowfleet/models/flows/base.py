@@ -100,7 +100,7 @@ class SumFlow(Flow):
         for p in parts:
             flat.extend(p.parts if isinstance(p, SumFlow) else [p])
         if not flat:
-            raise ValueError("flow.parts: a sum of flows needs at least one part")
+            raise ValueError("parts: a sum of flows needs at least one part")
         self.parts = flat
 
     @property

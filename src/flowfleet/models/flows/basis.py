@@ -196,10 +196,10 @@ class CosineBasis(Basis):
     coefficients_real = False
 
     def __init__(self, X: float, Y: float, n_x: int, n_y: int) -> None:
-        self.X = _positive_real(X, "flow.basis.X")
-        self.Y = _positive_real(Y, "flow.basis.Y")
-        self.n_x = _integer_at_least(n_x, "flow.basis.n_x", 1)
-        self.n_y = _integer_at_least(n_y, "flow.basis.n_y", 1)
+        self.X = _positive_real(X, "X")
+        self.Y = _positive_real(Y, "Y")
+        self.n_x = _integer_at_least(n_x, "n_x", 1)
+        self.n_y = _integer_at_least(n_y, "n_y", 1)
         j, k = np.meshgrid(np.arange(self.n_x), np.arange(self.n_y), indexing="ij")
         self.indices = np.stack([j.ravel(), k.ravel()], axis=-1)
         self._kx = math.pi * np.arange(self.n_x) / self.X
@@ -287,9 +287,9 @@ class IndexedCosineBasis(Basis):
     indices : sequence of (int, int)
         Non-empty list of distinct pairs ``(j, k)`` of integers >= 0.
     field : str, optional
-        Dotted name used in error messages. Default ``"flow.basis"`` (as for
-        :class:`CosineBasis`; :func:`flowfleet.config.tables.basis_from_config` renames it to
-        the table being parsed, e.g. ``estimation.basis``).
+        Prefix of the parameter names in error messages (``"<field>.indices[2]"``); none
+        by default, so errors name ``X``, ``Y``, ``indices[n]`` (the config layer relabels
+        them with the table's path).
 
     Attributes
     ----------
@@ -307,10 +307,11 @@ class IndexedCosineBasis(Basis):
     kind = "cosine_indexed"
     coefficients_real = False
 
-    def __init__(self, X: float, Y: float, indices: Any, *, field: str = "flow.basis") -> None:
-        self.X = _positive_real(X, f"{field}.X")
-        self.Y = _positive_real(Y, f"{field}.Y")
-        ifield = f"{field}.indices"
+    def __init__(self, X: float, Y: float, indices: Any, *, field: str = "") -> None:
+        pre = f"{field}." if field else ""
+        self.X = _positive_real(X, f"{pre}X")
+        self.Y = _positive_real(Y, f"{pre}Y")
+        ifield = f"{pre}indices"
         if isinstance(indices, str | bytes | dict) or not hasattr(indices, "__len__"):
             raise ConfigError(ifield, f"must be a list of [j, k] pairs, got {indices!r}")
         if len(indices) == 0:
@@ -421,21 +422,21 @@ class BasisFlow(Flow):
 
     def __init__(self, basis: Basis, coefficients: ArrayLike) -> None:
         if not isinstance(basis, Basis):
-            raise ConfigError("flow.basis", f"must be a Basis instance, got {basis!r}")
+            raise ConfigError("basis", f"must be a Basis instance, got {basis!r}")
         try:
             a = np.array(coefficients, dtype=np.complex128)
         except (TypeError, ValueError):
             raise ConfigError(
-                "flow.coefficients", f"must be an array of numbers, got {coefficients!r}"
+                "coefficients", f"must be an array of numbers, got {coefficients!r}"
             ) from None
         if a.shape != (basis.size,):
             raise ConfigError(
-                "flow.coefficients",
+                "coefficients",
                 f"must be a 1-D array of length l = {basis.size} (the basis size), "
                 f"got shape {a.shape}",
             )
         if not np.all(np.isfinite(a)):
-            raise ConfigError("flow.coefficients", "must all be finite (no NaN or infinity)")
+            raise ConfigError("coefficients", "must all be finite (no NaN or infinity)")
         a.setflags(write=False)
         self.basis = basis
         self.coefficients = a
@@ -548,10 +549,10 @@ def random_cosine_flow(
         Flow on ``CosineBasis(X, Y, n_x, n_y)``.
     """
     basis = CosineBasis(X, Y, n_x, n_y)
-    max_speed = _positive_real(max_speed, "flow.random.max_speed")
-    decay = _finite_real(decay, "flow.random.decay")
+    max_speed = _positive_real(max_speed, "max_speed")
+    decay = _finite_real(decay, "decay")
     if not isinstance(rng, np.random.Generator):
-        raise ConfigError("flow.random.seed", f"rng must be a numpy.random.Generator, got {rng!r}")
+        raise ConfigError("rng", f"rng must be a numpy.random.Generator, got {rng!r}")
     z = rng.standard_normal((basis.n_x, basis.n_y, 2))
     j, k = np.meshgrid(np.arange(basis.n_x), np.arange(basis.n_y), indexing="ij")
     c = (z[..., 0] + 1j * z[..., 1]) / math.sqrt(2.0) / (1.0 + j + k) ** decay
@@ -565,6 +566,6 @@ def random_cosine_flow(
         m_x = min(2 * m_x - 1, _MAX_GRID)
         m_y = min(2 * m_y - 1, _MAX_GRID)
     if grid_max == 0.0:  # probability zero with Gaussian coefficients
-        raise ConfigError("flow.random.seed", "drew an identically zero flow; use another seed")
+        raise ConfigError("rng", "drew an identically zero flow; use another seed")
     scale = max_speed / max(grid_max / SAFETY_FACTOR, bound)
     return BasisFlow(basis, (c * scale).ravel())

@@ -57,13 +57,13 @@ class DriftingBasisFlow(BasisFlow):
     def __init__(self, basis: Basis, coefficients: ArrayLike, drift: ArrayLike, period: float,
                  phase: ArrayLike | None = None) -> None:
         super().__init__(basis, coefficients)
-        self.drift = _vector(drift, basis.size, "flow.drift")
+        self.drift = _vector(drift, basis.size, "drift")
         if isinstance(period, bool) or not isinstance(period, int | float) or not (
                 math.isfinite(period) and period > 0):
-            raise ConfigError("flow.period", f"drift period must be > 0, got {period!r}")
+            raise ConfigError("period", f"drift period must be > 0, got {period!r}")
         self.period = float(period)
         self.phase = (np.zeros(basis.size) if phase is None
-                      else _vector(phase, basis.size, "flow.phase").real)
+                      else _vector(phase, basis.size, "phase").real)
 
     def coefficients_at(self, t: float) -> NDArray[np.complex128]:
         """a(t) = a0 + d sin(2 pi t/T + phi)."""

@@ -52,11 +52,11 @@ class GustFlow(Flow):
         for name, value in (("sigma", sigma), ("length_scale", length_scale),
                             ("time_scale", time_scale)):
             if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"flow.{name}", f"must be a finite number > 0, got {value}")
+                raise ConfigError(name, f"must be a finite number > 0, got {value}")
         if not (isinstance(n_modes, int) and n_modes >= 1):
-            raise ConfigError("flow.n_modes", f"must be an integer >= 1, got {n_modes!r}")
+            raise ConfigError("n_modes", f"must be an integer >= 1, got {n_modes!r}")
         if not (isinstance(seed, int) and seed >= 0):
-            raise ConfigError("flow.seed", f"must be an integer >= 0, got {seed!r}")
+            raise ConfigError("seed", f"must be an integer >= 0, got {seed!r}")
         self.sigma, self.length_scale, self.time_scale = float(sigma), float(length_scale), \
             float(time_scale)
         self.n_modes, self.seed = int(n_modes), int(seed)

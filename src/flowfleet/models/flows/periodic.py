@@ -69,10 +69,10 @@ class PeriodicFlow(Flow):
         space_freq: float = 1.0,
         phase: float = 10.0,
     ) -> None:
-        self.amplitude = _finite_real(amplitude, "flow.amplitude")
-        self.time_freq = _finite_real(time_freq, "flow.time_freq")
-        self.space_freq = _finite_real(space_freq, "flow.space_freq")
-        self.phase = _finite_real(phase, "flow.phase")
+        self.amplitude = _finite_real(amplitude, "amplitude")
+        self.time_freq = _finite_real(time_freq, "time_freq")
+        self.space_freq = _finite_real(space_freq, "space_freq")
+        self.phase = _finite_real(phase, "phase")
 
     def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
         """Flow and its analytic derivatives at positions ``r`` (any shape) and time ``t``.

@@ -117,7 +117,7 @@ class UniformFlow(Flow):
     spatially_uniform = True
 
     def __init__(self, value: complex) -> None:
-        self.value = _finite_complex(value, "flow.value")
+        self.value = _finite_complex(value, "value")
 
     def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
         """Flow ``f = beta`` and zero derivatives at positions ``r`` (any shape), time ``t``.
@@ -211,7 +211,7 @@ class TimeVaryingUniformFlow(Flow):
     ) -> None:
         values = locals()
         for name in self.PARAMS:
-            setattr(self, name, _finite_real(values[name], f"flow.{name}"))
+            setattr(self, name, _finite_real(values[name], name))
 
     def magnitude(self, t: float) -> tuple[float, float]:
         """Flow magnitude ``eta(t)`` and its rate ``eta_dot(t)``."""
@@ -296,9 +296,9 @@ class RotatingFlow(Flow):
     spatially_uniform = True
 
     def __init__(self, eta0: float, Omega: float, xi0: float = 0.0) -> None:
-        self.eta0 = _finite_real(eta0, "flow.eta0")
-        self.Omega = _finite_real(Omega, "flow.Omega")
-        self.xi0 = _finite_real(xi0, "flow.xi0")
+        self.eta0 = _finite_real(eta0, "eta0")
+        self.Omega = _finite_real(Omega, "Omega")
+        self.xi0 = _finite_real(xi0, "xi0")
 
     def evaluate(self, r: ArrayLike, t: float) -> FlowSample:
         """Flow ``eta0 e^{i(Omega t + xi0)}`` and derivatives at positions ``r`` and time ``t``.
