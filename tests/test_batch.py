@@ -125,8 +125,12 @@ def test_non_numbers_and_bad_replicates_refused():
 
 def test_failing_run_raises_its_error_naming_run_and_point():
     cfg = _short(t_final=10.0, **{"simulation.runaway_factor": 1e-3})
-    with pytest.raises(DivergenceError, match=r"batch run.*point 0"):
+    with pytest.raises(DivergenceError, match=r"batch run.*point 0") as info:
         run_batch(cfg, [{"control.gain": 0.1}], [0])
+    failure = info.value.failure
+    assert failure.kind == "diverged" and failure.run == 0
+    assert failure.context and failure.context[0].startswith("batch run 0 (point 0: ")
+    assert str(info.value) == failure.message()
 
 
 # --------------------------------------------------------------------------- CLI

@@ -176,6 +176,11 @@ def test_guard_names_the_vehicle_of_a_batch():
     text = str(info.value)
     assert "t = 5 s (in the step from 4.5 s), run 1, vehicle 2" in text
     assert "non-finite" in text
+    # the same facts as data, which the layers above relabel without reading the text
+    failure = info.value.failure
+    assert (failure.kind, failure.run, failure.vehicle) == ("diverged", 1, 2)
+    assert (failure.time, failure.step_from) == (5.0, 4.5)
+    assert text == failure.message()
 
 
 def test_nan_heading_gives_a_nan_time_phase_not_an_index_error():
@@ -221,3 +226,30 @@ def test_divergence_guard_costs_two_reductions_per_step():
     nan[0, 3] = complex(np.nan, 0.0)
     assert not guard.positions_ok(nan)
     assert guard.scale == pytest.approx(max(10.0, float(np.max(np.abs(r0 - r0.mean())))))
+
+
+def test_a_run_failure_is_relabelled_as_data_and_crosses_processes_whole():
+    import pickle
+
+    from flowfleet.core.errors import RunFailure
+
+    failure = RunFailure("diverged", "became non-finite (NaN or infinite)", "position r",
+                         time=12.5, step_from=12.0, run=3, vehicle=1)
+    error = DivergenceError(failure)
+    assert str(error) == ("the run diverged at t = 12.5 s (in the step from 12 s), run 3, "
+                          "vehicle 1: position r became non-finite (NaN or infinite). "
+                          "Nothing was published.")
+    moved = failure.with_run(17).within("batch run 17 (point 2: control.gain = 5; "
+                                        "replicate 0)")
+    assert moved.run == 17 and moved.vehicle == 1 and failure.run == 3  # a copy
+    assert DivergenceError(moved).args[0] == (
+        "batch run 17 (point 2: control.gain = 5; replicate 0): the run diverged at "
+        "t = 12.5 s (in the step from 12 s), run 17, vehicle 1: position r became "
+        "non-finite (NaN or infinite). Nothing was published.")
+    again = pickle.loads(pickle.dumps(DivergenceError(moved)))
+    assert type(again) is DivergenceError and again.failure == moved
+    assert str(again) == str(DivergenceError(moved))
+    # a message written whole (a flight model's report) keeps its text
+    lost = DivergenceError("the bank sweep diverged")
+    assert lost.failure.kind == "diverged" and str(lost) == "the bank sweep diverged"
+
