@@ -12,6 +12,7 @@ import os
 import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -31,9 +32,61 @@ def _var(data, dims, units: str, long_name: str) -> xr.Variable:
 def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
                estimator_params: dict | None = None) -> xr.Dataset:
     """Pack a trajectory and its scenario into a self-describing Dataset."""
-    tv = ("time", "run", "vehicle")
-    omega0 = cfg.control.omega0
-    rdot = cfg.fleet.speed * np.exp(1j * traj.theta) + traj.flow
+    data = _state_variables(traj, cfg.fleet.speed, cfg.control.omega0)
+    data.update(_estimator_variables(traj.estimator))
+    for key, values in traj.lyapunov.items():
+        data[f"lyapunov_{key}"] = _var(values, ("time", "run"), "m2",
+                                       _LYAPUNOV_NAMES.get(key, key))
+    if traj.peak_turn_rate is not None:
+        data["peak_turn_rate"] = _var(traj.peak_turn_rate, ("run",), "rad s-1",
+                                      "largest commanded |u| over all steps")
+    attrs = _scenario_attrs(traj, cfg, feasibility)
+    if cfg.estimation is not None:
+        attrs.update(_estimation_attrs(traj, cfg.estimation, estimator_params or {}))
+    m = cfg.metrics
+    for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
+                "lyapunov_rtol", "convergence_window", "integration_tolerance"):
+        if getattr(m, key, None) is not None:
+            attrs[f"metrics_{key}"] = getattr(m, key)
+    _add_integration_error(traj.integration_error, data, attrs)
+    coords = {
+        "time": ("time", traj.time, {"units": "s", "long_name": "time"}),
+        "run": ("run", np.arange(traj.r.shape[1])),
+        "vehicle": ("vehicle", np.arange(traj.r.shape[2])),
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+_TV = ("time", "run", "vehicle")
+
+#: Units and long names of the estimator series a trajectory may carry (chs. 4-5).
+_ESTIMATOR_NAMES = {
+    "r_hat": ("m", "estimated position r_hat (4.2)"),
+    "f_hat": ("m s-1", "estimated flow f_hat (4.2)"),
+    "r_measured": ("m", "measured position r + g (4.25)"),
+    "z1": ("m", "position estimate error z1 = r_hat - r (4.3)"),
+    "z2": ("m s-1", "flow estimate error z2 = f_hat - f (4.3)"),
+    "a_hat": ("1", "coefficient estimates a_hat_k (5.6)"),
+    "coef_error": ("1", "max_n |a_hat_k,n - a_n|"),
+    "graph_components": ("1", "connected components of the communication graph"),
+    "graph_label": ("1", "communication-graph component of each vehicle"),
+}
+
+#: Long names of the Lyapunov series (chs. 3-4).
+_LYAPUNOV_NAMES = {
+    "S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
+    "U": "phase potential U (3.30)", "V": "composite potential V (3.22)",
+    "S_hat": "estimated-state potential S^ (4.7)",
+    "S_tilde_hat": "estimated-state augmented potential (4.12)",
+    "U_hat": "phase potential of the estimated time-phases (3.30)",
+    "V_hat": "estimated-state composite potential V^ (4.21)",
+}
+
+
+def _state_variables(traj: Trajectory, v0: float, omega0: float) -> dict[str, xr.Variable]:
+    """Positions, headings, course (2.7), speed (2.15), centers (3.1), steering, flow."""
+    tv = _TV
+    rdot = v0 * np.exp(1j * traj.theta) + traj.flow
     speed = np.abs(rdot)
     course_dir = rdot / speed
     centers = traj.r + 1j * course_dir / omega0  # (3.1)
@@ -52,42 +105,31 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
     }
     if traj.psi is not None:
         data["psi"] = _var(traj.psi, tv, "rad", "time-phase psi (3.19)")
-    est_names = {"r_hat": ("m", "estimated position r_hat (4.2)"),
-                 "f_hat": ("m s-1", "estimated flow f_hat (4.2)"),
-                 "r_measured": ("m", "measured position r + g (4.25)"),
-                 "z1": ("m", "position estimate error z1 = r_hat - r (4.3)"),
-                 "z2": ("m s-1", "flow estimate error z2 = f_hat - f (4.3)")}
-    est_names.update({
-        "a_hat": ("1", "coefficient estimates a_hat_k (5.6)"),
-        "coef_error": ("1", "max_n |a_hat_k,n - a_n|"),
-        "graph_components": ("1", "connected components of the communication graph"),
-        "graph_label": ("1", "communication-graph component of each vehicle"),
-    })
-    for key, values in traj.estimator.items():
-        units, long_name = est_names.get(key, ("1", key))
+    return data
+
+
+def _estimator_variables(series: dict) -> dict[str, xr.Variable]:
+    """The estimator's series: complex ones as east/north pairs, a_hat as re/im parts."""
+    data = {}
+    for key, values in series.items():
+        units, long_name = _ESTIMATOR_NAMES.get(key, ("1", key))
         values = np.asarray(values)
         if key == "a_hat":
             dims = ("time", "run", "vehicle", "coefficient")
             data["a_hat_re"] = _var(values.real, dims, units, f"{long_name}, real part")
             data["a_hat_im"] = _var(values.imag, dims, units, f"{long_name}, imaginary part")
             continue
-        dims = tv[: values.ndim]
+        dims = _TV[: values.ndim]
         if np.iscomplexobj(values):
             data[f"{key}_x"] = _var(values.real, dims, units, f"{long_name}, east")
             data[f"{key}_y"] = _var(values.imag, dims, units, f"{long_name}, north")
         else:
             data[key] = _var(values, dims, units, long_name)
-    names = {"S": "center potential S (3.4)", "S_tilde": "augmented potential S~ (3.8)",
-             "U": "phase potential U (3.30)", "V": "composite potential V (3.22)",
-             "S_hat": "estimated-state potential S^ (4.7)",
-             "S_tilde_hat": "estimated-state augmented potential (4.12)",
-             "U_hat": "phase potential of the estimated time-phases (3.30)",
-             "V_hat": "estimated-state composite potential V^ (4.21)"}
-    for key, values in traj.lyapunov.items():
-        data[f"lyapunov_{key}"] = _var(values, ("time", "run"), "m2", names.get(key, key))
-    if traj.peak_turn_rate is not None:
-        data["peak_turn_rate"] = _var(traj.peak_turn_rate, ("run",), "rad s-1",
-                                      "largest commanded |u| over all steps")
+    return data
+
+
+def _scenario_attrs(traj: Trajectory, cfg: ScenarioConfig, feasibility: str) -> dict:
+    """What the run was: scenario, law and gains, fleet, flow, integrator, provenance."""
     c = cfg.control
     attrs = {
         "title": cfg.title,
@@ -95,8 +137,8 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
         "figure": cfg.figure,
         "law": c.law,
         "theorem": LAWS[c.law],
-        "omega0": omega0,
-        "radius": 1.0 / abs(omega0),
+        "omega0": c.omega0,
+        "radius": 1.0 / abs(c.omega0),
         "gain": c.gain,
         "v0": cfg.fleet.speed,
         "u_max": cfg.fleet.u_max,
@@ -122,53 +164,50 @@ def to_dataset(traj: Trajectory, cfg: ScenarioConfig, feasibility: str = "",
         attrs["informed"] = np.asarray(cfg.informed, dtype=np.int32)
     if c.phase_gain:
         attrs["phase_gain"] = c.phase_gain
-    if cfg.estimation is not None:
-        e = cfg.estimation
-        attrs["estimator"] = e.kind
-        for key, value in (estimator_params or {}).items():
-            if key in ("basis", "a_true", "region"):
-                continue
-            attrs[key if key.startswith("lemma8_") else f"estimator_{key}"] = value
-        if e.noise is not None:
-            attrs["noise_kind"] = e.noise.kind
-            attrs["noise_sigma"] = getattr(e.noise, "sigma", 0.0)
-            attrs["noise_bound"] = getattr(e.noise, "bound", 0.0)
-        attrs["lemma8_epsilon"] = getattr(e, "epsilon", 0.99)
-        for key, value in (estimator_params or {}).items():
-            if key == "basis":
-                attrs["basis_json"] = json.dumps(value, sort_keys=True)
-            elif key == "a_true" and value is not None:
-                attrs["a_true_re"] = np.real(value)
-                attrs["a_true_im"] = np.imag(value)
-            elif key == "region":
-                attrs["region"] = np.asarray(value, dtype=float)
-        if "a_hat" in traj.estimator and "region" not in attrs:
-            pad = 0.1 * (np.ptp(traj.r.real) + np.ptp(traj.r.imag)) / 2 + 1e-9
-            attrs["region"] = np.array([traj.r.real.min() - pad, traj.r.real.max() + pad,
-                                        traj.r.imag.min() - pad, traj.r.imag.max() + pad])
-    m = cfg.metrics
-    for key in ("center_tolerance", "radius_tolerance", "splay_tolerance", "offset_tolerance",
-                "lyapunov_rtol", "convergence_window", "integration_tolerance"):
-        if getattr(m, key, None) is not None:
-            attrs[f"metrics_{key}"] = getattr(m, key)
-    err = traj.integration_error
-    if err:
-        attrs["integration_error_method"] = str(err.get("method", ""))
-        est = err.get("estimate")
-        attrs["integration_error_estimate"] = float("nan") if est is None else float(est)
-        attrs["integration_error_json"] = json.dumps(
-            {k: v for k, v in err.items() if k not in ("method", "estimate", "per_run")},
-            sort_keys=True, default=float)
-        if err.get("per_run") is not None:
-            data["integration_error"] = _var(np.asarray(err["per_run"], dtype=float), ("run",),
-                                             "1", "RK4 step-doubling global error estimate "
-                                                  "of the run, relative to its scale")
-    coords = {
-        "time": ("time", traj.time, {"units": "s", "long_name": "time"}),
-        "run": ("run", np.arange(traj.r.shape[1])),
-        "vehicle": ("vehicle", np.arange(traj.r.shape[2])),
-    }
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return attrs
+
+
+def _estimation_attrs(traj: Trajectory, e: Any, params: dict) -> dict:
+    """The estimator's kind, parameters, noise, Lemma 8 epsilon, basis and region."""
+    attrs: dict[str, Any] = {"estimator": e.kind}
+    for key, value in params.items():
+        if key in ("basis", "a_true", "region"):
+            continue
+        attrs[key if key.startswith("lemma8_") else f"estimator_{key}"] = value
+    if e.noise is not None:
+        attrs["noise_kind"] = e.noise.kind
+        attrs["noise_sigma"] = getattr(e.noise, "sigma", 0.0)
+        attrs["noise_bound"] = getattr(e.noise, "bound", 0.0)
+    attrs["lemma8_epsilon"] = getattr(e, "epsilon", 0.99)
+    for key, value in params.items():
+        if key == "basis":
+            attrs["basis_json"] = json.dumps(value, sort_keys=True)
+        elif key == "a_true" and value is not None:
+            attrs["a_true_re"] = np.real(value)
+            attrs["a_true_im"] = np.imag(value)
+        elif key == "region":
+            attrs["region"] = np.asarray(value, dtype=float)
+    if "a_hat" in traj.estimator and "region" not in attrs:
+        pad = 0.1 * (np.ptp(traj.r.real) + np.ptp(traj.r.imag)) / 2 + 1e-9
+        attrs["region"] = np.array([traj.r.real.min() - pad, traj.r.real.max() + pad,
+                                    traj.r.imag.min() - pad, traj.r.imag.max() + pad])
+    return attrs
+
+
+def _add_integration_error(err: dict, data: dict, attrs: dict) -> None:
+    """The step-doubling estimate: method, value, details and the per-run series."""
+    if not err:
+        return
+    attrs["integration_error_method"] = str(err.get("method", ""))
+    est = err.get("estimate")
+    attrs["integration_error_estimate"] = float("nan") if est is None else float(est)
+    attrs["integration_error_json"] = json.dumps(
+        {k: v for k, v in err.items() if k not in ("method", "estimate", "per_run")},
+        sort_keys=True, default=float)
+    if err.get("per_run") is not None:
+        data["integration_error"] = _var(np.asarray(err["per_run"], dtype=float), ("run",),
+                                         "1", "RK4 step-doubling global error estimate "
+                                              "of the run, relative to its scale")
 
 
 def scenario_of(ds: xr.Dataset) -> dict:
