@@ -85,9 +85,9 @@ def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
         return CircularController(c.omega0, c.gain, coupling, c.center, informed)
     params = uniform_flow_parameters(flow)
     if params is None and getattr(flow, "piecewise_uniform", False):
-        from flowfleet.targets.control import piecewise_timesplay_controller  # ch. 6, moving target
+        from flowfleet.config.targets import track_timesplay_controller  # ch. 6, moving target
 
-        return piecewise_timesplay_controller(cfg, flow, coupling, informed)
+        return track_timesplay_controller(cfg, flow, coupling, informed)
     if params is None:
         raise ConfigError(
             "flow.kind",
@@ -260,11 +260,9 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
     """
     est = cfg.estimation
     if cfg.target is not None and cfg.target.tracker is not None:
-        from flowfleet.targets.tracker import (
-            build_tracker,  # ch. 6: target seen by range and bearing
-        )
+        from flowfleet.config.targets import tracker_from_config  # ch. 6: range and bearing
 
-        return build_tracker(cfg, flow)
+        return tracker_from_config(cfg, flow)
     if est is None:
         return None
     if est.kind in ("information", "consensus"):

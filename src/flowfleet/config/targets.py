@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,15 +29,38 @@ from flowfleet.targets.tracks import (
 )
 
 if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
     from flowfleet.config.schema import ScenarioConfig
     from flowfleet.config.schema.target import TrackTarget
+    from flowfleet.models.graphs import Coupling
+    from flowfleet.targets.control import PiecewiseTimeSplayController
     from flowfleet.targets.frames import TargetFrameFlow
+    from flowfleet.targets.tracker import RangeBearingTracker
 
 __all__ = ["motion_from_config", "local_track", "target_frame_flow", "track_file",
-           "track_digest", "length_unit", "with_track", "target_attributes"]
+           "track_digest", "length_unit", "with_track", "target_attributes",
+           "tracker_from_config", "track_timesplay_controller", "relabelled"]
 
 _LOCAL: dict[tuple, LocalTrack] = {}
 _MOTION: dict[tuple, TrackMotion] = {}
+
+
+@contextmanager
+def relabelled(paths: Mapping[str, str]) -> Iterator[None]:
+    """Report a domain object's :class:`ConfigError` under the scenario's TOML path.
+
+    Domain code names its own parameter (``ConfigError("fix_rate", ...)``); inside this
+    block an error whose field is a key of ``paths`` is raised again, of the same class
+    and with the same message, under ``paths[field]`` (``"target.fix_rate"``). Other
+    errors pass unchanged.
+    """
+    try:
+        yield
+    except ConfigError as err:
+        if err.field not in paths:
+            raise
+        raise type(err)(paths[err.field], err.message) from None
 
 
 def track_file(name: str) -> Path:
@@ -120,6 +145,47 @@ def target_frame_flow(cfg: ScenarioConfig, wind: Flow) -> TargetFrameFlow:
         raise ConfigError("target", "the scenario has no [target] table")
     motion, _ = motion_from_config(cfg.target, cfg.fleet.speed)
     return TargetFrameFlow(motion, wind)
+
+
+def tracker_from_config(cfg: ScenarioConfig, flow: TargetFrameFlow) -> RangeBearingTracker:
+    """The range-bearing tracker of ``[target.tracker]`` (beyond the dissertation).
+
+    The schema has checked its conditions (a steady uniform wind, the RK4 integrator,
+    no ``[estimation]`` beside it: :mod:`flowfleet.config.schema.conditions`).
+    """
+    from flowfleet.targets.tracker import RangeBearingTracker  # the estimators' base class
+
+    t = cfg.target.tracker
+    return RangeBearingTracker(flow, t.range_sigma, t.bearing_sigma, t.acceleration_noise,
+                               t.interval, t.initial_velocity_sigma)
+
+
+def track_timesplay_controller(cfg: ScenarioConfig, flow: TargetFrameFlow,
+                               coupling: Coupling, informed: NDArray | None
+                               ) -> PiecewiseTimeSplayController:
+    """The time-splay controller of ``[control]`` about a piecewise-constant track target.
+
+    Refuses, on ``control.law``, a law without a time-phase and a scenario whose vehicles
+    estimate the target (``[estimation]`` or ``[target.tracker]``): the segment
+    velocities are the known GPS ones.
+    """
+    from flowfleet.laws import splay_gains
+    from flowfleet.targets.control import PiecewiseTimeSplayController
+
+    c = cfg.control
+    if "timesplay" not in c.law:
+        raise ConfigError("control.law", f"law {c.law!r} does not use a time-phase")
+    if cfg.estimation is not None or (cfg.target is not None and cfg.target.tracker is not None):
+        raise ConfigError("control.law", "time-splay about a track target uses the known "
+                                         "segment velocities (GPS on the target): the "
+                                         "time-phase (3.19) of an estimated flow is not "
+                                         "implemented; remove the estimator or use "
+                                         "law = 'prescribed_center'")
+    gains = splay_gains(cfg.fleet.n_vehicles, c.phase_gain, c.harmonics)
+    with relabelled({"flow": "target.velocity"}):
+        return PiecewiseTimeSplayController(c.omega0, c.gain, coupling, flow=flow,
+                                            phase_gains=gains, v0=cfg.fleet.speed,
+                                            center=c.center, informed=informed)
 
 
 def with_track(cfg: ScenarioConfig, track: str, fix_rate: float | None = None,

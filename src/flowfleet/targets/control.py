@@ -11,23 +11,19 @@ time-phase map changes with the flow and the formation re-splays from there.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.core.errors import ConfigError
-from flowfleet.laws import Controller, TimePhase, TimeSplayController, splay_gains
+from flowfleet.laws import Controller, TimePhase, TimeSplayController
 from flowfleet.laws import steering as laws
 from flowfleet.laws.phase import phase_potential, phase_potential_gradient
 from flowfleet.models.graphs import Coupling
 from flowfleet.targets.frames import TargetFrameFlow
 from flowfleet.targets.motions import TrackMotion
 
-if TYPE_CHECKING:
-    from flowfleet.config.schema import ScenarioConfig
-
-__all__ = ["PiecewiseTimeSplayController", "piecewise_timesplay_controller"]
+__all__ = ["PiecewiseTimeSplayController"]
 
 
 class PiecewiseTimeSplayController(TimeSplayController):
@@ -39,6 +35,11 @@ class PiecewiseTimeSplayController(TimeSplayController):
         As for :class:`~flowfleet.laws.TimeSplayController`.
     flow : TargetFrameFlow
         The target frame of a piecewise-constant track in a steady uniform wind.
+
+    Raises
+    ------
+    ConfigError
+        On ``flow`` for any other target frame.
     """
 
     def __init__(self, omega0: float, gain: float, coupling: Coupling, *,
@@ -46,8 +47,8 @@ class PiecewiseTimeSplayController(TimeSplayController):
                  center: complex | None = None, informed: NDArray | None = None) -> None:
         motion = flow.motion
         if not (isinstance(motion, TrackMotion) and flow.piecewise_uniform):
-            raise ConfigError("target.velocity", "the piecewise time-splay law needs a "
-                                                 "piecewise-constant track in a steady wind")
+            raise ConfigError("flow", "the piecewise time-splay law needs a "
+                                      "piecewise-constant track in a steady wind")
         wind = complex(flow.wind.value)
         f = wind - np.concatenate([motion.segment_velocity, [0j]])  # last: parked
         first = f[0]
@@ -96,21 +97,3 @@ class PiecewiseTimeSplayController(TimeSplayController):
         out["V"] = base + abs(period) / (2 * np.pi) * u
         return out
 
-
-def piecewise_timesplay_controller(cfg: ScenarioConfig, flow: TargetFrameFlow,
-                                   coupling: Coupling, informed: NDArray | None
-                                   ) -> PiecewiseTimeSplayController:
-    """The time-splay controller of ``[control]`` about a piecewise-constant track target."""
-    c = cfg.control
-    if "timesplay" not in c.law:
-        raise ConfigError("control.law", f"law {c.law!r} does not use a time-phase")
-    if cfg.estimation is not None or (cfg.target is not None and cfg.target.tracker is not None):
-        raise ConfigError("control.law", "time-splay about a track target uses the known "
-                                         "segment velocities (GPS on the target): the "
-                                         "time-phase (3.19) of an estimated flow is not "
-                                         "implemented; remove the estimator or use "
-                                         "law = 'prescribed_center'")
-    gains = splay_gains(cfg.fleet.n_vehicles, c.phase_gain, c.harmonics)
-    return PiecewiseTimeSplayController(c.omega0, c.gain, coupling, flow=flow,
-                                        phase_gains=gains, v0=cfg.fleet.speed,
-                                        center=c.center, informed=informed)

@@ -27,7 +27,7 @@ degrees of freedom: within 5.99 about 95 % of the time for a consistent filter).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,10 +35,7 @@ from numpy.typing import NDArray
 from flowfleet.estimation.base import Estimator, FlowEstimate
 from flowfleet.targets.frames import TargetFrameFlow
 
-if TYPE_CHECKING:
-    from flowfleet.config.schema import ScenarioConfig
-
-__all__ = ["RangeBearingTracker", "build_tracker", "constant_velocity_model",
+__all__ = ["RangeBearingTracker", "constant_velocity_model",
            "range_bearing_information", "CHI2_95_2DOF"]
 
 #: 95 % quantile of the chi-square distribution with 2 degrees of freedom.
@@ -224,13 +221,3 @@ class RangeBearingTracker(Estimator):
                 "interval": self.interval,
                 "initial_velocity_sigma": self.initial_velocity_sigma}
 
-
-def build_tracker(cfg: ScenarioConfig, flow: TargetFrameFlow) -> RangeBearingTracker:
-    """The ``[target.tracker]`` of a scenario.
-
-    The schema has checked its conditions (a steady uniform wind, the RK4 integrator,
-    no ``[estimation]`` beside it: :mod:`flowfleet.config.schema.conditions`).
-    """
-    t = cfg.target.tracker
-    return RangeBearingTracker(flow, t.range_sigma, t.bearing_sigma, t.acceleration_noise,
-                               t.interval, t.initial_velocity_sigma)
