@@ -175,10 +175,26 @@ def test_track_refusals():
         TrackMotion([0.0], [0j])
     with pytest.raises(ConfigError, match="increase strictly"):
         TrackMotion([0.0, 1.0, 1.0], [0, 1, 2])
-    with pytest.raises(ConfigError, match="target.velocity"):
+    with pytest.raises(ConfigError, match="^velocity: unknown value 'spline'") as info:
         TrackMotion([0.0, 1.0], [0, 1], "spline")
-    with pytest.raises(ConfigError, match="at least 5 fixes"):
+    assert info.value.field == "velocity"  # the constructor's parameter, not a TOML key
+    with pytest.raises(ConfigError, match="at least 5 fixes") as info:
         TrackMotion([0.0, 1.0, 2.0], [0, 1, 2], "smoothed")
+    assert info.value.field == "velocity"
+    with pytest.raises(ConfigError) as info:
+        TrackMotion([0.0, 1.0], [0, 1, 2])
+    assert info.value.field == "positions"
+
+
+def test_motion_refusals_name_the_constructor_parameters():
+    for make, field in [(lambda: ShuttleMotion(-1.0, 0.5), "period"),
+                        (lambda: ShuttleMotion(60.0, 0.5, float("nan")), "direction"),
+                        (lambda: TurnMotion(0.5, 60.0, 2), "direction"),
+                        (lambda: TurnMotion(0.5, 60.0, 1, 0.0, complex("nan")), "start"),
+                        (lambda: ConstantVelocityMotion(complex("inf")), "velocity")]:
+        with pytest.raises(ConfigError) as info:
+            make()
+        assert info.value.field == field
 
 
 # --------------------------------------------------------------------------- target-frame flow

@@ -98,13 +98,13 @@ def test_untimed_track_needs_a_fix_rate(tmp_path):
     path = gpx(tmp_path, pts)
     with pytest.raises(ConfigError, match="no timestamps.*fix_rate") as info:
         read_gpx(path)
-    assert info.value.field == "target.track"
+    assert info.value.field == "path"  # the reader's parameter; [target] says target.track
     g = read_gpx(path, fix_rate=2.0)
     assert g.time.tolist() == [0.0, 0.5, 1.0, 1.5] and not g.timed
     timed = gpx(tmp_path, [(45.0, 13.0, s) for s in stamps(3)], "timed.gpx")
     with pytest.raises(ConfigError) as info:
         read_gpx(timed, fix_rate=1.0)
-    assert info.value.field == "target.fix_rate"
+    assert info.value.field == "fix_rate"
     with pytest.raises(ConfigError, match="rate > 0"):
         read_gpx(path, fix_rate=0.0)
 
@@ -119,7 +119,7 @@ def test_outliers_are_dropped_by_the_speed_bound(tmp_path):
         to_local(read_gpx(gpx(tmp_path, pts)), max_speed=0.001)
     with pytest.raises(ConfigError) as info:
         to_local(read_gpx(gpx(tmp_path, pts)), max_speed=-1.0)
-    assert info.value.field == "target.max_speed"
+    assert info.value.field == "max_speed"
 
 
 BAD_GPX = {
@@ -143,7 +143,7 @@ def test_bad_gpx_tracks_are_refused(tmp_path, case):
     points, message = BAD_GPX[case]
     with pytest.raises(ConfigError, match=message) as info:
         read_gpx(gpx(tmp_path, points))
-    assert info.value.field == "target.track"
+    assert info.value.field == "path"
 
 
 def test_bad_files_are_refused(tmp_path):
@@ -182,3 +182,83 @@ def test_bad_csv_tracks_are_refused(tmp_path):
         path.write_text(text)
         with pytest.raises(ConfigError, match=message):
             read_csv(path)
+
+
+# --------------------------------------------------------------------------- [target] builder
+
+SCENARIO = {"scenario": {"name": "track"}, "fleet": {"n_vehicles": 3},
+            "control": {"law": "prescribed_center", "omega0": 0.1, "gain": 0.1,
+                        "center": [0.0, 0.0], "informed": "all"},
+            "simulation": {"t_final": 10.0, "dt": 0.1}}
+
+
+def track_scenario(track: Path | str, **keys):
+    from flowfleet.config import parse_scenario
+
+    return parse_scenario({**SCENARIO, "target": {"kind": "track", "track": str(track),
+                                                  "vehicle_speed": 35.0, **keys}})
+
+
+def test_the_builder_reports_the_readers_refusals_under_the_toml_keys(tmp_path):
+    """The reader names its parameter (path, fix_rate, max_speed, velocity); the scenario's
+    message names the key of [target], with the same text."""
+    untimed = gpx(tmp_path, [(45.0 + 1e-4 * i, 13.0) for i in range(4)], "u.gpx")
+    timed = gpx(tmp_path, [(45.0 + 1e-4 * i, 13.0, s) for i, s in enumerate(stamps(3))], "t.gpx")
+    for keys, field, domain in [
+        ({"track": untimed}, "target.track", "path"),
+        ({"track": timed, "fix_rate": 1.0}, "target.fix_rate", "fix_rate"),
+        ({"track": timed, "max_speed": 0.001}, "target.track", "track"),
+        ({"track": timed, "velocity": "smoothed"}, "target.velocity", "velocity"),
+        ({"track": tmp_path / "nowhere.gpx"}, "target.track", "path"),
+    ]:
+        with pytest.raises(ConfigError) as domain_error:
+            load_track_motion(keys["track"], 35.0, velocity=keys.get("velocity", "piecewise"),
+                              max_speed=keys.get("max_speed", 70.0),
+                              fix_rate=keys.get("fix_rate"))
+        assert domain_error.value.field == ("path" if domain == "track" else domain)
+        with pytest.raises(ConfigError) as scenario_error:
+            track_scenario(**keys)
+        assert scenario_error.value.field == field
+        assert str(scenario_error.value) == f"{field}: {domain_error.value.message}"
+
+
+def test_relabelled_keeps_the_class_and_message_and_passes_other_fields():
+    from flowfleet.config.targets import relabelled
+    from flowfleet.core.errors import FeasibilityError
+
+    with pytest.raises(FeasibilityError) as info:
+        with relabelled({"omega0": "control.omega0"}):
+            raise FeasibilityError("omega0", "breaks (3.38)")
+    assert str(info.value) == "control.omega0: breaks (3.38)"
+    with pytest.raises(ConfigError) as info:
+        with relabelled({"omega0": "control.omega0"}):
+            raise ConfigError("gain", "must be > 0")
+    assert info.value.field == "gain"
+
+
+def test_the_track_cache_is_immutable_and_follows_the_file(tmp_path):
+    from flowfleet.config.targets import clear_track_cache, local_track, motion_from_config
+
+    clear_track_cache()
+    path = gpx(tmp_path, [(45.0 + 1e-4 * i, 13.0, s) for i, s in enumerate(stamps(6))])
+    cfg = track_scenario(path)
+    local = local_track(cfg.target)
+    assert local is local_track(cfg.target)  # read once, shared ...
+    with pytest.raises(ValueError, match="read-only"):
+        local.east[1] = 0.0  # ... and immutable
+    with pytest.raises(ValueError, match="read-only"):
+        local.gps.latitude[0] = 0.0
+    a, _ = motion_from_config(cfg.target, cfg.fleet.speed)
+    b, _ = motion_from_config(cfg.target, cfg.fleet.speed)
+    assert a is not b and a.positions is not b.positions  # each caller has its own motion
+    a.positions[1] = 99.0
+    assert b.positions[1] != 99.0 and motion_from_config(cfg.target)[0].positions[1] != 99.0
+    # an edited file is read again; a scenario recording the old SHA-256 refuses it
+    gpx(tmp_path, [(45.0 + 2e-4 * i, 13.0, s) for i, s in enumerate(stamps(6))])
+    edited = track_scenario(path)
+    assert edited.target.sha256 != cfg.target.sha256
+    assert local_track(edited.target).north[1] == pytest.approx(2 * local.north[1], rel=1e-3)
+    with pytest.raises(ConfigError, match="SHA-256 is .*not the recorded") as info:
+        local_track(cfg.target)
+    assert info.value.field == "target.sha256"
+    clear_track_cache()

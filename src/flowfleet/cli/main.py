@@ -284,7 +284,7 @@ def _cmd_feasibility(args: argparse.Namespace) -> int:
                                      "--airspeed, --wind, --radius and --bank-max for the "
                                      "aircraft check (7.11))")
     if args.track is not None:
-        from flowfleet.targets.feasibility import print_track_feasibility
+        from flowfleet.cli.track_feasibility import print_track_feasibility
 
         return print_track_feasibility(args)
     if args.flow is None:

@@ -2,13 +2,31 @@
 
 The simulator runs in the target's frame B (§6.1): the scenario's ``[flow]`` is the real
 wind or current in the inertial frame, and :func:`target_frame_flow` turns it into the
-equivalent flow the vehicles see about the target. Tracks are read once per file and
-parameters (a small cache keyed on the file's path and SHA-256, which the scenario
-records as ``target.sha256``).
+equivalent flow the vehicles see about the target.
+
+This module is the builder of ``[target]``: it constructs the objects of
+:mod:`flowfleet.targets` from the table's fields, and reports their refusals, which name
+the domain's own parameters (``fix_rate``, ``period``, ``path``), under the scenario's
+keys (``target.fix_rate``, ``target.period``, ``target.track``) with :func:`relabelled`;
+the message is the domain's, unchanged.
+
+Track cache. A track is read once per file content: :func:`local_track` hashes the file
+(SHA-256, the ``target.sha256`` the scenario records), refuses a file that no longer
+matches the record, and reads it through a least-recently-used cache
+(:func:`functools.lru_cache`, :data:`CACHED_TRACKS` entries, process-wide) keyed on the
+track as given, its resolved path, its SHA-256 and the reading parameters, so an edited
+file is read again. The cached :class:`~flowfleet.targets.tracks.LocalTrack` is
+immutable (a frozen dataclass of read-only arrays) and shared by its callers; copy an
+array before changing it. The motion of a track, whose smoothing spline is slow to fit
+(about 0.1 s with ``smoothing_time = "gcv"``), is cached the same way, and every caller
+of :func:`motion_from_config` receives its own deep copy, so nothing a caller does to
+its motion reaches the cache. :func:`clear_track_cache` empties both.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import math
 from collections.abc import Iterator, Mapping
@@ -16,16 +34,24 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from flowfleet.core.errors import ConfigError
 from flowfleet.models.flows import Flow
-from flowfleet.targets.motions import TargetMotion, TrackMotion, check_target_speed
+from flowfleet.targets.motions import (
+    ConstantVelocityMotion,
+    ShuttleMotion,
+    TargetMotion,
+    TrackMotion,
+    TurnMotion,
+    check_target_speed,
+)
 from flowfleet.targets.tracks import (
     BUNDLED_TRACKS,
     LocalTrack,
     bundled_track_path,
     read_track,
     to_local,
-    track_matches_digest,
 )
 
 if TYPE_CHECKING:
@@ -40,10 +66,27 @@ if TYPE_CHECKING:
 
 __all__ = ["motion_from_config", "local_track", "target_frame_flow", "track_file",
            "track_digest", "length_unit", "with_track", "target_attributes",
-           "tracker_from_config", "track_timesplay_controller", "relabelled"]
+           "tracker_from_config", "track_timesplay_controller", "relabelled",
+           "clear_track_cache", "CACHED_TRACKS"]
 
-_LOCAL: dict[tuple, LocalTrack] = {}
-_MOTION: dict[tuple, TrackMotion] = {}
+#: Tracks (and track motions) the cache of :func:`local_track` keeps, most recent first.
+CACHED_TRACKS = 4
+
+#: Scenario keys of the parameters of the track readers (:mod:`flowfleet.targets.tracks`)
+#: and of :class:`~flowfleet.targets.motions.TrackMotion`.
+_TRACK_KEYS = {"path": "target.track", "name": "target.track", "track": "target.track",
+               "times": "target.track", "positions": "target.track",
+               "fix_rate": "target.fix_rate", "max_speed": "target.max_speed",
+               "velocity": "target.velocity", "smoothing_time": "target.smoothing_time"}
+
+#: Scenario keys of the constructor parameters of the analytic motions, by target kind.
+_MOTION_KEYS = {
+    "constant": {"velocity": "target.velocity", "start": "target.start"},
+    "shuttle": {"period": "target.period", "peak_speed": "target.peak_speed",
+                "direction": "target.heading", "start": "target.start"},
+    "turn": {"speed": "target.speed", "period": "target.period", "direction": "target.turn",
+             "heading": "target.heading", "start": "target.start"},
+}
 
 
 @contextmanager
@@ -84,55 +127,116 @@ def length_unit(target: TrackTarget, fleet_speed: float) -> float:
     return target.length_unit(fleet_speed)
 
 
-def _file_key(target: TrackTarget) -> tuple:
+# --------------------------------------------------------------------------- track cache
+
+
+def _read_only(track: LocalTrack) -> LocalTrack:
+    """``track`` with every array read-only (it is shared by the cache's callers)."""
+    for owner, names in ((track, ("time", "east", "north", "kept", "east_all", "north_all")),
+                         (track.gps, ("time", "latitude", "longitude", "elevation"))):
+        for name in names:
+            np.asarray(getattr(owner, name)).setflags(write=False)
+    return track
+
+
+def _read(track: str, where: str, digest: str, fix_rate: float | None,
+          max_speed: float) -> LocalTrack:
+    """The track read and converted (``where`` and ``digest`` only key the cache)."""
+    return _read_only(to_local(read_track(track, fix_rate), max_speed))
+
+
+def _motion(track: str, where: str, digest: str, fix_rate: float | None, max_speed: float,
+            unit: float, velocity: str, smoothing: float | None) -> TrackMotion:
+    """The motion of a track in length units of ``unit`` metres."""
+    local = _local(track, where, digest, fix_rate, max_speed)
+    positions = (local.east + 1j * local.north) / unit
+    return TrackMotion(local.time, positions, velocity, smoothing, name=track)
+
+
+_cached_read = functools.lru_cache(maxsize=CACHED_TRACKS)(_read)
+_cached_motion = functools.lru_cache(maxsize=CACHED_TRACKS)(_motion)
+
+
+def _local(track: str, where: str, digest: str, fix_rate: float | None,
+           max_speed: float) -> LocalTrack:
+    # a file that could not be hashed is not cached: reading it says what is wrong
+    return (_cached_read if digest else _read)(track, where, digest, fix_rate, max_speed)
+
+
+def clear_track_cache() -> None:
+    """Forget every cached track and track motion."""
+    _cached_read.cache_clear()
+    _cached_motion.cache_clear()
+
+
+def _track_key(target: TrackTarget) -> tuple[str, str, str]:
+    """``(track, resolved path, SHA-256)`` of a track target's file, refused if it changed.
+
+    The file must have the SHA-256 the scenario records in ``target.sha256``, if any.
+    """
     path = track_file(target.track)
+    digest = track_digest(path)
+    if target.sha256 is not None and digest and digest != target.sha256:
+        raise ConfigError("target.sha256", f"the track file's SHA-256 is {digest}, not the "
+                                           f"recorded {target.sha256}: the file changed since "
+                                           "the scenario was recorded; give the original "
+                                           "file, or remove sha256 to fly this one")
     try:
         where = str(path.resolve())
     except OSError:
         where = str(path)
-    return (where, target.sha256)
+    return target.track, where, digest
 
 
 def local_track(target: TrackTarget) -> LocalTrack:
     """The track of a ``kind = "track"`` target in metres about its first fix, outliers dropped.
 
-    Read once per file content (SHA-256) and reading parameters; a file that no longer has
-    the SHA-256 the scenario records is refused.
+    Refuses a file that no longer has the SHA-256 the scenario records (``target.sha256``),
+    then reads it (once per content and reading parameters: see the module); the readers'
+    refusals are reported under ``target.track``, ``target.fix_rate``, ``target.max_speed``.
+    The track returned is shared and read-only.
     """
-    key = (*_file_key(target), target.max_speed, target.fix_rate)
-    if key not in _LOCAL:  # read the file, then check that it is the one the scenario names
-        path = track_file(target.track)
-        local = to_local(read_track(target.track, target.fix_rate), target.max_speed)
-        for key_, message in track_matches_digest(target.sha256, track_digest(path)):
-            raise ConfigError(f"target.{key_}", message)
-        _LOCAL.clear()  # one track at a time is plenty
-        _LOCAL[key] = local
-    return _LOCAL[key]
+    key = _track_key(target)
+    with relabelled(_TRACK_KEYS):
+        return _local(*key, target.fix_rate, target.max_speed)
+
+
+# --------------------------------------------------------------------------- motions
+
+
+def _analytic_motion(target: Any) -> TargetMotion:
+    """The motion of a ``constant``, ``shuttle`` or ``turn`` target (length units, seconds)."""
+    with relabelled(_MOTION_KEYS[target.kind]):
+        if target.kind == "constant":
+            return ConstantVelocityMotion(target.velocity, target.start)
+        if target.kind == "shuttle":
+            return ShuttleMotion(target.period, target.peak_speed, target.heading, target.start)
+        return TurnMotion(target.speed, target.period, target.turn, target.heading,
+                          target.start)
 
 
 def motion_from_config(target: Any, fleet_speed: float = 1.0
                        ) -> tuple[TargetMotion, LocalTrack | None]:
     """The motion of a validated ``[target]`` table, and the track in metres for tracks.
 
-    Refuses (``ConfigError``, exit status 2) a target as fast as the vehicles,
-    ``|v_O| >= v0`` (the moderate flow (2.4) in frame B), naming the time and speed.
+    A track's motion has positions in units of ``vehicle_speed / fleet_speed`` metres; it
+    is the caller's own copy (see the module). Refuses (``ConfigError``, exit status 2) a
+    target as fast as the vehicles, ``|v_O| >= v0`` (the moderate flow (2.4) in frame B),
+    naming the time and speed, under the table's key of its speed (``target.peak_speed``,
+    ``target.track``, ...).
     """
     if target.kind != "track":
-        motion = target.build(fleet_speed)
+        motion = _analytic_motion(target)
         check_target_speed(motion, fleet_speed, field=f"target.{target.speed_key}")
         return motion, None
-    local = local_track(target)
+    key = _track_key(target)
     unit = target.length_unit(fleet_speed)
-    smoothing = target.smoothing_time
-    key = (*_file_key(target), target.max_speed, target.fix_rate, unit, target.velocity,
-           smoothing)
-    if key not in _MOTION:
-        positions = (local.east + 1j * local.north) / unit
-        motion = TrackMotion(local.time, positions, target.velocity,
-                             None if smoothing == "gcv" else smoothing, name=target.track)
-        _MOTION.clear()
-        _MOTION[key] = motion
-    motion = _MOTION[key]
+    smoothing = None if target.smoothing_time == "gcv" else target.smoothing_time
+    with relabelled(_TRACK_KEYS):
+        local = _local(*key, target.fix_rate, target.max_speed)
+        make = _cached_motion if key[2] else _motion
+        motion = copy.deepcopy(make(*key, target.fix_rate, target.max_speed, unit,
+                                    target.velocity, smoothing))
     check_target_speed(motion, fleet_speed, "m/s", unit, field="target.track")
     return motion, local
 

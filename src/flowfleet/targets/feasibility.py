@@ -99,11 +99,12 @@ def _check_peaks(peak_speed: float, peak_acceleration: float, v0: float) -> None
     if not (math.isfinite(v0) and v0 > 0):
         raise ConfigError("v0", f"must be > 0, got {v0!r}")
     if not (math.isfinite(peak_speed) and 0 <= peak_speed < v0):
-        raise ConfigError("target", f"peak target speed must satisfy 0 <= |v_O| < v0 = {v0:g} "
-                                    f"(moderate flow in frame B, (2.4)), got {peak_speed!r}")
+        raise ConfigError("peak_speed", f"peak target speed must satisfy 0 <= |v_O| < v0 = "
+                                        f"{v0:g} (moderate flow in frame B, (2.4)), got "
+                                        f"{peak_speed!r}")
     if not (peak_acceleration >= 0 and not math.isnan(peak_acceleration)):
-        raise ConfigError("target", f"peak target acceleration must be >= 0, got "
-                                    f"{peak_acceleration!r}")
+        raise ConfigError("peak_acceleration", f"peak target acceleration must be >= 0, got "
+                                               f"{peak_acceleration!r}")
 
 
 def moving_target_turn_rate_bound(omega0: float, peak_speed: float, peak_acceleration: float,
@@ -424,6 +425,8 @@ def track_feasibility_report(motion: TrackMotion, local: Any, u_max: float,
                              smoothed: TrackMotion | None = None) -> dict[str, Any]:
     """Smallest radius a real track permits (``flowfleet feasibility --track``), SI and units.
 
+    Refuses (:class:`ConfigError` on ``motion``) a track as fast as the vehicles.
+
     Parameters
     ----------
     motion : TrackMotion
@@ -442,7 +445,7 @@ def track_feasibility_report(motion: TrackMotion, local: Any, u_max: float,
         The smoothed version of the track (accelerations fed forward).
     """
     flow = TargetFrameFlow(motion)
-    check_target_speed(motion, 1.0, "m/s", vehicle_speed, field="--track")
+    check_target_speed(motion, 1.0, "m/s", vehicle_speed)
     peak = motion.peak_speed()
     r_piece = smallest_radius_for_motion(flow, u_max, direction)[0]
     out: dict[str, Any] = {
@@ -456,7 +459,7 @@ def track_feasibility_report(motion: TrackMotion, local: Any, u_max: float,
     }
     if smoothed is not None:
         sflow = TargetFrameFlow(smoothed)
-        check_target_speed(smoothed, 1.0, "m/s", vehicle_speed, field="--track")
+        check_target_speed(smoothed, 1.0, "m/s", vehicle_speed)
         lo, hi = smallest_radius_for_motion(sflow, u_max, direction)
         acc = smoothed.peak_acceleration()
         worst = smallest_radius_moving_target(u_max, smoothed.peak_speed(), acc)
@@ -473,82 +476,3 @@ def track_feasibility_report(motion: TrackMotion, local: Any, u_max: float,
         }
     return out
 
-
-def print_track_feasibility(args: Any) -> int:
-    """``flowfleet feasibility --track``: print the smallest radius a GPS track permits."""
-    import json
-
-    from flowfleet.targets.tracks import load_track_motion
-
-    u_max = args.u_max
-    if not (math.isfinite(u_max) and u_max > 0):
-        raise ConfigError("u_max", f"must be a finite turn-rate bound > 0 (rad/s), got {u_max!r}")
-    speed = args.vehicle_speed
-    if not (math.isfinite(speed) and speed > 0):
-        raise ConfigError("--vehicle-speed", f"must be a speed > 0 (m/s), got {speed!r}")
-    if args.flow is not None or args.omega_flow != 0.0:
-        raise ConfigError("--flow", "with --track the flow in the target's frame is -v_O from "
-                                    "the track; --flow/--omega-flow are for a fixed center")
-    if args.v0 != 1.0:
-        raise ConfigError("--v0", "with --track give the vehicles' speed in m/s as "
-                                  "--vehicle-speed (normalized to 1)")
-    if args.timesplay:
-        raise ConfigError("--timesplay", "with --track Lemma 1 holds on every segment "
-                                         "(Omega = 0); drop --timesplay")
-    direction = 1 if args.direction is None else int(args.direction)
-    tau = args.smoothing_time
-    if tau is not None and not (math.isfinite(tau) and tau > 0):
-        raise ConfigError("--smoothing-time", f"must be > 0 (s), got {tau!r}")
-    motion, local = load_track_motion(args.track, speed, max_speed=args.max_speed,
-                                      fix_rate=args.fix_rate, field="--track")
-    smoothed = None
-    if tau is not None and motion.times.size >= 5:
-        smoothed, _ = load_track_motion(args.track, speed, velocity="smoothed",
-                                        smoothing_time=tau, max_speed=args.max_speed,
-                                        fix_rate=args.fix_rate, field="--track")
-    report = track_feasibility_report(motion, local, u_max, speed, speed, direction, smoothed)
-    if args.radius is not None:
-        if not (math.isfinite(args.radius) and args.radius > 0):
-            raise ConfigError("radius", f"must be > 0 (length units of {speed:g} m), got "
-                                        f"{args.radius!r}")
-        omega0 = direction / args.radius
-        for key, m in (("piecewise", motion), ("smoothed", smoothed)):
-            if m is None:
-                continue
-            need = max_turn_rate_for_motion(TargetFrameFlow(m), omega0)["max_turn_rate"]
-            report[key].update(radius=args.radius, required_max_turn_rate=need,
-                               feasible=bool(need < u_max))
-    if args.json:
-        print(json.dumps(report, indent=2, default=float))
-        return 0
-    tr = report["track"]
-    print(f"track {tr['source']}: {tr['fixes']} fixes ({len(tr['dropped'])} dropped by the "
-          f"{tr['max_speed_bound_m_s']:g} m/s bound), {tr['duration_s']:.6g} s, fixes every "
-          f"{tr['fix_interval_min_s']:g}-{tr['fix_interval_max_s']:g} s, peak speed "
-          f"{tr['peak_speed_m_s']:.4g} m/s = {report['peak_speed_normalized']:.4g} v0")
-    print(f"vehicles at {speed:g} m/s = unit speed (1 length unit = {speed:g} m, time in s), "
-          f"u_max = {u_max:g} rad/s")
-    pw = report["piecewise"]
-    print(f"piecewise velocity (§6.4; {pw['condition']}):")
-    print(f"  smallest radius {pw['smallest_radius']:.6g} units = "
-          f"{pw['smallest_radius_m']:.6g} m")
-    if "radius" in pw:
-        print(f"  radius {pw['radius']:g}: needs max |u| = {pw['required_max_turn_rate']:.6g} -> "
-              f"{'feasible' if pw['feasible'] else 'INFEASIBLE'}")
-    sm = report.get("smoothed")
-    if sm is not None:
-        print(f"smoothed velocity (spline over {sm['smoothing_time_s']:g} s; peak speed "
-              f"{sm['peak_speed_normalized'] * speed:.4g} m/s, peak acceleration "
-              f"{sm['peak_acceleration_m_s2']:.3g} m/s^2):")
-        if sm["smallest_radius"] is None:
-            print("  no radius is feasible")
-        else:
-            print(f"  smallest radius {sm['smallest_radius']:.6g} units = "
-                  f"{sm['smallest_radius_m']:.6g} m"
-                  + (f" (any target with these peaks: {sm['worst_case_smallest_radius']:.6g})"
-                     if sm["worst_case_smallest_radius"] is not None else ""))
-        if "radius" in sm:
-            print(f"  radius {sm['radius']:g}: needs max |u| = "
-                  f"{sm['required_max_turn_rate']:.6g} -> "
-                  f"{'feasible' if sm['feasible'] else 'INFEASIBLE'}")
-    return 0

@@ -13,7 +13,10 @@ the equivalent flow of :mod:`flowfleet.targets.frames`.
 
 Every motion has a fast scalar path :meth:`TargetMotion.sample` (used by the simulator at
 every integration stage) and a vectorized :meth:`TargetMotion.states` (used for results);
-the tests check that they agree.
+the tests check that they agree. A refused argument raises a
+:class:`~flowfleet.core.errors.ConfigError` naming the constructor's parameter
+(``"period"``, ``"velocity"``); :mod:`flowfleet.config.targets` reports it under the
+scenario's key.
 """
 
 from __future__ import annotations
@@ -138,8 +141,8 @@ class ConstantVelocityMotion(TargetMotion):
     piecewise_constant = True
 
     def __init__(self, velocity: complex, start: complex = 0j) -> None:
-        self.velocity = _point(velocity, "target.velocity")
-        self.start = _point(start, "target.start")
+        self.velocity = _point(velocity, "velocity")
+        self.start = _point(start, "start")
 
     def sample(self, t: float) -> tuple[complex, complex, complex]:
         return self.start + self.velocity * t, self.velocity, 0j
@@ -221,10 +224,10 @@ class ShuttleMotion(TargetMotion):
 
     def __init__(self, period: float, peak_speed: float, direction: float = 0.0,
                  start: complex = 0j) -> None:
-        self.period = _finite(period, "target.period", positive=True)
-        self.peak_speed_value = _finite(peak_speed, "target.peak_speed", positive=True)
-        self.direction = _finite(direction, "target.direction")
-        self.start = _point(start, "target.start")
+        self.period = _finite(period, "period", positive=True)
+        self.peak_speed_value = _finite(peak_speed, "peak_speed", positive=True)
+        self.direction = _finite(direction, "direction")
+        self.start = _point(start, "start")
         self._axis = complex(math.cos(self.direction), math.sin(self.direction))
 
     def sample(self, t: float) -> tuple[complex, complex, complex]:
@@ -299,14 +302,14 @@ class TurnMotion(TargetMotion):
 
     def __init__(self, speed: float, period: float, direction: int = 1, heading: float = 0.0,
                  start: complex = 0j) -> None:
-        self.speed = _finite(speed, "target.speed", positive=True)
-        self.period = _finite(period, "target.period", positive=True)
+        self.speed = _finite(speed, "speed", positive=True)
+        self.period = _finite(period, "period", positive=True)
         if direction not in (1, -1):
-            raise ConfigError("target.direction", f"must be +1 (counter-clockwise) or -1 "
-                                                  f"(clockwise), got {direction!r}")
+            raise ConfigError("direction", f"must be +1 (counter-clockwise) or -1 "
+                                           f"(clockwise), got {direction!r}")
         self.direction = int(direction)
-        self.heading = _finite(heading, "target.heading")
-        self.start = _point(start, "target.start")
+        self.heading = _finite(heading, "heading")
+        self.start = _point(start, "start")
         self.omega = self.direction * _TWO_PI / self.period
 
     @property
@@ -386,20 +389,21 @@ class TrackMotion(TargetMotion):
         t = np.asarray(times, dtype=float)
         p = np.asarray(positions, dtype=complex)
         if t.ndim != 1 or p.shape != t.shape:
-            raise ConfigError("target.track", f"times {t.shape} and positions {p.shape} must be "
-                                              "1-D arrays of the same length")
+            raise ConfigError("positions", f"times {t.shape} and positions {p.shape} must be "
+                                           "1-D arrays of the same length")
         if t.size < 2:
-            raise ConfigError("target.track", f"a track needs at least 2 fixes to define a "
-                                              f"velocity (§6.4), got {t.size}")
+            raise ConfigError("times", f"a track needs at least 2 fixes to define a "
+                                       f"velocity (§6.4), got {t.size}")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
-            raise ConfigError("target.track", "fix times and positions must be finite")
+            raise ConfigError("times" if not np.all(np.isfinite(t)) else "positions",
+                              "fix times and positions must be finite")
         if not np.all(np.diff(t) > 0):
             j = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            raise ConfigError("target.track", f"fix times must increase strictly: fix {j} at "
-                                              f"t = {t[j]:.6g} s follows t = {t[j - 1]:.6g} s")
+            raise ConfigError("times", f"fix times must increase strictly: fix {j} at "
+                                       f"t = {t[j]:.6g} s follows t = {t[j - 1]:.6g} s")
         if velocity not in ("piecewise", "smoothed"):
-            raise ConfigError("target.velocity", f"unknown value {velocity!r}; admissible: "
-                                                 "'piecewise' (§6.4) or 'smoothed'")
+            raise ConfigError("velocity", f"unknown value {velocity!r}; admissible: "
+                                          "'piecewise' (§6.4) or 'smoothed'")
         self.times = t - t[0]
         self.positions = p
         self.velocity_mode = velocity
@@ -420,11 +424,11 @@ class TrackMotion(TargetMotion):
 
         t, p = self.times, self.positions
         if t.size < 5:
-            raise ConfigError("target.velocity", f"a smoothing spline needs at least 5 fixes, "
-                                                 f"got {t.size}; use velocity = 'piecewise'")
+            raise ConfigError("velocity", f"a smoothing spline needs at least 5 fixes, "
+                                          f"got {t.size}; use velocity = 'piecewise'")
         lam = None
         if smoothing_time is not None:
-            tau = _finite(smoothing_time, "target.smoothing_time", positive=True)
+            tau = _finite(smoothing_time, "smoothing_time", positive=True)
             self.smoothing_time = tau
             lam = smoothing_penalty(tau, t.size, float(t[-1]))
         sx = make_smoothing_spline(t, p.real, lam=lam)
@@ -524,13 +528,14 @@ class TrackMotion(TargetMotion):
 
 
 def check_target_speed(motion: TargetMotion, v0: float, speed_unit: str = "",
-                       scale: float = 1.0, field: str = "target") -> None:
+                       scale: float = 1.0, field: str = "motion") -> None:
     """Refuse a target as fast as the vehicles: |v_O| < v0, the moderate flow (2.4) in frame B.
 
     Raises
     ------
     ConfigError
-        Naming the time and the speed (in ``speed_unit`` units of ``scale`` each).
+        On ``field`` (the caller's name of the motion; default ``"motion"``), naming the
+        time and the speed (in ``speed_unit`` units of ``scale`` each).
     """
     peak = motion.peak_speed()
     if peak < v0:

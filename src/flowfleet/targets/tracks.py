@@ -18,8 +18,12 @@ Real tracks are irregularly sampled and have stops and jumps:
 * no fixes, one fix, non-increasing times, and latitudes/longitudes out of range are
   refused with the index and value at fault.
 
-Every refusal is a :class:`~flowfleet.core.errors.ConfigError` naming ``target.track`` (or
-the field given), so the command line exits with status 2 before any work.
+Every refusal is a :class:`~flowfleet.core.errors.ConfigError` naming the parameter at
+fault: ``path`` (the file and its fixes), ``fix_rate``, ``max_speed``, ``length_unit``,
+``name`` (of a bundled track), or ``track`` (the :class:`GpsTrack` given to
+:func:`to_local`), so the command line exits with status 2 before any work. The config
+layer reports them under the scenario's keys (``target.track``, ``target.fix_rate``, ...:
+:mod:`flowfleet.config.targets`).
 """
 
 from __future__ import annotations
@@ -50,8 +54,6 @@ __all__ = [
     "read_track",
     "to_local",
     "load_track_motion",
-    "fix_rate_only_without_timestamps",
-    "track_matches_digest",
 ]
 
 #: Tracks shipped with flowfleet (``[target] track = "<name>"``), see ``data/tracks/NOTICE``.
@@ -141,34 +143,47 @@ class LocalTrack:
 def bundled_track_path(name: str) -> Path:
     """Path of a track shipped with flowfleet (see :data:`BUNDLED_TRACKS`)."""
     if name not in BUNDLED_TRACKS:
-        raise ConfigError("target.track", f"unknown bundled track {name!r}; bundled: "
-                                          f"{sorted(BUNDLED_TRACKS)} (or give a .gpx/.csv path)")
+        raise ConfigError("name", f"unknown bundled track {name!r}; bundled: "
+                                  f"{sorted(BUNDLED_TRACKS)} (or give a .gpx/.csv path)")
     return Path(str(resources.files("flowfleet") / "data" / "tracks" / BUNDLED_TRACKS[name]))
 
 
 # --------------------------------------------------------------------------- validation
 
 
-def _check_coordinates(lat: NDArray, lon: NDArray, field_: str) -> None:
+def _check_coordinates(lat: NDArray, lon: NDArray) -> None:
     for name, values, bound in (("latitude", lat, 90.0), ("longitude", lon, 180.0)):
         bad = np.flatnonzero(~np.isfinite(values) | (np.abs(values) > bound))
         if bad.size:
             j = int(bad[0])
-            raise ConfigError(field_, f"fix {j}: {name} {float(values[j])!r} is out of range; "
+            raise ConfigError("path", f"fix {j}: {name} {float(values[j])!r} is out of range; "
                                       f"admissible: -{bound:g} <= {name} <= {bound:g} degrees")
 
 
-def _times(stamps: list[Any], n: int, fix_rate: float | None, field_: str
-           ) -> tuple[NDArray, str, bool]:
+def _check_fix_rate(timed: bool, fix_rate: float | None) -> None:
+    """§6.4: the target velocity is distance over time between fixes, so a track needs times.
+
+    Times come from the file's timestamps or, for a track without any, from ``fix_rate``
+    (fixes equally spaced); a fix rate for a timed track is refused, not silently ignored.
+    """
+    if not timed and fix_rate is None:
+        raise ConfigError("path", "the track has no timestamps, so the target's velocity (§6.4: "
+                                  "distance between fixes over time) is undefined; give the fix "
+                                  "rate, e.g. target.fix_rate = 1.0 (Hz) or --fix-rate 1")
+    if timed and fix_rate is not None:
+        raise ConfigError("fix_rate", "the track has its own timestamps; a fix rate is only for "
+                                      "tracks without them (remove fix_rate)")
+
+
+def _times(stamps: list[Any], n: int, fix_rate: float | None) -> tuple[NDArray, str, bool]:
     """Seconds since the first fix from datetimes / seconds, or from a fix rate."""
     have = [s is not None for s in stamps]
-    for key, message in fix_rate_only_without_timestamps(any(have), fix_rate):
-        raise ConfigError(field_ if key == "track" else f"target.{key}", message)
+    _check_fix_rate(any(have), fix_rate)
     if not any(have):
         return np.arange(n, dtype=float) / fix_rate, "", False
     if not all(have):
         j = have.index(False)
-        raise ConfigError(field_, f"fix {j} has no timestamp while others do; every fix needs "
+        raise ConfigError("path", f"fix {j} has no timestamp while others do; every fix needs "
                                   "one (or none, with target.fix_rate)")
     first = stamps[0]
     try:
@@ -179,58 +194,57 @@ def _times(stamps: list[Any], n: int, fix_rate: float | None, field_: str
             t = np.array([float(s) - float(first) for s in stamps])
             start = ""
     except TypeError as exc:  # naive and aware datetimes mixed
-        raise ConfigError(field_, f"timestamps cannot be compared ({exc}); give every time "
+        raise ConfigError("path", f"timestamps cannot be compared ({exc}); give every time "
                                   "with the same time zone") from None
     if not np.all(np.isfinite(t)):
-        raise ConfigError(field_, "timestamps must be finite")
+        raise ConfigError("path", "timestamps must be finite")
     steps = np.diff(t)
     if np.any(steps <= 0):
         j = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ConfigError(field_, f"fix times must increase strictly: fix {j} at t = "
+        raise ConfigError("path", f"fix times must increase strictly: fix {j} at t = "
                                   f"{t[j]:.6g} s does not come after fix {j - 1} at "
                                   f"t = {t[j - 1]:.6g} s")
     return t, start, True
 
 
 def _build(lat: list[float], lon: list[float], ele: list[Any], stamps: list[Any],
-           fix_rate: float | None, source: str, field_: str) -> GpsTrack:
+           fix_rate: float | None, source: str) -> GpsTrack:
     n = len(lat)
     if n == 0:
-        raise ConfigError(field_, f"{source} holds no fixes (track points); a target track "
+        raise ConfigError("path", f"{source} holds no fixes (track points); a target track "
                                   "needs at least 2 timestamped fixes")
     if n == 1:
-        raise ConfigError(field_, f"{source} holds a single fix; the target's velocity needs at "
+        raise ConfigError("path", f"{source} holds a single fix; the target's velocity needs at "
                                   "least 2 fixes (§6.4)")
     if fix_rate is not None and not (isinstance(fix_rate, int | float)
                                      and math.isfinite(fix_rate) and fix_rate > 0):
-        raise ConfigError("target.fix_rate", f"must be a rate > 0 (Hz), got {fix_rate!r}")
+        raise ConfigError("fix_rate", f"must be a rate > 0 (Hz), got {fix_rate!r}")
     la = np.asarray(lat, dtype=float)
     lo = np.asarray(lon, dtype=float)
-    _check_coordinates(la, lo, field_)
-    t, start, timed = _times(stamps, n, fix_rate, field_)
+    _check_coordinates(la, lo)
+    t, start, timed = _times(stamps, n, fix_rate)
     el = np.array([np.nan if e is None else float(e) for e in ele])
     return GpsTrack(t, la, lo, el, start, source, timed)
 
 
-def _open_text(path: Path, field_: str) -> str:
+def _open_text(path: Path) -> str:
     if not path.exists():
-        raise ConfigError(field_, f"no such track file: {path}")
+        raise ConfigError("path", f"no such track file: {path}")
     if not path.is_file():
-        raise ConfigError(field_, f"{path} is not a file")
+        raise ConfigError("path", f"{path} is not a file")
     try:
         return path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ConfigError(field_, f"{path} is not a UTF-8 text file ({exc.reason} at byte "
+        raise ConfigError("path", f"{path} is not a UTF-8 text file ({exc.reason} at byte "
                                   f"{exc.start})") from None
     except OSError as exc:
-        raise ConfigError(field_, f"cannot read {path}: {exc.strerror or exc}") from None
+        raise ConfigError("path", f"cannot read {path}: {exc.strerror or exc}") from None
 
 
 # --------------------------------------------------------------------------- readers
 
 
-def read_gpx(path: str | Path, fix_rate: float | None = None,
-             field: str = "target.track") -> GpsTrack:
+def read_gpx(path: str | Path, fix_rate: float | None = None) -> GpsTrack:
     """Read the track points of a GPX file (all tracks and segments, in file order).
 
     Parameters
@@ -239,8 +253,6 @@ def read_gpx(path: str | Path, fix_rate: float | None = None,
         A GPX 1.0/1.1 file; parsed with :mod:`gpxpy`.
     fix_rate : float, optional
         Fixes per second, only for a file whose points carry no ``<time>``.
-    field : str
-        Scenario field named in error messages.
 
     Returns
     -------
@@ -250,11 +262,11 @@ def read_gpx(path: str | Path, fix_rate: float | None = None,
     import gpxpy.gpx
 
     p = Path(path)
-    text = _open_text(p, field)
+    text = _open_text(p)
     try:
         gpx = gpxpy.parse(text)
     except (gpxpy.gpx.GPXException, ValueError) as exc:
-        raise ConfigError(field, f"{p.name} is not a valid GPX file: "
+        raise ConfigError("path", f"{p.name} is not a valid GPX file: "
                                  f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
                           ) from None
     points = [pt for trk in gpx.tracks for seg in trk.segments for pt in seg.points]
@@ -263,11 +275,11 @@ def read_gpx(path: str | Path, fix_rate: float | None = None,
         if gpx.waypoints or gpx.routes:
             extra = (f" (it has {len(gpx.waypoints)} waypoint(s) and {len(gpx.routes)} "
                      "route(s), which carry no track)")
-        raise ConfigError(field, f"{p.name} holds no track points <trkpt>{extra}; a target "
-                                 "track needs at least 2 timestamped fixes")
+        raise ConfigError("path", f"{p.name} holds no track points <trkpt>{extra}; a target "
+                                  "track needs at least 2 timestamped fixes")
     return _build([pt.latitude for pt in points], [pt.longitude for pt in points],
                   [pt.elevation for pt in points], [pt.time for pt in points], fix_rate,
-                  p.name, field)
+                  p.name)
 
 
 _CSV_COLUMNS = {
@@ -278,7 +290,7 @@ _CSV_COLUMNS = {
 }
 
 
-def _parse_time_cell(cell: str, row: int, field_: str) -> datetime | float | None:
+def _parse_time_cell(cell: str, row: int) -> datetime | float | None:
     cell = cell.strip()
     if not cell:
         return None
@@ -289,12 +301,11 @@ def _parse_time_cell(cell: str, row: int, field_: str) -> datetime | float | Non
     try:
         return datetime.fromisoformat(cell)
     except ValueError:
-        raise ConfigError(field_, f"row {row}: time {cell!r} is neither seconds nor an ISO 8601 "
+        raise ConfigError("path", f"row {row}: time {cell!r} is neither seconds nor an ISO 8601 "
                                   "date-time (e.g. 2020-12-18T06:15:50Z)") from None
 
 
-def read_csv(path: str | Path, fix_rate: float | None = None,
-             field: str = "target.track") -> GpsTrack:
+def read_csv(path: str | Path, fix_rate: float | None = None) -> GpsTrack:
     """Read a CSV track with a header naming latitude, longitude and (optionally) time columns.
 
     Accepted column names (case-insensitive): ``lat``/``latitude``, ``lon``/``lng``/
@@ -307,22 +318,20 @@ def read_csv(path: str | Path, fix_rate: float | None = None,
         The CSV file.
     fix_rate : float, optional
         Fixes per second, only for a file without a time column.
-    field : str
-        Scenario field named in error messages.
 
     Returns
     -------
     GpsTrack
     """
     p = Path(path)
-    text = _open_text(p, field)
+    text = _open_text(p)
     try:
         rows = list(csv.reader(io.StringIO(text)))
     except csv.Error as exc:
-        raise ConfigError(field, f"{p.name} is not a valid CSV file: {exc}") from None
+        raise ConfigError("path", f"{p.name} is not a valid CSV file: {exc}") from None
     rows = [r for r in rows if any(c.strip() for c in r)]
     if not rows:
-        raise ConfigError(field, f"{p.name} is empty; a target track needs at least 2 fixes")
+        raise ConfigError("path", f"{p.name} is empty; a target track needs at least 2 fixes")
     header = [c.strip().lower() for c in rows[0]]
     col: dict[str, int] = {}
     for key, names in _CSV_COLUMNS.items():
@@ -332,31 +341,30 @@ def read_csv(path: str | Path, fix_rate: float | None = None,
                 break
     for key in ("lat", "lon"):
         if key not in col:
-            raise ConfigError(field, f"{p.name}: no {key} column in the header {rows[0]!r}; "
-                                     f"name it one of {list(_CSV_COLUMNS[key])}")
+            raise ConfigError("path", f"{p.name}: no {key} column in the header {rows[0]!r}; "
+                                      f"name it one of {list(_CSV_COLUMNS[key])}")
     lat, lon, ele, stamps = [], [], [], []
     for i, row in enumerate(rows[1:], start=2):
         try:
             lat.append(float(row[col["lat"]]))
             lon.append(float(row[col["lon"]]))
         except (ValueError, IndexError):
-            raise ConfigError(field, f"{p.name} row {i}: latitude/longitude must be numbers, "
-                                     f"got {row!r}") from None
+            raise ConfigError("path", f"{p.name} row {i}: latitude/longitude must be numbers, "
+                                      f"got {row!r}") from None
         if "ele" in col and col["ele"] < len(row) and row[col["ele"]].strip():
             try:
                 ele.append(float(row[col["ele"]]))
             except ValueError:
-                raise ConfigError(field, f"{p.name} row {i}: elevation must be a number, got "
-                                         f"{row[col['ele']]!r}") from None
+                raise ConfigError("path", f"{p.name} row {i}: elevation must be a number, got "
+                                          f"{row[col['ele']]!r}") from None
         else:
             ele.append(None)
         cell = row[col["time"]] if "time" in col and col["time"] < len(row) else ""
-        stamps.append(_parse_time_cell(cell, i, field) if "time" in col else None)
-    return _build(lat, lon, ele, stamps, fix_rate, p.name, field)
+        stamps.append(_parse_time_cell(cell, i) if "time" in col else None)
+    return _build(lat, lon, ele, stamps, fix_rate, p.name)
 
 
-def read_track(path: str | Path, fix_rate: float | None = None,
-               field: str = "target.track") -> GpsTrack:
+def read_track(path: str | Path, fix_rate: float | None = None) -> GpsTrack:
     """Read a GPX (``.gpx``) or CSV (``.csv``) track, or a bundled one by name."""
     text = str(path)
     if text in BUNDLED_TRACKS:
@@ -364,18 +372,17 @@ def read_track(path: str | Path, fix_rate: float | None = None,
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix == ".gpx":
-        return read_gpx(p, fix_rate, field)
+        return read_gpx(p, fix_rate)
     if suffix == ".csv":
-        return read_csv(p, fix_rate, field)
-    raise ConfigError(field, f"{text!r}: give a .gpx or .csv file, or a bundled track "
-                             f"({', '.join(sorted(BUNDLED_TRACKS))})")
+        return read_csv(p, fix_rate)
+    raise ConfigError("path", f"{text!r}: give a .gpx or .csv file, or a bundled track "
+                              f"({', '.join(sorted(BUNDLED_TRACKS))})")
 
 
 # --------------------------------------------------------------------------- local frame
 
 
-def to_local(track: GpsTrack, max_speed: float = DEFAULT_MAX_SPEED,
-             field: str = "target.track") -> LocalTrack:
+def to_local(track: GpsTrack, max_speed: float = DEFAULT_MAX_SPEED) -> LocalTrack:
     """East/north (m) about the first fix (pymap3d ENU), fixes beyond the speed bound dropped.
 
     Parameters
@@ -384,8 +391,6 @@ def to_local(track: GpsTrack, max_speed: float = DEFAULT_MAX_SPEED,
     max_speed : float
         Outlier bound (m/s): a fix that would need a higher speed from the last kept fix
         is dropped.
-    field : str
-        Scenario field named in error messages.
 
     Returns
     -------
@@ -394,7 +399,7 @@ def to_local(track: GpsTrack, max_speed: float = DEFAULT_MAX_SPEED,
     import pymap3d
 
     if not (isinstance(max_speed, int | float) and math.isfinite(max_speed) and max_speed > 0):
-        raise ConfigError("target.max_speed", f"must be a speed > 0 (m/s), got {max_speed!r}")
+        raise ConfigError("max_speed", f"must be a speed > 0 (m/s), got {max_speed!r}")
     h = track.elevation
     if np.any(np.isnan(h)):
         h = np.zeros_like(track.latitude)
@@ -411,16 +416,15 @@ def to_local(track: GpsTrack, max_speed: float = DEFAULT_MAX_SPEED,
             kept[j] = True
             last = j
     if kept.sum() < 2:
-        raise ConfigError(field, f"only {int(kept.sum())} fix(es) remain after dropping those "
-                                 f"that need more than max_speed = {max_speed:g} m/s")
+        raise ConfigError("track", f"only {int(kept.sum())} fix(es) remain after dropping those "
+                                   f"that need more than max_speed = {max_speed:g} m/s")
     return LocalTrack(t[kept] - t[kept][0], e[kept], n[kept], track, kept, float(max_speed),
                       e, n)
 
 
 def load_track_motion(path: str | Path, length_unit: float, *, velocity: str = "piecewise",
                       smoothing_time: float | None = None, max_speed: float = DEFAULT_MAX_SPEED,
-                      fix_rate: float | None = None, field: str = "target.track"
-                      ) -> tuple[TrackMotion, LocalTrack]:
+                      fix_rate: float | None = None) -> tuple[TrackMotion, LocalTrack]:
     """Read a track and make the target motion in scenario units.
 
     Parameters
@@ -446,37 +450,14 @@ def load_track_motion(path: str | Path, length_unit: float, *, velocity: str = "
     """
     if not (isinstance(length_unit, int | float) and math.isfinite(length_unit)
             and length_unit > 0):
-        raise ConfigError("target.vehicle_speed", f"must be a speed > 0 (m/s), got "
-                                                  f"{length_unit!r}")
-    local = to_local(read_track(path, fix_rate, field), max_speed, field)
-    positions = (local.east + 1j * local.north) / length_unit
-    motion = TrackMotion(local.time, positions, velocity, smoothing_time, name=str(path))
+        raise ConfigError("length_unit", f"must be a length > 0 (m), got {length_unit!r}")
+    try:
+        local = to_local(read_track(path, fix_rate), max_speed)
+        positions = (local.east + 1j * local.north) / length_unit
+        motion = TrackMotion(local.time, positions, velocity, smoothing_time, name=str(path))
+    except ConfigError as err:  # the GpsTrack and the fixes of TrackMotion come from path
+        if err.field not in ("track", "times", "positions"):
+            raise
+        raise ConfigError("path", err.message) from None
     return motion, local
 
-
-def fix_rate_only_without_timestamps(timed: bool, fix_rate: float | None
-                                     ) -> list[tuple[str, str]]:
-    """§6.4: the target velocity is distance over time between fixes, so a track needs times.
-
-    Times come from the file's timestamps or, for a track without any, from ``fix_rate``
-    (fixes equally spaced); a fix rate for a timed track is refused, not silently ignored.
-    Fields are relative to ``[target]``; :func:`read_track` calls this check when it reads
-    a track's timestamps, and the scenario schema before.
-    """
-    if not timed and fix_rate is None:
-        return [("track", "the track has no timestamps, so the target's velocity (§6.4: "
-                          "distance between fixes over time) is undefined; give the fix rate, "
-                          "e.g. target.fix_rate = 1.0 (Hz) or --fix-rate 1")]
-    if timed and fix_rate is not None:
-        return [("fix_rate", "the track has its own timestamps; a fix rate is only for tracks "
-                             "without them (remove fix_rate)")]
-    return []
-
-
-def track_matches_digest(recorded: str | None, actual: str) -> list[tuple[str, str]]:
-    """A recorded scenario flies the same track file: its SHA-256 equals ``target.sha256``."""
-    if recorded is not None and actual and recorded != actual:
-        return [("sha256", f"the track file's SHA-256 is {actual}, not the recorded {recorded}: "
-                           "the file changed since the scenario was recorded; give the "
-                           "original file, or remove sha256 to fly this one")]
-    return []

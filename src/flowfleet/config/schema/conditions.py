@@ -29,7 +29,6 @@ from flowfleet.core.memory import (
     run_memory,
 )
 from flowfleet.core.memory import require_memory as _require_memory
-from flowfleet.targets.tracks import fix_rate_only_without_timestamps, track_matches_digest
 
 if TYPE_CHECKING:
     from flowfleet.config.schema.scenario import ScenarioConfig
@@ -52,8 +51,6 @@ __all__ = [
     "scenario_memory",
     "fits_in_memory",
     "turn_period_and_radius",
-    "fix_rate_only_without_timestamps",
-    "track_matches_digest",
     "target_slower_than_vehicles",
     "tracker_or_estimation",
     "tracker_needs_rk4",

@@ -10,14 +10,16 @@ are :class:`~flowfleet.config.schema.scenario.ScenarioConfig`'s cross-table chec
 A ``track`` target reads its file when validated, so a missing file, a track without
 timestamps and a bad fix are refused at load time under ``target.track``; the file's
 SHA-256 is recorded as ``target.sha256`` (in ``scenario_json`` of every result), and a
-recorded scenario run again refuses a file that no longer matches it.
+recorded scenario run again refuses a file that no longer matches it. The tables are
+plain data: the motion of a table is built by :mod:`flowfleet.config.targets`, which
+also reads the track.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, PlainValidator, WithJsonSchema, model_validator
 from pydantic_core import PydanticCustomError
@@ -36,9 +38,6 @@ from flowfleet.config.schema.base import (
     tagged,
 )
 from flowfleet.core.errors import ConfigError
-
-if TYPE_CHECKING:
-    from flowfleet.targets.motions import TargetMotion
 
 __all__ = ["TARGETS", "TargetSpec", "TrackerTable", "ConstantTarget", "ShuttleTarget",
            "TurnTarget", "TrackTarget"]
@@ -116,10 +115,6 @@ class _Target(Table):
             data = {k: v for k, v in data.items() if k != "tracker"}
         return data
 
-    def build(self, fleet_speed: float = 1.0) -> TargetMotion:
-        """The target motion (positions in length units, times in seconds)."""
-        raise NotImplementedError  # pragma: no cover - each variant builds its own
-
 
 class _StartedTarget(_Target):
     """A target of an analytic motion, starting at ``start``."""
@@ -136,12 +131,6 @@ class ConstantTarget(_StartedTarget):
     velocity: Point = Field(description=f"target velocity v_O [vx, vy] (length units/s), "
                                         f"|v_O| {_V0}")
 
-    def build(self, fleet_speed: float = 1.0) -> TargetMotion:
-        """The :class:`~flowfleet.targets.motions.ConstantVelocityMotion`."""
-        from flowfleet.targets.motions import ConstantVelocityMotion
-
-        return ConstantVelocityMotion(self.velocity, self.start)
-
 
 class ShuttleTarget(_StartedTarget):
     """``kind = "shuttle"``: shuttling along a line, eq. (6.16) of §6.2."""
@@ -152,12 +141,6 @@ class ShuttleTarget(_StartedTarget):
     peak_speed: Positive = Field(description=f"peak speed l > 0 of (6.16) (length units/s), "
                                              f"{_V0}")
     heading: Real = Field(0.0, description="direction of the shuttle line (rad from east)")
-
-    def build(self, fleet_speed: float = 1.0) -> TargetMotion:
-        """The :class:`~flowfleet.targets.motions.ShuttleMotion`."""
-        from flowfleet.targets.motions import ShuttleMotion
-
-        return ShuttleMotion(self.period, self.peak_speed, self.heading, self.start)
 
 
 class TurnTarget(_StartedTarget):
@@ -194,12 +177,6 @@ class TurnTarget(_StartedTarget):
         if self.period_given is not None:
             return self.period_given
         return 2.0 * math.pi * self.radius / self.speed
-
-    def build(self, fleet_speed: float = 1.0) -> TargetMotion:
-        """The :class:`~flowfleet.targets.motions.TurnMotion`."""
-        from flowfleet.targets.motions import TurnMotion
-
-        return TurnMotion(self.speed, self.period, self.turn, self.heading, self.start)
 
 
 def _sha256(value: Any) -> str:
@@ -287,24 +264,16 @@ class TrackTarget(_Target):
 
     @model_validator(mode="after")
     def _readable(self) -> TrackTarget:
-        from flowfleet.config.targets import local_track, track_digest, track_file
+        """The file is the one recorded (if a SHA-256 is given) and holds a usable track:
+        its fixes, timestamps or fix rate, and enough fixes within the outlier bound."""
+        from flowfleet.config.targets import local_track
 
-        # the file is the one recorded, if a SHA-256 was given
-        refuse_all(conditions.track_matches_digest(self.sha256,
-                                                   track_digest(track_file(self.track))))
-        # its fixes, timestamps (conditions.fix_rate_only_without_timestamps), outliers
         _loaded(lambda: local_track(self))
         return self
 
     def length_unit(self, fleet_speed: float) -> float:
         """Metres per length unit: vehicle_speed (m/s) / fleet.speed."""
         return float(self.vehicle_speed) / float(fleet_speed)
-
-    def build(self, fleet_speed: float = 1.0) -> TargetMotion:
-        """The :class:`~flowfleet.targets.motions.TrackMotion` in units of fleet_speed."""
-        from flowfleet.config.targets import motion_from_config
-
-        return motion_from_config(self, fleet_speed)[0]
 
 
 #: ``[target]``, selected by its ``kind``.
