@@ -144,6 +144,23 @@ def test_fig6_5_feasibility_verdict_and_refusal():
     assert info.value.field == "control.omega0"
     ok = scenario("fig6.5", checks__allow_infeasible=False, control__radius=13.5)
     assert "(feasible)" in build_simulation(ok)[-1]
+    assert verdict.endswith("run anyway (checks.allow_infeasible = true)")
+    assert str(info.value).endswith("; set checks.allow_infeasible = true to run anyway")
+
+
+def test_target_conditions_name_their_own_parameters():
+    from flowfleet.config.targets import target_frame_flow
+    from flowfleet.models.flows import UniformFlow
+    from flowfleet.targets.feasibility import check_target_conditions
+
+    cfg = load_scenario("fig6.5")
+    flow = target_frame_flow(cfg, UniformFlow(0.0))
+    with pytest.raises(FeasibilityError) as info:
+        check_target_conditions(flow, 0.1, 0.23, 1.0, 100.0)
+    assert info.value.field == "omega0"
+    assert info.value.message.endswith("set allow_infeasible=True to run anyway")
+    verdict = check_target_conditions(flow, 0.1, 0.23, 1.0, 100.0, allow_infeasible=True)
+    assert verdict.endswith("run anyway (allow_infeasible=True)")
 
 
 def test_fig6_5_runs_with_the_observer():

@@ -342,7 +342,9 @@ def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
 
         return check_target_conditions(flow, c.omega0, fleet.u_max, fleet.speed,
                                        cfg.simulation.t_final, timesplay=timesplay,
-                                       allow_infeasible=cfg.checks.allow_infeasible)
+                                       allow_infeasible=cfg.checks.allow_infeasible,
+                                       field="control.omega0",
+                                       waiver="checks.allow_infeasible = true")
     if math.isinf(fleet.u_max):
         return "unconstrained turn rate (2.3)"
     params = uniform_flow_parameters(flow)

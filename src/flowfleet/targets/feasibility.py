@@ -385,13 +385,22 @@ def target_feasibility(flow: TargetFrameFlow, omega0: float, u_max: float, v0: f
 
 def check_target_conditions(flow: TargetFrameFlow, omega0: float, u_max: float, v0: float,
                             t_final: float, *, timesplay: bool = False,
-                            allow_infeasible: bool = False) -> str:
+                            allow_infeasible: bool = False, field: str = "omega0",
+                            waiver: str = "allow_infeasible=True") -> str:
     """Check a circle about a moving target against the turn-rate bound; return the verdict.
+
+    Parameters
+    ----------
+    field : str
+        The name of ``omega0`` in the error (the config layer passes ``control.omega0``).
+    waiver : str
+        How the caller says ``allow_infeasible`` (the config layer passes
+        ``checks.allow_infeasible = true``), named in the error and the verdict.
 
     Raises
     ------
     FeasibilityError
-        On ``control.omega0`` when ``u_max`` is finite, the requirement is not below it and
+        On ``field`` when ``u_max`` is finite, the requirement is not below it and
         ``allow_infeasible`` is false; the message gives the requirement, the condition
         and the smallest feasible radius.
     """
@@ -411,12 +420,11 @@ def check_target_conditions(flow: TargetFrameFlow, omega0: float, u_max: float, 
     hint = (f"smallest feasible radius {rmin:.6g}" if rmin is not None
             else "no radius is feasible for this u_max")
     if allow_infeasible:
-        return text + f" -> INFEASIBLE ({hint}); run anyway (checks.allow_infeasible = true)"
+        return text + f" -> INFEASIBLE ({hint}); run anyway ({waiver})"
     raise FeasibilityError(
-        "control.omega0",
+        field,
         f"turn rate infeasible about the moving target: {text} (strict condition "
-        f"max |u| < u_max, (3.38) in frame B); {hint}; set checks.allow_infeasible = true to "
-        "run anyway",
+        f"max |u| < u_max, (3.38) in frame B); {hint}; set {waiver} to run anyway",
     )
 
 
