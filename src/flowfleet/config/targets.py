@@ -17,10 +17,10 @@ matches the record, and reads it through a least-recently-used cache
 track as given, its resolved path, its SHA-256 and the reading parameters, so an edited
 file is read again. The cached :class:`~flowfleet.targets.tracks.LocalTrack` is
 immutable (a frozen dataclass of read-only arrays) and shared by its callers; copy an
-array before changing it. The motion of a track, whose smoothing spline is slow to fit
-(about 0.1 s with ``smoothing_time = "gcv"``), is cached the same way, and every caller
-of :func:`motion_from_config` receives its own deep copy, so nothing a caller does to
-its motion reaches the cache. :func:`clear_track_cache` empties both.
+array before changing it. The motion of a track, whose smoothing spline can be slow to
+fit (generalized cross-validation, ``smoothing_time = "gcv"``), is cached the same way,
+and every caller of :func:`motion_from_config` receives its own deep copy, so nothing a
+caller does to its motion reaches the cache. :func:`clear_track_cache` empties both.
 """
 
 from __future__ import annotations
