@@ -85,9 +85,9 @@ def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
         return CircularController(c.omega0, c.gain, coupling, c.center, informed)
     params = uniform_flow_parameters(flow)
     if params is None and getattr(flow, "piecewise_uniform", False):
-        from flowfleet.targets.control import piecewise_timesplay_controller  # ch. 6, moving target
+        from flowfleet.config.targets import track_timesplay_controller  # ch. 6, moving target
 
-        return piecewise_timesplay_controller(cfg, flow, coupling, informed)
+        return track_timesplay_controller(cfg, flow, coupling, informed)
     if params is None:
         raise ConfigError(
             "flow.kind",
@@ -260,11 +260,9 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
     """
     est = cfg.estimation
     if cfg.target is not None and cfg.target.tracker is not None:
-        from flowfleet.targets.tracker import (
-            build_tracker,  # ch. 6: target seen by range and bearing
-        )
+        from flowfleet.config.targets import tracker_from_config  # ch. 6: range and bearing
 
-        return build_tracker(cfg, flow)
+        return tracker_from_config(cfg, flow)
     if est is None:
         return None
     if est.kind in ("information", "consensus"):
@@ -344,7 +342,9 @@ def check_conditions(cfg: ScenarioConfig, flow: Flow) -> str:
 
         return check_target_conditions(flow, c.omega0, fleet.u_max, fleet.speed,
                                        cfg.simulation.t_final, timesplay=timesplay,
-                                       allow_infeasible=cfg.checks.allow_infeasible)
+                                       allow_infeasible=cfg.checks.allow_infeasible,
+                                       field="control.omega0",
+                                       waiver="checks.allow_infeasible = true")
     if math.isinf(fleet.u_max):
         return "unconstrained turn rate (2.3)"
     params = uniform_flow_parameters(flow)
