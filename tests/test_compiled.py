@@ -15,6 +15,8 @@ from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError
 from flowfleet.engines.compiled import drivers as compiled
+from flowfleet.engines.compiled import kernels as compiled_kernels
+from flowfleet.engines.compiled import layout as compiled_layout
 from flowfleet.engines.compiled import loop as compiled_loop
 from flowfleet.engines.compiled.per_run import simulate_runs
 from flowfleet.engines.simulation import simulate
@@ -187,12 +189,13 @@ def test_a_failing_run_of_a_grid_names_itself():
                                                          xi_rate=0.1, xi_amp=0.2, xi_freq=0.7),
                                   PeriodicFlow(0.6, 10.0, 1.0, 10.0)])
 def test_flow_kernels_equal_the_numpy_flows(flow):
-    kernel = {0: compiled._FLOW_CODES}[0][type(flow)]
+    kernel = compiled_layout.FLOW_CODES[type(flow)]
     r = np.array([0.3 + 0.7j, -2.1 + 4.0j])
     for t in (0.0, 1.3, 47.0):
         sample = flow.evaluate(r, t)
         for k, rk in enumerate(r):
-            got = compiled_loop._flow(kernel, rk.real, rk.imag, t, flow.kernel_params())
+            got = compiled_kernels.flow_kernel(kernel, rk.real, rk.imag, t,
+                                               flow.kernel_params())
             want = (sample.f[k], sample.dfdx[k], sample.dfdy[k], sample.dfdt[k])
             np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
 
@@ -253,15 +256,45 @@ def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatc
                folder / "lanes.integrate_lanes_serial-0.py0.nbi"]
     for marker in markers:
         marker.write_bytes(b"")
-    # a kernel that inlines one from a changed module goes too (numba would keep it)
-    kernel = folder / "phase.phase_potential_kernel-1.py311.nbc"
-    kernel.write_bytes(b"")
+    # a kernel that inlines one from a changed module goes too (numba would keep it), and
+    # so do the loops' shared kernels
+    kernels = [folder / "phase.phase_potential_kernel-1.py311.nbc",
+               folder / "kernels.lyapunov_kernel-1.py311.nbi"]
+    for kernel in kernels:
+        kernel.write_bytes(b"")
     assert compiled_loop.refresh_cache()
-    assert not any(m.exists() for m in markers) and not kernel.exists() and kept.exists()
+    assert not any(m.exists() for m in markers + kernels) and kept.exists()
     assert stamp.read_text() == compiled_loop._kernel_stamp()
     markers[0].write_bytes(b"")  # an unchanged stamp keeps the cache
     assert not compiled_loop.refresh_cache()
     assert markers[0].exists()
+
+
+def test_the_cache_stamp_covers_every_module_the_compiled_files_import():
+    # numba keys a cached function to its own file only: every other flowfleet module that
+    # a file of compiled loops or shared kernels imports (kernels it calls, constants it
+    # compiles in) must be hashed into the stamp, or a change there would leave the loops
+    # as they were compiled
+    import ast
+    import importlib
+    import sys
+
+    stamped = {m.__name__ for m in compiled_loop.KERNEL_MODULES + compiled_loop.LAYOUT_MODULES}
+    assert {"flowfleet.engines.compiled.kernels", "flowfleet.engines.compiled.layout",
+            "flowfleet.engines.rk4"} <= stamped
+    loops = {f"flowfleet.engines.compiled.{name}" for name in ("loop", "fleet", "lanes")}
+    for name in sorted(loops) + ["flowfleet.engines.compiled.kernels"]:
+        module = importlib.import_module(name)
+        imported = set()
+        for node in ast.walk(ast.parse(Path(module.__file__).read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                for alias in node.names:
+                    full = f"{node.module}.{alias.name}"
+                    imported.add(full if full in sys.modules else node.module)
+        imported = {m for m in imported if m.startswith("flowfleet.")}
+        assert imported - loops - stamped == set(), name
 
 
 def test_the_cache_is_refreshed_once_per_process_before_the_first_loop(monkeypatch):

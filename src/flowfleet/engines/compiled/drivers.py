@@ -44,21 +44,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.core.errors import ConfigError
+from flowfleet.engines.compiled.layout import (
+    FLOW_CODES,
+    LAW_CODES,
+    NQ,
+    Q_C0_IM,
+    Q_C0_RE,
+    Q_EST_OMEGA,
+    Q_GAIN,
+    Q_INV_STEP,
+    Q_K1,
+    Q_K2,
+    Q_OMEGA0,
+    Q_PERIOD,
+    Q_TS_OMEGA,
+    Q_TS_XI0,
+    Q_UMAX,
+    Q_V0,
+)
 from flowfleet.engines.compiled.loop import (
-    _NQ,
-    _Q_C0_IM,
-    _Q_C0_RE,
-    _Q_EST_OMEGA,
-    _Q_GAIN,
-    _Q_INV_STEP,
-    _Q_K1,
-    _Q_K2,
-    _Q_OMEGA0,
-    _Q_PERIOD,
-    _Q_TS_OMEGA,
-    _Q_TS_XI0,
-    _Q_UMAX,
-    _Q_V0,
     KERNEL_MODULES,
     WORK_BYTES_PER_VEHICLE,
     _integrate,
@@ -70,17 +74,10 @@ from flowfleet.engines.divergence import DivergenceGuard
 from flowfleet.engines.model import Trajectory, length_scale
 from flowfleet.engines.steperror import StepDoubling
 from flowfleet.laws import CircularController, TimeSplayController
-from flowfleet.models.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 from flowfleet.models.graphs import AllToAll
 
 __all__ = ["unsupported_reason", "simulate_compiled", "simulate_groups",
            "clear_cache", "KERNEL_MODULES", "WORK_BYTES_PER_VEHICLE"]
-
-#: Flow classes of the compiled path and their kind codes.
-_FLOW_CODES = {UniformFlow: 0, TimeVaryingUniformFlow: 1, RotatingFlow: 2, PeriodicFlow: 3}
-#: Law codes: circular (3.6), prescribed center (3.10), time-splay (3.25), (3.31).
-_LAW_CODES = {"circular": 0, "prescribed_center": 1, "timesplay": 2, "prescribed_timesplay": 3}
-
 
 
 # --------------------------------------------------------------------------- packing
@@ -105,14 +102,14 @@ def unsupported_reason(model, settings, runs: int = 1) -> str | None:
     if model.estimator is not None and _observer(model) is None:
         return ("of the estimators only the noise-free observers (4.2), (4.16) are "
                 "compiled; this one runs on the NumPy path")
-    if type(model.flow) not in _FLOW_CODES:
+    if type(model.flow) not in FLOW_CODES:
         return (f"flow kind {model.flow.kind!r} has no compiled kernel (compiled: uniform, "
                 "time_varying_uniform, rotating, periodic)")
     if type(ctrl) not in (CircularController, TimeSplayController):
         return f"controller {type(ctrl).__name__} has no compiled kernel"
     if not isinstance(ctrl.coupling, AllToAll):
         return "only all-to-all coupling (3.3) is compiled; a graph runs on the NumPy path"
-    if ctrl.law not in _LAW_CODES:
+    if ctrl.law not in LAW_CODES:
         return f"law {ctrl.law!r} has no compiled kernel"
     if np.ndim(model.v0) or _per_run(ctrl.omega0, runs) is None \
             or _per_run(ctrl.gain, runs) is None or np.ndim(model.u_max):
@@ -129,7 +126,7 @@ class _Packed:
     check: bool
     est: bool
     fp: NDArray  # (runs, P) flow parameters
-    q: NDArray  # (runs, _NQ) scalar parameters
+    q: NDArray  # (runs, NQ) scalar parameters
     informed: NDArray  # (runs, N)
     tables: NDArray  # (n_tables, n_grid, 4) time-phase tables
     table_of_run: NDArray  # (runs,)
@@ -147,18 +144,18 @@ def _observer(model):
 def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
     """Parameter arrays over runs from models covering ``counts`` runs each."""
     first = models[0]
-    law = _LAW_CODES[first.controller.law]
-    fkind = _FLOW_CODES[type(first.flow)]
+    law = LAW_CODES[first.controller.law]
+    fkind = FLOW_CODES[type(first.flow)]
     est = first.estimator is not None
     runs = int(sum(counts))
-    q = np.zeros((runs, _NQ))
+    q = np.zeros((runs, NQ))
     fps, inf, gains_l, tor = [], [], [], []
     tables: list[NDArray] = []
     table_ids: dict[int, int] = {}
     a = 0
     for model, count in zip(models, counts, strict=True):
         ctrl = model.controller
-        if _LAW_CODES.get(ctrl.law) != law or _FLOW_CODES.get(type(model.flow)) != fkind \
+        if LAW_CODES.get(ctrl.law) != law or FLOW_CODES.get(type(model.flow)) != fkind \
                 or bool(model.check_flow) != bool(first.check_flow) \
                 or (model.estimator is not None) != est:
             raise ConfigError("batch", "runs of one compiled call share the law, the flow "
@@ -166,34 +163,34 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
         rows = slice(a, a + count)
         a += count
         fps += [model.flow.kernel_params()] * count
-        q[rows, _Q_V0] = float(model.v0)
-        q[rows, _Q_OMEGA0] = _per_run(ctrl.omega0, count)
-        q[rows, _Q_GAIN] = _per_run(ctrl.gain, count)
-        q[rows, _Q_UMAX] = float(model.u_max)
+        q[rows, Q_V0] = float(model.v0)
+        q[rows, Q_OMEGA0] = _per_run(ctrl.omega0, count)
+        q[rows, Q_GAIN] = _per_run(ctrl.gain, count)
+        q[rows, Q_UMAX] = float(model.u_max)
         if ctrl.center is not None:
-            q[rows, _Q_C0_RE] = complex(ctrl.center).real
-            q[rows, _Q_C0_IM] = complex(ctrl.center).imag
+            q[rows, Q_C0_RE] = complex(ctrl.center).real
+            q[rows, Q_C0_IM] = complex(ctrl.center).imag
         inf += [np.zeros(n) if ctrl.informed is None else np.asarray(ctrl.informed, float)
                 ] * count
         observer = model.estimator
         if observer is not None:
-            q[rows, _Q_K1] = observer.K1
-            q[rows, _Q_K2] = observer.K2
-            q[rows, _Q_EST_OMEGA] = observer.Omega
+            q[rows, Q_K1] = observer.K1
+            q[rows, Q_K2] = observer.K2
+            q[rows, Q_EST_OMEGA] = observer.Omega
         if isinstance(ctrl, TimeSplayController):
             table = ctrl.phase
             if id(table) not in table_ids:
                 table_ids[id(table)] = len(tables)
                 tables.append(table._cells)
             tor += [table_ids[id(table)]] * count
-            q[rows, _Q_TS_OMEGA] = ctrl.Omega
-            q[rows, _Q_TS_XI0] = ctrl.xi0
-            q[rows, _Q_INV_STEP] = 1.0 / table._step
-            q[rows, _Q_PERIOD] = table.period
+            q[rows, Q_TS_OMEGA] = ctrl.Omega
+            q[rows, Q_TS_XI0] = ctrl.xi0
+            q[rows, Q_INV_STEP] = 1.0 / table._step
+            q[rows, Q_PERIOD] = table.period
             gains_l += [ctrl.phase_gains] * count
         else:
             tor += [0] * count
-            q[rows, _Q_INV_STEP] = q[rows, _Q_PERIOD] = 1.0
+            q[rows, Q_INV_STEP] = q[rows, Q_PERIOD] = 1.0
             gains_l += [np.zeros(0)] * count
     if not tables:
         tables = [np.zeros((1, 4))]

@@ -17,18 +17,19 @@ vectorizes; the pass allows reassociation so that the sum of the centers vectori
 (the sum is added in another order than in the general loop: round-off).
 
 It holds no equation of its own: the kinematics (2.1) and the centers (3.1) are
-:func:`flowfleet.engines.compiled.loop._kinematics` (from a stored speed and course a pass forms
-r_dot = v0 z + f and c = r + i e / omega0 as it does), the laws the kernels of
-:mod:`flowfleet.laws.steering`, the turn rate (2.11)
+:func:`~flowfleet.engines.compiled.kernels.kinematics_kernel` (from a stored speed and
+course a pass forms r_dot = v0 z + f and c = r + i e / omega0 as it does), the laws the
+kernels of :mod:`flowfleet.laws.steering`, the turn rate (2.11)
 :func:`~flowfleet.models.kinematics.turn_rate_kernel`, the flows the kernels of
 :mod:`flowfleet.models.flows.uniform`, the recorded Lyapunov functions
-:func:`flowfleet.engines.compiled.loop._lyapunov`. It keeps the general loop's guarantees: the same
-samples, the runaway box and finiteness at every step, the moderate-flow check at every
-stage, step doubling on the same steps, and on any failed test the run stops so that the
-NumPy reference replays it and raises the error. Its trajectories equal the NumPy
-reference's to round-off. :func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes this
-loop for
-these laws and flows from :data:`FLEET_MIN_VEHICLES` vehicles on.
+:func:`~flowfleet.engines.compiled.kernels.lyapunov_kernel`; the parameter rows, codes and
+RK4 constants are those of :mod:`flowfleet.engines.compiled.layout`. It keeps the general
+loop's guarantees: the same samples, the runaway box and finiteness at every step, the
+moderate-flow check at every stage, step doubling on the same steps, and on any failed
+test the run stops so that the NumPy reference replays it and raises the error. Its
+trajectories equal the NumPy reference's to round-off.
+:func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes this loop for these laws
+and flows from :data:`~flowfleet.engines.compiled.layout.FLEET_MIN_VEHICLES` vehicles on.
 """
 
 from __future__ import annotations
@@ -38,19 +39,31 @@ import numpy as np
 from numba import njit, prange
 
 from flowfleet.core.trig import atan2_kernel
-from flowfleet.engines.compiled.loop import (
-    _DIVERGED,
-    _FLOW,
-    _Q_C0_IM,
-    _Q_C0_RE,
-    _Q_GAIN,
-    _Q_OMEGA0,
-    _Q_UMAX,
-    _Q_V0,
-    _fail,
-    _flow,
-    _kinematics,
-    _lyapunov,
+from flowfleet.engines.compiled.kernels import (
+    flow_kernel,
+    kinematics_kernel,
+    lyapunov_kernel,
+    record_failure,
+)
+from flowfleet.engines.compiled.layout import (
+    BIG,
+    COMPLEX_BYTES,
+    FLEET_MIN_VEHICLES,
+    FLOAT_BYTES,
+    FLOW_ROTATING,
+    FLOW_TIME_VARYING,
+    FLOW_UNIFORM,
+    LAW_CIRCULAR,
+    LAW_PRESCRIBED_CENTER,
+    Q_C0_IM,
+    Q_C0_RE,
+    Q_GAIN,
+    Q_OMEGA0,
+    Q_UMAX,
+    Q_V0,
+    STATUS_DIVERGED,
+    STATUS_FLOW,
+    STATUS_OK,
 )
 from flowfleet.laws.steering import circular_steering_kernel, prescribed_center_steering_kernel
 from flowfleet.models.kinematics import speed_kernel, turn_rate_kernel
@@ -59,24 +72,22 @@ __all__ = ["fleet_loop_applies", "FLEET_BYTES_PER_VEHICLE", "FLEET_MIN_VEHICLES"
 
 # rows of a state slot and of the rates / RK4 sum: position x, y, heading z = e^{i theta}
 _X, _Y, _ZX, _ZY = range(4)
-_BIG = 1.7976931348623157e308  # the largest float: |u| <= _BIG is false for inf and NaN
-
-#: Smallest fleet for this loop: a pass is a call with six arrays (their reference counts)
-#: and a reduction, which the general loop's two passes inside one function undercut
-#: below about 16 vehicles (measured: N = 10 0.7x, N = 20 1.1x, N = 200 2.5x its speed).
-FLEET_MIN_VEHICLES = 16
 
 #: Bytes per vehicle of one run being integrated: three state slots, the rates and the
 #: RK4 sum (4 floats each), the next stage's speed and course (3, and 3 for the half
-#: steps), the peak turn rate (1) and a sample's centers (complex).
-FLEET_BYTES_PER_VEHICLE = 8 * (4 * 5 + 3 * 2 + 1) + 16
+#: steps), the peak turn rate (1) and a sample's centers (complex). (The smallest fleet
+#: this loop takes, :data:`FLEET_MIN_VEHICLES`, is defined in
+#: :mod:`~flowfleet.engines.compiled.layout`: the lane loop takes the smaller ones.)
+FLEET_BYTES_PER_VEHICLE = FLOAT_BYTES * (4 * 5 + 3 * 2 + 1) + COMPLEX_BYTES
 
 
 def fleet_loop_applies(law: int, fkind: int, est: bool, n: int) -> bool:
     """Whether the one-pass loop integrates this law / flow kind / estimator combination
     (circular laws (3.6), (3.10); a flow uniform in space; no observer) for ``n``
     vehicles (at least :data:`FLEET_MIN_VEHICLES`)."""
-    return law in (0, 1) and fkind in (0, 1, 2) and not est and n >= FLEET_MIN_VEHICLES
+    return (law in (LAW_CIRCULAR, LAW_PRESCRIBED_CENTER)
+            and fkind in (FLOW_UNIFORM, FLOW_TIME_VARYING, FLOW_ROTATING)
+            and not est and n >= FLEET_MIN_VEHICLES)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc"})
@@ -111,9 +122,10 @@ def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f,
             r = complex(x0 + h * kk[_X, k], y0 + h * kk[_Y, k])
             z = complex(zx0 + h * kk[_ZX, k], zy0 + h * kk[_ZY, k])
         if stage == 4:  # first stage of a half step: (2.1), (3.1) of its state
-            rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True, False,
-                                                    v0, i_over_omega0, 0.0, 0.0, 0.0)
-        else:  # speed and course of this state from the pass before, as _kinematics
+            rd, s, e, c, fu, fd, _, _ = kinematics_kernel(r, z, 0j, 0j, f, 0j, 0j, ft, True,
+                                                          False, v0, i_over_omega0, 0.0, 0.0,
+                                                          0.0)
+        else:  # speed and course of this state from the pass before, as kinematics_kernel
             s = sk[0, k]
             e = complex(sk[1, k], sk[2, k])
             rd = v0 * z + f  # (2.1)
@@ -125,7 +137,7 @@ def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f,
         kz = 1j * min(max(uk, -u_max), u_max) * z  # (2.2); u_max = inf leaves uk as is
         if stage == 0:  # |u| finite (a NaN fails the test), the largest so far
             a = abs(uk)
-            nbad += 0 if a <= _BIG else 1
+            nbad += 0 if a <= BIG else 1
             umax[k] = a if a > umax[k] else umax[k]
         if stage == 0 or stage == 4:
             acc[_X, k] = rd.real
@@ -160,8 +172,8 @@ def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f,
             kk[_ZY, k] = kz.imag
             rn = complex(x0 + hn * rd.real, y0 + hn * rd.imag)
             zn = complex(zx0 + hn * kz.real, zy0 + hn * kz.imag)
-        _, sn, en, cn, _, _, _, _ = _kinematics(rn, zn, 0j, 0j, fn, 0j, 0j, 0j, True, False,
-                                                v0, i_over_omega0, 0.0, 0.0, 0.0)
+        _, sn, en, cn, _, _, _, _ = kinematics_kernel(rn, zn, 0j, 0j, fn, 0j, 0j, 0j, True,
+                                                      False, v0, i_over_omega0, 0.0, 0.0, 0.0)
         sk[0, k] = sn
         sk[1, k] = en.real
         sk[2, k] = en.imag
@@ -176,7 +188,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                status):
     """Integrate run j by classical RK4 (as ``simulation._rk4_step``), one pass over the
     vehicles per stage (:func:`_stage_pass`); samples, step doubling, checks and failure
-    codes as ``compiled_loop._run``."""
+    codes as :func:`flowfleet.engines.compiled.loop._run`."""
     n = r0.shape[1]
     fp = fp.copy()
     q = q.copy()
@@ -201,44 +213,44 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
         ys[cur, _Y, k] = r0[j, k].imag
         ys[cur, _ZX, k] = z0[j, k].real
         ys[cur, _ZY, k] = z0[j, k].imag
-    v0 = q[_Q_V0]
-    omega0 = q[_Q_OMEGA0]
+    v0 = q[Q_V0]
+    omega0 = q[Q_OMEGA0]
     i_over_omega0 = 1j / omega0
-    gain = q[_Q_GAIN]
-    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
-    u_max = q[_Q_UMAX]
+    gain = q[Q_GAIN]
+    c0 = complex(q[Q_C0_RE], q[Q_C0_IM])
+    u_max = q[Q_UMAX]
     v2 = v0 * v0
     inv_n = 1.0 / n  # a sum of the centers times this is their mean (3.3)
     # the sum of the centers of the state at t = 0
-    f, _, _, _ = _flow(fkind, 0.0, 0.0, 0.0, fp)
+    f, _, _, _ = flow_kernel(fkind, 0.0, 0.0, 0.0, fp)
     csum_t = 0j  # sum of the centers of the state at t
     for k in range(n):
         r = complex(ys[cur, _X, k], ys[cur, _Y, k])
         z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
-        _, s, e, c, _, _, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, 0j, True, False, v0,
-                                             i_over_omega0, 0.0, 0.0, 0.0)
+        _, s, e, c, _, _, _, _ = kinematics_kernel(r, z, 0j, 0j, f, 0j, 0j, 0j, True, False,
+                                                   v0, i_over_omega0, 0.0, 0.0, 0.0)
         sk[0, k] = s
         sk[1, k] = e.real
         sk[2, k] = e.imag
         csum_t += c
     i = np.int64(0)
-    st = 0
+    st = STATUS_OK
     for step in range(n_steps + 1):
         last = step == n_steps
         t = step * dt
         if last or step % every == 0:  # sample at t: stage 1 of the step, recomputed
-            f, _, _, ft = _flow(fkind, 0.0, 0.0, t, fp)
+            f, _, _, ft = flow_kernel(fkind, 0.0, 0.0, t, fp)
             if check and not (f.real * f.real + f.imag * f.imag < v2):
-                st = _FLOW
+                st = STATUS_FLOW
             mean = csum_t * inv_n
             for k in range(n):
                 r = complex(ys[cur, _X, k], ys[cur, _Y, k])
                 z = complex(ys[cur, _ZX, k], ys[cur, _ZY, k])
-                rd, s, e, c, fu, fd, _, _ = _kinematics(r, z, 0j, 0j, f, 0j, 0j, ft, True,
-                                                        False, v0, i_over_omega0, 0.0, 0.0,
-                                                        0.0)
+                rd, s, e, c, fu, fd, _, _ = kinematics_kernel(r, z, 0j, 0j, f, 0j, 0j, ft,
+                                                              True, False, v0, i_over_omega0,
+                                                              0.0, 0.0, 0.0)
                 pc = c - mean
-                if law == 0:
+                if law == LAW_CIRCULAR:
                     steer = circular_steering_kernel(s, e, pc, omega0, gain)
                 else:
                     steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
@@ -250,12 +262,13 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                 rec_f[j, i, k] = f
                 rec_psi[j, i, k] = 0.0
                 c1[k] = c
-            _lyapunov(c1, c1, c1, c1, c1, law, False, q, informed, psi, gains, work, lyap)
+            lyapunov_kernel(c1, c1, c1, c1, c1, law, False, q, informed, psi, gains, work,
+                            lyap)
             for m in range(5):
                 rec_lyap[j, i, m] = lyap[m]
             i += 1
         if st:
-            _fail(status, j, st, step)
+            record_failure(status, j, st, step)
             return
         if last:
             break
@@ -269,18 +282,18 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
             else:
                 si, di, t0, hs, csum = half, half, t + 0.5 * dt, 0.5 * dt, csum
             # the flow at the stage offsets 0, hs / 2, hs (the moderate-flow check (2.4))
-            fa, _, _, fta = _flow(fkind, 0.0, 0.0, t0, fp)
-            fb, _, _, ftb = _flow(fkind, 0.0, 0.0, t0 + 0.5 * hs, fp)
-            fc, _, _, ftc = _flow(fkind, 0.0, 0.0, t0 + hs, fp)
+            fa, _, _, fta = flow_kernel(fkind, 0.0, 0.0, t0, fp)
+            fb, _, _, ftb = flow_kernel(fkind, 0.0, 0.0, t0 + 0.5 * hs, fp)
+            fc, _, _, ftc = flow_kernel(fkind, 0.0, 0.0, t0 + hs, fp)
             if check and not (fa.real * fa.real + fa.imag * fa.imag < v2
                               and fb.real * fb.real + fb.imag * fb.imag < v2
                               and fc.real * fc.real + fc.imag * fc.imag < v2):
-                st = _FLOW
+                st = STATUS_FLOW
                 break
             half_h, sixth = 0.5 * hs, hs / 6.0
             if sub == 0:  # stage 1 of the step: the peak turn rate and its finiteness
                 ks = sk
-                f_end, _, _, _ = _flow(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # the next t
+                f_end, _, _, _ = flow_kernel(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # next t
                 csum, bad = _stage_pass(0, ys, si, di, kk, acc, ks, umax, informed, 0.0,
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
                                         omega0, gain, c0, u_max, bound, csum * inv_n)
@@ -291,7 +304,7 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                                         half_h, sixth, fa, fta, fb, v0, i_over_omega0,
                                         omega0, gain, c0, u_max, bound, csum * inv_n)
             if bad:
-                st = _DIVERGED
+                st = STATUS_DIVERGED
                 break
             csum, bad = _stage_pass(1, ys, si, di, kk, acc, ks, umax, informed, half_h,
                                     half_h, sixth, fb, ftb, fb, v0, i_over_omega0, omega0,
@@ -303,12 +316,12 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                                     sixth, fc, ftc, f_end, v0, i_over_omega0, omega0, gain,
                                     c0, u_max, bound, csum * inv_n)
             if bad and sub == 0:
-                st = _DIVERGED
+                st = STATUS_DIVERGED
                 break
             if sub == 0:
                 csum_next = csum
         if st:
-            _fail(status, j, st, step)
+            record_failure(status, j, st, step)
             return
         if doubling:
             row = step // dbl_every

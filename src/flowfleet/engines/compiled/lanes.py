@@ -24,11 +24,13 @@ The table lookup of the time-phase (an indexed load per lane), the flows and the
 stay scalar.
 
 It holds no equation of its own and keeps the general loop's guarantees (the same
-kernels: (2.1) and the centers (3.1) through :func:`flowfleet.engines.compiled.loop._kinematics`,
-the laws of :mod:`flowfleet.laws.steering`, the turn rate (2.11), the flow kernels, the
-time-phase (3.19) and the gradient of (3.30) by the same recurrences and summation order,
-the recorded Lyapunov functions by :func:`flowfleet.engines.compiled.loop._lyapunov`): the same
-samples, the runaway box and finiteness at every step, the moderate-flow check at every
+kernels: (2.1) and the centers (3.1) through
+:func:`~flowfleet.engines.compiled.kernels.kinematics_kernel`, the laws of
+:mod:`flowfleet.laws.steering`, the turn rate (2.11), the flow kernels, the time-phase
+(3.19) and the gradient of (3.30) by the same recurrences and summation order, the
+recorded Lyapunov functions by :func:`~flowfleet.engines.compiled.kernels.lyapunov_kernel`;
+the parameter rows, codes and RK4 constants of :mod:`flowfleet.engines.compiled.layout`):
+the same samples, the runaway box and finiteness at every step, the moderate-flow check at every
 stage, step doubling on the same steps, and on a failed test the run stops so that the
 NumPy reference replays the batch and raises the error. A run's trajectory is the
 general loop's for that run alone, bit for bit (tests): the same operations in the same
@@ -36,7 +38,7 @@ order, compiled without fast-math flags in both loops. The last group of a batch
 its empty lanes with copies of its first run, which are integrated and discarded.
 :func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes this loop for batches of at least
 :data:`LANES` runs of fewer than
-:data:`~flowfleet.engines.compiled.fleet.FLEET_MIN_VEHICLES` vehicles (the laws (3.6), (3.10),
+:data:`~flowfleet.engines.compiled.layout.FLEET_MIN_VEHICLES` vehicles (the laws (3.6), (3.10),
 (3.25), (3.31) in a known flow uniform in space, at most :data:`MAX_HARMONICS` phase
 harmonics); other batches run on the general loop.
 """
@@ -49,21 +51,30 @@ import numpy as np
 from numba import njit, prange
 
 from flowfleet.core.trig import atan2_kernel, atan2_select_kernel, cos_sin_select_kernel
-from flowfleet.engines.compiled.loop import (
-    _DIVERGED,
-    _FLOW,
-    _Q_C0_IM,
-    _Q_C0_RE,
-    _Q_GAIN,
-    _Q_INV_STEP,
-    _Q_OMEGA0,
-    _Q_PERIOD,
-    _Q_TS_OMEGA,
-    _Q_TS_XI0,
-    _Q_UMAX,
-    _Q_V0,
-    _kinematics,
-    _lyapunov,
+from flowfleet.engines.compiled.kernels import kinematics_kernel, lyapunov_kernel
+from flowfleet.engines.compiled.layout import (
+    BIG,
+    FLEET_MIN_VEHICLES,
+    FLOAT_BYTES,
+    FLOW_ROTATING,
+    FLOW_TIME_VARYING,
+    FLOW_UNIFORM,
+    LAW_CIRCULAR,
+    LAW_PRESCRIBED_CENTER,
+    LAW_PRESCRIBED_TIMESPLAY,
+    LAW_TIMESPLAY,
+    Q_C0_IM,
+    Q_C0_RE,
+    Q_GAIN,
+    Q_INV_STEP,
+    Q_OMEGA0,
+    Q_PERIOD,
+    Q_TS_OMEGA,
+    Q_TS_XI0,
+    Q_UMAX,
+    Q_V0,
+    STATUS_DIVERGED,
+    STATUS_FLOW,
 )
 from flowfleet.laws.phase import elapsed_time_kernel, mod_two_pi_select_kernel
 from flowfleet.laws.steering import (
@@ -109,21 +120,19 @@ _HRE = 64
 _HIM = _HRE + MAX_HARMONICS
 _ROWS = _HIM + MAX_HARMONICS
 
-_BIG = 1.7976931348623157e308  # the largest float: |x| <= _BIG is false for inf and NaN
-
 #: Bytes per vehicle and run of a group being integrated (the vehicle's block).
-LANES_BYTES_PER_VEHICLE = 8 * _ROWS
+LANES_BYTES_PER_VEHICLE = FLOAT_BYTES * _ROWS
 
 
 def lanes_loop_applies(law: int, fkind: int, est: bool, n: int, runs: int,
                        n_harmonics: int) -> bool:
     """Whether the lane loop integrates this batch: at least :data:`LANES` runs of fewer
-    than :data:`~flowfleet.engines.compiled.fleet.FLEET_MIN_VEHICLES` vehicles, a flow uniform in
-    space (uniform, time-varying uniform, rotating), no observer, at most
-    :data:`MAX_HARMONICS` phase harmonics."""
-    from flowfleet.engines.compiled.fleet import FLEET_MIN_VEHICLES
-
-    return (law in (0, 1, 2, 3) and fkind in (0, 1, 2) and not est
+    than :data:`~flowfleet.engines.compiled.layout.FLEET_MIN_VEHICLES` vehicles (the larger
+    fleets are the one-pass loop's), a flow uniform in space (uniform, time-varying
+    uniform, rotating), no observer, at most :data:`MAX_HARMONICS` phase harmonics."""
+    return (law in (LAW_CIRCULAR, LAW_PRESCRIBED_CENTER, LAW_TIMESPLAY,
+                    LAW_PRESCRIBED_TIMESPLAY)
+            and fkind in (FLOW_UNIFORM, FLOW_TIME_VARYING, FLOW_ROTATING) and not est
             and n < FLEET_MIN_VEHICLES and runs >= LANES and n_harmonics <= MAX_HARMONICS)
 
 
@@ -138,9 +147,9 @@ def _at(index):
 def _lane_flow(fkind, t, w, lane):
     """(f, df/dt) of the flow of one lane (uniform in space) from the parameters in its
     rows, by the flows' kernels: uniform (beta), time-varying uniform, rotating."""
-    if fkind == 0:  # uniform_flow_kernel: f = beta
+    if fkind == FLOW_UNIFORM:  # uniform_flow_kernel: f = beta
         return complex(w[_L_FP * LANES + lane], w[(_L_FP + 1) * LANES + lane]), 0j
-    if fkind == 1:
+    if fkind == FLOW_TIME_VARYING:
         return time_varying_flow_values(
             t, w[_L_FP * LANES + lane], w[(_L_FP + 1) * LANES + lane],
             w[(_L_FP + 2) * LANES + lane], w[(_L_FP + 3) * LANES + lane],
@@ -179,11 +188,11 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                informed, tables, table_of_run, gains, rec_r, rec_theta, rec_nu, rec_u,
                rec_f, rec_psi, rec_lyap, peak, dbl, status):
     """Integrate runs g * LANES ... (g + 1) * LANES - 1 (those that exist) by classical
-    RK4 in lanes, as ``compiled_loop._run`` integrates one run (the same stages, samples,
-    step doubling and checks)."""
+    RK4 in lanes, as :func:`flowfleet.engines.compiled.loop._run` integrates one run (the
+    same stages, samples, step doubling and checks)."""
     runs, n = r0.shape
     n_m = gains.shape[1]
-    timesplay = law >= 2
+    timesplay = law >= LAW_TIMESPLAY
     w = np.zeros(_VOFF + n * _ROWS * LANES)
     run_of = np.empty(LANES, np.int64)  # the run in each lane (copies of the first: pad)
     real = np.zeros(LANES, np.bool_)
@@ -195,7 +204,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
         j = run_of[lane]
         for p in range(fp.shape[1]):
             w[(_L_FP + p) * LANES + lane] = fp[j, p]
-        i_over_omega0 = 1j / q[j, _Q_OMEGA0]  # of (3.1), as the general loop
+        i_over_omega0 = 1j / q[j, Q_OMEGA0]  # of (3.1), as the general loop
         for m in range(n_m):
             w[(_L_GW + m) * LANES + lane] = gains[j, m] / ((m + 1) * n)
         for k in range(n):
@@ -204,20 +213,20 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
             w[b + _XI * LANES] = r0[j, k].imag
             w[b + _XZR * LANES] = z0[j, k].real
             w[b + _XZI * LANES] = z0[j, k].imag
-            w[b + _V0 * LANES] = q[j, _Q_V0]
+            w[b + _V0 * LANES] = q[j, Q_V0]
             w[b + _IWR * LANES] = i_over_omega0.real
             w[b + _IWI * LANES] = i_over_omega0.imag
-            w[b + _OMEGA0 * LANES] = q[j, _Q_OMEGA0]
-            w[b + _GAIN * LANES] = q[j, _Q_GAIN]
-            w[b + _TSOM * LANES] = q[j, _Q_TS_OMEGA]
-            w[b + _UMAX * LANES] = q[j, _Q_UMAX]
+            w[b + _OMEGA0 * LANES] = q[j, Q_OMEGA0]
+            w[b + _GAIN * LANES] = q[j, Q_GAIN]
+            w[b + _TSOM * LANES] = q[j, Q_TS_OMEGA]
+            w[b + _UMAX * LANES] = q[j, Q_UMAX]
             w[b + _INF * LANES] = informed[j, k]
-            w[b + _C0R * LANES] = q[j, _Q_C0_RE]
-            w[b + _C0I * LANES] = q[j, _Q_C0_IM]
+            w[b + _C0R * LANES] = q[j, Q_C0_RE]
+            w[b + _C0I * LANES] = q[j, Q_C0_IM]
             w[b + _BOUND * LANES] = bounds[j]
-            w[b + _INVSTEP * LANES] = q[j, _Q_INV_STEP]
-            w[b + _PER * LANES] = q[j, _Q_PERIOD]
-    # what a sample's Lyapunov functions read, per run (compiled_loop._lyapunov)
+            w[b + _INVSTEP * LANES] = q[j, Q_INV_STEP]
+            w[b + _PER * LANES] = q[j, Q_PERIOD]
+    # what a sample's Lyapunov functions read, per run (lyapunov_kernel)
     c_s = np.zeros(n, np.complex128)
     r_s = np.zeros(n, np.complex128)
     f_s = np.zeros(n, np.complex128)
@@ -245,11 +254,11 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                     w[_L_FI * LANES + lane] = f.imag
                     w[_L_FTR * LANES + lane] = ft.real
                     w[_L_FTI * LANES + lane] = ft.imag
-                    v0 = q[j, _Q_V0]
+                    v0 = q[j, Q_V0]
                     if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
-                        w[_L_ST * LANES + lane] = _FLOW
+                        w[_L_ST * LANES + lane] = STATUS_FLOW
                     if timesplay:  # Omega t + xi0 of (3.19), as the general loop
-                        turns = q[j, _Q_TS_OMEGA] * tt + q[j, _Q_TS_XI0]
+                        turns = q[j, Q_TS_OMEGA] * tt + q[j, Q_TS_XI0]
                         w[_L_SHIFT * LANES + lane] = (
                             turns - math.floor(turns * inv_two_pi) * two_pi)
                 for k in range(n):  # copies into the blocks
@@ -272,7 +281,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                         f = complex(w[b + _FR * LANES + lane], w[b + _FI * LANES + lane])
                         ft = complex(w[b + _FTR * LANES + lane], w[b + _FTI * LANES + lane])
                         iw = complex(w[b + _IWR * LANES + lane], w[b + _IWI * LANES + lane])
-                        rd, s, e, c, _, _, _, _ = _kinematics(
+                        rd, s, e, c, _, _, _, _ = kinematics_kernel(
                             r, z, 0j, 0j, f, 0j, 0j, ft, True, False,
                             w[b + _V0 * LANES + lane], iw, 0.0, 0.0, 0.0)
                         w[b + _SZR * LANES + lane] = z.real
@@ -363,19 +372,19 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                 sixth = h / 6.0
                 for k in range(n):  # pass 2: the law (one loop per law: no branch in it)
                     b = _VOFF + k * _ROWS * LANES
-                    if law == 0:
+                    if law == LAW_CIRCULAR:
                         for lane in range(LANES):
                             s, e, pc, c, c0 = _steering_inputs(w, b + lane)
                             w[b + _NU * LANES + lane] = circular_steering_kernel(
                                 s, e, pc, w[b + _OMEGA0 * LANES + lane],
                                 w[b + _GAIN * LANES + lane])
-                    elif law == 1:
+                    elif law == LAW_PRESCRIBED_CENTER:
                         for lane in range(LANES):
                             s, e, pc, c, c0 = _steering_inputs(w, b + lane)
                             w[b + _NU * LANES + lane] = prescribed_center_steering_kernel(
                                 s, e, pc, c, c0, w[b + _INF * LANES + lane],
                                 w[b + _OMEGA0 * LANES + lane], w[b + _GAIN * LANES + lane])
-                    elif law == 2:
+                    elif law == LAW_TIMESPLAY:
                         for lane in range(LANES):
                             s, e, pc, c, c0 = _steering_inputs(w, b + lane)
                             w[b + _NU * LANES + lane] = timesplay_steering_kernel(
@@ -444,10 +453,10 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                             w[b + _DZR * LANES + lane] = zn.real
                             w[b + _DZI * LANES + lane] = zn.imag
                             bound = w[b + _BOUND * LANES + lane]
-                            # in the box, z finite (|x| <= _BIG is false for inf and NaN)
+                            # in the box, z finite (|x| <= BIG is false for inf and NaN)
                             inside = ((rn.real <= bound) & (rn.real >= -bound)
                                       & (rn.imag <= bound) & (rn.imag >= -bound)
-                                      & (abs(zn.real) <= _BIG) & (abs(zn.imag) <= _BIG))
+                                      & (abs(zn.real) <= BIG) & (abs(zn.imag) <= BIG))
                             w[b + _BAD * LANES + lane] = 0.0 if inside else 1.0
                     for lane in range(LANES):
                         w[b + _KR * LANES + lane] = w[b + _RDR * LANES + lane]
@@ -458,7 +467,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                     for lane in range(LANES):
                         for k in range(n):
                             if w[_VOFF + (k * _ROWS + _BAD) * LANES + lane] != 0.0:
-                                w[_L_ST * LANES + lane] = _DIVERGED
+                                w[_L_ST * LANES + lane] = STATUS_DIVERGED
                 if stage == 0 and sub == 0 and (last or step % every == 0):
                     for k in range(n):  # what the sample records of stage 1
                         b = _VOFF + k * _ROWS * LANES
@@ -479,7 +488,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                                 top = a if math.isfinite(a) else math.inf
                         w[_L_TOP * LANES + lane] = top
                         if not math.isfinite(top):
-                            w[_L_ST * LANES + lane] = _DIVERGED
+                            w[_L_ST * LANES + lane] = STATUS_DIVERGED
                 for lane in range(LANES):
                     if real[lane] and w[_L_ST * LANES + lane] != 0.0:
                         failed = True
@@ -508,8 +517,8 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                             r_s[k] = r
                             f_s[k] = fl
                             psi_s[k] = w[b + _PSI1 * LANES]
-                        _lyapunov(c_s, r_s, r_s, f_s, f_s, law, False, q[j], informed[j],
-                                  psi_s, gains[j], work, lyap)
+                        lyapunov_kernel(c_s, r_s, r_s, f_s, f_s, law, False, q[j],
+                                        informed[j], psi_s, gains[j], work, lyap)
                         for m in range(5):
                             rec_lyap[j, i, m] = lyap[m]
                     i += 1

@@ -1,13 +1,15 @@
 """The compiled RK4 loop (numba) of :mod:`~flowfleet.engines.compiled.drivers`, and its disk cache.
 
 One loop over runs (in parallel threads), steps and vehicles, for the known-flow
-formation laws of ch. 3. It holds no equation of its own: it dispatches, by integer kind
-codes, to the kernels that live beside the NumPy form of each equation,
+formation laws of ch. 3, with its own fused RK4 step (the tableau's constants and the
+parameter rows, status and kind codes from :mod:`flowfleet.engines.compiled.layout`). It
+holds no equation of its own: it dispatches, by integer kind codes, to the kernels that
+live beside the NumPy form of each equation,
 
-* flows: :func:`~flowfleet.models.flows.uniform.uniform_flow_kernel`,
-  :func:`~flowfleet.models.flows.uniform.time_varying_flow_kernel`,
-  :func:`~flowfleet.models.flows.uniform.rotating_flow_kernel` and
-  :func:`~flowfleet.models.flows.periodic.periodic_flow_kernel` (ch. 2-3);
+* flows: through :func:`~flowfleet.engines.compiled.kernels.flow_kernel`, the kernels of
+  :mod:`flowfleet.models.flows.uniform` and :mod:`flowfleet.models.flows.periodic`
+  (ch. 2-3), and the kinematics (2.1) and centers (3.1) of
+  :func:`~flowfleet.engines.compiled.kernels.kinematics_kernel`;
 * laws: the kernels of :mod:`flowfleet.laws.steering`, (3.6), (3.10), (3.25), (3.31);
 * the time-phase (3.19) and the phase potential (3.30) of :mod:`flowfleet.laws.phase`,
   with the angles of :mod:`flowfleet.core.trig`;
@@ -17,12 +19,14 @@ The arguments (parameters per run, state, sample arrays) are packed by
 :mod:`flowfleet.engines.compiled.drivers`, which also replays a failed run on the NumPy reference.
 
 numba's on-disk cache tracks the source file of the cached function only; the loops call
-kernels from other files. :func:`refresh_cache` hashes those files (and this one, for the
-one-pass loop of :mod:`flowfleet.engines.compiled.fleet`) and, when they changed, deletes
-the loops' cache entries so that they are recompiled against them (:func:`clear_cache`
-deletes them unconditionally). It is an explicit step, not an import side effect: the
-drivers run it once per process before the first loop call (:func:`refresh_cache_once`),
-and ``scripts/compile_loops.py`` before it compiles.
+kernels from other files (:data:`KERNEL_MODULES`: those of the equations and the shared
+ones of :mod:`flowfleet.engines.compiled.kernels`) and compile in the constants of
+:mod:`flowfleet.engines.compiled.layout` and :mod:`flowfleet.engines.rk4`
+(:data:`LAYOUT_MODULES`). :func:`refresh_cache` hashes those files and, when they changed,
+deletes the loops' cache entries so that they are recompiled against them
+(:func:`clear_cache` deletes them unconditionally). It is an explicit step, not an import
+side effect: the drivers run it once per process before the first loop call
+(:func:`refresh_cache_once`), and ``scripts/compile_loops.py`` before it compiles.
 """
 
 from __future__ import annotations
@@ -37,9 +41,42 @@ from numba import njit, prange
 
 from flowfleet.core import trig as _trig
 from flowfleet.core.trig import atan2_kernel
+from flowfleet.engines import rk4 as _rk4
+from flowfleet.engines.compiled import kernels as _shared
+from flowfleet.engines.compiled import layout as _layout
+from flowfleet.engines.compiled.kernels import (
+    flow_kernel,
+    kinematics_kernel,
+    lyapunov_kernel,
+    record_failure,
+)
+from flowfleet.engines.compiled.layout import (
+    COMPLEX_BYTES,
+    FLOAT_BYTES,
+    FLOW_PERIODIC,
+    LAW_CIRCULAR,
+    LAW_PRESCRIBED_CENTER,
+    LAW_TIMESPLAY,
+    Q_C0_IM,
+    Q_C0_RE,
+    Q_EST_OMEGA,
+    Q_GAIN,
+    Q_INV_STEP,
+    Q_K1,
+    Q_K2,
+    Q_OMEGA0,
+    Q_PERIOD,
+    Q_TS_OMEGA,
+    Q_TS_XI0,
+    Q_UMAX,
+    Q_V0,
+    STATUS_DIVERGED,
+    STATUS_FLOW,
+    STATUS_OK,
+)
 from flowfleet.laws import phase as _phase
 from flowfleet.laws import steering as _laws
-from flowfleet.laws.phase import phase_gradient_kernel, phase_potential_kernel, time_phase_kernel
+from flowfleet.laws.phase import phase_gradient_kernel, time_phase_kernel
 from flowfleet.laws.steering import (
     circular_steering_kernel,
     prescribed_center_steering_kernel,
@@ -49,29 +86,20 @@ from flowfleet.laws.steering import (
 from flowfleet.models import kinematics as _kinematics
 from flowfleet.models.flows import periodic as _periodic
 from flowfleet.models.flows import uniform as _uniform
-from flowfleet.models.flows.periodic import periodic_flow_kernel
-from flowfleet.models.flows.uniform import (
-    rotating_flow_kernel,
-    time_varying_flow_kernel,
-    uniform_flow_kernel,
-)
 from flowfleet.models.kinematics import speed_kernel, turn_rate_kernel
 
 __all__ = ["clear_cache", "refresh_cache", "refresh_cache_once", "KERNEL_MODULES",
-           "WORK_BYTES_PER_VEHICLE"]
+           "LAYOUT_MODULES", "WORK_BYTES_PER_VEHICLE"]
 
-#: Modules whose kernels the loop calls (their changes invalidate the loop's cache).
-KERNEL_MODULES = (_laws, _phase, _uniform, _periodic, _kinematics, _trig)
+#: Modules whose kernels the loops call or inline (their changes invalidate the loops'
+#: cache, and their own cache entries are cleared with the loops').
+KERNEL_MODULES = (_shared, _laws, _phase, _uniform, _periodic, _kinematics, _trig)
+#: Modules whose numbers the loops compile in as constants (numba freezes module
+#: globals): their changes invalidate the loops' cache too.
+LAYOUT_MODULES = (_layout, _rk4)
 
-_OK, _DIVERGED, _FLOW = 0, 1, 2
 
-
-# --------------------------------------------------------------------------- kernels
-
-# Per-run scalar parameters, one row of ``q`` per run:
-_Q_V0, _Q_OMEGA0, _Q_GAIN, _Q_TS_OMEGA, _Q_TS_XI0, _Q_UMAX, _Q_INV_STEP, _Q_PERIOD = range(8)
-_Q_K1, _Q_K2, _Q_EST_OMEGA, _Q_C0_RE, _Q_C0_IM = range(8, 13)
-_NQ = 13
+# --------------------------------------------------------------------------- loop
 
 # State rows (complex, two sets per run: the state at t and the step's result): r, z,
 # r_hat, f_hat. Work rows of one run, complex ``wc`` and float ``wf``: a stage reads the
@@ -91,75 +119,7 @@ _WF_ROWS = 4
 #: Bytes per vehicle of one run being integrated (one run per thread at a time): the
 #: complex work rows, the phase potential's two work rows and the three state slots (3 x 4),
 #: the float rows, the time-phases and their gradient.
-WORK_BYTES_PER_VEHICLE = 16 * (_WC_ROWS + 2 + 12) + 8 * (_WF_ROWS + 2)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _flow(kind, x, y, t, p):
-    """Dispatch to the flow kernel of ``kind`` (codes of ``compiled._FLOW_CODES``)."""
-    if kind == 0:
-        return uniform_flow_kernel(x, y, t, p)
-    if kind == 1:
-        return time_varying_flow_kernel(x, y, t, p)
-    if kind == 2:
-        return rotating_flow_kernel(x, y, t, p)
-    return periodic_flow_kernel(x, y, t, p)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _kinematics(r, z, rh, fh, f, fx, fy, ft, uniform, est, v0, i_over_omega0, k1, k2,
-                est_omega):
-    """(2.1) of one vehicle with the flow (f, df/dx, df/dy, df/dt) at r: the rate r_dot,
-    the speed s, the course direction e, the center c (3.1), the flow fu and its rate fd
-    the law uses (2.10) and the observer's rates (4.2)/(4.16); with an observer the law
-    steers with the estimated kinematics (4.1) and centers (4.6)."""
-    rd = v0 * z + f
-    if est:
-        innovation = rh - r
-        rhd = v0 * z + fh - k1 * innovation
-        fhd = -k2 * innovation
-        if est_omega != 0.0:
-            fhd = fhd + 1j * est_omega * fh
-        vh = v0 * z + fh
-        s = speed_kernel(vh)
-        e = vh * (1.0 / s)
-        return rd, s, e, rh + e * i_over_omega0, fh, fhd, rhd, fhd
-    s = speed_kernel(rd)
-    e = rd * (1.0 / s)
-    fd = ft if uniform else fx * rd.real + fy * rd.imag + ft  # (2.10)
-    return rd, s, e, r + e * i_over_omega0, f, fd, 0j, 0j
-
-
-@njit(cache=True, error_model="numpy")
-def _lyapunov(c, r, rh, fh, fl, law, est, q, informed, psi, gains, work, out):
-    """S (3.4), S_tilde (3.8), U (3.30), V (3.22) and the observer term of (4.7)/(4.21)
-    of one run into ``out`` (5,); with an observer all but U include the observer term."""
-    n = c.size
-    mean = 0j
-    for k in range(n):
-        mean += c[k]
-    mean = mean * (1.0 / n)
-    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
-    s_val = 0.0
-    s0 = 0.0
-    obs = 0.0
-    for k in range(n):
-        pc = c[k] - mean
-        s_val += c[k].real * pc.real + c[k].imag * pc.imag
-        d = c[k] - c0
-        s0 += informed[k] * (d.real * d.real + d.imag * d.imag)
-        if est:
-            obs += abs(rh[k] - r[k]) ** 2 + abs(fh[k] - fl[k]) ** 2
-    extra = 0.5 * obs if est else 0.0
-    out[4] = extra
-    out[0] = 0.5 * s_val
-    out[1] = out[0] + 0.5 * s0
-    if law >= 2:
-        out[2] = phase_potential_kernel(psi, gains, work)
-        base = out[1] if law == 3 else out[0]
-        out[3] = base + abs(q[_Q_PERIOD]) / (2.0 * math.pi) * out[2] + extra
-    out[0] += extra
-    out[1] += extra
+WORK_BYTES_PER_VEHICLE = COMPLEX_BYTES * (_WC_ROWS + 2 + 12) + FLOAT_BYTES * (_WF_ROWS + 2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -182,16 +142,10 @@ def _record(i, j, xs, si, law, est, q, informed, gains, wc, wf, work, lyap, rec_
             rec_est[2, j, i, k] = x[_S_R, k]
             rec_est[3, j, i, k] = x[_S_RH, k] - x[_S_R, k]
             rec_est[4, j, i, k] = x[_S_FH, k] - wc[_FL1, k]
-    _lyapunov(wc[_C1], x[_S_R], x[_S_RH], x[_S_FH], wc[_FL1], law, est, q, informed,
-              wf[_PSI1], gains, work, lyap)
+    lyapunov_kernel(wc[_C1], x[_S_R], x[_S_RH], x[_S_FH], wc[_FL1], law, est, q, informed,
+                    wf[_PSI1], gains, work, lyap)
     for m in range(5):
         rec_lyap[j, i, m] = lyap[m]
-
-
-@njit(cache=True, error_model="numpy")
-def _fail(status, j, code, step):
-    status[j, 0] = code
-    status[j, 1] = step
 
 
 @njit(cache=True, error_model="numpy")
@@ -246,22 +200,22 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
     lyap = np.zeros(5)
     two_pi = 2.0 * math.pi
     inv_two_pi = 1.0 / two_pi
-    v0 = q[_Q_V0]
-    omega0 = q[_Q_OMEGA0]
+    v0 = q[Q_V0]
+    omega0 = q[Q_OMEGA0]
     i_over_omega0 = 1j / omega0  # of (3.1), as the NumPy form
-    k1, k2, est_omega = q[_Q_K1], q[_Q_K2], q[_Q_EST_OMEGA]
-    ts_omega, ts_xi0, inv_step, period = (q[_Q_TS_OMEGA], q[_Q_TS_XI0], q[_Q_INV_STEP],
-                                          q[_Q_PERIOD])
-    gain = q[_Q_GAIN]
-    c0 = complex(q[_Q_C0_RE], q[_Q_C0_IM])
-    u_max = q[_Q_UMAX]
+    k1, k2, est_omega = q[Q_K1], q[Q_K2], q[Q_EST_OMEGA]
+    ts_omega, ts_xi0, inv_step, period = (q[Q_TS_OMEGA], q[Q_TS_XI0], q[Q_INV_STEP],
+                                          q[Q_PERIOD])
+    gain = q[Q_GAIN]
+    c0 = complex(q[Q_C0_RE], q[Q_C0_IM])
+    u_max = q[Q_UMAX]
     bounded = not math.isinf(u_max)
-    uniform = fkind != 3
+    uniform = fkind != FLOW_PERIODIC
     varying = est or not uniform  # the flow the law uses differs between vehicles
     rhd = fhd = 0j
     i = np.int64(0)
     top = 0.0
-    st = _OK
+    st = STATUS_OK
     # step n_steps is only its first stage: the right-hand side at the end, recorded
     for step in range(n_steps + 1):
         last = step == n_steps
@@ -279,12 +233,12 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 h = 0.0 if stage == 0 else (hstep if stage == 3 else 0.5 * hstep)
                 first = stage == 0
                 tt = t0 + h
-                f, fx, fy, ft = _flow(fkind, 0.0, 0.0, tt, fp)  # uniform: once per stage
+                f, fx, fy, ft = flow_kernel(fkind, 0.0, 0.0, tt, fp)  # uniform: once per stage
                 # Omega t + xi0 of (3.19) reduced once per stage (to round-off of
                 # Omega t, without a call to fmod), so gamma' below lies in (-3 pi, pi]
                 # (to round-off), where the time-phase's reduction calls no fmod either
                 shift = 0.0
-                if law >= 2:
+                if law >= LAW_TIMESPLAY:
                     turns = ts_omega * tt + ts_xi0
                     shift = turns - math.floor(turns * inv_two_pi) * two_pi
                 csum = 0j
@@ -304,13 +258,13 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                             wc[_RHS, k] = rh
                             wc[_FHS, k] = fh
                     if not uniform:
-                        f, fx, fy, ft = _flow(fkind, r.real, r.imag, tt, fp)
+                        f, fx, fy, ft = flow_kernel(fkind, r.real, r.imag, tt, fp)
                     if check and not (f.real * f.real + f.imag * f.imag < v0 * v0):
-                        st = _FLOW
-                    rd, s, e, c, fu, fd, rhd, fhd = _kinematics(r, z, rh, fh, f, fx, fy, ft,
-                                                                uniform, est, v0,
-                                                                i_over_omega0, k1, k2,
-                                                                est_omega)
+                        st = STATUS_FLOW
+                    rd, s, e, c, fu, fd, rhd, fhd = kinematics_kernel(r, z, rh, fh, f, fx, fy,
+                                                                      ft, uniform, est, v0,
+                                                                      i_over_omega0, k1, k2,
+                                                                      est_omega)
                     wc[_E, k] = e
                     wc[_CC, k] = c
                     wc[_RD, k] = rd
@@ -325,7 +279,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if first:
                         wc[_C1, k] = c
                         wc[_FL1, k] = f
-                if law >= 2:  # the time-phases (3.19), in loops of their own (below)
+                if law >= LAW_TIMESPLAY:  # the time-phases (3.19), in loops of their own
                     for k in range(n):
                         e = wc[_E, k]
                         psi[k] = atan2_kernel(e.imag, e.real) - shift
@@ -335,10 +289,10 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     for k in range(n):
                         r = xs[si, _S_R, k] if first else wc[_RS, k]
                         if not (math.isfinite(r.real) and math.isfinite(r.imag)):
-                            st = _DIVERGED
+                            st = STATUS_DIVERGED
                     break
                 mean = csum * (1.0 / n)
-                if law >= 2:
+                if law >= LAW_TIMESPLAY:
                     phase_gradient_kernel(psi, gains, grad, work)
                 sixth = h / 6.0
                 for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
@@ -351,12 +305,12 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if est:
                         rhd, fhd = wc[_RHD, k], wc[_FHD, k]
                     pc = c - mean
-                    if law == 0:
+                    if law == LAW_CIRCULAR:
                         steer = circular_steering_kernel(s, e, pc, omega0, gain)
-                    elif law == 1:
+                    elif law == LAW_PRESCRIBED_CENTER:
                         steer = prescribed_center_steering_kernel(s, e, pc, c, c0, informed[k],
                                                                   omega0, gain)
-                    elif law == 2:
+                    elif law == LAW_TIMESPLAY:
                         steer = timesplay_steering_kernel(s, e, pc, grad[k], omega0, ts_omega,
                                                           gain)
                     else:
@@ -393,12 +347,12 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                             if not (rn.real <= bound and rn.real >= -bound
                                     and rn.imag <= bound and rn.imag >= -bound
                                     and math.isfinite(zn.real) and math.isfinite(zn.imag)):
-                                st = _DIVERGED
+                                st = STATUS_DIVERGED
                             if est:
                                 a, b = xs[di, _S_RH, k], xs[di, _S_FH, k]
                                 if not (math.isfinite(a.real) and math.isfinite(a.imag)
                                         and math.isfinite(b.real) and math.isfinite(b.imag)):
-                                    st = _DIVERGED
+                                    st = STATUS_DIVERGED
                     wc[_KR, k] = rd
                     wc[_KZ, k] = kz
                     if est:
@@ -421,10 +375,10 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                     if not a <= top:
                         top = a if math.isfinite(a) else math.inf
                 if not math.isfinite(top):
-                    st = _DIVERGED
+                    st = STATUS_DIVERGED
                     break
         if st:  # a failed check (the NumPy reference replays the run and explains it)
-            _fail(status, j, st, step)
+            record_failure(status, j, st, step)
             return
         if last:
             break
@@ -480,11 +434,11 @@ _refreshed = False  # refresh_cache() ran in this process
 
 
 def _kernel_stamp() -> str:
-    """Hash of the kernel modules and of this one (whose kernels the one-pass loop of
-    :mod:`flowfleet.engines.compiled.fleet` calls)."""
+    """Hash of the files the loops take code or constants from besides their own:
+    :data:`KERNEL_MODULES` and :data:`LAYOUT_MODULES` (numba tracks a loop's own file)."""
     digest = hashlib.sha256()
-    for path in [Path(module.__file__) for module in KERNEL_MODULES] + [Path(__file__)]:
-        digest.update(path.read_bytes())
+    for module in KERNEL_MODULES + LAYOUT_MODULES:
+        digest.update(Path(module.__file__).read_bytes())
     return digest.hexdigest()
 
 
@@ -552,11 +506,12 @@ def refresh_cache() -> bool:
     """Drop the loops' on-disk cache if a kernel they call changed since it was compiled.
 
     numba's cache index tracks the source file of the cached function only, and the
-    loops call (inline) kernels from the files of :data:`KERNEL_MODULES`. This hashes
-    those files and this one and compares the hash with the one stored beside the cache
-    (``compiled.kernels.sha256``); when they differ it deletes the loops' and the kernel
-    modules' cache entries (:func:`clear_cache`), so that the next call compiles them
-    against the current kernels, and stores the new hash. Returns True if it cleared.
+    loops call (inline) kernels from the files of :data:`KERNEL_MODULES` and compile in
+    the constants of :data:`LAYOUT_MODULES`. This hashes those files and compares the
+    hash with the one stored beside the cache (``compiled.kernels.sha256``); when they
+    differ it deletes the loops' and the kernel modules' cache entries
+    (:func:`clear_cache`), so that the next call compiles them against the current
+    kernels and constants, and stores the new hash. Returns True if it cleared.
 
     Nothing does this at import. :mod:`flowfleet.engines.compiled.drivers` calls
     :func:`refresh_cache_once` before it first runs a loop in a process, and
