@@ -237,6 +237,26 @@ def test_the_compiled_reduction_mod_two_pi_is_np_mod():
         assert math.isnan(mod_two_pi_kernel(x))
 
 
+def test_the_layout_is_consistent_and_its_rk4_constants_are_the_tableau_floats():
+    from flowfleet.engines import rk4
+
+    layout = compiled_layout
+    rows = sorted(getattr(layout, name) for name in layout.__all__ if name.startswith("Q_"))
+    assert rows == list(range(layout.NQ))
+    assert len({layout.STATUS_OK, layout.STATUS_DIVERGED, layout.STATUS_FLOW}) == 3
+    assert layout.STATUS_OK == 0  # the drivers read a nonzero status as a failure
+    assert sorted(layout.FLOW_CODES.values()) == list(range(4))
+    assert sorted(layout.LAW_CODES.values()) == list(range(4))
+    # the loops' fused steps read these as the literals 0.5, 2.0 and 6.0 they replaced
+    # (numba freezes them; a float, not an int, keeps the compiled arithmetic)
+    assert (layout.HALF, layout.MIDDLE, layout.DENOMINATOR) == (rk4.C[1], rk4.NUMERATORS[1],
+                                                                rk4.DENOMINATOR)
+    for value in (layout.HALF, layout.MIDDLE, layout.DENOMINATOR):
+        assert type(value) is float
+    assert (layout.HALF, layout.MIDDLE, layout.DENOMINATOR) == (0.5, 2.0, 6.0)
+    assert all(hasattr(layout, name) for name in layout.__all__)
+
+
 def test_a_changed_kernel_module_invalidates_the_loop_cache(tmp_path, monkeypatch):
     if compiled_loop._cache_dir() is None:
         pytest.skip("numba keeps no cache locator here")

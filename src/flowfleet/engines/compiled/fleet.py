@@ -48,13 +48,16 @@ from flowfleet.engines.compiled.kernels import (
 from flowfleet.engines.compiled.layout import (
     BIG,
     COMPLEX_BYTES,
+    DENOMINATOR,
     FLEET_MIN_VEHICLES,
     FLOAT_BYTES,
     FLOW_ROTATING,
     FLOW_TIME_VARYING,
     FLOW_UNIFORM,
+    HALF,
     LAW_CIRCULAR,
     LAW_PRESCRIBED_CENTER,
+    MIDDLE,
     Q_C0_IM,
     Q_C0_RE,
     Q_GAIN,
@@ -145,10 +148,10 @@ def _stage_pass(stage, ys, si, di, kk, acc, sk, umax, informed, h, hn, sixth, f,
             acc[_ZX, k] = kz.real
             acc[_ZY, k] = kz.imag
         elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
-            acc[_X, k] = (kk[_X, k] + rd.real) * 2.0 + acc[_X, k]
-            acc[_Y, k] = (kk[_Y, k] + rd.imag) * 2.0 + acc[_Y, k]
-            acc[_ZX, k] = (kk[_ZX, k] + kz.real) * 2.0 + acc[_ZX, k]
-            acc[_ZY, k] = (kk[_ZY, k] + kz.imag) * 2.0 + acc[_ZY, k]
+            acc[_X, k] = (kk[_X, k] + rd.real) * MIDDLE + acc[_X, k]
+            acc[_Y, k] = (kk[_Y, k] + rd.imag) * MIDDLE + acc[_Y, k]
+            acc[_ZX, k] = (kk[_ZX, k] + kz.real) * MIDDLE + acc[_ZX, k]
+            acc[_ZY, k] = (kk[_ZY, k] + kz.imag) * MIDDLE + acc[_ZY, k]
         if stage == 3:  # (... + k4) * dt/6: the step's result
             xn = x0 + (acc[_X, k] + rd.real) * sixth
             yn = y0 + (acc[_Y, k] + rd.imag) * sixth
@@ -283,14 +286,14 @@ def _run_fleet(j, n_steps, dt, every, dbl_every, bound, r0, z0, law, fkind, chec
                 si, di, t0, hs, csum = half, half, t + 0.5 * dt, 0.5 * dt, csum
             # the flow at the stage offsets 0, hs / 2, hs (the moderate-flow check (2.4))
             fa, _, _, fta = flow_kernel(fkind, 0.0, 0.0, t0, fp)
-            fb, _, _, ftb = flow_kernel(fkind, 0.0, 0.0, t0 + 0.5 * hs, fp)
+            fb, _, _, ftb = flow_kernel(fkind, 0.0, 0.0, t0 + HALF * hs, fp)
             fc, _, _, ftc = flow_kernel(fkind, 0.0, 0.0, t0 + hs, fp)
             if check and not (fa.real * fa.real + fa.imag * fa.imag < v2
                               and fb.real * fb.real + fb.imag * fb.imag < v2
                               and fc.real * fc.real + fc.imag * fc.imag < v2):
                 st = STATUS_FLOW
                 break
-            half_h, sixth = 0.5 * hs, hs / 6.0
+            half_h, sixth = HALF * hs, hs / DENOMINATOR
             if sub == 0:  # stage 1 of the step: the peak turn rate and its finiteness
                 ks = sk
                 f_end, _, _, _ = flow_kernel(fkind, 0.0, 0.0, (step + 1) * dt, fp)  # next t

@@ -54,15 +54,18 @@ from flowfleet.core.trig import atan2_kernel, atan2_select_kernel, cos_sin_selec
 from flowfleet.engines.compiled.kernels import kinematics_kernel, lyapunov_kernel
 from flowfleet.engines.compiled.layout import (
     BIG,
+    DENOMINATOR,
     FLEET_MIN_VEHICLES,
     FLOAT_BYTES,
     FLOW_ROTATING,
     FLOW_TIME_VARYING,
     FLOW_UNIFORM,
+    HALF,
     LAW_CIRCULAR,
     LAW_PRESCRIBED_CENTER,
     LAW_PRESCRIBED_TIMESPLAY,
     LAW_TIMESPLAY,
+    MIDDLE,
     Q_C0_IM,
     Q_C0_RE,
     Q_GAIN,
@@ -245,7 +248,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
             t0 = t + 0.5 * dt if sub == 2 else t
             hstep = dt if sub == 0 else 0.5 * dt
             for stage in range(1 if last else 4):
-                h = 0.0 if stage == 0 else (hstep if stage == 3 else 0.5 * hstep)
+                h = 0.0 if stage == 0 else (hstep if stage == 3 else HALF * hstep)
                 tt = t0 + h
                 for lane in range(LANES):  # the flow of each run (uniform in space)
                     j = run_of[lane]
@@ -369,7 +372,7 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                                 w[_at(b + _GR * LANES + lane)] -= (harmonic * complex(
                                     w[_at((_L_SRE + m) * LANES + lane)],
                                     w[_at((_L_SIM + m) * LANES + lane)])).imag
-                sixth = h / 6.0
+                sixth = h / DENOMINATOR
                 for k in range(n):  # pass 2: the law (one loop per law: no branch in it)
                     b = _VOFF + k * _ROWS * LANES
                     if law == LAW_CIRCULAR:
@@ -426,11 +429,11 @@ def _run_group(g, nl, n_steps, dt, every, dbl_every, bounds, r0, z0, law, fkind,
                             rd = complex(w[b + _RDR * LANES + lane], w[b + _RDI * LANES + lane])
                             kz = complex(w[b + _QZR * LANES + lane], w[b + _QZI * LANES + lane])
                             a = (complex(w[b + _KR * LANES + lane], w[b + _KI * LANES + lane])
-                                 + rd) * 2.0 + complex(w[b + _AR * LANES + lane],
+                                 + rd) * MIDDLE + complex(w[b + _AR * LANES + lane],
                                                        w[b + _AI * LANES + lane])
                             az = (complex(w[b + _KZR * LANES + lane],
                                           w[b + _KZI * LANES + lane])
-                                  + kz) * 2.0 + complex(w[b + _AZR * LANES + lane],
+                                  + kz) * MIDDLE + complex(w[b + _AZR * LANES + lane],
                                                         w[b + _AZI * LANES + lane])
                             w[b + _AR * LANES + lane] = a.real
                             w[b + _AI * LANES + lane] = a.imag

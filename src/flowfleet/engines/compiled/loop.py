@@ -52,11 +52,14 @@ from flowfleet.engines.compiled.kernels import (
 )
 from flowfleet.engines.compiled.layout import (
     COMPLEX_BYTES,
+    DENOMINATOR,
     FLOAT_BYTES,
     FLOW_PERIODIC,
+    HALF,
     LAW_CIRCULAR,
     LAW_PRESCRIBED_CENTER,
     LAW_TIMESPLAY,
+    MIDDLE,
     Q_C0_IM,
     Q_C0_RE,
     Q_EST_OMEGA,
@@ -230,7 +233,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 si, di, t0, hstep = half, half, t + 0.5 * dt, 0.5 * dt
             guard = sub == 0
             for stage in range(1 if last else 4):
-                h = 0.0 if stage == 0 else (hstep if stage == 3 else 0.5 * hstep)
+                h = 0.0 if stage == 0 else (hstep if stage == 3 else HALF * hstep)
                 first = stage == 0
                 tt = t0 + h
                 f, fx, fy, ft = flow_kernel(fkind, 0.0, 0.0, tt, fp)  # uniform: once per stage
@@ -294,7 +297,7 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                 mean = csum * (1.0 / n)
                 if law >= LAW_TIMESPLAY:
                     phase_gradient_kernel(psi, gains, grad, work)
-                sixth = h / 6.0
+                sixth = h / DENOMINATOR
                 for k in range(n):  # pass 2: the law, the turn rate, the RK4 sum
                     z = xs[si, _S_Z, k] if first else wc[_ZS, k]
                     e, c, rd, s = wc[_E, k], wc[_CC, k], wc[_RD, k], wf[_SP, k]
@@ -329,11 +332,11 @@ def _run(j, n_steps, dt, every, dbl_every, bound, r0, z0, est0, law, fkind, chec
                             wc[_ARH, k] = rhd
                             wc[_AFH, k] = fhd
                     elif stage == 2:  # ((k2 + k3) * 2 + k1) of the NumPy form
-                        wc[_AR, k] = (wc[_KR, k] + rd) * 2.0 + wc[_AR, k]
-                        wc[_AZ, k] = (wc[_KZ, k] + kz) * 2.0 + wc[_AZ, k]
+                        wc[_AR, k] = (wc[_KR, k] + rd) * MIDDLE + wc[_AR, k]
+                        wc[_AZ, k] = (wc[_KZ, k] + kz) * MIDDLE + wc[_AZ, k]
                         if est:
-                            wc[_ARH, k] = (wc[_KRH, k] + rhd) * 2.0 + wc[_ARH, k]
-                            wc[_AFH, k] = (wc[_KFH, k] + fhd) * 2.0 + wc[_AFH, k]
+                            wc[_ARH, k] = (wc[_KRH, k] + rhd) * MIDDLE + wc[_ARH, k]
+                            wc[_AFH, k] = (wc[_KFH, k] + fhd) * MIDDLE + wc[_AFH, k]
                     elif stage == 3:  # (... + k4) * dt/6: the step's result
                         rn = xs[si, _S_R, k] + (wc[_AR, k] + rd) * sixth
                         zn = xs[si, _S_Z, k] + (wc[_AZ, k] + kz) * sixth
