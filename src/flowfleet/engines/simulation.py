@@ -442,7 +442,8 @@ def _unpack(y: NDArray, shape: tuple[int, ...], names: tuple[str, ...]):
     return r, theta, est
 
 
-def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
+def _check_adaptive_applies(model: VehicleModel, settings: SimulationSettings) -> None:
+    """Refuse what an adaptive step cannot integrate: discrete-time filters, held control."""
     estimator = model.estimator
     if estimator is not None and not estimator.continuous:
         raise ConfigError(
@@ -455,19 +456,22 @@ def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> T
         raise ConfigError("simulation.control_dt",
                           "a held control rate needs method = 'rk4'; the adaptive method "
                           "evaluates the control continuously (omit control_dt)")
-    shape = r.shape
+
+
+def _adaptive_sample_times(settings: SimulationSettings) -> tuple[NDArray, int]:
+    """The sample times of an adaptive run (every sample_dt, and t_final) and its steps."""
     every = settings.steps(settings.sample_dt, "sample_dt")
     n_steps = settings.steps(settings.t_final, "t_final")
     t_eval = np.arange(0, n_steps + 1, every) * settings.dt
     if t_eval[-1] < settings.t_final:
         t_eval = np.append(t_eval, settings.t_final)
     t_eval[-1] = min(t_eval[-1], settings.t_final)
-    rng = model.measurement_rng(r.shape[0])
-    z0 = np.exp(1j * theta)
-    est0 = {} if estimator is None else estimator.initial_state(r, z0, rng)
-    names = tuple(est0)
-    guard = DivergenceGuard(model, r, None, settings.runaway_factor)
-    count = [0]
+    return t_eval, n_steps
+
+
+def _adaptive_rhs(model: VehicleModel, shape: tuple[int, ...], names: tuple[str, ...],
+                  progress: Callable[[float], None] | None, count: list[int]):
+    """The packed right-hand side for solve_ivp; a non-finite stage raises StageNotFinite."""
 
     def fun(t, y):
         rr, th, est = _unpack(y, shape, names)
@@ -482,6 +486,22 @@ def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> T
         if progress is not None:
             progress(t)
         return _pack(rdot, thetadot, est_rates)
+
+    return fun
+
+
+def _simulate_adaptive(model, r, theta, settings, progress, on_sample=None) -> Trajectory:
+    _check_adaptive_applies(model, settings)
+    estimator = model.estimator
+    shape = r.shape
+    t_eval, n_steps = _adaptive_sample_times(settings)
+    rng = model.measurement_rng(r.shape[0])
+    z0 = np.exp(1j * theta)
+    est0 = {} if estimator is None else estimator.initial_state(r, z0, rng)
+    names = tuple(est0)
+    guard = DivergenceGuard(model, r, None, settings.runaway_factor)
+    count = [0]
+    fun = _adaptive_rhs(model, shape, names, progress, count)
 
     # A noisy measurement (4.25) is drawn once per step dt and held over it, exactly as
     # in the RK4 loop: integrate step by step then. Otherwise one call covers the run.

@@ -249,47 +249,26 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
     out.update(convergence_metrics(ds, errors))
     out.update({k: _worst(v) for k, v in _final_errors_by_run(ds, errors).items()})
     out.update(_turn_rate_entries(ds))
-    lyap = {}
     name = _lyapunov_name(a)
-    for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
-        var = f"lyapunov_{key}"
-        if var in ds:
-            series = ds.variables[var].values
-            inc, ok = lyapunov_max_increase(series, float(a["metrics_lyapunov_rtol"]))
-            lyap[key] = {"initial": _worst(series[0]), "final": _worst(series[-1]),
-                         "max_increase": inc, "nonincreasing": ok}
     out["lyapunov_function"] = name
-    out["lyapunov"] = lyap
-    out["lyapunov_nonincreasing"] = bool(lyap[name]["nonincreasing"])
-    observer = estimator in _OBSERVERS
-    if observer:
+    out["lyapunov"] = _lyapunov_entries(ds)
+    out["lyapunov_nonincreasing"] = bool(out["lyapunov"][name]["nonincreasing"])
+    z = None
+    if estimator in _OBSERVERS:
         z1, z2 = position_estimate_error(ds), flow_estimate_error(ds)
         out["final_position_estimate_error"] = _worst(z1[-1])
         out["final_flow_estimate_error"] = _worst(z2[-1])
+        z = np.sqrt(z1**2 + z2**2)
     if "coefficients" in extras:
         out.update(coefficient_metrics(ds))
-    lemma8 = {k[len("lemma8_"):]: float(v) for k, v in a.items()
-              if k.startswith("lemma8_") and k != "lemma8_epsilon"}
-    if "c1" in lemma8:
-        lemma8["epsilon"] = float(a["lemma8_epsilon"])
+    lemma8 = _lemma8_entries(ds, z)
+    if lemma8 is not None:
         out["lemma8"] = lemma8
-        if observer:
-            # Lemma 8 bounds the vector z = (z1, z2) once the envelope (4.29) has decayed
-            z = np.sqrt(z1**2 + z2**2)
-            t = ds.variables["time"].values
-            decay = np.exp(-lemma8["envelope_rate"] * (t - t[0]))[:, None, None]
-            bound = np.maximum(lemma8["envelope_gain"] * z[:1] * decay,
-                               lemma8["ultimate_bound"])
-            out["lemma8"]["fraction_within_bound"] = float(np.mean(z <= bound))
     if "target" in extras:  # ch. 6: a run about a moving target
         from flowfleet.results.targets import target_metrics
 
         out["target"] = target_metrics(ds)
-    wall = float(a.get("wall_time_s", 0.0))
-    out["wall_time_s"] = wall
-    steps = int(a.get("n_steps", 0)) * int(a["n_vehicles"]) * int(ds.sizes["run"])
-    out["vehicle_steps_per_s"] = steps / wall if wall > 0 else None
-    out["method"] = a.get("method", "")
+    out.update(_cost_entries(ds))
     out.update(integration_error_metrics(ds))
     warning = out["integration_error"].get("warning")
     out["warnings"] = [warning] if warning else []
@@ -298,6 +277,46 @@ def compute_metrics(ds: xr.Dataset) -> dict[str, Any]:
 
         out.update(flight_metrics(ds))
     return out
+
+
+def _lyapunov_entries(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
+    """Initial, final and largest increase of each Lyapunov series, and the verdict."""
+    rtol = float(ds.attrs["metrics_lyapunov_rtol"])
+    lyap = {}
+    for key in ("S", "S_tilde", "V", "S_hat", "S_tilde_hat", "V_hat"):
+        var = f"lyapunov_{key}"
+        if var in ds:
+            series = ds.variables[var].values
+            inc, ok = lyapunov_max_increase(series, rtol)
+            lyap[key] = {"initial": _worst(series[0]), "final": _worst(series[-1]),
+                         "max_increase": inc, "nonincreasing": ok}
+    return lyap
+
+
+def _lemma8_entries(ds: xr.Dataset, z: NDArray | None) -> dict[str, float] | None:
+    """Lemma 8's bounds (4.29) as recorded, and with an observer's error z = (z1, z2) the
+    fraction of samples within the bound once its envelope has decayed; None without."""
+    a = ds.attrs
+    lemma8 = {k[len("lemma8_"):]: float(v) for k, v in a.items()
+              if k.startswith("lemma8_") and k != "lemma8_epsilon"}
+    if "c1" not in lemma8:
+        return None
+    lemma8["epsilon"] = float(a["lemma8_epsilon"])
+    if z is not None:
+        t = ds.variables["time"].values
+        decay = np.exp(-lemma8["envelope_rate"] * (t - t[0]))[:, None, None]
+        bound = np.maximum(lemma8["envelope_gain"] * z[:1] * decay, lemma8["ultimate_bound"])
+        lemma8["fraction_within_bound"] = float(np.mean(z <= bound))
+    return lemma8
+
+
+def _cost_entries(ds: xr.Dataset) -> dict[str, Any]:
+    """Wall time, vehicle steps per second and the integration method of the run."""
+    a = ds.attrs
+    wall = float(a.get("wall_time_s", 0.0))
+    steps = int(a.get("n_steps", 0)) * int(a["n_vehicles"]) * int(ds.sizes["run"])
+    return {"wall_time_s": wall, "vehicle_steps_per_s": steps / wall if wall > 0 else None,
+            "method": a.get("method", "")}
 
 
 #: Entries of :func:`compute_metrics` that describe a whole result, not one run of it.

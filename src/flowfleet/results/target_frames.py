@@ -58,6 +58,39 @@ def add_target_frames(ds: xr.Dataset, flow: TargetFrameFlow, cfg: ScenarioConfig
     tracker : dict, optional
         The range-bearing tracker's parameters, if the run used one.
     """
+    data, attrs = _frame_entries(ds, flow)
+    if cfg is not None:
+        more_data, more_attrs = _scenario_entries(ds, flow, cfg)
+        data.update(more_data)
+        attrs.update(more_attrs)
+    if tracker is not None:
+        attrs["estimator"] = "range_bearing"
+        for key, value in tracker.items():
+            attrs[f"tracker_{key}"] = value
+    out = ds.assign(data)
+    out.attrs.update(attrs)
+    for name, (units, long_name) in _TRACKER_SERIES.items():
+        if name in out:
+            out[name].attrs.update(units=units, long_name=long_name)
+    return out
+
+
+#: Units and long names of the range-bearing tracker's series, when the run has them.
+_TRACKER_SERIES = {
+    "target_p_hat_x": ("m", "estimated target position, east (range-bearing EKF)"),
+    "target_p_hat_y": ("m", "estimated target position, north"),
+    "target_v_hat_x": ("m s-1", "estimated target velocity, east"),
+    "target_v_hat_y": ("m s-1", "estimated target velocity, north"),
+    "target_v_sigma": ("m s-1", "standard deviation of the velocity estimate "
+                                "(largest axis of its covariance)"),
+    "target_v_nees": ("1", "velocity normalized estimation error squared "
+                           "(chi-square, 2 dof)"),
+}
+
+
+def _frame_entries(ds: xr.Dataset, flow: TargetFrameFlow
+                   ) -> tuple[dict[str, xr.Variable], dict[str, Any]]:
+    """The target's r_O, v_O, a_O, the inertial positions r' + r_O and wind f' + v_O."""
     time = ds["time"].values
     r_o, v_o, a_o = flow.motion.states(time)
     t1 = ("time",)
@@ -78,65 +111,56 @@ def add_target_frames(ds: xr.Dataset, flow: TargetFrameFlow, cfg: ScenarioConfig
         "wind_x": _var(wind.real, tv, "m s-1", "inertial wind f_I = f' + v_O at vehicle, east"),
         "wind_y": _var(wind.imag, tv, "m s-1", "inertial wind f_I at vehicle, north"),
     }
+    motion = flow.motion
     attrs: dict[str, Any] = {
         "frame": TARGET_FRAME,
-        "target_kind": flow.motion.kind,
-        "target_json": json.dumps(flow.motion.to_config(), sort_keys=True),
-        "target_peak_speed": float(flow.motion.peak_speed()),
-        "target_peak_acceleration": float(flow.motion.peak_acceleration()),
-        "target_velocity_jumps": int(flow.motion.jump_times().size),
+        "target_kind": motion.kind,
+        "target_json": json.dumps(motion.to_config(), sort_keys=True),
+        "target_peak_speed": float(motion.peak_speed()),
+        "target_peak_acceleration": float(motion.peak_acceleration()),
+        "target_velocity_jumps": int(motion.jump_times().size),
     }
-    motion = flow.motion
     if isinstance(motion, TrackMotion):
         data["fix_time"] = _var(motion.times, ("fix",), "s", "time of the track fix")
         data["fix_x"] = _var(motion.positions.real, ("fix",), "m", "track fix, east")
         data["fix_y"] = _var(motion.positions.imag, ("fix",), "m", "track fix, north")
-    if cfg is not None:
-        a = ds.attrs
-        t_final = float(time[-1])
-        info = target_feasibility(flow, float(a["omega0"]), float(a["u_max"]), float(a["v0"]),
-                                  t_final, timesplay="timesplay" in str(a["law"]))
-        attrs["target_feasibility_json"] = json.dumps(info, sort_keys=True, default=float)
-        target = cfg.target
-        if target is not None:
-            attrs["target_frame_times"] = np.asarray(target.frame_times, dtype=float)
-            attrs["target_animate"] = int(bool(target.animate))
-            if target.kind == "track":
-                from flowfleet.config.targets import motion_from_config, target_attributes
+    return data, attrs
 
-                unit = target.length_unit(cfg.fleet.speed)
-                attrs["length_unit_m"] = unit
-                attrs["time_unit_s"] = 1.0
-                attrs["units_note"] = (f"lengths in units of {unit:g} m (vehicles at "
-                                       f"{target.vehicle_speed:g} m/s = "
-                                       f"{cfg.fleet.speed:g} unit/s), times in seconds")
-                attrs.update(target_attributes(cfg))
-                _, local = motion_from_config(target, cfg.fleet.speed)
-                if local is not None:
-                    g = local.gps
-                    data["fix_lat"] = _var(g.latitude, ("gps_fix",), "degrees_north",
-                                           "latitude of every fix read")
-                    data["fix_lon"] = _var(g.longitude, ("gps_fix",), "degrees_east",
-                                           "longitude of every fix read")
-                    data["fix_kept"] = _var(local.kept.astype(np.int8), ("gps_fix",), "1",
-                                            "1 if the fix passed the outlier speed bound")
-                    attrs["track_start"] = g.start
-                    attrs["track_max_speed_m_s"] = local.max_speed
-    if tracker is not None:
-        attrs["estimator"] = "range_bearing"
-        for key, value in tracker.items():
-            attrs[f"tracker_{key}"] = value
-    out = ds.assign(data)
-    out.attrs.update(attrs)
-    for name, units, long_name in (
-            ("target_p_hat_x", "m", "estimated target position, east (range-bearing EKF)"),
-            ("target_p_hat_y", "m", "estimated target position, north"),
-            ("target_v_hat_x", "m s-1", "estimated target velocity, east"),
-            ("target_v_hat_y", "m s-1", "estimated target velocity, north"),
-            ("target_v_sigma", "m s-1", "standard deviation of the velocity estimate "
-                                        "(largest axis of its covariance)"),
-            ("target_v_nees", "1", "velocity normalized estimation error squared "
-                                   "(chi-square, 2 dof)")):
-        if name in out:
-            out[name].attrs.update(units=units, long_name=long_name)
-    return out
+
+def _scenario_entries(ds: xr.Dataset, flow: TargetFrameFlow, cfg: ScenarioConfig
+                      ) -> tuple[dict[str, xr.Variable], dict[str, Any]]:
+    """Lemma 2 in frame B over the run, figure times, and a GPS track's units and fixes."""
+    a = ds.attrs
+    info = target_feasibility(flow, float(a["omega0"]), float(a["u_max"]), float(a["v0"]),
+                              float(ds["time"].values[-1]),
+                              timesplay="timesplay" in str(a["law"]))
+    data: dict[str, xr.Variable] = {}
+    attrs: dict[str, Any] = {
+        "target_feasibility_json": json.dumps(info, sort_keys=True, default=float)}
+    target = cfg.target
+    if target is None:
+        return data, attrs
+    attrs["target_frame_times"] = np.asarray(target.frame_times, dtype=float)
+    attrs["target_animate"] = int(bool(target.animate))
+    if target.kind != "track":
+        return data, attrs
+    from flowfleet.config.targets import local_track, target_attributes
+
+    unit = target.length_unit(cfg.fleet.speed)
+    attrs["length_unit_m"] = unit
+    attrs["time_unit_s"] = 1.0
+    attrs["units_note"] = (f"lengths in units of {unit:g} m (vehicles at "
+                           f"{target.vehicle_speed:g} m/s = "
+                           f"{cfg.fleet.speed:g} unit/s), times in seconds")
+    attrs.update(target_attributes(cfg))
+    local = local_track(target)
+    g = local.gps
+    data["fix_lat"] = _var(g.latitude, ("gps_fix",), "degrees_north",
+                           "latitude of every fix read")
+    data["fix_lon"] = _var(g.longitude, ("gps_fix",), "degrees_east",
+                           "longitude of every fix read")
+    data["fix_kept"] = _var(local.kept.astype(np.int8), ("gps_fix",), "1",
+                            "1 if the fix passed the outlier speed bound")
+    attrs["track_start"] = g.start
+    attrs["track_max_speed_m_s"] = local.max_speed
+    return data, attrs
