@@ -17,7 +17,6 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from _scenarios import short  # noqa: E402
 
 from flowfleet.config import parse_scenario  # noqa: E402
 from flowfleet.config.scenarios import list_scenarios, load_scenario  # noqa: E402
@@ -26,6 +25,7 @@ from flowfleet.figures import scenario_figure_jobs  # noqa: E402
 from flowfleet.results.dataset import scenario_of  # noqa: E402
 from flowfleet.results.requirements import result_kind  # noqa: E402
 from flowfleet.runs.scenario import run  # noqa: E402
+from tests.helpers.scenarios import short  # noqa: E402
 
 #: Shortened run lengths (s); other scenarios run 10 % of their length.
 SHORT = {"fig3.1": 3.0, "fig3.2": 200.0, "fig3.3": 60.0, "fig3.4a": 150.0, "fig3.4b": 300.0,

@@ -20,8 +20,9 @@ import flowfleet
 from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
 from flowfleet.config.scenarios import load_scenario, scenario_text
+from tests.helpers import REPO
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = REPO / "src"
 
 METRIC_KEYS = {"converged", "time_to_converge", "final_center_spread", "final_radius_error",
                "final_splay_error", "max_turn_rate", "lyapunov_nonincreasing", "wall_time_s",

@@ -27,8 +27,9 @@ from hypothesis import strategies as st
 from flowfleet.cli.main import main
 from flowfleet.config.schema import parse_scenario
 from flowfleet.core.errors import ConfigError
+from tests.helpers import REPO
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = REPO / "src"
 
 BASES: list[dict[str, Any]] = [
     {"scenario": {"name": "circle"}, "fleet": {"n_vehicles": 3, "seed": 1},

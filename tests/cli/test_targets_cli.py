@@ -26,8 +26,9 @@ from flowfleet.figures.targets import (
     plot_track_fixes,
 )
 from flowfleet.targets.tracks import bundled_track_path
+from tests.helpers import REPO
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = REPO / "README.md"
 
 
 def call(*argv) -> tuple[int, str, str]:

@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from _scenarios import short
 
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
@@ -21,6 +20,7 @@ from flowfleet.laws import phase_gradient_kernel, phase_potential, phase_potenti
 from flowfleet.laws.phase import TimePhase, time_phase_kernel
 from flowfleet.models.flows import PeriodicFlow, RotatingFlow, TimeVaryingUniformFlow, UniformFlow
 from flowfleet.runs.scenario import run
+from tests.helpers.scenarios import short
 
 # every ch. 3-4 scenario the compiled loop covers, shortened; (name, t_final, edits)
 CASES = [

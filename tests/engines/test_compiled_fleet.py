@@ -8,13 +8,6 @@ import dataclasses
 import numba
 import numpy as np
 import pytest
-from test_compiled import (
-    _close,
-    _edit,
-    assert_points_equal_alone,
-    assert_same_trajectories,
-    divergence_messages,
-)
 
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
@@ -23,6 +16,13 @@ from flowfleet.engines.compiled import fleet as compiled_fleet
 from flowfleet.engines.compiled.per_run import simulate_runs
 from flowfleet.engines.simulation import simulate
 from flowfleet.models.flows import RotatingFlow
+from tests.engines.test_compiled import (
+    _close,
+    _edit,
+    assert_points_equal_alone,
+    assert_same_trajectories,
+    divergence_messages,
+)
 
 N = 40  # above FLEET_MIN_VEHICLES
 
@@ -157,7 +157,8 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
     import json
 
     import xarray as xr
-    from _scenarios import call, toml_text
+
+    from tests.helpers.scenarios import call, toml_text
 
     scenario = tmp_path / "fleet.toml"
     scenario.write_text(toml_text("fig3.3", n_vehicles="200", t_final="1200.0",

@@ -10,7 +10,6 @@ import math
 import numba
 import numpy as np
 import pytest
-from test_compiled import _close, _edit, assert_same_trajectories, divergence_messages
 
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
@@ -32,6 +31,7 @@ from flowfleet.models.flows.uniform import (
     time_varying_flow_kernel,
     time_varying_flow_values,
 )
+from tests.engines.test_compiled import _close, _edit, assert_same_trajectories, divergence_messages
 
 RUNS = compiled_lanes.LANES + 3  # two groups, the second padded
 ROTATING = {"kind": "rotating", "eta0": 0.4, "Omega": 0.02, "xi0": 0.3}

@@ -7,7 +7,6 @@ import re
 
 import numpy as np
 import pytest
-from _scenarios import call, short, toml_text
 
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import build_simulation
@@ -25,6 +24,7 @@ from flowfleet.engines.stability import (
 from flowfleet.estimation.observers import error_eigenvalues
 from flowfleet.laws import TimePhase
 from flowfleet.runs.scenario import run
+from tests.helpers.scenarios import call, short, toml_text
 
 # --------------------------------------------------------------------------- RK4 limits
 

@@ -7,12 +7,12 @@ import warnings
 
 import numpy as np
 import pytest
-from _scenarios import short
 
 from flowfleet.config import parse_scenario
 from flowfleet.core.errors import ConfigError, IntegrationErrorWarning
 from flowfleet.engines.steperror import StepDoubling, integration_tolerance, suggest_dt
 from flowfleet.runs.scenario import run
+from tests.helpers.scenarios import short
 
 
 def _fig32(dt: float, t_final: float = 400.0, **edits):

@@ -8,13 +8,13 @@ import matplotlib
 matplotlib.use("Agg")
 
 import pytest  # noqa: E402
-from _scenarios import short  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from flowfleet.config import parse_scenario  # noqa: E402
 from flowfleet.figures import plot_phase_differences, plot_tracks, plot_turn_rate, scenario_figures
 from flowfleet.figures.common import MAX_DRAWN_VEHICLES, _drawn_vehicles  # noqa: E402
 from flowfleet.runs.scenario import run  # noqa: E402
+from tests.helpers.scenarios import short  # noqa: E402
 
 N = 3000
 pytestmark = pytest.mark.filterwarnings("ignore::flowfleet.core.errors.IntegrationErrorWarning")

@@ -16,18 +16,10 @@ import time
 import urllib.error
 import urllib.request
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
-from _viewer_scenarios import (
-    GROUNDSTATION_SCENARIOS,
-    TARGET_SCENARIOS,
-    short_config,
-    short_result,
-    short_table,
-)
 
 from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
@@ -49,8 +41,16 @@ from flowfleet.results import metrics
 from flowfleet.results import targets as target_metrics
 from flowfleet.runs.live import LiveFeed, LiveServer
 from flowfleet.runs.scenario import run, run_scenario
+from tests.helpers import REPO
+from tests.helpers.viewer_scenarios import (
+    GROUNDSTATION_SCENARIOS,
+    TARGET_SCENARIOS,
+    short_config,
+    short_result,
+    short_table,
+)
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = REPO / "src"
 
 
 def call(*argv) -> tuple[int, str, str]:
@@ -153,7 +153,7 @@ def test_a_panel_can_add_a_plane_view_in_another_frame_with_a_toggle():
 
 
 def test_the_docs_example_panel_runs_as_written():
-    docs = (Path(__file__).resolve().parents[1] / "docs" / "viewer.md").read_text()
+    docs = (REPO / "docs" / "viewer.md").read_text()
     (code,) = [b for b in re.findall(r"```python\n(.*?)```", docs, flags=re.S)
                if "@register_panel" in b]
     ds = short_result("fig3.1")
@@ -1166,7 +1166,7 @@ def _free_tcp_port() -> int:
 def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     import threading
 
-    from _mavlink_helpers import free_udp_port, vehicles_in_threads
+    from tests.helpers.mavlink import free_udp_port, vehicles_in_threads
 
     ports = [free_udp_port(), free_udp_port()]
     web = _free_tcp_port()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,6 +47,7 @@ from flowfleet.groundstation.plants.jsbsim import (
     similar_conditions,
 )
 from flowfleet.models.flows import Flow, FlowSample
+from tests.helpers import REPO
 
 V0 = 25.0
 H0 = 100.0
@@ -348,7 +348,7 @@ def test_refuses_bad_plant_options():
 
 
 def test_docs_example_runs():
-    text = (Path(__file__).parents[1] / "docs" / "aircraft.md").read_text()
+    text = (REPO / "docs" / "aircraft.md").read_text()
     block = text.split("```python\n", 1)[1].split("```", 1)[0]
     namespace: dict[str, Any] = {}
     exec(compile(block, "docs/aircraft.md", "exec"), namespace)

@@ -9,8 +9,6 @@ import math
 
 import numpy as np
 import pytest
-from test_link import _fly
-from test_loop import scenario
 
 from flowfleet.aircraft import PIDGains, TurnRatePID
 from flowfleet.core.errors import ConfigError
@@ -21,6 +19,8 @@ from flowfleet.laws.phase import TimePhase, equal_period_curvatures
 from flowfleet.models.graphs import AllToAll
 from flowfleet.results.flight import phase_errors
 from flowfleet.runs.scenario import run
+from tests.groundstation.test_link import _fly
+from tests.groundstation.test_loop import scenario
 
 RATE = 3.0          # packets per second
 U = 0.2             # desired turn rate (rad/s)

@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from _mavlink_helpers import FakeConnection
 
 from flowfleet.cli.mavlink import build_vehicle_plant
 from flowfleet.config.scenarios import load_scenario
@@ -27,6 +26,7 @@ from flowfleet.groundstation.mavlink.protocol import (
 )
 from flowfleet.groundstation.mavlink.status import StatusRow, StatusTable, format_status
 from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
+from tests.helpers.mavlink import FakeConnection
 
 ORIGIN = (39.16, -76.90, 0.0)
 

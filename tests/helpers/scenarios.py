@@ -16,8 +16,9 @@ from pathlib import Path
 from flowfleet.cli.main import main
 from flowfleet.config.scenarios import load_scenario, scenario_text
 from flowfleet.runs.outdir import LOCK_NAME
+from tests.helpers import REPO
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = REPO / "src"
 
 
 def short(name: str, *, t_final: float | None = None, dt: float | None = None,

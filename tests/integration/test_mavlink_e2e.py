@@ -10,14 +10,14 @@ import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-from _mavlink_helpers import free_udp_port
 
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.groundstation.mavlink.protocol import mavutil
 from flowfleet.runs.scenario import run_scenario
+from tests.helpers import REPO
+from tests.helpers.mavlink import free_udp_port
 
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 CLI = [sys.executable, "-m", "flowfleet.cli"]
@@ -98,7 +98,7 @@ def test_pymavlink_client_reads_a_simulated_vehicle():
 
 @pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is not installed")
 def test_mavproxy_reads_position_and_mode():
-    script = Path(__file__).resolve().parents[1] / "scripts" / "mavproxy_check.py"
+    script = REPO / "scripts" / "mavproxy_check.py"
     out = subprocess.run([sys.executable, str(script)], env=ENV, capture_output=True,
                          text=True, timeout=180)
     assert out.returncode == 0, out.stdout + out.stderr

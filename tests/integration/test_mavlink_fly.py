@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import tomli_w
 import xarray as xr
-from _mavlink_helpers import free_udp_port, interrupt_fly, vehicles_in_threads
 
 from flowfleet.cli.main import main
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.groundstation.mavlink.protocol import arduplane_mode_number, mavutil
+from tests.helpers.mavlink import free_udp_port, interrupt_fly, vehicles_in_threads
 
 LOITER, RTL = arduplane_mode_number("LOITER"), arduplane_mode_number("RTL")
 

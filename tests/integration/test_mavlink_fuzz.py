@@ -10,7 +10,6 @@ import socket
 import time
 
 import numpy as np
-from _mavlink_helpers import FakeConnection, free_udp_port
 
 from flowfleet.cli.mavlink import build_vehicle_plant
 from flowfleet.config.scenarios import load_scenario
@@ -20,6 +19,7 @@ from flowfleet.groundstation.mavlink.plant import MavlinkPlant
 from flowfleet.groundstation.mavlink.preflight import FlySettings, VehicleRecord
 from flowfleet.groundstation.mavlink.protocol import ROLL_ONLY_MASK, Tlog, encoder, mavlink, mavutil
 from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
+from tests.helpers.mavlink import FakeConnection, free_udp_port
 
 ORIGIN = (39.16, -76.90, 0.0)
 GOOD_ALT, POISON_ALT = 100_000, 666_666          # relative_alt (mm) marks each kind

@@ -12,7 +12,6 @@ import time
 import pytest
 import tomli_w
 import xarray as xr
-from _mavlink_helpers import FakeConnection, free_udp_port, interrupt_fly, vehicles_in_threads
 
 from flowfleet.cli.main import main
 from flowfleet.cli.mavlink import build_vehicle_plant
@@ -20,6 +19,7 @@ from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.mavlink.protocol import FrameReader, mavlink, px4_custom_mode
 from flowfleet.groundstation.mavlink.vehicle import SimulatedVehicle, VehicleSettings
+from tests.helpers.mavlink import FakeConnection, free_udp_port, interrupt_fly, vehicles_in_threads
 
 OFFBOARD = px4_custom_mode("OFFBOARD")[1]
 LOITER = px4_custom_mode("LOITER")[1]

@@ -17,7 +17,6 @@ import warnings
 import numpy as np
 import pytest
 import tomli_w
-from _scenarios import call, short, spawn, wait_for_lock
 
 from flowfleet.config import parse_scenario
 from flowfleet.config.scenarios import load_scenario
@@ -27,6 +26,7 @@ from flowfleet.results.flight import center_error_verdict, center_errors, reconv
 from flowfleet.results.requirements import missing_requirements, result_kind
 from flowfleet.runs.outdir import LOCK_NAME, OutputFolder
 from flowfleet.runs.scenario import run
+from tests.helpers.scenarios import call, short, spawn, wait_for_lock
 
 
 def scenario_file(tmp_path, name: str, t_final: float, **edits) -> str:

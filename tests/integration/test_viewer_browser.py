@@ -22,7 +22,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _viewer_scenarios import (
+
+from flowfleet.config import parse_scenario
+from flowfleet.figures.viewer import build_view, select_view, write_view
+from flowfleet.results import flight as flight_metrics
+from flowfleet.results import metrics
+from flowfleet.results import targets as target_metrics
+from tests.helpers.viewer_scenarios import (
     SAMPLES,
     SCENARIOS,
     TARGET_SCENARIOS,
@@ -30,12 +36,6 @@ from _viewer_scenarios import (
     short_result,
     short_table,
 )
-
-from flowfleet.config import parse_scenario
-from flowfleet.figures.viewer import build_view, select_view, write_view
-from flowfleet.results import flight as flight_metrics
-from flowfleet.results import metrics
-from flowfleet.results import targets as target_metrics
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"

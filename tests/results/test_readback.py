@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import xarray as xr
-from _scenarios import call, short
 
 from flowfleet.config import parse_scenario
 from flowfleet.core.errors import ConfigError
@@ -21,6 +20,7 @@ from flowfleet.results.requirements import (
     register_requirement,
 )
 from flowfleet.runs.scenario import run
+from tests.helpers.scenarios import call, short
 
 
 @pytest.fixture(scope="module")

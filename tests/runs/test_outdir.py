@@ -7,11 +7,11 @@ import signal
 from pathlib import Path
 
 import pytest
-from _scenarios import call, spawn, toml_text, wait_for_lock
 
 import flowfleet.runs.scenario
 import flowfleet.runs.single
 from flowfleet.runs.outdir import LOCK_NAME, OutputFolder
+from tests.helpers.scenarios import call, spawn, toml_text, wait_for_lock
 
 
 def small(tmp_path: Path, t_final: str = "100.0") -> Path:
