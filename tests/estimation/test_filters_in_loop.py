@@ -120,6 +120,7 @@ def test_zero_size_basis_refused():
     assert "n_x" in info.value.field
 
 
+@pytest.mark.slow
 def test_forgetting_tracks_a_drifting_flow_where_the_constant_filter_fails():
     """Beyond ch. 5: the `drift` scenario (lambda = 0.98) against `drift_constant` (lambda = 1)."""
     results = {}

@@ -1163,6 +1163,7 @@ def _free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_fly_live_serves_the_flight_read_only_while_the_aircraft_fly(tmp_path):
     import threading
 

@@ -41,6 +41,7 @@ def _stop(procs):
             p.wait()
 
 
+@pytest.mark.slow
 def test_fly_hil79_on_two_vehicle_processes_matches_the_in_process_run(tmp_path):
     # long enough for the convergence verdict's window (one orbit, 67 s) after the
     # formation enters its tolerance at about 55 s

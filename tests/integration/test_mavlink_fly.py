@@ -51,6 +51,7 @@ def test_fly_refuses_every_failed_check_and_names_the_vehicle(tmp_path, capsys):
     assert not (tmp_path / "out" / "result.nc").exists()
 
 
+@pytest.mark.slow
 def test_fly_refuses_two_vehicles_with_one_system_id(tmp_path, capsys):
     port = free_udp_port()
     with vehicles_in_threads([{"port": port, "sysid": 4, "index": 0},
@@ -85,6 +86,7 @@ def _messages(path, kinds):
     return out
 
 
+@pytest.mark.slow
 def test_short_flight_publishes_result_metrics_and_tlog(tmp_path, capsys):
     p1, p2 = free_udp_port(), free_udp_port()
     with vehicles_in_threads([{"port": p1, "sysid": 1, "index": 0, "speedup": 5,
@@ -129,6 +131,7 @@ def test_geofence_puts_the_vehicle_outside_in_loiter(tmp_path, capsys):
     assert vs[0].commands_accepted > accepted
 
 
+@pytest.mark.slow
 def test_link_loss_retakes_only_a_vehicle_still_in_guided(tmp_path, capsys):
     p1, p2 = free_udp_port(), free_udp_port()
     dark = (6.0, 16.0)

@@ -138,6 +138,7 @@ def _px4(port, sysid, **kw):
             "autopilot": "px4", "start_on_command": True, **kw}
 
 
+@pytest.mark.slow
 def test_fly_hil79_on_two_px4_vehicles_engages_offboard_and_hands_back_to_hold(
         tmp_path, capsys):
     p1, p2 = free_udp_port(), free_udp_port()
@@ -186,6 +187,7 @@ def test_operator_abort_hands_px4_vehicles_to_rtl(tmp_path):
     assert not (out / "result.nc").exists()
 
 
+@pytest.mark.slow
 def test_link_loss_leaves_px4_in_hold_and_the_loop_does_not_retake_it(tmp_path, capsys):
     p1, p2 = free_udp_port(), free_udp_port()
     with vehicles_in_threads([_px4(p1, 1), _px4(p2, 2, blackout=(4.0, 10.0))]) as vs:

@@ -106,6 +106,7 @@ def test_stale_staging_and_lock_of_a_killed_run_are_cleaned(tmp_path):
 # --------------------------------------------------------------------------- processes
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_into_one_folder(tmp_path):
     scenario = small(tmp_path, t_final="20000.0")
     out = tmp_path / "out"
@@ -123,6 +124,7 @@ def test_two_concurrent_runs_into_one_folder(tmp_path):
     assert first.returncode == 130
 
 
+@pytest.mark.slow
 def test_sigterm_cleans_up_like_ctrl_c_and_a_kill_is_cleaned_by_the_next_run(tmp_path):
     scenario = small(tmp_path, t_final="20000.0")
     out = tmp_path / "out"

@@ -277,6 +277,7 @@ def test_an_infeasible_grid_point_is_refused_before_anything_runs(tmp_path, caps
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler(tmp_path, capsys):
     with socket.socket() as s:  # a free port nobody listens on
         s.bind(("127.0.0.1", 0))
