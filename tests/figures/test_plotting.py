@@ -17,6 +17,7 @@ from matplotlib.quiver import Quiver  # noqa: E402
 from flowfleet import figures as plotting  # noqa: E402
 from flowfleet.config import parse_scenario  # noqa: E402
 from flowfleet.runs.scenario import run  # noqa: E402
+from tests.helpers.images import assert_png_drawn, figure_pixels  # noqa: E402
 
 BASE_FIGURES = {"tracks.png", "tracks_start.png", "tracks_end.png", "turn_rate.png",
                 "lyapunov.png", "convergence.png"}
@@ -63,34 +64,80 @@ def periodic_ds():
     })
 
 
-def _check_pngs(paths, out_dir, expected):
+#: (x label, y label, what the title says after the scenario's title) of each panel
+LABELS = {
+    "tracks.png": ("x (east) [m]", "y (north) [m]", "tracks, t ∈ [0, 50] s"),
+    "tracks_start.png": ("x (east) [m]", "y (north) [m]", "tracks, t ∈ [0, 5] s"),
+    "tracks_end.png": ("x (east) [m]", "y (north) [m]", "tracks, t ∈ ["),
+    "turn_rate.png": ("time t [s]", "commanded turn rate u [rad/s]", "turn rate u (2.11)"),
+    "lyapunov.png": ("time t [s]", "Lyapunov function [m²]", "Lyapunov functions (log scale"),
+    "convergence.png": ("time t [s]", "formation error [m] (splay: rad)",
+                        "convergence to the formation"),
+    "phase_differences.png": ("time t [s]", "time-phase gap ψ(next) − ψ [rad]",
+                              "consecutive time-phase differences (sorted ψ)"),
+    "max_turn_rate_vs_radius.png": ("circle radius 1/|ω0| [m]", "max required turn rate [rad/s]",
+                                    None),
+}
+
+
+def _check_pngs(ds, paths, out_dir, expected):
+    """The files are the panels of ``scenario_figure_jobs``, each a PNG of its figure's
+    size at the default resolution with the plot drawn on it."""
     assert {p.name for p in paths} == expected
     assert len(paths) == len(expected)
+    figures = {name: make() for name, make in plotting.scenario_figure_jobs(ds)}
     for p in paths:
         assert p.parent == out_dir
-        data = p.read_bytes()
-        assert len(data) > 0
-        assert data.startswith(b"\x89PNG\r\n\x1a\n"), p.name
+        assert_png_drawn(p, figure_pixels(figures[p.name], plotting.DPI))
     assert not list(out_dir.glob(".partial-*"))
     assert {p.name for p in out_dir.iterdir()} == expected
+
+
+def _check_labels(ds, expected):
+    """Each panel's axes carry their quantity and unit; the title names the scenario and
+    the panel (the Lemma 2 curve of Fig. 3.3(a) has its own title)."""
+    figures = dict(plotting.scenario_figure_jobs(ds))
+    assert set(figures) == expected
+    for name, make in figures.items():
+        ax = make().axes[0]
+        xlabel, ylabel, what = LABELS[name]
+        assert (ax.get_xlabel(), ax.get_ylabel()) == (xlabel, ylabel), name
+        if what is None:
+            assert ax.get_title() == ("Maximum required turn rate vs radius "
+                                      "(Fig. 3.3(a), Lemma 2 (3.33))"), name
+        else:
+            title, _, panel = ax.get_title().partition("\n")
+            assert title == ds.attrs["title"] and panel.startswith(what), (name, ax.get_title())
 
 
 def test_scenario_figures_timesplay_batch(timesplay_ds, tmp_path):
     out = tmp_path / "splay"  # created by scenario_figures
     paths = plotting.scenario_figures(timesplay_ds, out)
-    _check_pngs(paths, out, BASE_FIGURES | {"phase_differences.png"})
+    _check_pngs(timesplay_ds, paths, out, BASE_FIGURES | {"phase_differences.png"})
+    _check_labels(timesplay_ds, BASE_FIGURES | {"phase_differences.png"})
 
 
 def test_scenario_figures_single_vehicle_uniform_flow(uniform_ds, tmp_path):
     paths = plotting.scenario_figures(uniform_ds, tmp_path)
-    _check_pngs(paths, tmp_path, BASE_FIGURES | {"max_turn_rate_vs_radius.png"})
+    _check_pngs(uniform_ds, paths, tmp_path, BASE_FIGURES | {"max_turn_rate_vs_radius.png"})
+    _check_labels(uniform_ds, BASE_FIGURES | {"max_turn_rate_vs_radius.png"})
+
+
+def test_scenario_figures_follow_the_resolution(uniform_ds, tmp_path):
+    paths = plotting.scenario_figures(uniform_ds, tmp_path, dpi=40)
+    figures = dict(plotting.scenario_figure_jobs(uniform_ds))
+    for p in paths:
+        assert_png_drawn(p, figure_pixels(figures[p.name](), 40))
 
 
 def test_scenario_figures_overwrites_atomically(uniform_ds, tmp_path):
     first = plotting.scenario_figures(uniform_ds, tmp_path)
+    pixels = {p.name: assert_png_drawn(p) for p in first}
     second = plotting.scenario_figures(uniform_ds, tmp_path)
     assert first == second
     assert not list(tmp_path.glob(".partial-*"))
+    for p in second:  # the same figure again, drawn in full
+        np.testing.assert_array_equal(assert_png_drawn(p), pixels[p.name], err_msg=p.name)
 
 
 def _required_line(ax):
