@@ -13,6 +13,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import xarray as xr
 
@@ -20,7 +21,10 @@ import flowfleet
 from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
 from flowfleet.config.scenarios import load_scenario, scenario_text
+from flowfleet.figures import DPI, scenario_figure_jobs
+from flowfleet.results.dataset import load_dataset
 from tests.helpers import REPO
+from tests.helpers.images import assert_png_drawn, figure_pixels
 
 SRC = REPO / "src"
 
@@ -210,8 +214,9 @@ def test_run_writes_result_metrics_and_pngs(figure_run):
     out = figure_run["out"]
     names = listing(out)
     assert names == RESULT_NAMES | SPLAY_PNGS
+    figures = dict(scenario_figure_jobs(load_dataset(out / "result.nc")))
     for name in SPLAY_PNGS:
-        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert_png_drawn(out / name, figure_pixels(figures[name](), DPI))
         assert f"wrote {out / name}" in figure_run["stdout"]
     assert "fig3.2:" in figure_run["stdout"]
     assert not [n for n in names if n.startswith(".partial-")]
@@ -224,13 +229,32 @@ def test_run_metrics_json_is_strict_and_complete(figure_run):
     assert "NaN" not in text and "Infinity" not in text
     assert isinstance(metrics["converged"], bool)
     assert isinstance(metrics["lyapunov_nonincreasing"], bool)
-    assert metrics["time_to_converge"] is None or metrics["time_to_converge"] >= 0
+    window = metrics["convergence"]["window_s"]
+    if metrics["converged"]:
+        assert 0.0 <= metrics["time_to_converge"] <= 100.0 - window
+    else:
+        assert metrics["time_to_converge"] is None
     assert metrics["n_vehicles"] == 3 and metrics["runs"] == 1
     assert metrics["radius"] == pytest.approx(10.0)
-    assert metrics["wall_time_s"] > 0 and metrics["vehicle_steps_per_s"] > 0
-    for key in ("final_center_spread", "final_radius_error", "final_splay_error",
-                "max_turn_rate"):
-        assert isinstance(metrics[key], float) and metrics[key] >= 0
+    assert metrics["wall_time_s"] > 0
+    with xr.open_dataset(figure_run["out"] / "result.nc") as ds:
+        steps = int(ds.attrs["n_steps"]) * 3
+        final = ds.isel(time=-1, run=0)
+        c = final["center_x"].values + 1j * final["center_y"].values
+        r = final["x"].values + 1j * final["y"].values
+        psi = np.sort(np.mod(final["psi"].values, 2 * np.pi))
+        peak = float(ds["peak_turn_rate"].max())
+    assert metrics["vehicle_steps_per_s"] == pytest.approx(steps / metrics["wall_time_s"])
+    # the final errors of the formation, from the saved samples: (3.3), radius 1/|omega0|,
+    # consecutive time-phase gaps against 2 pi / N (Theorem 3)
+    gaps = np.diff(np.append(psi, psi[0] + 2 * np.pi))
+    expected = {"final_center_spread": np.max(np.abs(c - c.mean())),
+                "final_radius_error": np.max(np.abs(np.abs(r - c.mean()) - 10.0)),
+                "final_splay_error": np.max(np.abs(gaps - 2 * np.pi / 3)),
+                "max_turn_rate": peak}
+    for key, value in expected.items():
+        assert isinstance(metrics[key], float)
+        assert metrics[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
 def test_run_result_nc_describes_itself(figure_run):
@@ -274,8 +298,10 @@ def test_plot_command_regenerates_the_pngs(figure_run, tmp_path):
     rc, out, _ = call("plot", figure_run["out"] / "result.nc", "--out", out2)
     assert rc == 0
     assert listing(out2) == SPLAY_PNGS
-    for name in SPLAY_PNGS:
-        assert (out2 / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in SPLAY_PNGS:  # the figures of the run, drawn again from its result
+        pixels = assert_png_drawn(out2 / name)
+        np.testing.assert_array_equal(pixels, assert_png_drawn(figure_run["out"] / name),
+                                      err_msg=name)
         assert f"wrote {out2 / name}" in out
 
 
