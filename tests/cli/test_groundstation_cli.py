@@ -19,9 +19,11 @@ from flowfleet.cli.main import main
 from flowfleet.config import parse_scenario
 from flowfleet.config.scenarios import list_scenarios, load_scenario, scenario_text
 from flowfleet.core.errors import ConfigError, FeasibilityError
+from flowfleet.figures import DPI, scenario_figure_jobs
 from flowfleet.results.dataset import load_dataset
 from flowfleet.results.flight import flight_metrics
 from flowfleet.runs.groundstation import build_groundstation, run_groundstation
+from tests.helpers.images import assert_png_drawn, figure_pixels
 
 CH7 = ["hil7.6", "hil7.9", "hil7.10", "hil7.11", "hil7.12", "hil7.13", "fly7.16", "fly7.17",
        "fly7.18", "fly7.19", "fly7.20"]
@@ -89,9 +91,19 @@ def test_run_hil79_from_the_cli_writes_a_result_and_figures(tmp_path):
                 "airspeed", "altitude", "wind_estimate_x", "stale", "packets_lost"):
         assert ds[var].dims[0] == "time", var
     rc, stdout, _ = call("metrics", out / "result.nc")
-    assert rc == 0 and json.loads(stdout)["center_error_mean_m"][0] is not None
+    printed = json.loads(stdout)
+    assert rc == 0 and printed["center_error_mean_m"] == metrics["center_error_mean_m"]
+    assert all(isinstance(v, float) for v in printed["center_error_mean_m"])
+    figures = dict(scenario_figure_jobs(ds))
+    assert {"tracks.png", "turn_rate.png", "center_error.png", "bank.png",
+            "link_events.png"} <= set(figures) <= names
+    for name in figures:
+        assert_png_drawn(out / name, figure_pixels(figures[name](), DPI))
     rc, stdout, _ = call("plot", out / "result.nc", "--out", tmp_path / "again")
-    assert rc == 0 and (tmp_path / "again" / "tracks.png").exists()
+    assert rc == 0
+    for name in figures:  # the same figures, drawn again from the saved result
+        np.testing.assert_array_equal(assert_png_drawn(tmp_path / "again" / name),
+                                      assert_png_drawn(out / name), err_msg=name)
 
 
 def test_timesplay_and_bank_sweep_from_the_cli(tmp_path):
@@ -99,7 +111,9 @@ def test_timesplay_and_bank_sweep_from_the_cli(tmp_path):
     src.write_text(short("hil7.13", 30.0))
     rc, _, stderr = call("run", src, "--out", tmp_path / "splay", "--quiet")
     assert rc == 0, stderr
-    assert (tmp_path / "splay" / "phase_differences.png").exists()
+    splay = load_dataset(tmp_path / "splay" / "result.nc")
+    (make,) = [m for name, m in scenario_figure_jobs(splay) if name == "phase_differences.png"]
+    assert_png_drawn(tmp_path / "splay" / "phase_differences.png", figure_pixels(make(), DPI))
     src = tmp_path / "sweep.toml"
     src.write_text(short("hil7.6", 10.0))
     rc, stdout, stderr = call("run", src, "--out", tmp_path / "sweep", "--quiet")
@@ -107,7 +121,9 @@ def test_timesplay_and_bank_sweep_from_the_cli(tmp_path):
     assert "(7.6)" in stdout
     m = json.loads((tmp_path / "sweep" / "metrics.json").read_text())
     assert m["max_abs_error"] < 1e-3 and len(m["per_wind"]) == 3
-    assert (tmp_path / "sweep" / "turn_rate_vs_bank.png").exists()
+    sweep = load_dataset(tmp_path / "sweep" / "result.nc")
+    (make,) = [m for name, m in scenario_figure_jobs(sweep) if name == "turn_rate_vs_bank.png"]
+    assert_png_drawn(tmp_path / "sweep" / "turn_rate_vs_bank.png", figure_pixels(make(), DPI))
 
 
 def test_feasibility_cli_prints_the_si_bank():
@@ -125,7 +141,8 @@ def test_feasibility_cli_prints_the_si_bank():
 def test_feasibility_cli_draws_fig_7_5(tmp_path):
     rc, out, _ = call("feasibility", "--airspeed", 14, "--wind", 5, "--bank-max", 30,
                       "--figure", tmp_path / "fig7.5.png")
-    assert rc == 0 and (tmp_path / "fig7.5.png").stat().st_size > 1000
+    assert rc == 0
+    assert_png_drawn(tmp_path / "fig7.5.png")
 
 
 @pytest.mark.parametrize("argv, field", [

@@ -27,6 +27,7 @@ from flowfleet.figures.targets import (
 )
 from flowfleet.targets.tracks import bundled_track_path
 from tests.helpers import REPO
+from tests.helpers.images import assert_png_drawn
 
 README = REPO / "README.md"
 
@@ -84,8 +85,9 @@ def test_run_fig6_5_with_a_users_track_then_plot_writes_figures_and_gif(tmp_path
     rc, stdout, err = call("plot", out / "result.nc", "--out", out)
     assert rc == 0, err
     for name in ("target_inertial.png", "target_frame.png", "target_metrics.png",
-                 "track_fixes.png", "target.gif"):
-        assert (out / name).is_file(), name
+                 "track_fixes.png"):
+        assert_png_drawn(out / name)
+    assert (out / "target.gif").is_file()
     assert not list(out.glob(".partial-*"))
     gif = Image.open(out / "target.gif")
     assert gif.format == "GIF" and gif.n_frames == min(120, samples)

@@ -158,6 +158,8 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
 
     import xarray as xr
 
+    from flowfleet.figures import DPI, scenario_figure_jobs
+    from tests.helpers.images import assert_png_drawn, figure_pixels
     from tests.helpers.scenarios import call, toml_text
 
     scenario = tmp_path / "fleet.toml"
@@ -173,7 +175,10 @@ def test_the_cli_runs_a_large_fleet_on_the_one_pass_loop(tmp_path, fleet_calls):
     assert np.all(np.diff(s) <= 1e-9 * s[0])  # (3.4) never increases
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["converged"] is True  # all 200 on one circle of radius 10 (Theorem 1)
-    assert (tmp_path / "out" / "tracks.png").stat().st_size > 0
+    with xr.open_dataset(tmp_path / "out" / "result.nc") as ds:
+        ds.load()
+    figures = dict(scenario_figure_jobs(ds))
+    assert_png_drawn(tmp_path / "out" / "tracks.png", figure_pixels(figures["tracks.png"](), DPI))
 
 
 def test_a_batch_grid_of_a_large_fleet_equals_its_points_alone(fleet_calls):

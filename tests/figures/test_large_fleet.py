@@ -11,9 +11,16 @@ import pytest  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from flowfleet.config import parse_scenario  # noqa: E402
-from flowfleet.figures import plot_phase_differences, plot_tracks, plot_turn_rate, scenario_figures
+from flowfleet.figures import (  # noqa: E402
+    plot_phase_differences,
+    plot_tracks,
+    plot_turn_rate,
+    scenario_figure_jobs,
+    scenario_figures,
+)
 from flowfleet.figures.common import MAX_DRAWN_VEHICLES, _drawn_vehicles  # noqa: E402
 from flowfleet.runs.scenario import run  # noqa: E402
+from tests.helpers.images import assert_png_drawn, figure_pixels  # noqa: E402
 from tests.helpers.scenarios import short  # noqa: E402
 
 N = 3000
@@ -59,3 +66,7 @@ def test_series_draw_a_subset_and_the_range_of_all(big):
 def test_all_figures_of_a_large_fleet_with_progress(big, tmp_path, capsys):
     paths = scenario_figures(big, tmp_path, dpi=40, progress=True)
     assert {p.name for p in paths} >= {"tracks.png", "phase_differences.png", "turn_rate.png"}
+    figures = dict(scenario_figure_jobs(big))
+    assert [p.name for p in paths] == list(figures)
+    for p in paths:
+        assert_png_drawn(p, figure_pixels(figures[p.name](), 40))

@@ -26,11 +26,11 @@ from flowfleet.models.flows import CosineBasis, SinCosBasis  # noqa: E402
 from flowfleet.results import metrics
 from flowfleet.results.dataset import load_dataset, save_dataset  # noqa: E402
 from flowfleet.runs.scenario import run  # noqa: E402
+from tests.helpers.images import assert_png_drawn, figure_pixels  # noqa: E402
 
 A = 0.35  # sup |f| = 2 sqrt(2) A = 0.99 < 1, the moderate-flow bound (2.4)
 REGION = (-12.0, 10.0, -9.0, 14.0)  # not square, not centred: catches x/y mix-ups
 CH5_FIGURES = {"coefficient_errors.png", "flow_comparison.png", "flow_percent_error.png"}
-PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def _true_sincos(x, y):
@@ -300,8 +300,9 @@ def test_scenario_figures_writes_the_chapter5_panels(sincos_ds, plain_ds, tmp_pa
     paths = plotting.scenario_figures(sincos_ds, tmp_path / "ch5", dpi=40)
     names = {p.name for p in paths}
     assert CH5_FIGURES <= names
+    figures = dict(plotting.scenario_figure_jobs(sincos_ds))
     for p in paths:
-        assert p.read_bytes().startswith(PNG), p.name
+        assert_png_drawn(p, figure_pixels(figures[p.name](), 40))
     assert not list((tmp_path / "ch5").glob(".partial-*"))
     plain = plotting.scenario_figures(plain_ds, tmp_path / "plain", dpi=40)
     assert not CH5_FIGURES & {p.name for p in plain}

@@ -9,6 +9,7 @@ import pytest
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import ConfigError, DivergenceError
 from flowfleet.runs.batch import batch_points, run_batch, select_run, validate_points
+from tests.helpers.images import assert_png_drawn
 
 
 def _short(name: str = "fig3.2", t_final: float = 20.0, **values):
@@ -159,7 +160,8 @@ def test_cli_runs_a_batch_and_draws_run_0(tmp_path, capsys):
     assert metrics["batch"]["runs"] == 8 and len(metrics["runs"]) == 8
     assert metrics["runs"][3]["control.radius"] == 20.0
     assert metrics["runs"][3]["radius"] == 20.0
-    assert (out / "tracks.png").is_file() and (out / "phase_differences.png").is_file()
+    for name in ("tracks.png", "phase_differences.png"):
+        assert_png_drawn(out / name)
     with xr.open_dataset(out / "result.nc") as ds:
         assert list(ds["control.gain"].values) == [0.05] * 4 + [0.1] * 4
         assert list(ds["replicate"].values) == [0, 1] * 4

@@ -13,6 +13,7 @@ from flowfleet.cli.main import main
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import ConfigError
 from flowfleet.runs.loopstudy import loop_study, study_point, summarize
+from tests.helpers.images import assert_png_drawn
 
 
 def test_a_slow_loop_fails_where_the_dissertations_rate_converges():
@@ -39,7 +40,7 @@ def test_study_cli_writes_table_json_and_figure(tmp_path):
     assert {(r["rate_hz"], r["delay_s"]) for r in rows} == {("3.0", "0.0"), ("3.0", "0.5")}
     summary = json.loads((out / "loop_study.json").read_text())["summary"]
     assert summary[0]["law"] == "circular"
-    assert (out / "loop_study.png").stat().st_size > 1000
+    assert_png_drawn(out / "loop_study.png")
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
         assert main(["study-loop", "hil7.9", "--out", str(out), "--rates", "3",
                      "--delays", "0.5", "--quiet"]) == 2            # a study is there

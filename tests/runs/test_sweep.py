@@ -31,6 +31,7 @@ from flowfleet.runs.study import (
     study_summary,
     turn_rate_margin,
 )
+from tests.helpers.images import assert_png_drawn
 
 TINY = """
 [scenario]
@@ -206,7 +207,7 @@ def test_resume_records_nothing_again_and_study_command(reference, capsys):
     assert "12 of 12 runs" in out and "converged: 50.0 %" in out
     assert "failed runs: 6" in out
     for name in ("convergence_map.png", "time_to_converge.png", "distributions.png"):
-        assert (study.path / "figures" / name).stat().st_size > 1000
+        assert_png_drawn(study.path / "figures" / name)
 
 
 def test_sigkill_then_resume_gives_the_uninterrupted_table(reference, cluster, tmp_path):
