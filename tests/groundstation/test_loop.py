@@ -4,7 +4,6 @@ the theorems' convergence holds in the loop, and each link fault re-converges.""
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import pytest
@@ -168,12 +167,21 @@ def test_predictive_compensation_beats_plain_loop_under_delay():
 
 
 def test_batch_of_runs_is_vectorized_and_matches_single_runs():
-    cfg = scenario({"fleet.initial": {"kind": "random", "spread": 200.0}, "fleet.runs": 3,
-                    "simulation.t_final": 30.0})
-    ds = run(cfg).dataset
+    """Run 0 of a batch is the run flown alone, sample for sample in every variable (run j
+    draws its start and its link from SeedSequence(seed).spawn(runs)[j], whatever the
+    batch size: tests/core/test_streams.py); the runs of the batch differ."""
+    changes = {"fleet.initial": {"kind": "random", "spread": 200.0}, "simulation.t_final": 30.0}
+    ds = run(scenario({**changes, "fleet.runs": 3})).dataset
     assert ds["x"].shape == (61, 3, 2)
-    one = run(scenario({"fleet.initial": {"kind": "random", "spread": 200.0},
-                        "fleet.runs": 3, "simulation.t_final": 30.0})).dataset
-    np.testing.assert_array_equal(ds["x"].values, one["x"].values)   # seeded, reproducible
+    again = run(scenario({**changes, "fleet.runs": 3})).dataset
+    np.testing.assert_array_equal(ds["x"].values, again["x"].values)   # seeded, reproducible
+    alone = run(scenario({**changes, "fleet.runs": 1})).dataset
+    per_run = [name for name, var in ds.data_vars.items() if "run" in var.dims]
+    assert {"x", "y", "theta", "bank", "bank_command", "turn_rate", "lyapunov_S"} <= set(per_run)
+    for name in per_run:
+        assert alone[name].sizes["run"] == 1, name
+        np.testing.assert_array_equal(ds[name].isel(run=0).values, alone[name].isel(run=0).values,
+                                      err_msg=name)
     assert not np.allclose(ds["x"].values[:, 0], ds["x"].values[:, 1])
-    assert math.isfinite(float(ds["lyapunov_S"].values[-1].max()))
+    assert not np.allclose(ds["x"].values[:, 1], ds["x"].values[:, 2])
+    assert np.isfinite(ds["lyapunov_S"].values).all()
