@@ -8,6 +8,7 @@ import tomllib
 import numpy as np
 
 from flowfleet.config import parse_scenario
+from flowfleet.results.metrics import per_run_metrics
 from tests.helpers import REPO
 
 README = REPO / "README.md"
@@ -24,8 +25,15 @@ def test_readme_python_example_runs(capsys):
     metrics, ds = namespace["metrics"], namespace["ds"]
     assert metrics["runs"] == 10
     assert ds["psi"].shape[1:] == (10, 5)
-    assert 0.0 <= metrics["converged_fraction"] <= 1.0
+    # the fraction is that of the runs whose own verdict is "converged", and it names the others
+    rows = per_run_metrics(ds)
+    assert metrics["converged_fraction"] == sum(row["converged"] for row in rows) / 10
+    assert metrics["runs_not_converged"] == [j for j, r in enumerate(rows) if not r["converged"]]
+    assert metrics["converged"] is (metrics["converged_fraction"] == 1.0)
+    # Theorem 3: V (3.22) never increases, in every run
     assert np.isfinite(ds["lyapunov_V"].values).all()
+    assert metrics["lyapunov_nonincreasing"] is True
+    assert all(row["lyapunov_nonincreasing"] for row in rows)
 
 
 def test_readme_python_api_example_runs(capsys):
