@@ -15,6 +15,7 @@ import tomllib
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import pytest
 
 from flowfleet.config import LAWS, ScenarioConfig, parse_scenario
@@ -522,8 +523,15 @@ def test_fig34a_runs_only_because_of_allow_infeasible():
     src["simulation"].update(t_final=5.0, sample_dt=1.0)
     src["fleet"]["n_vehicles"] = 2
     res = run(parse_scenario(src))
-    assert res.dataset.sizes["time"] == 6
-    assert res.metrics["max_turn_rate"] > 0
+    ds = res.dataset
+    assert ds.sizes["time"] == 6
+    # infeasible: the law commands more than u_max = 0.1 (Theorem 4's (3.40) fails), and
+    # the heading turns at most u_max (2.2) over each 1 s sample
+    assert res.metrics["max_turn_rate"] == float(ds["peak_turn_rate"].max())
+    assert res.metrics["max_turn_rate"] > cfg.fleet.u_max == 0.1
+    turned = np.angle(np.exp(1j * np.diff(ds["theta"].values, axis=0)))
+    assert np.abs(turned).max() <= 0.1 * 1.0 + 1e-12
+    assert np.abs(turned).min() == pytest.approx(0.1, rel=1e-6)  # at the bound throughout
 
 
 def test_turn_rate_timesplay_rotating_theorem6():
