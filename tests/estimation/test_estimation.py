@@ -4,6 +4,7 @@ noisy positions, and the bad inputs of the estimation tables."""
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -113,7 +114,16 @@ def test_uniform_observer_on_a_spatially_varying_flow_refused():
         _run(src)
     assert info.value.field == "estimation.kind"
     src["estimation"]["allow_model_mismatch"] = True
-    assert _run(src).metrics["final_position_estimate_error"] >= 0.0
+    res = _run(src)  # the uniform observer (4.2) runs in the periodic flow it cannot model
+    ds, m = res.dataset, res.metrics
+    assert ds.attrs["estimator"] == "uniform_observer"
+    assert json.loads(ds.attrs["scenario_json"])["flow"]["kind"] == "periodic"
+    z1 = np.hypot(ds["z1_x"].values, ds["z1_y"].values)
+    z2 = np.hypot(ds["z2_x"].values, ds["z2_y"].values)
+    assert np.all(z1[0] == 0.0)  # the estimate starts at the measured position
+    assert m["final_position_estimate_error"] == pytest.approx(z1[-1].max(), rel=1e-12)
+    assert m["final_flow_estimate_error"] == pytest.approx(z2[-1].max(), rel=1e-12)
+    assert m["final_position_estimate_error"] > 0.0 and np.isfinite(z1).all()
 
 
 def test_rotating_observer_needs_the_rotation_rate():
