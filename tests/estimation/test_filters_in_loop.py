@@ -54,9 +54,21 @@ def test_proximity_graph_disconnection_is_recorded():
     ds = res.dataset
     assert ds["graph_components"].values.max() > 1
     m = res.metrics
+    comps, t = ds["graph_components"].values[:, 0], ds["time"].values
+    assert m["graph_connected_fraction"] == pytest.approx(np.mean(comps == 1), rel=1e-12)
     assert m["graph_connected_fraction"] < 1.0
+    # the first interval starts at the first sample with more than one component and ends
+    # at the next connected sample (or the last one)
+    s = int(np.flatnonzero(comps > 1)[0])
+    after = np.flatnonzero(comps[s:] == 1)
+    end = t[s + after[0]] if after.size else t[-1]
     first = m["disconnections"][0]
-    assert first["duration"] >= 0 and first["vehicles"]  # which vehicles were cut off
+    assert (first["run"], first["start"], first["end"]) == (0, t[s], end)
+    assert first["duration"] == first["end"] - first["start"] > 0
+    # which vehicles were cut off: those outside the largest component at its start
+    labels = ds["graph_label"].values[s, 0].astype(int)
+    outside = np.flatnonzero(labels != np.bincount(labels).argmax()).tolist()
+    assert first["vehicles"] == outside and outside
     assert all(0 <= k < 15 for k in first["vehicles"])
 
 
@@ -66,6 +78,18 @@ def test_batch_with_proximity_graph_records_each_run():
     batch = run(parse_scenario(src)).dataset
     assert batch["graph_components"].shape == (batch.sizes["time"], 2)
     assert np.all(np.isfinite(batch["a_hat_re"].values))
+    # run 0 is the run alone: the same graphs, and the same estimates and tracks up to
+    # round-off (the batch's graphs are one block-diagonal Laplacian over the runs)
+    src["fleet"]["runs"] = 1
+    alone = run(parse_scenario(src)).dataset
+    np.testing.assert_array_equal(batch["graph_components"].values[:, 0],
+                                  alone["graph_components"].values[:, 0])
+    np.testing.assert_array_equal(batch["graph_label"].values[:, 0],
+                                  alone["graph_label"].values[:, 0])
+    for name in ("x", "y", "a_hat_re", "a_hat_im", "coef_error"):
+        np.testing.assert_allclose(batch[name].values[:, 0], alone[name].values[:, 0],
+                                   rtol=1e-6, atol=1e-6, err_msg=name)
+    assert not np.allclose(batch["x"].values[:, 0], batch["x"].values[:, 1])
 
 
 def test_proximity_laplacian_is_block_diagonal_over_runs():
