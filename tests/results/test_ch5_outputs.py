@@ -22,6 +22,7 @@ from matplotlib.quiver import Quiver  # noqa: E402
 
 from flowfleet import figures as plotting  # noqa: E402
 from flowfleet.config import parse_scenario  # noqa: E402
+from flowfleet.config.tables import flow_from_config  # noqa: E402
 from flowfleet.models.flows import CosineBasis, SinCosBasis  # noqa: E402
 from flowfleet.results import metrics
 from flowfleet.results.dataset import load_dataset, save_dataset  # noqa: E402
@@ -222,7 +223,24 @@ def test_flow_outside_the_basis(cosine_ds):
     out = metrics.coefficient_metrics(cosine_ds)
     json.dumps(out, allow_nan=False)
     assert out["final_coefficient_error"] is None
-    assert out["flow_percent_error"] > 0
+    # the region mean of 100 |f^ - f| / rms |f| with the random 4 x 4 field rebuilt from the
+    # scenario and the last vehicle's final estimate a(1 - e^(-5/4)) on the 2 x 5 basis
+    gx, gy = _grid((0.0, 50.0, 0.0, 50.0), 41)
+    r = gx + 1j * gy
+    t = float(cosine_ds["time"].values[-1])
+    f = flow_from_config(json.loads(cosine_ds.attrs["scenario_json"])["flow"]).velocity(r, t)
+    basis = CosineBasis(50, 50, 2, 5)
+    a = 0.1 * np.exp(1j * np.arange(basis.size)) * (1.0 - np.exp(-t / 4.0))
+    f_hat = np.sum(basis.evaluate(r)[0] * a, axis=-1)
+    expected = 100.0 * np.mean(np.abs(f_hat - f)) / _rms(f)
+    assert out["flow_percent_error"] == pytest.approx(expected, rel=1e-9)
+    # not in the span: no estimate on this basis has an RMS error below the least-squares
+    # fit's over the grid (about 23 % here), and this one's is above it
+    psi = basis.evaluate(r)[0].reshape(-1, basis.size)
+    best = np.linalg.lstsq(psi, f.ravel(), rcond=None)[0]
+    floor = 100.0 * _rms(psi @ best - f.ravel()) / _rms(f)
+    assert floor > 10.0
+    assert _rms(metrics.flow_percent_error(cosine_ds)[0]) >= floor
     ax = plotting.plot_coefficient_errors(cosine_ds).axes[0]
     assert ax.get_yscale() == "linear"
     n_t = cosine_ds.sizes["time"]
