@@ -69,16 +69,21 @@ def test_converged_and_not_in_one_result():
 
 
 def test_non_finite_samples_as_alone():
-    """A NaN in one run's samples makes only that run's metric NaN."""
-    ds = _result("fig3.2", 40.0).copy(deep=True)
+    """A NaN in one run's samples makes only that run's metric NaN; the other runs keep
+    the values they had without it."""
+    clean = _result("fig3.2", 40.0)
+    before = per_run_metrics(clean)
+    ds = clean.copy(deep=True)
     ds["x"][-1, 2, 0] = np.nan
     ds["peak_turn_rate"][1] = np.nan
     rows = per_run_metrics(ds)
     _assert_rows_equal(rows, _alone(ds))
     assert math.isnan(rows[2]["final_radius_error"])
-    assert math.isfinite(rows[0]["final_radius_error"])
     assert math.isnan(rows[1]["max_turn_rate"])
-    assert math.isfinite(rows[0]["max_turn_rate"]) and math.isfinite(rows[2]["max_turn_rate"])
+    for j, key in [(0, "final_radius_error"), (1, "final_radius_error"),
+                   (0, "max_turn_rate"), (2, "max_turn_rate")]:
+        assert math.isfinite(rows[j][key]) and rows[j][key] == before[j][key], (j, key)
+    assert rows[0] == before[0]  # run 0 has no NaN: every entry as before
 
 
 def test_integration_warning_per_run():
