@@ -245,14 +245,21 @@ def test_true_and_estimated_flow_come_from_the_estimator():
     hat = model(layout, "flow_estimate.estimated").data  # opens at the last frame
     _, _, _, f_last = metrics.estimated_flow_field(ds, 0, -1, int(sel.frames[-1]), 13)
     assert np.array_equal(hat["x0"], gx.ravel())
-    peak = np.abs(model(layout, "flow_estimate.true").data["x1"] - gx.ravel()).max()
-    assert peak > 0
     tips = args["stores"]["flow_estimate.estimated.x1"].reshape(sel.frames.size, -1)
     scale = (tips[5] - gx.ravel()) / f_hat.real.ravel()
     finite = np.abs(f_hat.real.ravel()) > 1e-3
     assert np.allclose(scale[finite], scale[finite][0], rtol=1e-3)
     assert np.allclose(hat["x1"] - gx.ravel(), scale[finite][0] * f_last.real.ravel(),
                        atol=1e-4)
+    # the true arrows: the true flow at the same scale, the longest 0.85 grid spacings long
+    true = model(layout, "flow_estimate.true").data
+    _, _, f_true, _ = metrics.estimated_flow_field(ds, 0, -1, int(sel.frames[-1]), 13)
+    assert np.allclose(true["x1"] - gx.ravel(), scale[finite][0] * f_true.real.ravel(),
+                       atol=1e-4)
+    assert np.allclose(true["y1"] - gy.ravel(), scale[finite][0] * f_true.imag.ravel(),
+                       atol=1e-4)
+    longest = np.hypot(true["x1"] - gx.ravel(), true["y1"] - gy.ravel()).max()
+    assert longest == pytest.approx(0.85 * np.ptp(gx) / 12, rel=1e-5)
 
 
 def test_a_batch_gets_a_run_selector_with_each_runs_data():
