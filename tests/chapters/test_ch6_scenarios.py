@@ -58,4 +58,10 @@ def test_fig6_5_runs_with_the_observer():
     assert tm["target_peak_speed_m_s"] == pytest.approx(26.011, abs=1e-3)
     assert tm["velocity_estimate_error_mean"] < 0.1  # the observer tracks -v_O
     assert 1.0 < tm["peak_turn_rate_over_u_max"]  # saturated: radius 10 is infeasible
-    assert tm["maneuvers"] and tm["saturated_fraction"] > 0
+    assert tm["peak_turn_rate_over_u_max"] == pytest.approx(
+        float(ds["peak_turn_rate"].max()) / 0.23, rel=1e-12)
+    # the share of samples (time x vehicle) that command at least u_max = 0.23
+    u = np.abs(ds["u"].values)
+    assert tm["saturated_fraction"] == pytest.approx(np.mean(u >= 0.23), rel=1e-12)
+    assert 0.0 < tm["saturated_fraction"] < 1.0
+    assert tm["maneuvers"]
