@@ -4,6 +4,7 @@ sweep on a two-worker LocalCluster, resume after SIGKILL, every bad input of the
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -168,9 +169,11 @@ def test_two_worker_sweep_table(reference):
     assert not t.loc[diverged, "converged"].any()
     ok = t[~diverged]
     assert (ok["status"] == "ok").all() and ok["converged"].all()
-    assert np.isfinite(ok["time_to_converge"]).all()
+    # converged: within tolerance from a time in the run (t_final = 120 s)
+    assert ((ok["time_to_converge"] >= 0.0) & (ok["time_to_converge"] < 120.0)).all()
     assert "wall_time_s" not in t and "run" not in t  # machine timing, batch layout
     assert np.isfinite(ok["integration_error_estimate"]).all()
+    assert (ok["integration_error_estimate"] > 0.0).all()  # step doubling measured each run
     # the table file, the records and the per-batch Datasets agree
     assert pd.read_parquet(study.path / "runs.parquet").equals(t)
     assert len(study.datasets()) == 2  # the batches of the gain-0.1 points
@@ -190,6 +193,14 @@ def test_a_run_gives_the_same_numbers_in_any_batch(reference):
                      [{"control.gain": 0.1, "flow.value": 0.3}], [1], [2])["rows"][0]
     for key in ("final_radius_error", "final_center_spread", "time_to_converge"):
         assert alone[key] == row[key]
+    shared = [key for key in alone if key in t.columns]
+    assert len(shared) > 10
+    for key in shared:  # every column of the row, not only the three above
+        value = row[key]
+        if isinstance(alone[key], float) and math.isnan(alone[key]):
+            assert pd.isna(value), key
+        else:
+            assert alone[key] == value, key
 
 
 def test_resume_records_nothing_again_and_study_command(reference, capsys):
