@@ -172,7 +172,8 @@ def test_operator_abort_hands_every_vehicle_back_and_keeps_the_tlog(tmp_path):
     assert (out / "flight.tlog").stat().st_size > 0
     assert not (out / "result.nc").exists() and not (out / "metrics.json").exists()
     sent = _messages(out / "flight.tlog", ["COMMAND_LONG"])
-    assert any(c.command == 176 and int(c.param2) == RTL for c in sent)
+    # MAV_CMD_DO_SET_MODE (176) to RTL, logged for each vehicle
+    assert {c.target_system for c in sent if c.command == 176 and int(c.param2) == RTL} == {1, 2}
 
 
 def test_a_diverged_station_hands_every_vehicle_back_and_publishes_nothing(tmp_path, capsys):
@@ -197,4 +198,10 @@ def test_a_diverged_station_hands_every_vehicle_back_and_publishes_nothing(tmp_p
     assert "diverged" in err and "runaway" in err.lower()
     assert modes == [LOITER, LOITER]
     assert not (out / "result.nc").exists() and not (out / "metrics.json").exists()
-    assert "tlog is kept" in err and (out / "flight.tlog").stat().st_size > 0
+    assert "tlog is kept" in err
+    # the kept tlog holds the flight up to the stop and the hand-back to LOITER of each vehicle
+    tel = _messages(out / "flight.tlog", ["GLOBAL_POSITION_INT"])
+    assert {m.get_srcSystem() for m in tel} == {1, 2}
+    sent = _messages(out / "flight.tlog", ["COMMAND_LONG"])
+    assert {c.target_system for c in sent
+            if c.command == 176 and int(c.param2) == LOITER} == {1, 2}
