@@ -118,7 +118,14 @@ def test_each_link_fault_reconverges(fault):
         assert link["outage_count"] >= 1 and link["releases"] == [1, 1]
         assert link["reengagements"] == [1, 1]
         assert 10.0 <= max(link["outage_time_s"]) <= 13.0
-        assert link["reconvergence_time_max"] is not None
+        # each vehicle's outage ended and re-converged before the run did; the max is theirs
+        times = [o["reconvergence_time"] for o in link["outages"]]
+        assert all(o["ended"] for o in link["outages"]) and len(times) == 2
+        assert link["reconvergence_time_max"] == max(times)
+        assert 0.0 < link["reconvergence_time_max"] < 260.0 - 71.0
+        # 11 s without a packet at 3 packets/s, as counted in the result
+        assert link["packets_lost"] == ds["packets_lost"].values[-1, 0].tolist()
+        assert all(n in (33, 34) for n in link["packets_lost"])
     if "link.loss" in fault:
         assert min(link["packets_lost"]) > 0
     if "link.stamp_missing" in fault:
