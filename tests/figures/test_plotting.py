@@ -203,7 +203,9 @@ def test_phase_differences_sum_to_two_pi(timesplay_ds):
     np.testing.assert_allclose(total, 2 * np.pi, atol=1e-9)
     target = [ln for ln in ax.get_lines() if np.allclose(ln.get_ydata(), 2 * np.pi / n)
               and len(ln.get_ydata()) == 2]
-    assert target
+    assert len(target) == 1  # the splay state's gap 2 pi / N, across the axes (axhline)
+    assert list(target[0].get_xdata()) == [0, 1]
+    assert target[0].get_transform() == ax.get_yaxis_transform()
 
 
 def test_turn_rate_lemma2_line(uniform_ds):
