@@ -63,6 +63,9 @@ def test_every_ch7_scenario_is_listed_parses_and_builds():
         assert name in listed
         cfg = load_scenario(name)
         assert cfg.groundstation is not None
+        # hil7.6 is the bank sweep of Fig. 7.6; every other one flies a formation
+        expected = "bank_sweep" if name == "hil7.6" else "formation"
+        assert cfg.groundstation.experiment == expected, name
         if cfg.groundstation.experiment == "formation":
             run = build_groundstation(cfg)
             assert run.plant.n_vehicles == cfg.fleet.n_vehicles
