@@ -33,10 +33,13 @@ def _fly(runs: int):
 def test_loop_run_j_is_the_same_whatever_the_batch_size():
     # fly7.18 on the particle plant: channel loss, jitter, missing stamps, uplink loss,
     # GPS and turn-rate noise, all random; every run starts from the same point
-    two, three = _fly(2), _fly(3)
+    one, two, three = _fly(1), _fly(2), _fly(3)
     for name in ("x", "y", "bank_command", "packets_lost", "stamps_missing"):
         a = two[name].values[:, :2]
         b = three[name].values[:, :2]
         np.testing.assert_array_equal(a, b, err_msg=name)
+        # and run 0 of a batch is the run flown alone
+        np.testing.assert_array_equal(one[name].values[:, 0], three[name].values[:, 0],
+                                      err_msg=name)
     # and the runs differ from each other (independent streams)
     assert not np.allclose(three["x"].values[:, 0], three["x"].values[:, 2])
