@@ -10,11 +10,13 @@ of :mod:`flowfleet.engines.simulation` and the compiled loops of
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
+from flowfleet.core.batching import BatchParameters, check_batch_names, per_run_value
 from flowfleet.core.errors import ConfigError
 from flowfleet.core.streams import RunGenerators
 from flowfleet.engines.divergence import DEFAULT_RUNAWAY_FACTOR
@@ -24,8 +26,14 @@ from flowfleet.models.flows import Flow
 
 
 @dataclass
-class VehicleModel:
+class VehicleModel(BatchParameters):
     """What the right-hand side needs: flow, controller and vehicle limits.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): ``u_max`` and those of its
+    parts under the attribute that holds them (``controller.gain``,
+    ``controller.omega0``, ``estimator.K1``, ...; ``flow.<name>`` for a flow that has
+    any). :meth:`stacked` of the models of several parameter points is one model whose
+    runs each have their point's parameters.
 
     Parameters
     ----------
@@ -58,6 +66,41 @@ class VehicleModel:
     estimator: Estimator | None = None
     seed: int = 0
     replicates: tuple[int, ...] | None = None
+
+    def _parts(self) -> dict[str, Any]:
+        return {"flow": self.flow, "controller": self.controller, "estimator": self.estimator}
+
+    def batch_parameters(self) -> dict[str, Any]:
+        """``u_max`` and the batch parameters of the flow, the controller and the
+        estimator, named ``<part>.<name>``."""
+        out: dict[str, Any] = {"u_max": self.u_max}
+        for prefix, part in self._parts().items():
+            if part is not None:
+                out.update({f"{prefix}.{name}": value
+                            for name, value in part.batch_parameters().items()})
+        return out
+
+    def with_parameters(self, **values: Any) -> Self:
+        """A new model with the named batch parameters replaced (its parts' through
+        their own :meth:`with_parameters`); this model and its parts are not changed.
+
+        A part's error names its parameter as this model lists it
+        (``controller.omega0``)."""
+        check_batch_names(self, values)
+        if not values:
+            return self
+        changes: dict[str, Any] = {}
+        if "u_max" in values:
+            changes["u_max"] = per_run_value("u_max", values["u_max"])
+        for prefix, part in self._parts().items():
+            own = {name.partition(".")[2]: value for name, value in values.items()
+                   if name.partition(".")[0] == prefix}
+            if own:
+                try:
+                    changes[prefix] = part.with_parameters(**own)
+                except ConfigError as exc:
+                    raise type(exc)(f"{prefix}.{exc.field}", exc.message) from None
+        return replace(self, **changes)
 
     def measurement_rng(self, n_runs: int) -> RunGenerators | None:
         """The measurement-noise generator of the runs: row k from replicate k's stream.

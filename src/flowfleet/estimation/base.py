@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from flowfleet.core.batching import BatchParameters
+
 __all__ = ["FlowEstimate", "Estimator"]
 
 
@@ -39,11 +41,14 @@ class FlowEstimate:
     fdot: NDArray[np.complex128]
 
 
-class Estimator(ABC):
+class Estimator(BatchParameters, ABC):
     """Base class of flow estimators used inside the simulation loop.
 
     Subclasses list their continuous states in :attr:`state_names`; the simulator passes
     the current values as a dict of arrays and integrates :meth:`rates`.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): none by default; an estimator
+    whose gains broadcast over the runs lists them (the observers' ``K1``, ``K2``).
     """
 
     #: Names of the continuous per-vehicle states integrated with the vehicles.

@@ -8,11 +8,13 @@ flow-relative heading; it integrates the observer (4.2) (uniform flow) or (4.16)
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import copy
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
+from flowfleet.core.batching import check_batch_names, per_run_value
 from flowfleet.estimation.base import Estimator, FlowEstimate
 from flowfleet.estimation.lemma8 import lemma8_constants
 from flowfleet.estimation.noise import BoundedNoise, GaussianNoise
@@ -34,6 +36,9 @@ class ObserverEstimator(Estimator):
         Initial flow estimate f_hat(0) of every vehicle.
     noise : GaussianNoise or BoundedNoise, optional
         Position-measurement noise g of (4.25), drawn once per step.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): ``K1`` and ``K2``, each a number
+    or one per run of shape ``(n_runs, 1)``.
     """
 
     state_names: ClassVar[tuple[str, ...]] = ("r_hat", "f_hat")
@@ -112,6 +117,20 @@ class ObserverEstimator(Estimator):
 
     def to_config(self) -> dict[str, Any]:
         return {"kind": self.kind, "K1": self.K1, "K2": self.K2, "Omega": self.Omega}
+
+    def batch_parameters(self) -> dict[str, Any]:
+        """``K1`` and ``K2``: the observer gains that may differ between runs."""
+        return {"K1": self.K1, "K2": self.K2}
+
+    def with_parameters(self, **values: Any) -> Self:
+        """A copy with ``K1`` and/or ``K2`` replaced; this observer is not changed."""
+        check_batch_names(self, values)
+        out = copy.copy(self)
+        if "K1" in values:
+            out.K1 = per_run_value("K1", values["K1"])
+        if "K2" in values:
+            out.K2 = per_run_value("K2", values["K2"])
+        return out
 
 
 

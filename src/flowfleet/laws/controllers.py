@@ -7,21 +7,37 @@ nu into the flow-relative turn rate u with (2.11).
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flowfleet.core.batching import BatchParameters, check_batch_names, per_run_value
+from flowfleet.core.errors import ConfigError
 from flowfleet.laws import steering as laws
-from flowfleet.laws.phase import TimePhase, phase_potential, phase_potential_gradient
+from flowfleet.laws.phase import (
+    StackedTimePhase,
+    TimePhase,
+    phase_potential,
+    phase_potential_gradient,
+)
 from flowfleet.models.graphs import Coupling
 
 __all__ = ["Controller", "CircularController", "TimeSplayController"]
 
 
-class Controller(ABC):
-    """Base class: ``steer(t, r, course_dir, s) -> nu`` plus diagnostics for the result."""
+class Controller(BatchParameters, ABC):
+    """Base class: ``steer(t, r, course_dir, s) -> nu`` plus diagnostics for the result.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): ``gain`` (K) and ``omega0`` (the
+    signed curvature of the circles, eq. (3.1)). Each may be one value per run, shape
+    ``(n_runs, 1)``, so that the runs of a batch that differ only in them are one
+    vectorized model: :meth:`batch_parameters` lists them, :meth:`with_parameters`
+    replaces them in a copy, :meth:`stacked` gives each group of runs its own. The
+    coupling (its graph) and the prescribed center are shared by every run.
+    """
 
     law: ClassVar[str] = ""
     #: Name of the Lyapunov function the law's theorem says never increases.
@@ -39,6 +55,21 @@ class Controller(ABC):
     def prescribed(self) -> bool:
         """True when the formation center is prescribed by a virtual particle (§3.1.2)."""
         return self.center is not None
+
+    def batch_parameters(self) -> dict[str, Any]:
+        """``gain`` and ``omega0``: the parameters that may differ between runs."""
+        return {"gain": self.gain, "omega0": self.omega0}
+
+    def with_parameters(self, **values: Any) -> Self:
+        """A copy with ``gain`` and/or ``omega0`` replaced (a number, or one per run of
+        shape ``(n_runs, 1)``); this controller is not changed."""
+        check_batch_names(self, values)
+        out = copy.copy(self)
+        if "gain" in values:
+            out.gain = per_run_value("gain", values["gain"])
+        if "omega0" in values:
+            out.omega0 = per_run_value("omega0", values["omega0"])
+        return out
 
     def centers(self, r: NDArray, course_dir: NDArray) -> NDArray:
         """Circle centers c_k, eq. (3.1)."""
@@ -115,6 +146,10 @@ class TimeSplayController(Controller):
     ``omega0`` may also be one curvature per vehicle (shape ``(n_vehicles,)``), e.g. the
     equal-period radii of :func:`~flowfleet.laws.phase.equal_period_curvatures`; the
     centers (3.1) and the law then use each vehicle's own.
+
+    Batch parameters as for :class:`Controller`; one ``omega0`` per run
+    (:meth:`with_parameters`) gives each run the time-phase table (3.19) of its own
+    curvature (a :class:`~flowfleet.laws.phase.StackedTimePhase`).
     """
 
     law = "timesplay"
@@ -137,20 +172,68 @@ class TimeSplayController(Controller):
             if a.ndim and a.shape != (n,):
                 raise ValueError(f"{name} must be a scalar or one {what} per vehicle, shape "
                                  f"({n},); got shape {a.shape}")
+        self._tables: list[TimePhase | StackedTimePhase]
+        self._group: NDArray | None
+        self._set_tables(curv, speeds)
+        self.v0 = speeds
+
+    def _set_tables(self, curv: NDArray, speeds: NDArray) -> None:
+        """The time-phase tables (3.19) of curvatures ``curv`` (one, one per vehicle or one
+        per run of shape (n_runs, 1)) at speeds ``speeds`` (one or one per vehicle)."""
+        n = self.coupling.n_vehicles
         if speeds.ndim == 0 and curv.ndim == 0:
             self.phase = TimePhase(float(curv), self.eta0, self.Omega, float(speeds))
-            self._tables: list[TimePhase] = [self.phase]
-            self._group: NDArray | None = None
+            self._tables = [self.phase]
+            self._group = None
+        elif speeds.ndim == 0 and curv.ndim == 2:  # a batch's runs, each its own curvature
+            unique, rows = np.unique(curv[:, 0], return_inverse=True)
+            self.phase = StackedTimePhase(
+                [TimePhase(float(w), self.eta0, self.Omega, float(speeds)) for w in unique],
+                np.asarray(rows).reshape(-1))
+            self._tables = [self.phase]
+            self._group = None
         else:
             pairs = np.stack(np.broadcast_arrays(np.broadcast_to(speeds, (n,)),
                                                  np.broadcast_to(curv, (n,))), axis=-1)
-            unique, self._group = np.unique(pairs, axis=0, return_inverse=True)
-            self._group = np.asarray(self._group).reshape(-1)
+            unique, group = np.unique(pairs, axis=0, return_inverse=True)
+            self._group = np.asarray(group).reshape(-1)
             self._tables = [TimePhase(float(w), self.eta0, self.Omega, float(v))
                             for v, w in unique]
             self.phase = self._tables[0] if len(unique) == 1 else TimePhase(
                 float(np.mean(curv)), self.eta0, self.Omega, float(np.mean(speeds)))
-        self.v0 = speeds
+
+    def with_parameters(self, **values: Any) -> Self:
+        """As :meth:`Controller.with_parameters`; a new ``omega0`` gets its time-phase
+        tables (3.19): one per distinct curvature for one per run."""
+        out = super().with_parameters(**values)
+        if "omega0" not in values:
+            return out
+        curv = np.asarray(out.omega0, dtype=float)
+        old = np.asarray(self.omega0, dtype=float)
+        if curv.shape == old.shape and np.array_equal(curv, old):
+            return out  # the same curvature: the same tables
+        if curv.ndim == 2 and np.ndim(self.v0):
+            raise ConfigError("omega0", "one curvature per run needs one speed v0 for every "
+                                        "vehicle (the time-phase tables are per run or per "
+                                        "vehicle, not both)")
+        out._set_tables(curv, np.asarray(self.v0, dtype=float))
+        return out
+
+    @property
+    def phase_tables(self) -> tuple[TimePhase | StackedTimePhase, ...]:
+        """The time-phase tables (3.19) the vehicles use: :attr:`phase` alone, or one per
+        distinct (speed, curvature) of the vehicles (:attr:`vehicle_table`)."""
+        return tuple(self._tables)
+
+    @property
+    def vehicle_table(self) -> NDArray | None:
+        """Index into :attr:`phase_tables` of each vehicle's table, shape (n_vehicles,)
+        (read-only); None when every vehicle uses :attr:`phase`."""
+        if self._group is None:
+            return None
+        view = self._group.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def periods(self) -> NDArray:

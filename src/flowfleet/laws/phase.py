@@ -44,6 +44,12 @@ def rotating_flow_speed(gamma_prime: ArrayLike, eta0: float, v0: float = 1.0) ->
     return eta0 * np.cos(g) + np.sqrt(v0**2 - (eta0 * np.sin(g)) ** 2)
 
 
+def _read_only(a: NDArray) -> NDArray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
 def _table_cell(gamma_prime: ArrayLike, step: float, n_grid: int) -> tuple[NDArray, NDArray]:
     """Cell index and position in the cell of gamma' mod 2 pi on the periodic table."""
     pos = np.mod(np.asarray(gamma_prime, dtype=float), _TWO_PI) * (1.0 / step)
@@ -95,6 +101,18 @@ class TimePhase:
         self._cells = np.stack(
             [y0, m0, 3 * (y1 - y0) - 2 * m0 - m1, 2 * (y0 - y1) + m0 + m1], axis=-1
         )
+
+    @property
+    def cells(self) -> NDArray:
+        """The table's cubic Hermite cells, shape (n_grid, 4) (read-only): cell j holds
+        a0..a3 of the elapsed time (3.18) a0 + a1 t + a2 t^2 + a3 t^3 at
+        gamma' = (j + t) :attr:`step`, t in [0, 1)."""
+        return _read_only(self._cells)
+
+    @property
+    def step(self) -> float:
+        """The table's grid spacing in gamma', 2 pi / n_grid (rad)."""
+        return self._step
 
     def integrand(self, gamma_prime: ArrayLike) -> NDArray:
         """1 / (omega0 s(gamma') - Omega), the integrand of (3.18)-(3.20)."""
@@ -205,6 +223,17 @@ class StackedTimePhase:
         self.period = np.array([t.period for t in tables])[self.rows][:, None]  # (runs, 1)
         self._row_index = self.rows[:, None]
 
+    @property
+    def cells(self) -> NDArray:
+        """The tables' cells stacked, shape (n_tables, n_grid, 4) (read-only; table k's
+        are ``tables[k].cells``)."""
+        return _read_only(self._cells)
+
+    @property
+    def step(self) -> float:
+        """The tables' grid spacing in gamma', 2 pi / n_grid (rad)."""
+        return self._step
+
     def elapsed_time(self, gamma_prime: ArrayLike) -> NDArray:
         """Time since gamma' = 0 (3.18) for gamma' of shape (n_runs, ...), each run's table."""
         j, t = _table_cell(gamma_prime, self._step, self.n_grid)
@@ -286,8 +315,8 @@ def phase_potential_gradient(psi: ArrayLike, gains: ArrayLike) -> NDArray:
 def time_phase_kernel(gamma_prime, cells, row, inv_step, period):
     """Time-phase psi (3.19) of one vehicle from a :class:`TimePhase` table.
 
-    ``cells[row]`` is ``TimePhase._cells`` (n_grid, 4) (``cells`` stacks the tables of a
-    batch, as ``StackedTimePhase._cells``), ``inv_step = 1 / TimePhase._step``.
+    ``cells[row]`` is :attr:`TimePhase.cells` (n_grid, 4) (``cells`` stacks the tables of
+    a batch, as :attr:`StackedTimePhase.cells`), ``inv_step = 1 / TimePhase.step``.
     """
     two_pi = 2.0 * math.pi
     elapsed = elapsed_time_kernel(mod_two_pi_kernel(gamma_prime) * inv_step, cells, row)

@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from flowfleet.core.batching import BatchParameters
 from flowfleet.core.errors import ConfigError
 
 __all__ = [
@@ -32,8 +33,12 @@ __all__ = [
 ]
 
 
-class Coupling(ABC):
-    """Linear coupling ``c -> P c`` over the last (vehicle) axis of an array."""
+class Coupling(BatchParameters, ABC):
+    """Linear coupling ``c -> P c`` over the last (vehicle) axis of an array.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): none. The graph sets the
+    coupling's shape (the vehicle axis), so every run of a vectorized model shares it.
+    """
 
     n_vehicles: int
 

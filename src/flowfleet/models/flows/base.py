@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flowfleet.core.batching import BatchParameters
 from flowfleet.core.errors import ConfigError
 
 __all__ = ["FlowSample", "Flow", "SumFlow"]
@@ -47,13 +48,20 @@ class FlowSample:
         )
 
 
-class Flow(ABC):
+class Flow(BatchParameters, ABC):
     """Base class of flowfields.
 
     Subclasses implement :meth:`evaluate` (vectorized over positions of any
     shape), :meth:`to_config` (a TOML-ready table that
     :func:`flowfleet.config.tables.flow_from_config` turns back into an equal flow) and,
     where it is known in closed form, :meth:`sup_speed`.
+
+    Batch parameters (:mod:`flowfleet.core.batching`): none by default. A flow whose
+    :meth:`evaluate` and :meth:`uniform_value` broadcast a parameter of shape
+    ``(n_runs, 1)`` over the runs may list it in :meth:`batch_parameters` and replace it
+    in :meth:`with_parameters`; no flow does yet, so the runs of points that differ in
+    the flow are simulated apart (or in one compiled call, each group of runs with its
+    own ``kernel_params()``).
     """
 
     #: Registry name used in scenario files (``[flow] kind = "..."``).
