@@ -117,7 +117,7 @@ def unsupported_reason(model, settings, runs: int = 1) -> str | None:
     if np.ndim(model.v0) or _per_run(ctrl.omega0, runs) is None \
             or _per_run(ctrl.gain, runs) is None or np.ndim(model.u_max):
         return "per-vehicle speeds, radii, gains or turn-rate bounds run on the NumPy path"
-    if isinstance(ctrl, TimeSplayController) and ctrl._group is not None:
+    if isinstance(ctrl, TimeSplayController) and ctrl.vehicle_table is not None:
         return "one speed per vehicle runs on the NumPy path"
     return None
 
@@ -184,11 +184,11 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
             table = ctrl.phase
             if id(table) not in table_ids:
                 table_ids[id(table)] = len(tables)
-                tables.append(table._cells)
+                tables.append(table.cells)
             tor += [table_ids[id(table)]] * count
             q[rows, _Q_TS_OMEGA] = ctrl.Omega
             q[rows, _Q_TS_XI0] = ctrl.xi0
-            q[rows, _Q_INV_STEP] = 1.0 / table._step
+            q[rows, _Q_INV_STEP] = 1.0 / table.step
             q[rows, _Q_PERIOD] = table.period
             gains_l += [ctrl.phase_gains] * count
         else:
