@@ -258,38 +258,23 @@ def _groups(n_points: int, replicates: Sequence[int], start: int, stop: int,
     return out
 
 
-_ALL_LAWS = ("circular", "prescribed_center", "timesplay", "prescribed_timesplay")
-#: Paths whose values are stacked into per-run arrays of shape (runs, 1), so that the
-#: points of a worker's share are one vectorized simulation: path -> (where the value
-#: lives in the built model, the laws it may vary in; None: every law).
-_STACKED: dict[str, tuple[str, tuple[str, ...] | None]] = {
-    "control.gain": ("controller.gain", None),
-    "control.omega0": ("controller.omega0", _ALL_LAWS),
-    "control.radius": ("controller.omega0", _ALL_LAWS),
-    "control.direction": ("controller.omega0", _ALL_LAWS),
-    "fleet.u_max": ("u_max", None),
-    "estimation.K1": ("estimator.K1", None),
-    "estimation.K2": ("estimator.K2", None),
-}
-
-
 def stacks(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]]) -> bool:
     """Whether the points' runs can be one vectorized simulation (parameter arrays).
 
-    True when every varied path is one of :data:`_STACKED` for the scenario's law, the
-    integrator is RK4 and the run is not about a moving target; otherwise each point is
+    True when every varied path sets a batch parameter of the built model
+    (:data:`flowfleet.config.parameters.MODEL_PARAMETERS`: the law's gain and curvature,
+    the turn-rate bound, the observer gains), the integrator is RK4, the run is not about
+    a moving target and the estimator, if any, is an observer; otherwise each point is
     simulated on its own (vectorized over its replicates). Both give the same numbers.
     """
+    from flowfleet.config.parameters import model_parameter
+
     if cfg.simulation.method != "rk4" or cfg.target is not None or cfg.control is None:
         return False
     if cfg.estimation is not None and not cfg.estimation.kind.endswith("_observer"):
         return False
-    for pt in points:
-        for path in (pt.values if isinstance(pt, BatchPoint) else pt):
-            rule = _STACKED.get(path)
-            if rule is None or (rule[1] is not None and cfg.control.law not in rule[1]):
-                return False
-    return True
+    return all(model_parameter(path) is not None
+               for pt in points for path in (pt.values if isinstance(pt, BatchPoint) else pt))
 
 
 def _renamed(exc: FlowfleetError, rows: Sequence[tuple[int, int, int]],
@@ -351,11 +336,11 @@ def _rows(groups: Sequence[tuple[int, tuple[int, ...], int]]) -> list[tuple[int,
 
 def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tuple[int, ...], int]],
                 labels: Sequence[str], progress: bool = False,
-                stacked: bool = False) -> list[xr.Dataset]:
+                stacked: bool = False, paths: Sequence[str] = ()) -> list[xr.Dataset]:
     """Simulate a share of the batch: one Dataset per group (point, replicates).
 
-    ``stacked``: all groups in one vectorized simulation (:func:`stacks`); else each
-    group on its own, vectorized over its replicates.
+    ``stacked``: all groups in one vectorized simulation (:func:`stacks`; ``paths`` the
+    varied scenario keys); else each group on its own, vectorized over its replicates.
     """
     from flowfleet.config.builders import build_simulation
     from flowfleet.runs.single import simulate_dataset
@@ -365,7 +350,7 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
         if fused is not None:
             return fused
     if stacked and len(groups) > 1:
-        return _run_stacked(cfgs, groups, labels, progress)
+        return _run_stacked(cfgs, groups, labels, progress, paths)
     out = []
     for point, reps, first in groups:
         cfg = cfgs[point].with_values({"fleet.runs": len(reps)})
@@ -377,16 +362,12 @@ def _run_groups(cfgs: Sequence[ScenarioConfig], groups: Sequence[tuple[int, tupl
     return out
 
 
-def _column(values: Sequence[Any], counts: Sequence[int]) -> Any:
-    """One value per point -> the scalar when all agree, else shape (runs, 1)."""
-    if all(v == values[0] for v in values):
-        return values[0]
-    return np.repeat(np.asarray(values, dtype=float), counts)[:, None]
-
-
-def _run_stacked(cfgs, groups, labels, progress) -> list[xr.Dataset]:
-    """All groups of a share as one simulation with per-run parameter arrays."""
+def _run_stacked(cfgs, groups, labels, progress, paths) -> list[xr.Dataset]:
+    """All groups of a share as one simulation with per-run parameter arrays
+    (:meth:`~flowfleet.engines.model.VehicleModel.stacked`); ``paths`` are the varied
+    scenario keys."""
     from flowfleet.config.builders import build_simulation
+    from flowfleet.config.parameters import relabeled
     from flowfleet.engines.simulation import simulate
     from flowfleet.runs.single import trajectory_dataset
 
@@ -398,25 +379,12 @@ def _run_stacked(cfgs, groups, labels, progress) -> list[xr.Dataset]:
         built.append((cfg, build_simulation(cfg, reps)))
     head = cfgs[groups[0][0]].with_values({"fleet.runs": len(every)})
     model, r0, th0, settings, _ = build_simulation(head, every)
-    for where in dict.fromkeys(rule[0] for rule in _STACKED.values()):
-        owner_name, _, attr = where.rpartition(".")
-        owner = getattr(model, owner_name) if owner_name else model
-        if owner is None or not hasattr(owner, attr):
-            continue
-        values = []
-        for _, prepared in built:
-            m = prepared[0]
-            src = getattr(m, owner_name) if owner_name else m
-            values.append(getattr(src, attr))
-        setattr(owner, attr, _column(values, counts))
-    phases = [prepared[0].controller for _, prepared in built]
-    if hasattr(model.controller, "phase") and np.ndim(model.controller.omega0):
-        from flowfleet.laws.phase import StackedTimePhase
-
-        # each run's time-phase table (3.19): omega0 sets T (3.20) and psi
-        model.controller.phase = StackedTimePhase([c.phase for c in phases],
-                                                  np.repeat(np.arange(len(built)), counts))
-        model.controller._tables = [model.controller.phase]
+    # each group's runs with its point's batch parameters (the gains, omega0 and its
+    # time-phase tables (3.19), u_max, the observer gains): a scalar where all agree
+    try:
+        model = model.stacked([prepared[0] for _, prepared in built], counts)
+    except ConfigError as exc:
+        raise relabeled(exc, paths) from None
     try:
         traj = simulate(model, r0, th0, settings)
     except FlowfleetError as exc:
@@ -457,7 +425,8 @@ def _chunk(cfgs: list[ScenarioConfig], groups: list, labels: list[str], stacked:
     process pool can call it)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IntegrationErrorWarning)
-        pieces = _run_groups(cfgs, groups, labels, progress, stacked)
+        pieces = _run_groups(cfgs, groups, labels, progress, stacked,
+                             list(dict.fromkeys(p for pt in values for p in pt)))
     rows = []
     for piece, (point, reps, first) in zip(pieces, groups, strict=True):
         rows.extend(_piece_rows(cfgs[point], piece, values[point], point, reps, first))
