@@ -37,6 +37,7 @@ __all__ = [
     "initial_conditions",
     "check_conditions",
     "build_simulation",
+    "check_simulation",
 ]
 
 
@@ -402,6 +403,27 @@ def build_simulation(
     ``replicates`` lists the replicate index of each run (default ``range(fleet.runs)``):
     every random stream of a run is drawn from its replicate's seed (:mod:`.streams`).
     """
+    flow, controller, verdict, estimator, settings = _checked_parts(cfg)
+    reps = tuple(range(cfg.fleet.runs) if replicates is None else (int(j) for j in replicates))
+    model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
+                         cfg.checks.flow_check, estimator, cfg.fleet.seed, reps)
+    r0, th0 = initial_conditions(cfg, reps)
+    return model, r0, th0, settings, verdict
+
+
+def check_simulation(cfg: ScenarioConfig) -> str:
+    """Every refusal :func:`build_simulation` can raise, without the vehicle model and the
+    runs' initial state; returns the feasibility verdict.
+
+    The flow, the law and the estimator are built (their constructors check their
+    parameters) and the conditions of the theorems checked, in the same order and with
+    the same errors as :func:`build_simulation`.
+    """
+    return _checked_parts(cfg)[2]
+
+
+def _checked_parts(cfg: ScenarioConfig) -> tuple[Flow, Controller, str, Any, SimulationSettings]:
+    """Flow, controller, verdict, estimator and settings of ``cfg``, each checked."""
     flow = build_flow(cfg)
     if cfg.target is not None:  # ch. 6: simulate in the target's frame B
         from flowfleet.config.targets import target_frame_flow
@@ -410,11 +432,7 @@ def build_simulation(
     controller = build_controller(cfg, flow)
     verdict = check_conditions(cfg, flow)
     estimator = build_estimator(cfg, flow)
-    reps = tuple(range(cfg.fleet.runs) if replicates is None else (int(j) for j in replicates))
-    model = VehicleModel(flow, controller, cfg.fleet.speed, cfg.fleet.u_max,
-                         cfg.checks.flow_check, estimator, cfg.fleet.seed, reps)
     settings = cfg.simulation.settings()
     for name in ("t_final", "sample_dt") + (("control_dt",) if settings.control_dt else ()):
         settings.steps(getattr(settings, name), name)
-    r0, th0 = initial_conditions(cfg, reps)
-    return model, r0, th0, settings, verdict
+    return flow, controller, verdict, estimator, settings

@@ -435,7 +435,8 @@ def _chunk(cfgs: list[ScenarioConfig], groups: list, labels: list[str], stacked:
 
 def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
               replicates: Sequence[int], *, workers: int | None = 1,
-              progress: bool = False) -> BatchResult:
+              progress: bool = False,
+              validated: Sequence[ScenarioConfig] | None = None) -> BatchResult:
     """Run every point of a batch ``len(replicates)`` times, split across ``workers``.
 
     Parameters
@@ -454,6 +455,10 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
         Results are identical for every count.
     progress : bool
         Progress bars (in-process runs only).
+    validated : sequence of ScenarioConfig, optional
+        The scenario of every point as :func:`validate_points` gave it, when the caller
+        validated the points already (``flowfleet run`` does, before it opens the output
+        folder): they are not validated again.
 
     Returns
     -------
@@ -479,7 +484,13 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     if workers is not None and (isinstance(workers, bool)
                                 or not isinstance(workers, int | np.integer) or workers < 1):
         raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
-    cfgs = validate_points(cfg, points)
+    if validated is None:
+        cfgs = validate_points(cfg, points)
+    elif len(validated) != len(points):
+        raise ConfigError("batch", f"{len(validated)} validated scenarios for {len(points)} "
+                                   "points")
+    else:
+        cfgs = list(validated)
     if workers is None:
         workers = auto_workers(cfg, len(cfgs) * len(reps))
     values = [dict(p.values if isinstance(p, BatchPoint) else p) for p in points]

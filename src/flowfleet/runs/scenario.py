@@ -20,7 +20,7 @@ from typing import Any
 import xarray as xr
 
 from flowfleet.config import ScenarioConfig
-from flowfleet.config.builders import build_simulation
+from flowfleet.config.builders import build_simulation, check_simulation
 from flowfleet.core.errors import IntegrationErrorWarning
 from flowfleet.engines.simulation import Trajectory
 from flowfleet.results.dataset import save_dataset
@@ -45,10 +45,13 @@ class RunResult:
 
 @dataclass(frozen=True)
 class PreparedBatch:
-    """A batch whose every point was validated (:func:`flowfleet.runs.batch.validate_points`)."""
+    """A batch whose every point was validated: its points, its replicates and the
+    scenario of each point (:func:`flowfleet.runs.batch.validate_points`), which
+    :func:`flowfleet.runs.batch.run_batch` runs without validating them again."""
 
     points: list[dict]
     replicates: list[int]
+    configs: list[ScenarioConfig]
 
 
 def batched(cfg: ScenarioConfig) -> bool:
@@ -59,7 +62,7 @@ def batched(cfg: ScenarioConfig) -> bool:
                                                      or cfg.fleet.runs > 1)
 
 
-def prepare(cfg: ScenarioConfig) -> Any:
+def prepare(cfg: ScenarioConfig, *, batch: bool = False) -> Any:
     """Build a scenario's simulation objects and run every check that needs them.
 
     All refusals a scenario can meet before any work (exit 2: feasibility, gains, the
@@ -69,17 +72,27 @@ def prepare(cfg: ScenarioConfig) -> Any:
     scenario the :class:`~flowfleet.runs.groundstation.GroundStationRun` (None for a bank
     sweep, whose checks need no plant); release one that is not run with
     :func:`release`.
+
+    A scenario with a ``[batch]`` gives a :class:`PreparedBatch` of its validated points.
+    ``batch``: the scenario runs as a batch (:func:`batched`); one without ``[batch]``
+    (``fleet.runs > 1``) then has its checks run
+    (:func:`flowfleet.config.builders.check_simulation`, the refusals of
+    ``build_simulation``) and gives a :class:`PreparedBatch` of its one point, whose
+    simulation each share of the batch builds for its own runs.
     """
     if getattr(cfg, "loop", None) is not None:  # ch. 7: the ground-station loop
         from flowfleet.runs.groundstation import prepare_groundstation
 
         return prepare_groundstation(cfg)
-    if getattr(cfg, "batch", None) is not None:  # every point, before any work
+    table = getattr(cfg, "batch", None)
+    if table is not None or batch:  # every point, before any work
         from flowfleet.runs.batch import scenario_batch, validate_points
 
         points, replicates = scenario_batch(cfg)
-        validate_points(cfg, points)
-        return PreparedBatch(points, replicates)
+        if table is not None:
+            return PreparedBatch(points, replicates, validate_points(cfg, points))
+        check_simulation(cfg)
+        return PreparedBatch(points, replicates, [cfg])
     return build_simulation(cfg)
 
 
@@ -129,10 +142,12 @@ def _run_batch(cfg: ScenarioConfig, prepared: Any, workers: int | None,
     """A batch through :func:`flowfleet.runs.batch.run_batch`; metrics of a ``[batch]`` per run."""
     from flowfleet.runs.batch import batch_result_metrics, run_batch, scenario_batch
 
-    points, replicates = (scenario_batch(cfg) if prepared is None
-                          else (prepared.points, prepared.replicates))
+    if prepared is None:
+        (points, replicates), configs = scenario_batch(cfg), None
+    else:
+        points, replicates, configs = prepared.points, prepared.replicates, prepared.configs
     result = run_batch(cfg, points, replicates, workers=workers,
-                       progress=progress and workers in (1, None))
+                       progress=progress and workers in (1, None), validated=configs)
     if getattr(cfg, "batch", None) is None:  # fleet.runs > 1: the metrics of a batch of seeds
         return _result(result.dataset)
     metrics = batch_result_metrics(result.dataset)
@@ -202,10 +217,9 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
             return _run_batch(cfg, None, workers, progress)
         return (run(cfg, progress=progress, on_sample=on_sample) if runner is None
                 else runner(cfg))
-    # a scenario refused here leaves no folder behind (a runner builds its own objects)
-    prepared = prepare(cfg) if runner is None else None
-    if as_batch and not isinstance(prepared, PreparedBatch):
-        prepared = None  # fleet.runs > 1: run_batch builds each worker's share
+    # a scenario refused here leaves no folder behind (a runner builds its own objects);
+    # a batch's simulations are built by its shares (fleet.runs > 1: checked only)
+    prepared = prepare(cfg, batch=as_batch) if runner is None else None
     try:
         folder = OutputFolder(out, force).open()
     except BaseException:
