@@ -74,6 +74,7 @@ from flowfleet.engines.divergence import DivergenceGuard
 from flowfleet.engines.model import Trajectory, length_scale
 from flowfleet.engines.steperror import StepDoubling
 from flowfleet.laws import CircularController, TimeSplayController
+from flowfleet.laws.phase import StackedTimePhase
 from flowfleet.models.graphs import AllToAll
 
 __all__ = ["unsupported_reason", "simulate_compiled", "simulate_groups",
@@ -116,6 +117,10 @@ def unsupported_reason(model, settings, runs: int = 1) -> str | None:
         return "per-vehicle speeds, radii, gains or turn-rate bounds run on the NumPy path"
     if isinstance(ctrl, TimeSplayController) and ctrl.vehicle_table is not None:
         return "one speed per vehicle runs on the NumPy path"
+    if isinstance(ctrl, TimeSplayController) and isinstance(ctrl.phase, StackedTimePhase):
+        return ("time-phase tables stacked per run (a batch over the radius, in one model) "
+                "run on the NumPy path; the batch packs such runs for the compiled loop "
+                "one model per run")
     return None
 
 
