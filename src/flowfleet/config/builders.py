@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.config import ScenarioConfig
+from flowfleet.config.relabel import SIMULATION_KEYS, relabelled
 from flowfleet.config.schema.control import graph_spec
 from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, FeasibilityError
@@ -434,5 +435,6 @@ def _checked_parts(cfg: ScenarioConfig) -> tuple[Flow, Controller, str, Any, Sim
     estimator = build_estimator(cfg, flow)
     settings = cfg.simulation.settings()
     for name in ("t_final", "sample_dt") + (("control_dt",) if settings.control_dt else ()):
-        settings.steps(getattr(settings, name), name)
+        with relabelled(SIMULATION_KEYS):
+            settings.steps(getattr(settings, name), name)
     return flow, controller, verdict, estimator, settings

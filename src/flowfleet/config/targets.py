@@ -29,13 +29,12 @@ import copy
 import functools
 import hashlib
 import math
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from flowfleet.config.relabel import relabelled
 from flowfleet.core.errors import ConfigError
 from flowfleet.models.flows import Flow
 from flowfleet.targets.motions import (
@@ -87,23 +86,6 @@ _MOTION_KEYS = {
     "turn": {"speed": "target.speed", "period": "target.period", "direction": "target.turn",
              "heading": "target.heading", "start": "target.start"},
 }
-
-
-@contextmanager
-def relabelled(paths: Mapping[str, str]) -> Iterator[None]:
-    """Report a domain object's :class:`ConfigError` under the scenario's TOML path.
-
-    Domain code names its own parameter (``ConfigError("fix_rate", ...)``); inside this
-    block an error whose field is a key of ``paths`` is raised again, of the same class
-    and with the same message, under ``paths[field]`` (``"target.fix_rate"``). Other
-    errors pass unchanged.
-    """
-    try:
-        yield
-    except ConfigError as err:
-        if err.field not in paths:
-            raise
-        raise type(err)(paths[err.field], err.message) from None
 
 
 def track_file(name: str) -> Path:

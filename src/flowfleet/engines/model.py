@@ -110,7 +110,7 @@ class VehicleModel(BatchParameters):
             return None
         reps = self.replicates if self.replicates is not None else tuple(range(n_runs))
         if len(reps) != n_runs:
-            raise ConfigError("fleet.runs", f"{len(reps)} replicates for {n_runs} runs")
+            raise ConfigError("replicates", f"{len(reps)} replicates for {n_runs} runs")
         return RunGenerators(self.seed, reps)
 
 
@@ -160,7 +160,7 @@ class SimulationSettings:
         n = interval / self.dt
         k = round(n)
         if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-            raise ConfigError(f"simulation.{name}",
+            raise ConfigError(name,
                               f"must be a positive integer multiple of simulation.dt = {self.dt}"
                               f" (got {interval})")
         return k

@@ -166,7 +166,7 @@ def vehicle_rates(t: float, r: NDArray, theta: NDArray, model: VehicleModel,
     (2.2). ``u_hold`` replaces the command by a held one (zero-order hold).
     """
     if model.estimator is not None:
-        raise ConfigError("estimation", "vehicle_rates takes no estimator state; use simulate")
+        raise ConfigError("estimator", "vehicle_rates takes no estimator state; use simulate")
     out = _rates(t, np.asarray(r, dtype=complex), np.exp(1j * np.asarray(theta)), {}, model,
                  u_hold)
     return out[:3]
@@ -279,11 +279,11 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
     r = np.array(r0, dtype=complex, ndmin=2)
     theta = np.array(theta0, dtype=float, ndmin=2)
     if r.shape != theta.shape:
-        raise ConfigError("initial", f"positions {r.shape} and headings {theta.shape} differ")
+        raise ConfigError("r0", f"positions {r.shape} and headings {theta.shape} differ")
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(theta))):
-        raise ConfigError("initial", "initial positions and headings must be finite")
+        raise ConfigError("r0", "initial positions and headings must be finite")
     if settings.path not in ("auto", "compiled", "numpy"):
-        raise ConfigError("simulation.path", f"unknown path {settings.path!r}; use 'auto', "
+        raise ConfigError("path", f"unknown path {settings.path!r}; use 'auto', "
                                              "'compiled' or 'numpy'")
     if settings.path == "compiled" or (settings.path == "auto" and on_sample is None):
         from flowfleet.engines.compiled import drivers as compiled
@@ -301,7 +301,7 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
                     on_sample(_prefix(traj, i))
             return traj
         if settings.path == "compiled":
-            raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; "
+            raise ConfigError("path", f"'compiled' is not available: {reason}; "
                                                  "use path = 'auto' or 'numpy'")
     start = time.perf_counter()
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -310,7 +310,7 @@ def simulate(model: VehicleModel, r0: NDArray, theta0: NDArray, settings: Simula
         elif settings.method == "adaptive":
             traj = _simulate_adaptive(model, r, theta, settings, progress, on_sample)
         else:
-            raise ConfigError("simulation.method",
+            raise ConfigError("method",
                               f"unknown method {settings.method!r}; use 'rk4' or 'adaptive'")
     traj.wall_time_s = time.perf_counter() - start
     return traj
@@ -447,13 +447,13 @@ def _check_adaptive_applies(model: VehicleModel, settings: SimulationSettings) -
     estimator = model.estimator
     if estimator is not None and not estimator.continuous:
         raise ConfigError(
-            "simulation.method",
+            "method",
             f"the {estimator.kind} estimator is a discrete-time filter: it takes a "
             "measurement and a consensus update every simulation.dt (Tables 5.1-5.3), "
             "which an adaptive step size cannot honour; use method = 'rk4' (its "
             "integration-error estimate is in metrics.json)")
     if settings.control_dt is not None:
-        raise ConfigError("simulation.control_dt",
+        raise ConfigError("control_dt",
                           "a held control rate needs method = 'rk4'; the adaptive method "
                           "evaluates the control continuously (omit control_dt)")
 

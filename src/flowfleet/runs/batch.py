@@ -39,6 +39,7 @@ import numpy as np
 import xarray as xr
 
 from flowfleet.config import ScenarioConfig
+from flowfleet.config.relabel import SIMULATION_KEYS, relabelled
 from flowfleet.config.schema.batch import FIXED_PATHS, fixed_path_reason
 from flowfleet.config.schema.render import ScenarioError
 from flowfleet.core.errors import ConfigError, FlowfleetError, IntegrationErrorWarning, RunError
@@ -319,10 +320,11 @@ def _compiled_groups(cfgs: Sequence[ScenarioConfig],
     settings = prepared[0][1][3]
     if any(p[1][3] != settings for p in prepared):
         return None
-    trajs = compiled.simulate_groups(
-        [p[1][0] for p in prepared], [len(g[1]) for g in groups],
-        np.concatenate([p[1][1] for p in prepared]),
-        np.concatenate([p[1][2] for p in prepared]), settings)
+    with relabelled(SIMULATION_KEYS):
+        trajs = compiled.simulate_groups(
+            [p[1][0] for p in prepared], [len(g[1]) for g in groups],
+            np.concatenate([p[1][1] for p in prepared]),
+            np.concatenate([p[1][2] for p in prepared]), settings)
     if trajs is None:
         return None
     return [trajectory_dataset(cfg, prep[0], traj, prep[4]) for traj, (cfg, prep) in
@@ -386,7 +388,8 @@ def _run_stacked(cfgs, groups, labels, progress, paths) -> list[xr.Dataset]:
     except ConfigError as exc:
         raise relabeled(exc, paths) from None
     try:
-        traj = simulate(model, r0, th0, settings)
+        with relabelled(SIMULATION_KEYS):
+            traj = simulate(model, r0, th0, settings)
     except FlowfleetError as exc:
         raise _renamed(exc, _rows(groups), labels) from exc
     out = []

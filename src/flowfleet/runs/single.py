@@ -15,6 +15,7 @@ import xarray as xr
 
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.builders import build_simulation
+from flowfleet.config.relabel import SIMULATION_KEYS, relabelled
 from flowfleet.engines.simulation import Trajectory, simulate
 from flowfleet.results.dataset import to_dataset
 
@@ -42,7 +43,8 @@ def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
             bar.update(min(t, settings.t_final) - bar.n)
 
     try:
-        traj = simulate(model, r0, th0, settings, callback, on_sample)
+        with relabelled(SIMULATION_KEYS):
+            traj = simulate(model, r0, th0, settings, callback, on_sample)
     finally:
         if bar is not None:
             bar.close()

@@ -163,7 +163,7 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
         if LAW_CODES.get(ctrl.law) != law or FLOW_CODES.get(type(model.flow)) != fkind \
                 or bool(model.check_flow) != bool(first.check_flow) \
                 or (model.estimator is not None) != est:
-            raise ConfigError("batch", "runs of one compiled call share the law, the flow "
+            raise ConfigError("models", "runs of one compiled call share the law, the flow "
                                        "kind, the estimator kind and checks.flow_check")
         rows = slice(a, a + count)
         a += count
@@ -201,10 +201,10 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
         tables = [np.zeros((1, 4))]
     m = max(g.size for g in gains_l)
     if any(g.size != m for g in gains_l):
-        raise ConfigError("control.harmonics", "runs of one compiled call share the number "
+        raise ConfigError("harmonics", "runs of one compiled call share the number "
                                                "of phase harmonics M")
     if len({t.shape for t in tables}) != 1:
-        raise ConfigError("batch", "time-phase tables of one compiled call share their grid")
+        raise ConfigError("models", "time-phase tables of one compiled call share their grid")
     return _Packed(law, fkind, bool(first.check_flow), est, np.array(fps, dtype=float), q,
                    np.array(inf, dtype=float).reshape(runs, n),
                    np.ascontiguousarray(np.stack(tables)), np.array(tor, dtype=np.int64),
@@ -344,7 +344,7 @@ def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings) -> Trajecto
     theta = np.array(theta0, dtype=float, ndmin=2)
     reason = unsupported_reason(model, settings, r.shape[0])
     if reason is not None:
-        raise ConfigError("simulation.path", f"'compiled' is not available: {reason}; use "
+        raise ConfigError("path", f"'compiled' is not available: {reason}; use "
                                              "path = 'auto' or 'numpy'")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         trajs, _ = integrate_packed([model], [r.shape[0]], r, theta, settings)

@@ -47,11 +47,11 @@ def simulate_runs(models: Sequence, r0: NDArray, theta0: NDArray, settings):
     r = np.array(r0, dtype=complex, ndmin=2)
     theta = np.array(theta0, dtype=float, ndmin=2)
     if len(models) != r.shape[0]:
-        raise ConfigError("batch", f"{len(models)} models for {r.shape[0]} runs")
+        raise ConfigError("models", f"{len(models)} models for {r.shape[0]} runs")
     for j, model in enumerate(models):
         reason = unsupported_reason(model, settings)
         if reason is not None:
-            raise ConfigError("simulation.path", f"run {j}: 'compiled' is not available: "
+            raise ConfigError("path", f"run {j}: 'compiled' is not available: "
                                                  f"{reason}")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         trajs, bad = integrate_packed(list(models), [1] * len(models), r, theta, settings)
