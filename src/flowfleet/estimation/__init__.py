@@ -12,9 +12,7 @@ from flowfleet.estimation.lemma8 import (
     ultimate_bound,
 )
 from flowfleet.estimation.noise import BoundedNoise, GaussianNoise, NoiseModel
-from flowfleet.estimation.observers import (
-    check_lemma4,
-    check_lemma6,
+from flowfleet.estimation.observer_errors import (
     error_decay_rate,
     error_dynamics_exponentially_stable,
     error_eigenvalues,
@@ -22,15 +20,21 @@ from flowfleet.estimation.observers import (
     error_matrix_symmetric_part,
     error_matrix_uniform,
     error_quadratic_form,
-    estimated_centers,
-    estimated_kinematics,
+    observer_error_closed_form,
+)
+from flowfleet.estimation.observer_gains import (
+    check_lemma4,
+    check_lemma6,
     lemma4_error_closed_form,
     lemma4_gains,
     lemma4_holds,
     lemma6_eigenvalue_real_parts,
     lemma6_gains,
     lemma6_holds,
-    observer_error_closed_form,
+)
+from flowfleet.estimation.observers import (
+    estimated_centers,
+    estimated_kinematics,
     rotating_observer_rates,
     uniform_observer_rates,
 )

@@ -1,7 +1,7 @@
 """The linear dynamics of the PI consensus filter (5.7) on a communication graph: its
 gains, the in-neighbour Laplacian and the graph's check (strongly connected, balanced),
 the largest stable Euler step of one iteration, and the limit at constant inputs (the
-derivations are in :mod:`flowfleet.estimation.consensus`)."""
+derivations are in ``docs/estimation.md``)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
-from flowfleet.estimation.information import _finite_array, _finite_number
+from flowfleet.estimation.checks import finite_array, finite_number
 from flowfleet.models.graphs import GraphCoupling
 
 __all__ = ["ConsensusGains", "consensus_laplacian", "GraphCheck", "check_consensus_graph",
@@ -27,7 +27,7 @@ _FIELD = "estimation.consensus"
 
 # ------------------------------------------------------------------------------ gains
 def _positive(value: Any, field: str, what: str) -> float:
-    return _finite_number(value, field, what, positive=True)
+    return finite_number(value, field, what, positive=True)
 
 
 def _iterations(p: Any, field: str = f"{_FIELD}.p") -> int:
@@ -300,7 +300,7 @@ def consensus_limit(laplacian: Any, u: ArrayLike) -> ConsensusLimit:
         On a strongly connected balanced graph the discrepancy is zero (to rounding); on
         an unbalanced one it is generally not, and is returned rather than hidden.
     """
-    u = _finite_array(u, f"{_FIELD}.u", "consensus inputs")
+    u = finite_array(u, f"{_FIELD}.u", "consensus inputs")
     q = limit_weights(laplacian)
     n = q.size
     if u.ndim < 2 or u.shape[-2] != n:

@@ -1,59 +1,32 @@
 """Information filter for the flowfield coefficients, eqs. (5.2)-(5.6) and Table 5.1 (§5.1-5.2).
 
-Measurement model
------------------
-A vehicle at ``r_k`` measures the complex flow ``f~_k = psi_k^T a + v_k`` (5.2) with
-``psi_k = psi(r_k)`` the ``l`` (complex-valued) basis functions. The unknowns and the
-noise are treated as real quantities:
-
-* **Real coefficients** (the known basis of Fig. 5.2, whose functions carry the ``i``):
-  ``[Re f~, Im f~] = H a + [Re v, Im v]`` with the ``2 x l`` real matrix
-  ``H = [Re psi^T; Im psi^T]``.
-* **Complex coefficients** (the cosine basis (5.10), one basis for both flow components):
-  the state is the stacked real vector ``x = [Re a; Im a]`` of length ``2l`` and, from
-  ``psi^T a = (psi_r + i psi_i)^T (a_r + i a_i)``,
-  ``H = [[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]`` (``2 x 2l``).
-
-The noise ``v_k`` is complex with independent real and imaginary parts, each of variance
-``R_k`` (or, in general, a real ``2 x 2`` covariance of ``[Re v, Im v]``). The information
-gained from one measurement, the summand of (5.4)-(5.5), is then
-
-    C_k = H_k^T R_k^{-1} H_k   (n x n, symmetric positive semidefinite),
-    y_k = H_k^T R_k^{-1} z_k,  z_k = [Re f~_k, Im f~_k],
-
-with ``n = l`` or ``2l``. For real coefficients ``C_k = Re(conj(psi_k) psi_k^T) / R_k`` and
-``y_k = Re(conj(psi_k) f~_k) / R_k``, the real part of the Hermitian form; the printed
-``psi_k R_k^{-1} psi_k^T`` (no conjugate, ``R_k`` complex) is not an information matrix
-when ``psi`` is complex (for Fig. 5.2 it gives ``-sin^2(2x) / R`` on the diagonal). For a
-real basis with complex coefficients ``C_k`` is block diagonal with two copies of
-``psi psi^T / R``, i.e. the printed formula applied to each flow component.
-
-Filter
-------
-With constant coefficients the prediction is the identity, ``I^-(t) = I^+(t - dt)``, and
-the update (5.6) adds the summed information, so after any number of steps
-``Y = Y0 + sum C`` and ``i = i0 + sum y``; ``a^ = Y^{-1} i``. Here the prior information
-``Y0 = eps I`` (and ``i0 = eps a0``) is kept apart from the measured information so that
-:func:`solve_information` can report the numerical rank of the measured part (whether the
-coefficients are observable yet) and, with ``eps = 0``, return the minimum-norm
-least-squares solution instead of inverting a singular matrix.
-
-Forgetting (an answer to the time-varying-coefficient open problem of ch. 8): the
-predict step ``Y <- lam Y``, ``i <- lam i`` with ``0 < lam <= 1`` inflates the covariance
-by ``1 / lam`` per step (exponentially weighted least squares with a memory of about
-``1 / (1 - lam)`` steps); ``lam = 1`` is the dissertation's filter. The prior ``Y0`` is not
-forgotten, so the estimate stays regularized when old information has faded.
+The information of each measurement, its sum over vehicles, the predict and update steps
+(with an optional forgetting factor), the solve for the coefficients with the rank of the
+measured information, and the centralized filter of Table 5.1. The measurement model and
+the filter's derivation are in ``docs/estimation.md``.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.checks import (
+    basis_size,
+    finite_array,
+    forgetting_factor,
+    noise_variance,
+    nonnegative,
+)
+from flowfleet.estimation.measurement import (
+    measurement_matrix,
+    measurement_vector,
+    stack_coefficients,
+    unstack_coefficients,
+)
 from flowfleet.models.flows.basis import Basis
 
 __all__ = [
@@ -80,182 +53,6 @@ DEFAULT_PRIOR = 1e-6
 DEFAULT_RANK_RTOL = 1e-10
 
 FloatArray = NDArray[np.float64]
-
-
-# --------------------------------------------------------------------------- validation
-def _finite_array(value: ArrayLike, field: str, what: str, dtype: Any = np.float64) -> NDArray:
-    """``value`` as an array of ``dtype``; refuse non-numeric and non-finite entries."""
-    try:
-        out = np.asarray(value, dtype=dtype)
-    except (TypeError, ValueError):
-        raise ConfigError(field, f"{what} must be an array of numbers, got {value!r}") from None
-    if not np.all(np.isfinite(out)):
-        raise ConfigError(field, f"{what} must be finite (no NaN or infinity)")
-    return out
-
-
-def _forgetting(value: Any, field: str = "estimation.forgetting") -> float:
-    """Forgetting factor ``lam`` as a float in (0, 1] or :class:`ConfigError`."""
-    if isinstance(value, bool):
-        raise ConfigError(field, f"forgetting factor must be a number in (0, 1], got {value!r}")
-    try:
-        lam = float(value)
-    except (TypeError, ValueError):
-        lam = math.nan
-    if not (0.0 < lam <= 1.0):
-        raise ConfigError(
-            field,
-            f"forgetting factor lambda must satisfy 0 < lambda <= 1 (1 = no forgetting, the "
-            f"dissertation's filter (5.6)); got {value!r}",
-        )
-    return lam
-
-
-def _finite_number(value: Any, field: str, what: str, positive: bool) -> float:
-    """``value`` as a finite float, > 0 if ``positive`` else >= 0; refused naming ``field``."""
-    bound = "> 0" if positive else ">= 0"
-    if isinstance(value, bool):
-        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        out = math.nan
-    if not math.isfinite(out) or out < 0.0 or (positive and out == 0.0):
-        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
-    return out
-
-
-def _nonnegative(value: Any, field: str, what: str) -> float:
-    return _finite_number(value, field, what, positive=False)
-
-
-def _basis_size(value: Any, field: str = "estimation.n_coefficients") -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ConfigError(field, f"number of coefficients l must be an integer >= 1, got {value!r}")
-    if value < 1:
-        raise ConfigError(
-            field, f"number of coefficients l (basis size) must be >= 1, got {int(value)}"
-        )
-    return int(value)
-
-
-def _variance(R: ArrayLike, batch_shape: tuple[int, ...], full_covariance: bool) -> FloatArray:
-    """Validated noise variance(s), broadcast to ``batch_shape`` (+ (2, 2) if full)."""
-    field = "estimation.R"
-    R = _finite_array(R, field, "measurement noise variance R")
-    if full_covariance:
-        if R.shape[-2:] != (2, 2):
-            raise ConfigError(
-                field, f"full covariance R must have shape (..., 2, 2), got {R.shape}"
-            )
-        if not np.allclose(R, np.swapaxes(R, -1, -2)):
-            raise ConfigError(field, "covariance R must be symmetric")
-        if np.any(np.linalg.eigvalsh(R) <= 0.0):
-            raise ConfigError(field, "covariance R must be positive definite (eigenvalues > 0)")
-        try:
-            return np.broadcast_to(R, batch_shape + (2, 2))
-        except ValueError:
-            raise ConfigError(
-                field, f"R of shape {R.shape} does not broadcast to {batch_shape + (2, 2)}"
-            ) from None
-    if np.any(R <= 0.0):
-        raise ConfigError(
-            field,
-            f"measurement noise variance R must be > 0 (each flow component), got min {R.min()!r}",
-        )
-    try:
-        return np.broadcast_to(R, batch_shape)
-    except ValueError:
-        raise ConfigError(
-            field, f"R of shape {R.shape} does not broadcast to the measurements' {batch_shape}"
-        ) from None
-
-
-# ----------------------------------------------------------------- measurement model
-def measurement_matrix(psi: ArrayLike, complex_coefficients: bool) -> FloatArray:
-    """Real measurement matrix ``H`` with ``[Re f, Im f] = H x``, eq. (5.2).
-
-    Parameters
-    ----------
-    psi : array_like of complex, shape (..., l)
-        Basis functions at the measurement positions (``Basis.evaluate(r)[0]``).
-    complex_coefficients : bool
-        False: real coefficients, ``x = a`` (Fig. 5.2, ``SinCosBasis``). True: complex
-        coefficients, ``x = [Re a; Im a]`` (cosine basis (5.10)).
-
-    Returns
-    -------
-    H : ndarray of float, shape (..., 2, l) or (..., 2, 2l)
-        ``[Re psi^T; Im psi^T]``, or ``[[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]``.
-    """
-    psi = _finite_array(psi, "estimation.psi", "basis values psi", np.complex128)
-    if psi.ndim == 0 or psi.shape[-1] == 0:
-        raise ConfigError(
-            "estimation.psi", f"basis values must have a last axis of size l >= 1, got {psi.shape}"
-        )
-    pr, pi = psi.real, psi.imag
-    if not complex_coefficients:
-        return np.stack([pr, pi], axis=-2)
-    top = np.concatenate([pr, -pi], axis=-1)
-    bottom = np.concatenate([pi, pr], axis=-1)
-    return np.stack([top, bottom], axis=-2)
-
-
-def measurement_vector(f: ArrayLike) -> FloatArray:
-    """Real measurement ``z = [Re f~, Im f~]`` of complex flow measurements, eq. (5.2).
-
-    Parameters
-    ----------
-    f : array_like of complex, shape (...)
-
-    Returns
-    -------
-    z : ndarray of float, shape (..., 2)
-    """
-    f = _finite_array(f, "estimation.f", "flow measurements", np.complex128)
-    return np.stack([f.real, f.imag], axis=-1)
-
-
-def stack_coefficients(a: ArrayLike, complex_coefficients: bool) -> FloatArray:
-    """Real filter state ``x`` of coefficients ``a``: ``a`` itself or ``[Re a; Im a]``.
-
-    Parameters
-    ----------
-    a : array_like, shape (..., l)
-    complex_coefficients : bool
-
-    Returns
-    -------
-    x : ndarray of float, shape (..., l) or (..., 2l)
-    """
-    a = np.asarray(a, dtype=np.complex128)
-    if not complex_coefficients:
-        return np.ascontiguousarray(a.real)
-    return np.concatenate([a.real, a.imag], axis=-1)
-
-
-def unstack_coefficients(x: ArrayLike, complex_coefficients: bool) -> NDArray[np.complex128]:
-    """Complex coefficients ``a`` from the real filter state ``x`` (inverse of stacking).
-
-    Parameters
-    ----------
-    x : array_like of float, shape (..., n)
-        ``n = l`` (real coefficients) or ``n = 2l`` (complex, ``[Re a; Im a]``).
-    complex_coefficients : bool
-
-    Returns
-    -------
-    a : ndarray of complex, shape (..., l)
-    """
-    x = np.asarray(x, dtype=np.float64)
-    if not complex_coefficients:
-        return x.astype(np.complex128)
-    n = x.shape[-1]
-    if n % 2:
-        raise ConfigError(
-            "estimation.state", f"stacked complex state needs an even length, got {n}"
-        )
-    return x[..., : n // 2] + 1j * x[..., n // 2 :]
 
 
 # ---------------------------------------------------------------- information terms
@@ -287,19 +84,19 @@ def information_contribution(
     y : ndarray of float, shape (..., n)
         Information vectors.
     """
-    H = _finite_array(H, "estimation.H", "measurement matrix H")
+    H = finite_array(H, "estimation.H", "measurement matrix H")
     if H.ndim < 2 or H.shape[-2] != 2 or H.shape[-1] == 0:
         raise ConfigError(
             "estimation.H",
             f"measurement matrix must have shape (..., 2, n) with n >= 1, got {H.shape}",
         )
-    z = _finite_array(z, "estimation.z", "measurements z")
+    z = finite_array(z, "estimation.z", "measurements z")
     batch = H.shape[:-2]
     if z.shape != batch + (2,):
         raise ConfigError(
             "estimation.z", f"measurements must have shape {batch + (2,)}, got {z.shape}"
         )
-    Rb = _variance(R, batch, full_covariance)
+    Rb = noise_variance(R, batch, full_covariance)
     Ht = np.swapaxes(H, -1, -2)
     if full_covariance:
         Rinv = np.linalg.inv(Rb)
@@ -351,7 +148,7 @@ def information_predict(
     Y, i : ndarray
         New arrays of the input shapes.
     """
-    lam = _forgetting(forgetting)
+    lam = forgetting_factor(forgetting)
     return np.asarray(Y, dtype=np.float64) * lam, np.asarray(i, dtype=np.float64) * lam
 
 
@@ -379,9 +176,9 @@ def information_update(
     Y, i : ndarray
         New arrays.
     """
-    lam = _forgetting(forgetting)
-    C = _finite_array(C, "estimation.C", "information matrix C")
-    y = _finite_array(y, "estimation.y", "information vector y")
+    lam = forgetting_factor(forgetting)
+    C = finite_array(C, "estimation.C", "information matrix C")
+    y = finite_array(y, "estimation.y", "information vector y")
     Y = np.asarray(Y, dtype=np.float64)
     i = np.asarray(i, dtype=np.float64)
     if lam == 1.0:
@@ -461,10 +258,10 @@ def solve_information(
     -------
     InformationEstimate
     """
-    Y = _finite_array(Y, "estimation.Y", "information matrix Y")
-    i = _finite_array(i, "estimation.i", "information vector i")
-    eps = _nonnegative(prior, "estimation.prior", "prior information eps")
-    rtol = _nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+    Y = finite_array(Y, "estimation.Y", "information matrix Y")
+    i = finite_array(i, "estimation.i", "information vector i")
+    eps = nonnegative(prior, "estimation.prior", "prior information eps")
+    rtol = nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
     if Y.ndim < 2 or Y.shape[-1] != Y.shape[-2] or Y.shape[-1] == 0:
         raise ConfigError(
             "estimation.Y", f"information matrix must be (..., n, n), n >= 1, got {Y.shape}"
@@ -474,7 +271,7 @@ def solve_information(
     if eps > 0.0:
         rhs = i
         if prior_mean is not None:
-            rhs = i + eps * _finite_array(prior_mean, "estimation.prior_mean", "prior mean a0")
+            rhs = i + eps * finite_array(prior_mean, "estimation.prior_mean", "prior mean a0")
         x = np.linalg.solve(Y + eps * np.eye(n), rhs[..., None])[..., 0]
     else:
         inv_w = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
@@ -531,17 +328,17 @@ class InformationFilter:
         batch_shape: tuple[int, ...] = (),
         rtol: float = DEFAULT_RANK_RTOL,
     ) -> None:
-        self.n_coefficients = _basis_size(n_coefficients)
+        self.n_coefficients = basis_size(n_coefficients)
         self.complex_coefficients = bool(complex_coefficients)
         self.size = self.n_coefficients * (2 if self.complex_coefficients else 1)
-        self.prior = _nonnegative(prior, "estimation.prior", "prior information eps")
-        self.forgetting = _forgetting(forgetting)
-        self.rtol = _nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+        self.prior = nonnegative(prior, "estimation.prior", "prior information eps")
+        self.forgetting = forgetting_factor(forgetting)
+        self.rtol = nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
         self.batch_shape = tuple(int(b) for b in batch_shape)
         if prior_mean is None:
             self.prior_mean = None
         else:
-            a0 = _finite_array(prior_mean, "estimation.prior_mean", "prior mean a0", np.complex128)
+            a0 = finite_array(prior_mean, "estimation.prior_mean", "prior mean a0", np.complex128)
             if a0.shape[-1:] != (self.n_coefficients,):
                 raise ConfigError(
                     "estimation.prior_mean", f"must have length l = {self.n_coefficients}"

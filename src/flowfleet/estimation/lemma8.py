@@ -1,38 +1,9 @@
 """Ultimate boundedness of the observer error under noisy positions, Lemma 8 (§4.4).
 
-With a measurement ``r_tilde = r + g`` the observer (4.25) has the perturbed error
-dynamics (4.26)::
-
-    z_dot = A z - g [K1, K2]^T,      A = [[-K1, 1], [-K2, 0]]   (A of (4.3))
-
-(4.26) calls this matrix ``B``, which clashes with B of (4.17); it is A.) Lemma 8 applies
-[Khalil, Lemma 9.2] with ``V = z^H F z`` where F solves the Lyapunov equation (4.27)
-``F A + A^T F = -Q``, ``Q = I``:
-
-* ``c1 = lambda_min(F)``, ``c2 = lambda_max(F)``: ``c1 |z|² <= V <= c2 |z|²``;
-* ``c3 = lambda_min(Q) = 1``: ``V_dot <= -c3 |z|²`` along the nominal system;
-* ``c4 = 2 lambda_max(F)``: ``|dV/dz| <= c4 |z|`` (Khalil's condition; (4.29)'s proof
-  prints the square ``|dV/dz|² <= c4 |z|²``, which ``c4 = 2 lambda_max(F)`` does not
-  satisfy in general).
-
-For a perturbation of norm at most ``delta`` and ``0 < epsilon < 1``,
-
-* envelope (4.29)-(4.30): ``|z(t)| <= sqrt(c2/c1) exp(-zeta (t - t0)) |z(t0)|``,
-  ``zeta = (1 - epsilon) c3 / (2 c2)`` (the printed (4.29) lacks the minus sign);
-* ultimate bound (4.31): ``|z(t)| <= (c4/c3) sqrt(c2/c1) delta / epsilon``.
-
-Until the envelope has fallen to the ultimate bound the former applies, afterwards the
-latter, so ``|z(t)| <= max(envelope, ultimate bound)`` for all ``t >= t0``
-(:func:`error_bound`). Because the error dynamics are linear the domain ``|z| < x`` of
-(4.28) can be taken as all of C², so the smallness condition on delta in (4.28) is void.
-
-The perturbation vector of (4.26) has norm ``|g| sqrt(K1² + K2²)``. (4.28) instead bounds
-it by ``|g| max(K1, K2)``, which is smaller by up to a factor sqrt(2), so the printed
-hypothesis does not imply Khalil's. This module uses the true norm for ``delta`` and
-also reports the printed ``max`` convention (keys ``*_max_norm``).
-
-Complex errors: A is real, so the real and imaginary parts of z obey the same real
-system; ``V = z^H F z`` gives the same constants in C² ~ R⁴ with the Hermitian norm.
+The Lyapunov matrix of (4.27) and the constants c1-c4 of [Khalil, Lemma 9.2], the norm
+of the perturbation of (4.26), the envelope (4.29)-(4.30), the ultimate bound (4.31) and
+the bound ``max(envelope, ultimate bound)`` that holds for all time. The derivation and
+where it departs from the printed lemma are in ``docs/estimation.md``.
 """
 
 from __future__ import annotations
@@ -45,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_continuous_lyapunov
 
 from flowfleet.core.errors import ConfigError, FeasibilityError
-from flowfleet.estimation.observers import error_matrix_uniform
+from flowfleet.estimation.observer_errors import error_matrix_uniform
 
 __all__ = [
     "lyapunov_matrix",

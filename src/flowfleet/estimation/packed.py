@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.checks import finite_array, noise_variance
 from flowfleet.estimation.consensus_graph import _FIELD
-from flowfleet.estimation.information import _finite_array, _variance
 
 __all__ = ["packed_size", "pack_information", "unpack_information", "packed_contribution"]
 
@@ -99,8 +99,8 @@ def packed_contribution(
     packed : ndarray, shape (..., m)
     """
     if check:
-        H = _finite_array(H, "estimation.H", "measurement matrix H")
-        z = _finite_array(z, "estimation.z", "measurements z")
+        H = finite_array(H, "estimation.H", "measurement matrix H")
+        z = finite_array(z, "estimation.z", "measurements z")
         if H.ndim < 2 or H.shape[-2] != 2 or H.shape[-1] == 0:
             raise ConfigError(
                 "estimation.H", f"H must have shape (..., 2, n), n >= 1, got {H.shape}"
@@ -109,7 +109,7 @@ def packed_contribution(
             raise ConfigError(
                 "estimation.z", f"z must have shape {H.shape[:-2] + (2,)}, got {z.shape}"
             )
-        w = 1.0 / _variance(R, H.shape[:-2], False)
+        w = 1.0 / noise_variance(R, H.shape[:-2], False)
     else:
         H = np.asarray(H, dtype=np.float64)
         z = np.asarray(z, dtype=np.float64)

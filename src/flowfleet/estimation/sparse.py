@@ -1,55 +1,27 @@
 """Sparse cosine bases for flowfield estimation, the open problem of ch. 8 (§5.5, Fig. 5.6).
 
-§5.5 estimates an unknown flow with the first ``l = n_x n_y`` terms of the 2-D cosine
-basis (5.10); ch. 8 remarks that "only a sparse set of these basis functions are
-needed to represent the flow. Reducing the number of coefficients would drastically
-improve the runtime performance of the consensus filter" (its cost grows with the
-``2l x 2l`` information matrix exchanged in every consensus iteration).
-
-This module chooses such a sparse set from noisy flow samples and returns it as an
+Chooses a sparse set of the 2-D cosine functions (5.10) from noisy flow samples, by
+orthogonal matching pursuit (``"omp"``) or by the size of each term of a ridge fit
+(``"energy"``), and returns it as an
 :class:`~flowfleet.models.flows.basis.IndexedCosineBasis`, which the information and
-consensus filters use like any other basis.
-
-Model
------
-Samples ``f~_i = psi(r_i)^T a + v_i`` (5.2) at positions ``r_i``, with a dictionary of
-the ``n_x n_y`` cosine functions (5.10), complex coefficients and noise of variance
-``R_i`` in each flow component. Let ``W = diag(1 / R_i)``, ``Psi`` the real ``P x L``
-dictionary matrix at the samples. The least-squares residual of ``[Re f~, Im f~]`` on a
-set ``S`` of columns is ``||W^(1/2) (f~ - Psi_S a_S)||^2`` (both flow components, one real
-column each, as the information filter's block-diagonal ``H`` of
-:mod:`~flowfleet.estimation.information`).
-
-* ``method = "omp"``: orthogonal matching pursuit in its order-recursive form
-  (orthogonal least squares). At each step the term whose column most reduces the
-  residual is added; with the residual ``e`` orthogonal to the chosen columns that
-  reduction is ``|<psi_n, e>_W|^2 / ||P_perp psi_n||_W^2`` (``P_perp`` projects out the
-  chosen columns), evaluated for all candidates at once; then all chosen coefficients
-  are refit by weighted least squares.
-* ``method = "energy"``: fit the whole dictionary by ridge least squares (the
-  information filter with prior ``Y0 = eps I``) and keep the ``n_terms`` terms of largest
-  ``|a_n| ||psi_n||_W``, the size of each term's contribution at the samples.
-
-Both selections are nested (the best ``n`` terms are a prefix of the best ``n + 1``).
+consensus filters use like any other basis; fits and compares it with the full basis.
+The model and both selections are described in ``docs/estimation.md``.
 """
 
 from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
-from flowfleet.estimation.information import (
-    DEFAULT_PRIOR,
-    measurement_matrix,
-    measurement_vector,
-    solve_information,
-)
+from flowfleet.estimation.information import DEFAULT_PRIOR, solve_information
+from flowfleet.estimation.measurement import measurement_matrix, measurement_vector
 from flowfleet.models.flows.base import Flow
 from flowfleet.models.flows.basis import Basis, CosineBasis, IndexedCosineBasis
 
@@ -436,20 +408,10 @@ def flow_error_over_region(
 
 # --------------------------------------------------------------------------- demonstration
 def compare_sparse_to_full(
-    true_flow: Flow,
-    X: float,
-    Y: float,
-    n_full: tuple[int, int] = (2, 5),
-    n_terms: int = 6,
-    n_samples: int = 200,
-    noise: float = 0.05,
-    rng: np.random.Generator | None = None,
-    *,
-    dictionary: tuple[int, int] = (6, 6),
-    method: str = "omp",
-    positions: ArrayLike | None = None,
-    prior: float = DEFAULT_PRIOR,
-    grid: int = 41,
+    true_flow: Flow, X: float, Y: float, n_full: tuple[int, int] = (2, 5), n_terms: int = 6,
+    n_samples: int = 200, noise: float = 0.05, rng: np.random.Generator | None = None, *,
+    dictionary: tuple[int, int] = (6, 6), method: str = "omp",
+    positions: ArrayLike | None = None, prior: float = DEFAULT_PRIOR, grid: int = 41,
 ) -> dict[str, Any]:
     """Flow error of a sparse cosine fit against the full ``n_x x n_y`` basis of §5.5.
 
@@ -473,8 +435,9 @@ def compare_sparse_to_full(
     true_flow : Flow
     X, Y : float
         Region extent, > 0.
-    n_full : (int, int), optional
-        ``(n_x, n_y)`` of the full basis. Default ``(2, 5)``.
+    n_full, dictionary : (int, int), optional
+        ``(n_x, n_y)`` of the full basis (default ``(2, 5)``) and of the dictionary
+        (default ``(6, 6)``).
     n_terms : int, optional
         Sparse size, ``1..`` dictionary size. Default 6.
     n_samples : int, optional
@@ -483,8 +446,6 @@ def compare_sparse_to_full(
         Noise standard deviation per flow component, > 0. Default 0.05.
     rng : numpy.random.Generator, optional
         Source of the positions and noise (default ``default_rng(0)``).
-    dictionary : (int, int), optional
-        ``(n_x, n_y)`` of the dictionary. Default ``(6, 6)``.
     method : {"omp", "energy"}, optional
     positions : array_like of complex, optional
         Sample positions instead of random ones (e.g. points of vehicle tracks).
@@ -502,17 +463,96 @@ def compare_sparse_to_full(
         sizes ``1, 2, ...``), ``min_matching_terms`` (smallest size with error
         ``<= full_error``, or None), ``n_samples``, ``noise``, ``method``.
     """
+    rng, noise = _generator(rng), _noise_level(noise)
+    full = _dictionary(X, Y, *n_full, field=f"{_FIELD}.n_full")
+    dict_basis = _dictionary(X, Y, *dictionary, field=f"{_FIELD}.dictionary")
+    n_terms = _count(n_terms, f"{_FIELD}.n_terms", 1, dict_basis.size)
+    r, f = _noisy_samples(true_flow, X, Y, n_samples, noise, rng, positions)
+    R = float(noise) ** 2
+    error = partial(_fit_error, true_flow, r, f, R, prior, (0.0, float(X), 0.0, float(Y)), grid)
+    max_terms = min(dict_basis.size, max(n_terms, full.size))
+    order, path = _nested_fit_errors(error, r, f, X, Y, dictionary, dict_basis, max_terms, R,
+                                     method, prior)
+    full_error = error(full)
+    sparse = sorted(order[:n_terms])
+    matching = [m for m, e in enumerate(path, start=1) if e <= full_error]
+    return {
+        "full_error": full_error, "full_terms": full.size,
+        "sparse_error": path[n_terms - 1], "sparse_terms": n_terms,
+        "sparse_indices": [[int(j), int(k)] for j, k in dict_basis.indices[sparse]],
+        "dictionary_error": error(dict_basis), "dictionary_terms": dict_basis.size,
+        "path_errors": path, "min_matching_terms": matching[0] if matching else None,
+        "n_samples": int(r.size), "noise": float(noise), "method": method,
+    }
+
+
+def _nested_fit_errors(
+    error: Callable[[Basis], float],
+    r: NDArray[np.complex128],
+    f: NDArray[np.complex128],
+    X: float,
+    Y: float,
+    dictionary: tuple[int, int],
+    dict_basis: CosineBasis,
+    max_terms: int,
+    R: float,
+    method: str,
+    prior: float,
+) -> tuple[list[int], list[float]]:
+    """The dictionary's terms in the order chosen, and the error of the fit of the first
+    ``1, 2, ..., max_terms`` of them (the selection is nested)."""
+    _, order = _selection(r, f, X, Y, *dictionary, max_terms, R, method, prior)
+    path = [
+        error(IndexedCosineBasis(X, Y, dict_basis.indices[sorted(order[:m])]))
+        for m in range(1, max_terms + 1)
+    ]
+    return order, path
+
+
+def _fit_error(
+    true_flow: Flow,
+    r: NDArray[np.complex128],
+    f: NDArray[np.complex128],
+    R: float,
+    prior: float,
+    region: tuple[float, float, float, float],
+    grid: int,
+    basis: Basis,
+) -> float:
+    """Region-mean percent flow error of the information-filter fit of ``basis``."""
+    a = fit_coefficients(basis, r, f, R, prior)
+    return flow_error_over_region(true_flow, basis, a, region, grid)
+
+
+def _generator(rng: Any) -> np.random.Generator:
+    """``rng`` checked, ``default_rng(0)`` when None."""
     if rng is None:
         rng = np.random.default_rng(0)
     if not isinstance(rng, np.random.Generator):
         raise ConfigError(f"{_FIELD}.rng", f"must be a numpy.random.Generator, got {rng!r}")
+    return rng
+
+
+def _noise_level(noise: Any) -> Any:
+    """The noise standard deviation, refused unless a finite number > 0 (returned as given)."""
     if isinstance(noise, bool) or not isinstance(noise, int | float | np.integer | np.floating):
         raise ConfigError(f"{_FIELD}.noise", f"must be a number > 0, got {noise!r}")
     if not (math.isfinite(noise) and noise > 0.0):
         raise ConfigError(f"{_FIELD}.noise", f"must be a finite number > 0, got {noise!r}")
-    full = _dictionary(X, Y, *n_full, field=f"{_FIELD}.n_full")
-    dict_basis = _dictionary(X, Y, *dictionary, field=f"{_FIELD}.dictionary")
-    n_terms = _count(n_terms, f"{_FIELD}.n_terms", 1, dict_basis.size)
+    return noise
+
+
+def _noisy_samples(
+    true_flow: Flow,
+    X: float,
+    Y: float,
+    n_samples: Any,
+    noise: Any,
+    rng: np.random.Generator,
+    positions: ArrayLike | None,
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """Positions (uniform in ``[0, X] x [0, Y]`` unless given) and the true flow there with
+    complex Gaussian noise of standard deviation ``noise`` in each component."""
     if positions is None:
         n_samples = _count(n_samples, f"{_FIELD}.n_samples", 1)
         r = rng.uniform(0.0, X, n_samples) + 1j * rng.uniform(0.0, Y, n_samples)
@@ -520,33 +560,4 @@ def compare_sparse_to_full(
         r, _ = _samples(positions, positions)
     f = true_flow.velocity(r, 0.0)
     f = f + noise * (rng.standard_normal(r.shape) + 1j * rng.standard_normal(r.shape))
-    R = float(noise) ** 2
-    region = (0.0, float(X), 0.0, float(Y))
-
-    def error(basis: Basis) -> float:
-        a = fit_coefficients(basis, r, f, R, prior)
-        return flow_error_over_region(true_flow, basis, a, region, grid)
-
-    max_terms = min(dict_basis.size, max(n_terms, full.size))
-    _, order = _selection(r, f, X, Y, *dictionary, max_terms, R, method, prior)
-    path = [
-        error(IndexedCosineBasis(X, Y, dict_basis.indices[sorted(order[:m])]))
-        for m in range(1, max_terms + 1)
-    ]
-    full_error = error(full)
-    sparse = sorted(order[:n_terms])
-    matching = [m for m, e in enumerate(path, start=1) if e <= full_error]
-    return {
-        "full_error": full_error,
-        "full_terms": full.size,
-        "sparse_error": path[n_terms - 1],
-        "sparse_terms": n_terms,
-        "sparse_indices": [[int(j), int(k)] for j, k in dict_basis.indices[sparse]],
-        "dictionary_error": error(dict_basis),
-        "dictionary_terms": dict_basis.size,
-        "path_errors": path,
-        "min_matching_terms": matching[0] if matching else None,
-        "n_samples": int(r.size),
-        "noise": float(noise),
-        "method": method,
-    }
+    return r, f

@@ -1,0 +1,111 @@
+"""Argument checks shared by the estimation filters: finite arrays and numbers, the
+forgetting factor, the basis size and the measurement-noise variance, each refused with a
+:class:`~flowfleet.core.errors.ConfigError` naming the scenario field."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["finite_array", "forgetting_factor", "finite_number", "nonnegative", "basis_size",
+           "noise_variance"]
+
+FloatArray = NDArray[np.float64]
+
+
+def finite_array(value: ArrayLike, field: str, what: str, dtype: Any = np.float64) -> NDArray:
+    """``value`` as an array of ``dtype``; refuse non-numeric and non-finite entries."""
+    try:
+        out = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise ConfigError(field, f"{what} must be an array of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(out)):
+        raise ConfigError(field, f"{what} must be finite (no NaN or infinity)")
+    return out
+
+
+def forgetting_factor(value: Any, field: str = "estimation.forgetting") -> float:
+    """Forgetting factor ``lam`` as a float in (0, 1] or :class:`ConfigError`."""
+    if isinstance(value, bool):
+        raise ConfigError(field, f"forgetting factor must be a number in (0, 1], got {value!r}")
+    try:
+        lam = float(value)
+    except (TypeError, ValueError):
+        lam = math.nan
+    if not (0.0 < lam <= 1.0):
+        raise ConfigError(
+            field,
+            f"forgetting factor lambda must satisfy 0 < lambda <= 1 (1 = no forgetting, the "
+            f"dissertation's filter (5.6)); got {value!r}",
+        )
+    return lam
+
+
+def finite_number(value: Any, field: str, what: str, positive: bool) -> float:
+    """``value`` as a finite float, > 0 if ``positive`` else >= 0; refused naming ``field``."""
+    bound = "> 0" if positive else ">= 0"
+    if isinstance(value, bool):
+        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        out = math.nan
+    if not math.isfinite(out) or out < 0.0 or (positive and out == 0.0):
+        raise ConfigError(field, f"{what} must be a finite number {bound}, got {value!r}")
+    return out
+
+
+def nonnegative(value: Any, field: str, what: str) -> float:
+    """``value`` as a finite float >= 0; refused naming ``field``."""
+    return finite_number(value, field, what, positive=False)
+
+
+def basis_size(value: Any, field: str = "estimation.n_coefficients") -> int:
+    """Number of coefficients ``l`` as an int >= 1; refused naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(field, f"number of coefficients l must be an integer >= 1, got {value!r}")
+    if value < 1:
+        raise ConfigError(
+            field, f"number of coefficients l (basis size) must be >= 1, got {int(value)}"
+        )
+    return int(value)
+
+
+def noise_variance(
+    R: ArrayLike, batch_shape: tuple[int, ...], full_covariance: bool
+) -> FloatArray:
+    """Validated noise variance(s), broadcast to ``batch_shape`` (+ (2, 2) if full)."""
+    field = "estimation.R"
+    R = finite_array(R, field, "measurement noise variance R")
+    if full_covariance:
+        if R.shape[-2:] != (2, 2):
+            raise ConfigError(
+                field, f"full covariance R must have shape (..., 2, 2), got {R.shape}"
+            )
+        if not np.allclose(R, np.swapaxes(R, -1, -2)):
+            raise ConfigError(field, "covariance R must be symmetric")
+        if np.any(np.linalg.eigvalsh(R) <= 0.0):
+            raise ConfigError(field, "covariance R must be positive definite (eigenvalues > 0)")
+        try:
+            return np.broadcast_to(R, batch_shape + (2, 2))
+        except ValueError:
+            raise ConfigError(
+                field, f"R of shape {R.shape} does not broadcast to {batch_shape + (2, 2)}"
+            ) from None
+    if np.any(R <= 0.0):
+        raise ConfigError(
+            field,
+            f"measurement noise variance R must be > 0 (each flow component), got min {R.min()!r}",
+        )
+    try:
+        return np.broadcast_to(R, batch_shape)
+    except ValueError:
+        raise ConfigError(
+            field, f"R of shape {R.shape} does not broadcast to the measurements' {batch_shape}"
+        ) from None
+

@@ -1,0 +1,102 @@
+"""The measurement model (5.2) of the basis-function estimators in real form: the matrix
+``H`` and vector ``z`` of a flow measurement, and the real filter state of real or complex
+coefficients (the model is worked out in ``docs/estimation.md``)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flowfleet.core.errors import ConfigError
+from flowfleet.estimation.checks import finite_array
+
+__all__ = ["measurement_matrix", "measurement_vector", "stack_coefficients",
+           "unstack_coefficients"]
+
+FloatArray = NDArray[np.float64]
+
+
+def measurement_matrix(psi: ArrayLike, complex_coefficients: bool) -> FloatArray:
+    """Real measurement matrix ``H`` with ``[Re f, Im f] = H x``, eq. (5.2).
+
+    Parameters
+    ----------
+    psi : array_like of complex, shape (..., l)
+        Basis functions at the measurement positions (``Basis.evaluate(r)[0]``).
+    complex_coefficients : bool
+        False: real coefficients, ``x = a`` (Fig. 5.2, ``SinCosBasis``). True: complex
+        coefficients, ``x = [Re a; Im a]`` (cosine basis (5.10)).
+
+    Returns
+    -------
+    H : ndarray of float, shape (..., 2, l) or (..., 2, 2l)
+        ``[Re psi^T; Im psi^T]``, or ``[[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]``.
+    """
+    psi = finite_array(psi, "estimation.psi", "basis values psi", np.complex128)
+    if psi.ndim == 0 or psi.shape[-1] == 0:
+        raise ConfigError(
+            "estimation.psi", f"basis values must have a last axis of size l >= 1, got {psi.shape}"
+        )
+    pr, pi = psi.real, psi.imag
+    if not complex_coefficients:
+        return np.stack([pr, pi], axis=-2)
+    top = np.concatenate([pr, -pi], axis=-1)
+    bottom = np.concatenate([pi, pr], axis=-1)
+    return np.stack([top, bottom], axis=-2)
+
+
+def measurement_vector(f: ArrayLike) -> FloatArray:
+    """Real measurement ``z = [Re f~, Im f~]`` of complex flow measurements, eq. (5.2).
+
+    Parameters
+    ----------
+    f : array_like of complex, shape (...)
+
+    Returns
+    -------
+    z : ndarray of float, shape (..., 2)
+    """
+    f = finite_array(f, "estimation.f", "flow measurements", np.complex128)
+    return np.stack([f.real, f.imag], axis=-1)
+
+
+def stack_coefficients(a: ArrayLike, complex_coefficients: bool) -> FloatArray:
+    """Real filter state ``x`` of coefficients ``a``: ``a`` itself or ``[Re a; Im a]``.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., l)
+    complex_coefficients : bool
+
+    Returns
+    -------
+    x : ndarray of float, shape (..., l) or (..., 2l)
+    """
+    a = np.asarray(a, dtype=np.complex128)
+    if not complex_coefficients:
+        return np.ascontiguousarray(a.real)
+    return np.concatenate([a.real, a.imag], axis=-1)
+
+
+def unstack_coefficients(x: ArrayLike, complex_coefficients: bool) -> NDArray[np.complex128]:
+    """Complex coefficients ``a`` from the real filter state ``x`` (inverse of stacking).
+
+    Parameters
+    ----------
+    x : array_like of float, shape (..., n)
+        ``n = l`` (real coefficients) or ``n = 2l`` (complex, ``[Re a; Im a]``).
+    complex_coefficients : bool
+
+    Returns
+    -------
+    a : ndarray of complex, shape (..., l)
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if not complex_coefficients:
+        return x.astype(np.complex128)
+    n = x.shape[-1]
+    if n % 2:
+        raise ConfigError(
+            "estimation.state", f"stacked complex state needs an even length, got {n}"
+        )
+    return x[..., : n // 2] + 1j * x[..., n // 2 :]
