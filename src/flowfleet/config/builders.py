@@ -146,17 +146,35 @@ def _consensus_graph(graph: Any, n: int):
 
 def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
     """The information (Table 5.1) or information-consensus (Tables 5.2-5.3) estimator."""
-    import networkx as nx
-    import numpy as np
-
-    from flowfleet.estimation import consensus as cons
     from flowfleet.estimation.estimators import BasisFlowEstimator
-    from flowfleet.estimation.information import InformationFilter
-    from flowfleet.models.flows import BasisFlow
-    from flowfleet.models.graphs import proximity_laplacian
 
     est = cfg.estimation
     n, runs = cfg.fleet.n_vehicles, cfg.fleet.runs
+    basis = _estimator_basis(est, flow)
+    a_true = _true_coefficients(est, flow, basis)
+    noise = _noise(est.noise)
+    region = tuple(est.region) if est.region is not None else None
+    if region is None and basis.kind in ("cosine", "cosine_indexed"):
+        region = (0.0, basis.X, 0.0, basis.Y)
+    dt = cfg.simulation.dt
+    R = _measurement_variance(est, noise, dt)
+    make_filter, rebuild, proximity = _basis_filters(est, n, runs)
+    sparse = _sparse_selection(est, basis, runs)
+    if sparse is not None:
+        a_true = None
+        filt = None
+    else:
+        filt = make_filter(basis)
+    return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
+                              dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
+                              kind=est.kind, flat=proximity, region=region,
+                              sparse=sparse, filter_factory=make_filter)
+
+
+def _estimator_basis(est: Any, flow: Flow):
+    """The basis the vehicles estimate in: the true flow's (``basis = "flow"``) or the table's."""
+    from flowfleet.models.flows import BasisFlow
+
     if isinstance(est.basis, str):  # "flow"
         if not isinstance(flow, BasisFlow):
             raise ConfigError(
@@ -165,19 +183,24 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
                 f"5.1-5.3), which needs a 'basis' flow; flow kind {flow.kind!r} has none: give "
                 "a basis table, e.g. {kind = \"cosine\", X = 50, Y = 50, n_x = 2, n_y = 5} (5.10)",
             )
-        basis = flow.basis
-    else:
-        basis = est.basis.build()
-    a_true = None
+        return flow.basis
+    return est.basis.build()
+
+
+def _true_coefficients(est: Any, flow: Flow, basis: Any):
+    """The true flow's coefficients when it lies in ``basis`` (for the coefficient errors)."""
+    from flowfleet.models.flows import BasisFlow
+
     if isinstance(flow, BasisFlow) and flow.basis.to_config() == basis.to_config():
-        a_true = np.asarray(flow.coefficients, dtype=complex)
-    elif not est.allow_model_mismatch and isinstance(est.basis, str):
+        return np.asarray(flow.coefficients, dtype=complex)
+    if not est.allow_model_mismatch and isinstance(est.basis, str):
         raise ConfigError("estimation.basis", "the true flow is not in the estimator's basis")
-    noise = _noise(est.noise)
-    region = tuple(est.region) if est.region is not None else None
-    if region is None and basis.kind in ("cosine", "cosine_indexed"):
-        region = (0.0, basis.X, 0.0, basis.Y)
-    dt = cfg.simulation.dt
+    return None
+
+
+def _measurement_variance(est: Any, noise: Any, dt: float) -> float:
+    """``R`` of each flow component: the table's, the sensor variance of Fig. 5.3, or that
+    of the flow computed from noisy positions (5.9)."""
     R = est.R
     if R is None:
         if est.measurement == "flow":
@@ -186,21 +209,37 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
             # the error (g(t) - g(t - dt))/dt of (5.9) has variance 2 var(g_x)/dt^2 per component
             var_g = noise.rms() ** 2 / 2.0
             R = 2.0 * var_g / dt**2
+    return R
+
+
+def _basis_filters(est: Any, n: int, runs: int):
+    """``(make_filter, rebuild, proximity)``: the filter of a basis, the per-step graph
+    rebuild of a proximity graph (else None), and whether the graph is a proximity graph."""
+    import networkx as nx
+
+    from flowfleet.estimation.consensus import ConsensusFilter
+    from flowfleet.estimation.consensus_graph import (
+        ConsensusGains,
+        check_consensus_graph,
+        stable_step_limit,
+    )
+    from flowfleet.estimation.information import InformationFilter
+    from flowfleet.estimation.pi_consensus import ConsensusOperator
+    from flowfleet.models.graphs import proximity_laplacian
+
     rebuild = None
     graph, radius = (None, None)
     if est.kind == "consensus":
         graph, radius = _consensus_graph(est.graph, n)
-        base = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
+        base = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
         if radius is None:
-            cons.check_consensus_graph(graph, n, allow=est.allow_unbalanced,
-                                       field="estimation.graph")
+            check_consensus_graph(graph, n, allow=est.allow_unbalanced, field="estimation.graph")
         else:
             # Time-varying proximity graph (Fig. 5.5): every run has its own graph, so the
             # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each
             # step. The Euler step is stable for every graph on n nodes (eigenvalues <= n).
-            limit = cons.stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
-            prox_gains = cons.ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I,
-                                             dt=0.5 * limit)
+            limit = stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
+            prox_gains = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I, dt=0.5 * limit)
     holder: dict[str, Any] = {}
 
     def make_filter(b):
@@ -209,13 +248,12 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
             return InformationFilter(b.size, complex_coefficients=cplx, prior=est.prior,
                                      forgetting=est.forgetting, batch_shape=(runs,))
         if radius is None:
-            return cons.ConsensusFilter(graph, n, b.size, complex_coefficients=cplx,
-                                        gains=base, p=est.p, prior=est.prior,
-                                        forgetting=est.forgetting, batch_shape=(runs,),
-                                        allow_unbalanced=est.allow_unbalanced)
-        f = cons.ConsensusFilter(nx.cycle_graph(runs * n), runs * n, b.size,
-                                 complex_coefficients=cplx, gains=prox_gains, p=est.p,
-                                 prior=est.prior, forgetting=est.forgetting, method="sparse")
+            return ConsensusFilter(graph, n, b.size, complex_coefficients=cplx, gains=base,
+                                   p=est.p, prior=est.prior, forgetting=est.forgetting,
+                                   batch_shape=(runs,), allow_unbalanced=est.allow_unbalanced)
+        f = ConsensusFilter(nx.cycle_graph(runs * n), runs * n, b.size,
+                            complex_coefficients=cplx, gains=prox_gains, p=est.p,
+                            prior=est.prior, forgetting=est.forgetting, method="sparse")
         holder["filter"] = f
         return f
 
@@ -223,31 +261,27 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
         def rebuild(r_used):
             lap, n_comp, labels = proximity_laplacian(r_used, radius)
             if "filter" in holder:
-                holder["filter"].operator = cons.ConsensusOperator(lap, prox_gains, est.p,
-                                                                   "sparse")
+                holder["filter"].operator = ConsensusOperator(lap, prox_gains, est.p, "sparse")
             return n_comp, labels
 
-    sparse = None
-    if est.sparse is not None:
-        if basis.kind != "cosine":
-            raise ConfigError("estimation.sparse", "a sparse selection needs a cosine "
-                                                   "dictionary: basis = {kind = \"cosine\", ...}")
-        if runs != 1:
-            raise ConfigError("estimation.sparse",
-                              "the sparse selection is made from one fleet's survey; use "
-                              f"fleet.runs = 1 (got {runs})")
-        if est.sparse.n_terms > basis.size:
-            raise ConfigError("estimation.sparse.n_terms",
-                              f"must be <= the dictionary size {basis.size}")
-        sparse = est.sparse.model_dump()
-        a_true = None
-        filt = None
-    else:
-        filt = make_filter(basis)
-    return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
-                              dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
-                              kind=est.kind, flat=radius is not None, region=region,
-                              sparse=sparse, filter_factory=make_filter)
+    return make_filter, rebuild, radius is not None
+
+
+def _sparse_selection(est: Any, basis: Any, runs: int) -> dict[str, Any] | None:
+    """The ``[estimation.sparse]`` options, checked against the dictionary, or None."""
+    if est.sparse is None:
+        return None
+    if basis.kind != "cosine":
+        raise ConfigError("estimation.sparse", "a sparse selection needs a cosine "
+                                               "dictionary: basis = {kind = \"cosine\", ...}")
+    if runs != 1:
+        raise ConfigError("estimation.sparse",
+                          "the sparse selection is made from one fleet's survey; use "
+                          f"fleet.runs = 1 (got {runs})")
+    if est.sparse.n_terms > basis.size:
+        raise ConfigError("estimation.sparse.n_terms",
+                          f"must be <= the dictionary size {basis.size}")
+    return est.sparse.model_dump()
 
 
 def build_estimator(cfg: ScenarioConfig, flow: Flow):
