@@ -1,7 +1,7 @@
 """The ``flowfleet fly`` and ``flowfleet vehicle`` commands (argument parsing and wiring).
 
 Nothing here imports pymavlink until a command runs, so the rest of the command line
-starts as fast as before.
+starts without it.
 """
 
 from __future__ import annotations
@@ -194,6 +194,11 @@ def _cmd_vehicle(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Any) -> None:
     """Add ``fly`` and ``vehicle`` to the ``flowfleet`` sub-command parsers."""
+    _add_fly_parser(sub)
+    _add_vehicle_parser(sub)
+
+
+def _add_fly_parser(sub: Any) -> None:
     s = sub.add_parser("fly", help="fly a ground-station scenario on MAVLink aircraft "
                                    "(ArduPlane GUIDED, PX4 OFFBOARD) with a safety layer")
     s.add_argument("scenario", help="ground-station scenario (bundled name or .toml), e.g. "
@@ -244,6 +249,8 @@ def add_parsers(sub: Any) -> None:
                    help="keep serving this long after the flight (default: until Ctrl-C)")
     s.set_defaults(func=_cmd_fly)
 
+
+def _add_vehicle_parser(sub: Any) -> None:
     s = sub.add_parser("vehicle", help="a simulated aircraft (JSBSim or particle) behind a "
                                        "MAVLink endpoint that behaves like ArduPlane")
     s.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL",

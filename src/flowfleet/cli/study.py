@@ -1,7 +1,7 @@
 """The ``flowfleet sweep`` and ``flowfleet study`` commands (argument parsing and wiring).
 
 Dask is imported only when a sweep is scheduled, so the rest of the command line starts
-as fast as before.
+without it.
 """
 
 from __future__ import annotations

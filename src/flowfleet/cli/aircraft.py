@@ -1,0 +1,86 @@
+"""The ``flowfleet aircraft`` command: a JSBSim aircraft's envelope and, with
+``--airspeed``, the turn-rate test of Fig. 7.6 against (7.6)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["add_parsers"]
+
+
+
+def _cmd_aircraft(args: argparse.Namespace) -> int:
+    from flowfleet.groundstation.plants.envelope import check_directional_stability
+    from flowfleet.groundstation.plants.jsbsim import (
+        aircraft_envelope,
+        check_flight_conditions,
+        resolve_aircraft,
+    )
+
+    resolve_aircraft(args.model)
+    env = aircraft_envelope(args.model, args.altitude)
+    if env is None:
+        print(f"{args.model}: a JSBSim aircraft without flowfleet envelope data "
+              "(checked by JSBSim's trim; bank limit 45 deg)")
+    else:
+        print(f"{args.model} at {args.altitude:g} m: stall {env.stall_speed:.2f} m/s, "
+              f"airspeed {env.min_airspeed:.2f} to {env.max_airspeed:.2f} m/s, bank limit "
+              f"{math.degrees(env.bank_max):.0f} deg, stall angle "
+              f"{math.degrees(env.alpha_stall):.1f} deg")
+    if args.airspeed is None:
+        return 0
+    bank_max = None if args.bank_max is None else math.radians(args.bank_max)
+    limit = check_flight_conditions(args.model, args.airspeed, args.altitude, bank_max)
+    check_directional_stability(args.model)
+    banks = [float(b) for b in args.banks.split(",")]
+    for b in banks:
+        if not 0 <= b <= math.degrees(limit):
+            raise ConfigError("--banks", f"bank {b:g} deg is outside 0..{math.degrees(limit):.4g}"
+                              " deg, the bank limit at this airspeed")
+    from flowfleet.groundstation.plants.flight_tests import bank_step_response, turn_rate_vs_bank
+
+    ds = turn_rate_vs_bank(np.radians(banks), args.airspeed, args.wind, args.altitude,
+                           aircraft=args.model, bank_limit=limit)
+    print(f"steady turn rate at {args.airspeed:g} m/s, measured vs (7.6) g tan(phi)/v0:")
+    for i, w in enumerate(ds["wind"].values):
+        for j, b in enumerate(banks):
+            u = float(ds["turn_rate"][i, j])
+            u76 = float(ds["turn_rate_76"][i, j])
+            rel = f"{100 * (u - u76) / u76:+.2f} %" if u76 else ""
+            print(f"  wind {w:4g} m/s  bank {b:5.1f} deg: {u:.5f} rad/s vs {u76:.5f}  {rel}")
+    if args.out:
+        from flowfleet.figures.common import DPI, save_png
+        from flowfleet.figures.jsbsim import plot_bank_step, plot_turn_rate_vs_bank
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        step = bank_step_response(math.radians(max(banks)), args.airspeed, args.altitude,
+                                  aircraft=args.model, bank_limit=limit)
+        for name, fig in (("bank_step.png", plot_bank_step(step)),
+                          ("turn_rate_vs_bank.png", plot_turn_rate_vs_bank(ds))):
+            print(f"  wrote {save_png(fig, out / name, DPI)}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``aircraft`` to the ``flowfleet`` sub-command parsers."""
+    s = sub.add_parser("aircraft",
+                       help="a JSBSim aircraft's envelope; with --airspeed, trim it and fly "
+                            "the turn-rate test of Fig. 7.6 against (7.6)")
+    s.add_argument("--model", default="aerosonde",
+                   help="bundled airframe, jsbsim package aircraft, or model file path")
+    s.add_argument("--altitude", type=float, default=100.0, help="altitude (m)")
+    s.add_argument("--airspeed", type=float, help="trim airspeed (m/s)")
+    s.add_argument("--bank-max", type=float, help="bank limit (deg)")
+    s.add_argument("--banks", default="10,20,30", help="commanded banks (deg), comma-separated")
+    s.add_argument("--wind", type=float, nargs="+", default=[0.0],
+                   help="east wind speeds (m/s), one test each")
+    s.add_argument("--out", help="folder for bank_step.png and turn_rate_vs_bank.png")
+    s.set_defaults(func=_cmd_aircraft)

@@ -1,0 +1,148 @@
+"""The ``flowfleet feasibility`` command: the smallest feasible radius for a turn-rate
+bound (Lemmas 1-3, Theorems 4-6), a moving target's track (ch. 6), or the bank a circle
+needs in a wind (7.10)-(7.11)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["add_parsers"]
+
+
+
+def _cmd_feasibility(args: argparse.Namespace) -> int:
+    from flowfleet.laws.feasibility import feasibility_report
+
+    if args.airspeed is not None:
+        return _cmd_bank_feasibility(args)
+    for name in ("wind", "bank_max", "figure"):
+        if getattr(args, name) is not None:
+            raise ConfigError("--" + name.replace("_", "-"),
+                              "belongs to the aircraft check: give --airspeed (m/s) too")
+    if args.u_max is None:
+        raise ConfigError("--u-max", "is required: the turn-rate bound (rad/s) (or give "
+                                     "--airspeed, --wind, --radius and --bank-max for the "
+                                     "aircraft check (7.11))")
+    if args.track is not None:
+        from flowfleet.targets.feasibility import print_track_feasibility
+
+        return print_track_feasibility(args)
+    if args.flow is None:
+        raise ConfigError("--flow", "is required: the flow speed |beta| or |eta0| (or give "
+                                    "--track for a moving target's GPS track, or --airspeed "
+                                    "for the aircraft check)")
+    report = feasibility_report(args.u_max, args.flow, Omega=args.omega_flow, v0=args.v0,
+                                radius=args.radius, timesplay=args.timesplay,
+                                direction=args.direction)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    r_min = report["smallest_feasible_radius"]
+    print(f"condition: {report['condition']}")
+    if r_min is None or (isinstance(r_min, float) and math.isinf(r_min)):
+        print("smallest feasible radius: none (no radius is feasible for this u_max and flow)")
+    else:
+        print(f"smallest feasible radius: {r_min:.6g}  (|omega0| < {report['max_abs_omega0']:.6g},"
+              f" nu_max = {report['nu_max']:.6g})")
+        intervals = report.get("feasible_radius_intervals") or []
+        if len(intervals) > 1:
+            parts = [f"({a:.6g}, {'inf' if b is None else f'{b:.6g}'})" for a, b in intervals]
+            print("feasible radii: " + " U ".join(parts))
+    if args.radius is not None:
+        print(f"radius {args.radius:g}: needs max |u| = {report['required_max_turn_rate']:.6g}"
+              f" vs u_max = {args.u_max:g} -> {'feasible' if report['feasible'] else 'INFEASIBLE'}")
+        if report.get("lemma1_holds") is not None:
+            print(f"Lemma 1 (3.15): {'holds' if report['lemma1_holds'] else 'VIOLATED'}")
+    return 0
+
+
+def _cmd_bank_feasibility(args: argparse.Namespace) -> int:
+    """SI bank feasibility of a circle in a steady wind, (7.10)-(7.11)."""
+    from flowfleet.aircraft.bank import bank_feasibility_report
+
+    for name in ("u_max", "flow", "omega_flow", "timesplay", "direction", "track"):
+        value = getattr(args, name)
+        if value not in (None, False, 0.0):
+            flag = "--" + name.replace("_", "-")
+            raise ConfigError(flag, "belongs to the dimensionless check (--u-max, --flow); "
+                                    "with --airspeed give --wind, --radius and --bank-max")
+    bank_max = None if args.bank_max is None else math.radians(args.bank_max)
+    if args.bank_max is not None and not 0 < args.bank_max < 90:
+        raise ConfigError("--bank-max", f"bank limit must lie in (0, 90) deg, got "
+                                        f"{args.bank_max:g}")
+    wind = 0.0 if args.wind is None else args.wind
+    report = bank_feasibility_report(args.airspeed, wind, args.radius, bank_max,
+                                     fields={"airspeed": "--airspeed", "wind": "--wind",
+                                             "radius": "--radius", "bank_max": "--bank-max"})
+    if args.figure:
+        from flowfleet.figures.aircraft import plot_bank_feasibility
+        from flowfleet.figures.common import save_png
+
+        path = Path(args.figure)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_png(plot_bank_feasibility(args.airspeed, wind, radius=args.radius,
+                                        bank_max_deg=args.bank_max), path, 110)
+        report["figure"] = str(path)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"condition: {report['condition']}")
+    head = f"airspeed {report['airspeed']:g} m/s, wind {report['wind']:g} m/s"
+    if bank_max is not None:
+        print(f"{head}, bank limit {args.bank_max:g} deg: smallest radius "
+              f"{report['smallest_radius']:.6g} m (turn rate up to "
+              f"{report['max_turn_rate']:.4g} rad/s by (7.6))")
+    else:
+        print(head)
+    if args.radius is not None:
+        line = (f"radius {args.radius:g} m: needs up to {report['required_bank_deg']:.4g} deg "
+                f"of bank (7.11), turn rate up to {report['required_turn_rate']:.4g} rad/s "
+                "(7.10)")
+        if "feasible" in report:
+            line += f" -> {'feasible' if report['feasible'] else 'INFEASIBLE'}"
+        print(line)
+    if args.figure:
+        print(f"  wrote {report['figure']}")
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``feasibility`` to the ``flowfleet`` sub-command parsers."""
+    s = sub.add_parser("feasibility",
+                       help="smallest feasible radius for a turn-rate bound (Lemmas 1-3, "
+                            "Theorems 4-6), or, with --airspeed, the bank a circle needs "
+                            "in a wind (7.10)-(7.11)")
+    s.add_argument("--u-max", type=float, help="turn-rate bound u_max (rad/s)")
+    s.add_argument("--flow", type=float,
+                   help="flow speed |beta| (steady) or |eta0| (rotating); not with --track")
+    s.add_argument("--omega-flow", type=float, default=0.0,
+                   help="flow rotation rate Omega (rad/s); 0 for a steady flow")
+    s.add_argument("--airspeed", type=float,
+                   help="aircraft check (ch. 7, SI): airspeed v0 (m/s)")
+    s.add_argument("--wind", type=float, help="steady wind speed (m/s), with --airspeed")
+    s.add_argument("--bank-max", type=float, help="bank limit (deg), with --airspeed")
+    s.add_argument("--figure", help="with --airspeed: write Fig. 7.5 (PNG) to this path")
+    s.add_argument("--v0", type=float, default=1.0, help="vehicle speed relative to the flow")
+    s.add_argument("--radius", type=float, help="also check this radius (m with --airspeed)")
+    s.add_argument("--timesplay", action="store_true", help="also require Lemma 1 (3.15)")
+    s.add_argument("--direction", type=int, choices=(-1, 1), default=None,
+                   help="sign of omega0 (default: sign of Omega, or +1)")
+    s.add_argument("--json", action="store_true", help="print the full report as JSON")
+    g = s.add_argument_group("moving target (ch. 6)")
+    g.add_argument("--track", help="GPS track of a target (.gpx/.csv or a bundled name): "
+                                   "smallest radius it permits")
+    g.add_argument("--vehicle-speed", type=float, default=35.0,
+                   help="vehicle speed in m/s with --track, normalized to 1 (default 35, "
+                        "fig6.5)")
+    g.add_argument("--max-speed", type=float, default=70.0,
+                   help="outlier bound for GPS jumps (m/s, default 70)")
+    g.add_argument("--fix-rate", type=float, help="fixes per second of a track without times")
+    g.add_argument("--smoothing-time", type=float, default=5.0,
+                   help="also check the smoothed track (spline, seconds; default 5)")
+    s.set_defaults(func=_cmd_feasibility)

@@ -1,0 +1,100 @@
+"""The commands on a saved result: ``flowfleet plot`` (its figures), ``flowfleet view``
+(the interactive page) and ``flowfleet metrics``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_parsers"]
+
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from flowfleet.figures import scenario_figures
+    from flowfleet.results.dataset import load_dataset
+    from flowfleet.results.requirements import check_result
+    from flowfleet.runs.outdir import OutputFolder
+
+    ds = load_dataset(args.result)
+    check_result(ds, "figures", str(args.result))
+    from flowfleet.runs.batch import is_batch, select_run
+
+    if is_batch(ds):
+        ds = select_run(ds, 0)  # the figures of a [batch] are those of its first run
+    out = Path(args.out) if args.out else Path(args.result).parent
+    with OutputFolder(out, force=True, staging=False):
+        paths = scenario_figures(ds, out, progress=not args.quiet)
+    for path in paths:
+        print(f"  wrote {path}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from flowfleet.figures.viewer import write_view
+    from flowfleet.results.dataset import load_dataset
+
+    result = Path(args.result)
+    if result.is_dir():
+        result = result / "result.nc"
+    out = Path(args.out) if args.out else result.parent / "view.html"
+    report = write_view(load_dataset(result), out, max_vehicles=args.max_vehicles,
+                        max_frames=args.max_frames, max_runs=args.max_runs)
+    print(report.path)
+    print(f"  {report.size_bytes / 1e6:.2f} MB, self-contained (works offline); "
+          f"{report.statement}")
+    print(f"  panels: {', '.join(report.panels)}")
+    if report.left_out:
+        print(f"  left out for want of data (the page says why): {', '.join(report.left_out)}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from flowfleet.results.dataset import load_dataset
+    from flowfleet.results.metrics import compute_metrics, strict_json
+    from flowfleet.results.requirements import check_result
+
+    ds = load_dataset(args.result)
+    check_result(ds, "metrics", str(args.result))
+    from flowfleet.runs.batch import batch_result_metrics, is_batch
+
+    metrics = batch_result_metrics(ds) if is_batch(ds) else compute_metrics(ds)
+    print(json.dumps(strict_json(metrics), indent=2))
+    return 0
+
+
+def add_parsers(sub: Any) -> None:
+    """Add ``plot``, ``view`` and ``metrics`` to the ``flowfleet`` sub-command parsers."""
+    s = sub.add_parser("plot", help="draw the figures of a saved result.nc")
+    s.add_argument("result")
+    s.add_argument("--out", help="folder for the PNGs (default: beside the result)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_plot)
+
+    s = sub.add_parser("view", help="write an interactive, self-contained page (view.html) "
+                                    "of a saved result")
+    s.add_argument("result", help="a result.nc, or the folder holding it")
+    s.add_argument("--out", help="the page to write (default: view.html beside the result)")
+    s.add_argument("--max-vehicles", type=_positive_int, default=200,
+                   help="most vehicles drawn (evenly spaced; metrics use all). Default 200")
+    s.add_argument("--max-frames", type=_positive_int, default=1000,
+                   help="most slider frames. Default 1000")
+    s.add_argument("--max-runs", type=_positive_int, default=10,
+                   help="most runs offered by the run selector. Default 10")
+    s.set_defaults(func=_cmd_view)
+
+    s = sub.add_parser("metrics", help="print the metrics of a saved result.nc as JSON")
+    s.add_argument("result")
+    s.set_defaults(func=_cmd_metrics)
