@@ -209,40 +209,10 @@ def plot_coefficient_errors(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
     fig, ax = _new_axes(ax, _SERIES_SIZE)
     if errors is not None:
         j = _estimation.checked_index(run, ds.sizes["run"], "run", "run(s)")
-        err = errors[:, j, k]
-        finite = err[np.isfinite(err)]
-        peak = float(finite.max()) if finite.size else 0.0
-        floor = 1e-12 * max(peak, 1e-300)
-        for n in range(size):
-            mode = names[n][len(f"a{n + 1}"):]  # " (j=.., k=..)" of a cosine basis
-            label = f"|â{n + 1} − a{n + 1}|{mode}" + (" (≡ 0)" if np.all(err[:, n] == 0) else "")
-            ax.plot(time, _positive(err[:, n], floor), color=colors[n], lw=1.0,
-                    label=label if labelled else None)
-        final = err[-1]
-        worst = _estimation.coefficient_metrics(ds)["final_coefficient_error"]
-        if worst is not None:
-            ax.plot([], [], " ", label=f"final_coefficient_error (all vehicles): {worst:.3g}")
-        elif not np.any(np.isfinite(final)):
-            ax.plot([], [], " ", label="final error: not finite")
-        if "drift" in str(ds.attrs.get("flow_kind", "")):
-            ax.plot([], [], " ", label="against the drifting coefficients a(t)")
-        ax.set_yscale("log")
-        ax.set_ylabel("coefficient error |â_k,n − a_n(t)|")
-        what = f"coefficient errors of vehicle k = {k + 1} (log scale)"
+        what = _draw_coefficient_errors(ax, ds, time, errors[:, j, k], k, names, colors,
+                                        labelled)
     else:
-        imaginary = bool(np.any(np.nan_to_num(a_hat.imag) != 0))
-        for n in range(size):
-            ax.plot(time, a_hat[:, n].real, color=colors[n], lw=1.0,
-                    label=names[n] if labelled else None)
-            if imaginary:
-                ax.plot(time, a_hat[:, n].imag, color=colors[n], lw=1.0, ls="--")
-        ax.plot([], [], color="0.3", lw=1.0, label="solid: Re â_k,n")
-        if imaginary:
-            ax.plot([], [], color="0.3", lw=1.0, ls="--", label="dashed: Im â_k,n")
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_ylabel("coefficient estimate â_k,n")
-        what = (f"coefficient estimates of vehicle k = {k + 1} "
-                "(true flow not in the basis: no true coefficients)")
+        what = _draw_coefficient_estimates(ax, time, a_hat, k, names, colors, labelled)
     if not labelled:
         ax.plot([], [], " ", label=f"{size} coefficients (colors from a1 to a{size})")
     ax.set_xlabel("time t [s]")
@@ -250,6 +220,51 @@ def plot_coefficient_errors(ds: xr.Dataset, run: int = 0, vehicle: int = -1,
     _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.set_title(_title(ds, what, run), fontsize=9)
     return _out(fig, ax)
+
+
+def _draw_coefficient_errors(ax: Axes, ds: xr.Dataset, time: np.ndarray, err: np.ndarray,
+                             k: int, names: list[str], colors: list, labelled: bool) -> str:
+    """The errors ``err`` (time, l) of vehicle ``k`` on a log axis; returns the title."""
+    size = len(names)
+    finite = err[np.isfinite(err)]
+    peak = float(finite.max()) if finite.size else 0.0
+    floor = 1e-12 * max(peak, 1e-300)
+    for n in range(size):
+        mode = names[n][len(f"a{n + 1}"):]  # " (j=.., k=..)" of a cosine basis
+        label = f"|â{n + 1} − a{n + 1}|{mode}" + (" (≡ 0)" if np.all(err[:, n] == 0) else "")
+        ax.plot(time, _positive(err[:, n], floor), color=colors[n], lw=1.0,
+                label=label if labelled else None)
+    final = err[-1]
+    worst = _estimation.coefficient_metrics(ds)["final_coefficient_error"]
+    if worst is not None:
+        ax.plot([], [], " ", label=f"final_coefficient_error (all vehicles): {worst:.3g}")
+    elif not np.any(np.isfinite(final)):
+        ax.plot([], [], " ", label="final error: not finite")
+    if "drift" in str(ds.attrs.get("flow_kind", "")):
+        ax.plot([], [], " ", label="against the drifting coefficients a(t)")
+    ax.set_yscale("log")
+    ax.set_ylabel("coefficient error |â_k,n − a_n(t)|")
+    return f"coefficient errors of vehicle k = {k + 1} (log scale)"
+
+
+def _draw_coefficient_estimates(ax: Axes, time: np.ndarray, a_hat: np.ndarray, k: int,
+                                names: list[str], colors: list, labelled: bool) -> str:
+    """The estimates ``a_hat`` (time, l) of vehicle ``k`` themselves (no true coefficients);
+    returns the title."""
+    size = len(names)
+    imaginary = bool(np.any(np.nan_to_num(a_hat.imag) != 0))
+    for n in range(size):
+        ax.plot(time, a_hat[:, n].real, color=colors[n], lw=1.0,
+                label=names[n] if labelled else None)
+        if imaginary:
+            ax.plot(time, a_hat[:, n].imag, color=colors[n], lw=1.0, ls="--")
+    ax.plot([], [], color="0.3", lw=1.0, label="solid: Re â_k,n")
+    if imaginary:
+        ax.plot([], [], color="0.3", lw=1.0, ls="--", label="dashed: Im â_k,n")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_ylabel("coefficient estimate â_k,n")
+    return (f"coefficient estimates of vehicle k = {k + 1} "
+            "(true flow not in the basis: no true coefficients)")
 
 
 def _time_index(sub: xr.Dataset, time_index: int) -> int:
@@ -304,6 +319,29 @@ def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_i
     x0, x1, y0, y1 = float(gx[0, 0]), float(gx[0, -1]), float(gy[0, 0]), float(gy[-1, 0])
 
     fig, ax = _new_axes(ax, _TRACK_SIZE)
+    _draw_fleet_at(ax, x, y, i, k, t)
+    _draw_flow_arrows(ax, gx, gy, f, f_hat, (x0, x1, y0, y1))
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", lw=0.8,
+                           color="k", zorder=0, label="assessment region"))
+    xs = np.concatenate([x.ravel(), [x0, x1]])
+    ys = np.concatenate([y.ravel(), [y0, y1]])
+    lo_x, hi_x = float(np.nanmin(xs)), float(np.nanmax(xs))
+    lo_y, hi_y = float(np.nanmin(ys)), float(np.nanmax(ys))
+    pad = 0.04 * max(hi_x - lo_x, hi_y - lo_y)
+    ax.set_xlim(lo_x - pad, hi_x + pad)
+    ax.set_ylim(lo_y - pad, hi_y + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    ax.set_title(_title(ds, f"actual (gray) and estimated (gold) flow of vehicle k = {k + 1}, "
+                            f"t = {t:.4g} s", run), fontsize=9)
+    return _out(fig, ax)
+
+
+def _draw_fleet_at(ax: Axes, x: np.ndarray, y: np.ndarray, i: int, k: int, t: float) -> None:
+    """Tracks up to sample ``i`` (light), the positions then, vehicle ``k`` as a star."""
+    n = x.shape[1]
     drawn = _drawn_vehicles(n, keep=(k,))
     colors = dict(zip(drawn.tolist(), _vehicle_colors(drawn.size), strict=True))
     rows = _thin(i + 1)
@@ -319,6 +357,11 @@ def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_i
     if note:
         ax.plot([], [], " ", label=note)
 
+
+def _draw_flow_arrows(ax: Axes, gx: np.ndarray, gy: np.ndarray, f: np.ndarray,
+                      f_hat: np.ndarray, region: tuple[float, float, float, float]) -> None:
+    """The actual (gray) and estimated (gold) flow on the lattice, to one scale."""
+    x0, x1, y0, y1 = region
     speeds = np.concatenate([np.abs(f).ravel(), np.abs(f_hat).ravel()])
     speeds = speeds[np.isfinite(speeds)]
     peak = float(speeds.max()) if speeds.size else 0.0
@@ -337,22 +380,6 @@ def plot_flow_comparison(ds: xr.Dataset, run: int = 0, vehicle: int = -1, time_i
     else:
         ax.text(0.5, 0.5, "actual and estimated flows are zero over the region",
                 ha="center", transform=ax.transAxes)
-    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", lw=0.8,
-                           color="k", zorder=0, label="assessment region"))
-    xs = np.concatenate([x.ravel(), [x0, x1]])
-    ys = np.concatenate([y.ravel(), [y0, y1]])
-    lo_x, hi_x = float(np.nanmin(xs)), float(np.nanmax(xs))
-    lo_y, hi_y = float(np.nanmin(ys)), float(np.nanmax(ys))
-    pad = 0.04 * max(hi_x - lo_x, hi_y - lo_y)
-    ax.set_xlim(lo_x - pad, hi_x + pad)
-    ax.set_ylim(lo_y - pad, hi_y + pad)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x (east) [m]")
-    ax.set_ylabel("y (north) [m]")
-    _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-    ax.set_title(_title(ds, f"actual (gray) and estimated (gold) flow of vehicle k = {k + 1}, "
-                            f"t = {t:.4g} s", run), fontsize=9)
-    return _out(fig, ax)
 
 
 def plot_flow_percent_error(ds: xr.Dataset, run: int = 0, vehicle: int = -1,

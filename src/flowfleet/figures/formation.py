@@ -84,17 +84,7 @@ def plot_tracks(
     _check_ds(ds)
     sub = _one_run(ds, run)
     time = sub["time"].values
-    if t_range is None:
-        mask = np.ones(time.shape, dtype=bool)
-    else:
-        t0, t1 = (float(v) for v in t_range)
-        if t1 < t0:
-            raise ValueError(f"t_range must be (start, end) with start <= end, got {t_range!r}")
-        mask = (time >= t0) & (time <= t1)
-    if not mask.any():
-        raise ValueError(f"t_range={t_range!r} holds no sample; the run spans "
-                         f"[{time[0]:.4g}, {time[-1]:.4g}] s")
-    idx = np.flatnonzero(mask)
+    idx = _window_indices(time, t_range)
     end = int(idx[-1])
     x_all = _values(sub, "x")
     y_all = _values(sub, "y")
@@ -109,47 +99,11 @@ def plot_tracks(
 
     fig, ax = _new_axes(ax, _TRACK_SIZE)
     colors = _vehicle_colors(drawn.size)
-    label_vehicles = n <= 8
-    for j, k in enumerate(drawn):
-        ax.plot(x[:, j], y[:, j], color=colors[j], lw=0.9 if n <= 20 else 0.6,
-                label=f"vehicle {k}" if label_vehicles else None)
-        ax.plot(x[0, j], y[0, j], "o", ms=3, mfc="none", color=colors[j], alpha=0.6)
-    ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="start of window")
-    note = _subset_note(drawn.size, n)
-    if note:
-        ax.plot([], [], " ", label=f"tracks: {note}")
-
-    # bounds of everything drawn (all vehicles), then the arrows' length from them
-    xw, yw = x_all[idx], y_all[idx]
-    x0 = float(min(np.nanmin(xw), center.real - radius))
-    x1 = float(max(np.nanmax(xw), center.real + radius))
-    y0 = float(min(np.nanmin(yw), center.imag - radius))
-    y1 = float(max(np.nanmax(yw), center.imag + radius))
-    span = max(x1 - x0, y1 - y0, 1e-9)
-    half = 0.56 * span  # a square window, 6 % margin on the longer side
-    xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    bounds = (xm - half, xm + half, ym - half, ym + half)
-    arrow = 0.06 * span
-    ax.quiver(x[-1], y[-1], np.cos(theta), np.sin(theta), color=colors, angles="xy",
-              scale_units="xy", scale=1.0 / arrow, width=0.005, zorder=4)
-    if note:
-        ax.hexbin(x_all[end], y_all[end], gridsize=80, extent=bounds, mincnt=1, cmap="Greys",
-                  bins="log", zorder=2, linewidths=0)
-        ax.plot([], [], "s", color="0.35", label=f"final positions of all {n} vehicles\n"
-                                                 "(density, log scale)")
-    ax.scatter(x[-1], y[-1], s=22 if n <= 20 else 8, c=colors, edgecolors="k",
-               linewidths=0.5 if n <= 20 else 0.2, zorder=5, label="final position, heading θ")
-
-    ax.add_patch(Circle((center.real, center.imag), radius, fill=False, ls="--", lw=1.1,
-                        color="k", zorder=3,
-                        label=f"circle radius 1/|ω0| = {radius:.4g}"))
-    if prescribed:
-        ax.plot(center.real, center.imag, "kx", ms=9, mew=2, zorder=6,
-                label=f"prescribed center c0 = ({center.real:.3g}, {center.imag:.3g})")
-    else:
-        ax.plot(center.real, center.imag, "k+", ms=9, mew=1.5, zorder=6,
-                label="mean circle center")
-
+    note = _draw_track_lines(ax, x, y, drawn, colors, n)
+    bounds, span = _track_bounds(x_all[idx], y_all[idx], center, radius)
+    everyone = (x_all[end], y_all[end]) if note else None
+    _draw_final_positions(ax, x[-1], y[-1], theta, colors, 0.06 * span, n, everyone, bounds)
+    _draw_formation_circle(ax, center, radius, prescribed)
     if flow_arrows and str(ds.attrs.get("flow_kind", "")) not in _UNIFORM_KINDS:
         _flow_quiver(ax, ds, float(time[end]), bounds)
 
@@ -163,6 +117,80 @@ def plot_tracks(
     window = f"t ∈ [{time[idx[0]]:.4g}, {time[end]:.4g}] s"
     ax.set_title(_title(ds, f"tracks, {window}", run), fontsize=9)
     return _out(fig, ax)
+
+
+def _window_indices(time: NDArray, t_range: tuple[float, float] | None) -> NDArray:
+    """Indices of the samples in ``t_range`` (all by default); refused if there are none."""
+    if t_range is None:
+        mask = np.ones(time.shape, dtype=bool)
+    else:
+        t0, t1 = (float(v) for v in t_range)
+        if t1 < t0:
+            raise ValueError(f"t_range must be (start, end) with start <= end, got {t_range!r}")
+        mask = (time >= t0) & (time <= t1)
+    if not mask.any():
+        raise ValueError(f"t_range={t_range!r} holds no sample; the run spans "
+                         f"[{time[0]:.4g}, {time[-1]:.4g}] s")
+    return np.flatnonzero(mask)
+
+
+def _draw_track_lines(ax: Axes, x: NDArray, y: NDArray, drawn: NDArray, colors: list,
+                      n: int) -> str:
+    """The tracks of the ``drawn`` vehicles with their starts; returns the subset note."""
+    label_vehicles = n <= 8
+    for j, k in enumerate(drawn):
+        ax.plot(x[:, j], y[:, j], color=colors[j], lw=0.9 if n <= 20 else 0.6,
+                label=f"vehicle {k}" if label_vehicles else None)
+        ax.plot(x[0, j], y[0, j], "o", ms=3, mfc="none", color=colors[j], alpha=0.6)
+    ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="start of window")
+    note = _subset_note(drawn.size, n)
+    if note:
+        ax.plot([], [], " ", label=f"tracks: {note}")
+    return note
+
+
+def _track_bounds(xw: NDArray, yw: NDArray, center: complex, radius: float
+                  ) -> tuple[tuple[float, float, float, float], float]:
+    """A square window about everything drawn (all vehicles and the circle), 6 % margin on
+    the longer side, and the span it is built from."""
+    x0 = float(min(np.nanmin(xw), center.real - radius))
+    x1 = float(max(np.nanmax(xw), center.real + radius))
+    y0 = float(min(np.nanmin(yw), center.imag - radius))
+    y1 = float(max(np.nanmax(yw), center.imag + radius))
+    span = max(x1 - x0, y1 - y0, 1e-9)
+    half = 0.56 * span
+    xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    return (xm - half, xm + half, ym - half, ym + half), span
+
+
+def _draw_final_positions(ax: Axes, x: NDArray, y: NDArray, theta: NDArray, colors: list,
+                          arrow: float, n: int, everyone: tuple[NDArray, NDArray] | None,
+                          bounds: tuple[float, float, float, float]) -> None:
+    """The drawn vehicles' final positions with an arrow of length ``arrow`` along their
+    heading; when only a subset is drawn, the final positions of ``everyone`` (all ``n``
+    vehicles) as a density."""
+    ax.quiver(x, y, np.cos(theta), np.sin(theta), color=colors, angles="xy",
+              scale_units="xy", scale=1.0 / arrow, width=0.005, zorder=4)
+    if everyone is not None:
+        ax.hexbin(everyone[0], everyone[1], gridsize=80, extent=bounds, mincnt=1,
+                  cmap="Greys", bins="log", zorder=2, linewidths=0)
+        ax.plot([], [], "s", color="0.35", label=f"final positions of all {n} vehicles\n"
+                                                 "(density, log scale)")
+    ax.scatter(x, y, s=22 if n <= 20 else 8, c=colors, edgecolors="k",
+               linewidths=0.5 if n <= 20 else 0.2, zorder=5, label="final position, heading θ")
+
+
+def _draw_formation_circle(ax: Axes, center: complex, radius: float, prescribed: bool) -> None:
+    """The circle of radius 1/|omega0| about ``center``, marked as c0 or the mean center."""
+    ax.add_patch(Circle((center.real, center.imag), radius, fill=False, ls="--", lw=1.1,
+                        color="k", zorder=3,
+                        label=f"circle radius 1/|ω0| = {radius:.4g}"))
+    if prescribed:
+        ax.plot(center.real, center.imag, "kx", ms=9, mew=2, zorder=6,
+                label=f"prescribed center c0 = ({center.real:.3g}, {center.imag:.3g})")
+    else:
+        ax.plot(center.real, center.imag, "k+", ms=9, mew=1.5, zorder=6,
+                label="mean circle center")
 
 
 # --------------------------------------------------------------------------- time phases

@@ -22,7 +22,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -206,20 +206,7 @@ def plot_target_frame(ds: xr.Dataset, time: float | None = None, window: float |
                         label=f"circle R = {radius:.4g} about c0"))
     ax.plot(0.0, 0.0, "k*", ms=13, zorder=6, label="target (origin of frame B)")
     if arrows:
-        from flowfleet.results.targets import frame_flow
-
-        f = complex(float(_values(sub, "flow_x")[i].mean()),
-                    float(_values(sub, "flow_y")[i].mean()))
-        speeds = frame_flow(ds, float(t[i]), run)  # the numbers metrics.json holds
-        if abs(f) > 0:
-            g = np.linspace(bounds[0], bounds[1], 9)[1:-1]
-            gx, gy = np.meshgrid(g, np.linspace(bounds[2], bounds[3], 9)[1:-1])
-            length = 0.6 * (g[1] - g[0])
-            ax.quiver(gx, gy, np.full(gx.shape, f.real), np.full(gx.shape, f.imag),
-                      angles="xy", scale_units="xy", scale=abs(f) / length, color="tab:blue",
-                      alpha=0.35, width=0.004, zorder=0,
-                      label=f"equivalent flow f' (|f'| = {speeds['equivalent_flow_speed']:.3g}, "
-                            f"|v_O| = {speeds['target_speed']:.3g})")
+        _draw_equivalent_flow(ax, ds, sub, i, run, bounds)
     unit = _unit_label(ds)
     ax.set_xlabel(f"east, relative to the target {unit}")
     ax.set_ylabel(f"north, relative to the target {unit}")
@@ -230,6 +217,25 @@ def plot_target_frame(ds: xr.Dataset, time: float | None = None, window: float |
     ax.set_title(_title(ds, f"target-centred frame B, {span_text}", run), fontsize=9)
     return _out(fig, ax)
 
+
+def _draw_equivalent_flow(ax: Axes, ds: xr.Dataset, sub: xr.Dataset, i: int, run: int,
+                          bounds: tuple) -> None:
+    """The equivalent uniform flow f' = f_I - v_O at sample ``i`` as a grid of arrows."""
+    from flowfleet.results.targets import frame_flow
+
+    t = sub["time"].values
+    f = complex(float(_values(sub, "flow_x")[i].mean()),
+                float(_values(sub, "flow_y")[i].mean()))
+    speeds = frame_flow(ds, float(t[i]), run)  # the numbers metrics.json holds
+    if abs(f) > 0:
+        g = np.linspace(bounds[0], bounds[1], 9)[1:-1]
+        gx, gy = np.meshgrid(g, np.linspace(bounds[2], bounds[3], 9)[1:-1])
+        length = 0.6 * (g[1] - g[0])
+        ax.quiver(gx, gy, np.full(gx.shape, f.real), np.full(gx.shape, f.imag),
+                  angles="xy", scale_units="xy", scale=abs(f) / length, color="tab:blue",
+                  alpha=0.35, width=0.004, zorder=0,
+                  label=f"equivalent flow f' (|f'| = {speeds['equivalent_flow_speed']:.3g}, "
+                        f"|v_O| = {speeds['target_speed']:.3g})")
 
 def plot_track_fixes(ds: xr.Dataset, ax: Axes | None = None) -> Figure | Axes:
     """The fixes of a track target in its local east/north frame, colored by segment speed."""
@@ -345,19 +351,37 @@ def animate_target_run(ds: xr.Dataset, path: str | os.PathLike[str], run: int = 
     pathlib.Path
     """
     _require(ds)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
-
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 2:
         raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
     if not (isinstance(fps, int) and fps > 0):
         raise ValueError(f"fps must be a positive integer, got {fps!r}")
     sub = _one_run(ds, run)
-    t = sub["time"].values
     x, y = _values(sub, "inertial_x"), _values(sub, "inertial_y")
     tx, ty = sub["target_x"].values, sub["target_y"].values
+    canvas, ax, artists = _animation_canvas(ds, x, y, tx, ty, dpi)
+    images = _animation_frames(canvas, ax, artists, ds, sub, x, y, frames, tail)
+    return _write_gif(images, Path(path), fps)
+
+
+class _Moving(NamedTuple):
+    """The artists of the animation that move, and the background they are drawn over."""
+
+    target_trail: Any
+    target_dot: Any
+    circle: Circle
+    tails: list
+    dots: Any
+    label: Any
+    background: Any
+
+
+def _animation_canvas(ds: xr.Dataset, x: np.ndarray, y: np.ndarray, tx: np.ndarray,
+                      ty: np.ndarray, dpi: int) -> tuple[Any, Axes, _Moving]:
+    """The 6 x 6 inch Agg canvas with what stays (axes, grid, the target's whole track)
+    drawn once, and the moving artists (blitting: each frame restores the background)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     radius = float(ds.attrs["radius"])
-    c0 = _center(ds)
     n = x.shape[1]
     colors = _vehicle_colors(n)
     fig = Figure(figsize=(6.0, 6.0), dpi=dpi, layout="constrained")
@@ -371,8 +395,6 @@ def animate_target_run(ds: xr.Dataset, path: str | os.PathLike[str], run: int = 
     ax.set_xlabel(f"east {unit}", fontsize=8)
     ax.set_ylabel(f"north {unit}", fontsize=8)
     ax.tick_params(labelsize=7)
-    # Blitting: the axes, grid and the target's whole track are drawn once; each frame
-    # restores that background and draws only the moving artists.
     target_trail, = ax.plot([], [], color="k", lw=1.6, animated=True)
     target_dot, = ax.plot([], [], "k*", ms=12, animated=True)
     circle = Circle((0, 0), radius, fill=False, ls="--", color="k", lw=1.0, animated=True)
@@ -386,30 +408,45 @@ def animate_target_run(ds: xr.Dataset, path: str | os.PathLike[str], run: int = 
     canvas.draw()
     fig.set_layout_engine("none")
     background = canvas.copy_from_bbox(fig.bbox)
-    moving = [target_trail, circle, *tails, dots, target_dot, label]
+    return canvas, ax, _Moving(target_trail, target_dot, circle, tails, dots, label, background)
+
+
+def _animation_frames(canvas: Any, ax: Axes, m: _Moving, ds: xr.Dataset, sub: xr.Dataset,
+                      x: np.ndarray, y: np.ndarray, frames: int, tail: float) -> list:
+    """The RGB image of each of ``frames`` frames spread evenly over the run."""
+    t = sub["time"].values
+    tx, ty = sub["target_x"].values, sub["target_y"].values
+    c0 = _center(ds)
+    moving = [m.target_trail, m.circle, *m.tails, m.dots, m.target_dot, m.label]
     scale = float(ds.attrs.get("length_unit_m", 1.0))
     speed_unit = "m/s" if "length_unit_m" in ds.attrs else "units/s"
     images = []
     for i in np.unique(np.linspace(0, t.size - 1, frames).round().astype(int)):
         lo = int(np.searchsorted(t, t[i] - tail))
-        target_trail.set_data(tx[: i + 1], ty[: i + 1])
-        target_dot.set_data([tx[i]], [ty[i]])
-        circle.center = (tx[i] + c0.real, ty[i] + c0.imag)
-        for k in range(n):
-            tails[k].set_data(x[lo: i + 1, k], y[lo: i + 1, k])
-        dots.set_offsets(np.column_stack([x[i], y[i]]))
+        m.target_trail.set_data(tx[: i + 1], ty[: i + 1])
+        m.target_dot.set_data([tx[i]], [ty[i]])
+        m.circle.center = (tx[i] + c0.real, ty[i] + c0.imag)
+        for k in range(x.shape[1]):
+            m.tails[k].set_data(x[lo: i + 1, k], y[lo: i + 1, k])
+        m.dots.set_offsets(np.column_stack([x[i], y[i]]))
         v = math.hypot(float(sub["target_vx"].values[i]), float(sub["target_vy"].values[i]))
-        label.set_text(f"t = {t[i]:.0f} s, target speed {v * scale:.1f} {speed_unit}")
-        canvas.restore_region(background)
+        m.label.set_text(f"t = {t[i]:.0f} s, target speed {v * scale:.1f} {speed_unit}")
+        canvas.restore_region(m.background)
         for artist in moving:
             ax.draw_artist(artist)
         images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    return images
+
+
+def _write_gif(images: list, out: Path, fps: int) -> Path:
+    """The frames as a GIF at ``out``, written to a temporary name and renamed when whole."""
+    from PIL import Image
+
     # one palette for all frames, from a montage of a few of them: steady colors, small file
     sample = np.concatenate([images[j] for j in np.linspace(0, len(images) - 1, 6).astype(int)])
     palette = Image.fromarray(sample).quantize(colors=64)
     images = [Image.fromarray(im).quantize(palette=palette, dither=Image.Dither.NONE)
               for im in images]
-    out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".partial-", suffix=".gif", dir=out.parent)
     os.close(fd)

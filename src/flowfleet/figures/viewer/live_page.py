@@ -59,22 +59,49 @@ def live_page(title: str, scenario: str, law: str, timesplay: bool, lyapunov: st
     from bokeh.document import Document
     from bokeh.embed import file_html
     from bokeh.layouts import column, gridplot
-    from bokeh.models import AjaxDataSource, CustomJS, Div
-    from bokeh.plotting import figure
+    from bokeh.models import CustomJS, Div
     from bokeh.resources import INLINE
 
-    def source(name: str, columns: tuple[str, ...], initial: dict | None = None
-               ) -> AjaxDataSource:
-        return AjaxDataSource(data_url=f"/data/{name}.json", polling_interval=POLL_MS,
-                              method="GET", mode="replace", name=f"live.{name}",
-                              data=initial or {c: [] for c in columns})
+    status = _source("status", ("state", "message", "t", "t_final", "samples", "n_vehicles",
+                                "drawn", "runs", "lyapunov"))
+    vehicles = _source("vehicles", ("x", "y", "angle", "cx", "cy", "color", "vehicle"))
+    circle = _source("circle", ("x", "y", "r"),
+                     {"x": [center.real], "y": [center.imag], "r": [float(radius)]})
+    trails = _source("trails", ("xs", "ys", "color"))
+    cols, series = _series_source(timesplay, aircraft)
+    plane = _live_plane(trails, circle, vehicles)
+    figs = _live_series_figures(cols, series, lyapunov)
+    table = None
+    if aircraft:
+        table = _aircraft_panels(plane, figs, series, _source, aircraft, bank_max_deg,
+                                 wind_source)
+    head = Div(text=f"<h2 style='margin:4px 0'>{html.escape(title)}</h2><div>live run of "
+                    f"<b>{html.escape(scenario)}</b>, law {html.escape(law)}, until t = "
+                    f"{t_final:g} s. Read-only; refreshed every {POLL_MS / 1000:g} s.</div>",
+               width=1000)
+    state = Div(text="waiting for the first sample…", name="live.status_text", width=1000)
+    status.js_on_change("data", CustomJS(args={"status": status, "div": state},
+                                         code=_STATUS_JS))
+    parts = [head, state, plane] + ([table] if table is not None else [])
+    layout = column(*parts, gridplot(figs, ncols=2, toolbar_options={"logo": None}),
+                    name="flowfleet_live")
+    doc = Document()
+    doc.add_root(layout)
+    doc.add_root(status)  # polled although nothing draws it: the text above shows it
+    return file_html(doc, INLINE, f"flowfleet live: {title}").encode()
 
-    status = source("status", ("state", "message", "t", "t_final", "samples", "n_vehicles",
-                               "drawn", "runs", "lyapunov"))
-    vehicles = source("vehicles", ("x", "y", "angle", "cx", "cy", "color", "vehicle"))
-    circle = source("circle", ("x", "y", "r"),
-                    {"x": [center.real], "y": [center.imag], "r": [float(radius)]})
-    trails = source("trails", ("xs", "ys", "color"))
+
+def _source(name: str, columns: tuple[str, ...], initial: dict | None = None):
+    """The ``AjaxDataSource`` polling ``/data/<name>.json`` (empty columns until then)."""
+    from bokeh.models import AjaxDataSource
+
+    return AjaxDataSource(data_url=f"/data/{name}.json", polling_interval=POLL_MS,
+                          method="GET", mode="replace", name=f"live.{name}",
+                          data=initial or {c: [] for c in columns})
+
+
+def _series_source(timesplay: bool, aircraft: int):
+    """The metrics' columns and their source, started at values a log axis can show."""
     cols = ("t", "center_spread", "radius_error") + (("splay_error",) if timesplay else ())
     initial = {c: [0.0] if c in ("t", "lyapunov") else [1.0] for c in cols + ("lyapunov",)}
     if aircraft:
@@ -82,7 +109,12 @@ def live_page(title: str, scenario: str, law: str, timesplay: bool, lyapunov: st
         initial["center_error"] = [1.0]
         for j in range(aircraft):
             initial[f"bank_{j}"] = initial[f"bank_command_{j}"] = [0.0]
-    series = source("series", tuple(initial), initial)
+    return cols, _source("series", tuple(initial), initial)
+
+
+def _live_plane(trails, circle, vehicles):
+    """The plane: trails, the formation circle, the circle centers and the vehicles."""
+    from bokeh.plotting import figure
 
     plane = figure(title="plane: x east, y north [m]", name="plane", frame_width=520,
                    frame_height=520, match_aspect=True, tools="pan,wheel_zoom,reset,save")
@@ -101,6 +133,12 @@ def live_page(title: str, scenario: str, law: str, timesplay: bool, lyapunov: st
     plane.legend.location = "top_left"
     plane.legend.label_text_font_size = "8pt"
     plane.legend.background_fill_alpha = 0.6
+    return plane
+
+
+def _live_series_figures(cols: tuple[str, ...], series, lyapunov: str) -> list:
+    """One figure per formation metric (log axis) and one of the law's Lyapunov function."""
+    from bokeh.plotting import figure
 
     figs = []
     labels = {"center_spread": "center spread max_k |c_k − mean c| (3.3) [m]",
@@ -118,25 +156,7 @@ def live_page(title: str, scenario: str, law: str, timesplay: bool, lyapunov: st
     for fig in figs:
         fig.toolbar.logo = None
         fig.xaxis.axis_label = "time t [s]"
-
-    table = None
-    if aircraft:
-        table = _aircraft_panels(plane, figs, series, source, aircraft, bank_max_deg,
-                                 wind_source)
-    head = Div(text=f"<h2 style='margin:4px 0'>{html.escape(title)}</h2><div>live run of "
-                    f"<b>{html.escape(scenario)}</b>, law {html.escape(law)}, until t = "
-                    f"{t_final:g} s. Read-only; refreshed every {POLL_MS / 1000:g} s.</div>",
-               width=1000)
-    state = Div(text="waiting for the first sample…", name="live.status_text", width=1000)
-    status.js_on_change("data", CustomJS(args={"status": status, "div": state},
-                                         code=_STATUS_JS))
-    parts = [head, state, plane] + ([table] if table is not None else [])
-    layout = column(*parts, gridplot(figs, ncols=2, toolbar_options={"logo": None}),
-                    name="flowfleet_live")
-    doc = Document()
-    doc.add_root(layout)
-    doc.add_root(status)  # polled although nothing draws it: the text above shows it
-    return file_html(doc, INLINE, f"flowfleet live: {title}").encode()
+    return figs
 
 
 #: Columns of the aircraft table of a ground-station run's live page: field, title, format.

@@ -205,8 +205,7 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
         The panels drawn and those left out, with the reasons.
     """
     from bokeh.layouts import column, gridplot, row
-    from bokeh.models import CustomJS, Div, RadioButtonGroup, Range1d, Select, Slider, Toggle
-
+    from bokeh.models import Div, Range1d
 
     check_result(ds)
     try:
@@ -226,6 +225,30 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
     for panel in available:
         _run_panel(panel, ctx, report)
     planes = [plane] + [fig for _, fig in ctx.planes]
+    _legends_beside(planes)
+    controls = _controls(ctx, planes)
+    frames_source = _frames_source(ctx)
+    parts: list[Any] = [Div(text=_header(ds, report), name="header", width=1100)]
+    if controls:
+        parts.append(row(*controls))
+    parts.append(row(*planes) if len(planes) > 1 else plane)
+    if ctx.figures:
+        for fig in ctx.figures:
+            fig.toolbar.logo = None
+        parts.append(row(*ctx.figures))
+    if ctx.series_figures:
+        for fig in ctx.series_figures:
+            fig.toolbar.logo = None
+        parts.append(gridplot(ctx.series_figures, ncols=2, merge_tools=False,
+                              toolbar_options={"logo": None}))
+    parts.append(Div(text=_notes(report, ctx.notes, ds), name="notes", width=1100))
+    layout = column(*parts, name="flowfleet_view")
+    layout.tags = [frames_source]
+    return layout, report
+
+
+def _legends_beside(planes: list[Any]) -> None:
+    """Each plane view's legend to its right, clickable to hide a layer."""
     for fig in planes:
         if fig.legend:
             legend = fig.legend[0]
@@ -234,6 +257,13 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
             legend.click_policy = "hide"
             legend.label_text_font_size = "8pt"
 
+
+def _controls(ctx: ViewContext, planes: list[Any]) -> list[Any]:
+    """Play/pause and the time slider (more than one frame), the run selector (more than one
+    run) and the plane toggle (more than one plane view), wired to the glue JavaScript."""
+    from bokeh.models import CustomJS, RadioButtonGroup, Select, Slider, Toggle
+
+    sel = ctx.sel
     times = ctx.frame_times
     n_frames = times.size
     controls: list[Any] = []
@@ -247,7 +277,6 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
                                   active=0, name="plane_toggle")
         toggle.js_on_change("active", CustomJS(args={"toggle": toggle, "planes": planes},
                                                code=PLANES_JS))
-    slider = None
     if n_frames > 1:
         slider = Slider(start=0, end=n_frames - 1, value=n_frames - 1, step=1, width=620,
                         title=f"t = {times[-1]:g} s  (frame {n_frames} of {n_frames})",
@@ -272,24 +301,7 @@ def build_view(ds: xr.Dataset, *, max_vehicles: int = MAX_VEHICLES, max_frames: 
         controls.append(runs)
     if toggle is not None:
         controls.append(toggle)
-    frames_source = _frames_source(ctx)
-    parts: list[Any] = [Div(text=_header(ds, report), name="header", width=1100)]
-    if controls:
-        parts.append(row(*controls))
-    parts.append(row(*planes) if len(planes) > 1 else plane)
-    if ctx.figures:
-        for fig in ctx.figures:
-            fig.toolbar.logo = None
-        parts.append(row(*ctx.figures))
-    if ctx.series_figures:
-        for fig in ctx.series_figures:
-            fig.toolbar.logo = None
-        parts.append(gridplot(ctx.series_figures, ncols=2, merge_tools=False,
-                              toolbar_options={"logo": None}))
-    parts.append(Div(text=_notes(report, ctx.notes, ds), name="notes", width=1100))
-    layout = column(*parts, name="flowfleet_view")
-    layout.tags = [frames_source]
-    return layout, report
+    return controls
 
 
 def _plane_of_sources(planes: list[Any]) -> dict[str, int]:
