@@ -1,23 +1,8 @@
 """Panels of chapter 7 (aircraft flown by the ground-station loop): the aircraft with their
-bank, the true wind and each aircraft's wind estimate on the plane; below, bank commanded
-and measured with the bank limit, desired and measured turn rate, the center error in
-metres and in % of the radius, the time-phase gaps, airspeed and altitude, the link's
-events (outages, stale data, the autopilot's loiter, packets lost, late and out of order)
-and its counters; and, for the bank sweep (hil7.6), the measured turn rate against the
-commanded bank beside (7.6).
-
-A ground-station run (:func:`flowfleet.runs.groundstation.run_groundstation`, or
-``flowfleet fly``) records, besides ``x``, ``y``, ``theta`` and the circle centers, the
-bank ``bank`` and its command ``bank_command`` (7.9), the desired and measured turn rates
-``turn_rate_desired`` (2.11) and ``turn_rate``, ``airspeed``, ``altitude``, the true wind
-at each aircraft ``flow_x``, ``flow_y`` and the wind the station used
-``wind_estimate_x``, ``wind_estimate_y`` (the autopilot's estimate with
-``loop.wind = "autopilot"``), the link's flags ``stale``, ``link_down``, ``released`` and
-its cumulative counters (``packets_lost``, ``stale_ticks``, ...).
-
-Every number drawn is a Dataset variable or comes from :mod:`flowfleet.results.flight`
-(``center_errors``, ``mean_after``, ``phase_gaps``, ``phase_errors``, ``flag_intervals``,
-``counter_increments``, ``flight_metrics``, ``bank_sweep_metrics``).
+bank and the wind on the plane; bank, turn rates, center error, time-phase gaps, airspeed,
+altitude and the link's events and counters against time; the bank sweep (hil7.6) beside
+(7.6). Every number drawn is a Dataset variable of a ground-station run or comes from
+:mod:`flowfleet.results.flight`; ``docs/viewer.md`` lists each panel and what it needs.
 """
 
 from __future__ import annotations

@@ -1,16 +1,9 @@
-"""Panels of chapter 6 (moving targets): the target's frame B and the inertial frame with a
-toggle, the target's track, the equivalent flow f' = f_I - v_O, the wind, the tracker's
-estimate, and the distance to the target-centred circle, the target's speed with its
-maneuvers and the tracker's velocity error against time.
-
-A run about a moving target is integrated in the target's non-rotating frame B (§6.1), so
-the result's ``x``, ``y`` -- and the main plane view with every chapter 3-5 layer -- are
-relative to the target: that plane is the formation view of Figs. 6.2(b,c)-6.5(c), and
-:func:`_target_frame` names it so. :func:`_inertial_frame` adds the inertial plane of
-Figs. 6.2(a)-6.5(b) (``inertial_x``, ``inertial_y``, the target's ``target_x``,
-``target_y``) with a toggle between the two.
-
-Every number drawn is a Dataset variable or comes from :mod:`flowfleet.results.targets`.
+"""Panels of chapter 6 (moving targets): the target's frame B (the main plane: a target run
+is integrated in that frame, §6.1) and, with a toggle, the inertial frame with the
+target's track; the equivalent flow f' = f_I - v_O, the wind, the tracker's estimate, and
+the distance to the circle, the target's speed with its maneuvers and the tracker's
+velocity error against time. Every number drawn is a Dataset variable or comes from
+:mod:`flowfleet.results.targets`; ``docs/viewer.md`` lists each panel and what it needs.
 """
 
 from __future__ import annotations

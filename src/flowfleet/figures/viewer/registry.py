@@ -1,19 +1,10 @@
 """The panel registry of the interactive viewer.
 
-A panel is one thing the page can show: a layer of the plane view (tracks, vehicles,
-circle centers, flow arrows, ...), a plane figure of its own (true and estimated flow
-side by side) or a time series linked to the slider (center spread, Lyapunov
-functions, estimator errors, ...). Each panel declares what it needs from the result
-Dataset; :func:`panel_availability` checks those needs, and a panel whose needs are not
-met is left out of the page with the reason stated on it.
-
-A new panel (for instance the ch. 6 target or the ch. 7 bank angle) is one decorated
-function in a module that the viewer imports (see ``docs/viewer.md``)::
-
-    @register_panel("target", "target and its track", kind="layer",
-                    needs=("target_x", "target_y"), hint="a moving-target run (ch. 6)")
-    def _target(ctx: ViewContext) -> None:
-        ...
+A panel is one thing the page can show: a layer of the plane view, a plane figure of its
+own or a time series linked to the slider. Each declares what it needs from the result
+Dataset (:func:`register_panel`); :func:`panel_availability` checks those needs, and a
+panel whose needs are not met is left out of the page with the reason stated on it. A new
+panel is one decorated function in a module the viewer imports (``docs/viewer.md``).
 """
 
 from __future__ import annotations
