@@ -258,7 +258,7 @@ def test_release_loiters_and_a_command_takes_it_back():
         plant.release(np.array([True]), mode="rtl")
         tm = fly(plant, None, 20.0)
         assert tm.bank[0] > 0
-        with pytest.raises(ConfigError, match="release_mode"):
+        with pytest.raises(ConfigError, match=r"^mode: unknown hand-off mode 'land'"):
             plant.release(np.array([True]), mode="land")
 
 

@@ -111,7 +111,7 @@ def test_loiter_circles_the_release_point_and_a_command_takes_it_back():
     p.command_bank([0.0])
     p.advance(205.0)
     assert abs(p.telemetry().bank[0]) < 1e-3                   # back under the loop's command
-    with pytest.raises(ConfigError, match="unknown mode"):
+    with pytest.raises(ConfigError, match=r"^mode: unknown hand-off mode 'land'"):
         p.release(np.array([True]), "land")
 
 

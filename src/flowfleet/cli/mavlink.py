@@ -178,9 +178,7 @@ def _cmd_vehicle(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        close = getattr(plant, "close", None)
-        if close is not None:
-            close()
+        plant.close()
         conn.close()
     if not args.quiet:
         print(f"flowfleet vehicle {settings.sysid}: flew {vehicle.t:.1f} s in "

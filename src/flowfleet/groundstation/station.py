@@ -613,7 +613,7 @@ def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: 
     every = _steps(sample_dt, dt, "sample_dt")
     n_samples = n_steps // every + 1
     n = station.n
-    truth = getattr(plant, "truth", plant.telemetry)
+    truth = plant.truth
     names = ("x", "y", "theta", "gamma", "speed", "bank", "turn_rate", "airspeed", "altitude",
              "flow", "nu", "u", "bank_approx", "bank_pid", "bank_command", "wind_used",
              "data_age", "stale", "released", "link_down", "stamp")

@@ -162,13 +162,6 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
                          check_flow=cfg.checks.flow_check)
 
 
-def _close(plant: Plant) -> None:
-    """Release what a plant holds (JSBSim's working directory); a no-op for the particle."""
-    close = getattr(plant, "close", None)
-    if close is not None:
-        close()
-
-
 def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray):
     c = cfg.control
     if "timesplay" not in c.law:
@@ -247,7 +240,7 @@ def build_groundstation(cfg: ScenarioConfig,
     controller = _controller(cfg, flow, airspeeds, r0)
     plant = build_plant(cfg, flow, r0, th0) if plant_factory is None else plant_factory()
     try:
-        limit = getattr(plant, "bank_limit", None)
+        limit = plant.bank_limit
         if limit is not None and gs.loop.bank_max > limit + 1e-12:
             raise ConfigError("loop.bank_max", f"the loop's bank limit "
                                                f"{math.degrees(gs.loop.bank_max):g} deg is beyond "
@@ -259,7 +252,7 @@ def build_groundstation(cfg: ScenarioConfig,
                                            "heading theta, which this plant does not report; "
                                            "use \"autopilot\" or \"known\"")
     except ConfigError:
-        _close(plant)
+        plant.close()
         raise
     from flowfleet.core.streams import LINK, RunStreams, run_seeds
 
@@ -388,8 +381,7 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
         "aircraft_model": a.model or "", "v0": float(np.mean(run.airspeeds)),
         "airspeeds": run.airspeeds,
         "u_max": float(turn_rate_from_bank(gs.loop.bank_max, np.min(run.airspeeds), GRAVITY)),
-        "bank_limit_deg": math.degrees(getattr(run.plant, "bank_limit", None)
-                                       or a.bank_limit or 0.0),
+        "bank_limit_deg": math.degrees(run.plant.bank_limit or a.bank_limit or 0.0),
         "link_rate": lk.rate, "link_latency": lk.latency, "link_jitter": lk.jitter,
         "link_loss": lk.loss.kind, "link_mean_loss": lk.loss.mean_loss,
         "link_uplink_latency": lk.uplink_latency,
@@ -443,7 +435,7 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
                        flow=run.flow, progress=callback, guard=run.guard,
                        on_sample=loop_hook(on_sample, cfg, run))
     finally:
-        _close(run.plant)
+        run.plant.close()
         if bar is not None:
             bar.close()
     return _dataset(rec, cfg, run)
@@ -506,7 +498,7 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
                         rows[key].append(np.asarray(getattr(tel, key), dtype=float))
                     _sweep_finite(k * sim.dt, w, rows)
         finally:
-            _close(plant)
+            plant.close()
         for key in series:
             series[key].append(np.stack(rows[key]))
     wall = time.perf_counter() - start

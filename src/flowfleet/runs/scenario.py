@@ -85,10 +85,10 @@ def prepare(cfg: ScenarioConfig) -> Any:
 
 def release(prepared: Any) -> None:
     """Free what :func:`prepare` built and :func:`run` did not fly (a JSBSim plant)."""
-    plant = getattr(prepared, "plant", None)
-    close = getattr(plant, "close", None)
-    if close is not None:
-        close()
+    from flowfleet.runs.groundstation import GroundStationRun
+
+    if isinstance(prepared, GroundStationRun):
+        prepared.plant.close()
 
 
 def run(cfg: ScenarioConfig, *, progress: bool = False,

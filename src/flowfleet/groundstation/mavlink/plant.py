@@ -69,7 +69,7 @@ from flowfleet.groundstation.mavlink.protocol import (
     px4_custom_mode,
 )
 from flowfleet.groundstation.mavlink.status import StatusRow, StatusTable
-from flowfleet.groundstation.plants.base import Telemetry
+from flowfleet.groundstation.plants.base import PlantDefaults, Telemetry
 
 __all__ = ["MavlinkPlant", "MavlinkLink"]
 
@@ -77,11 +77,13 @@ _FIELDS = ("lat", "lon", "alt", "vx", "vy", "roll", "pitch", "yaw", "q", "r", "a
            "wind_dir", "wind_speed")
 
 
-class MavlinkPlant:
+class MavlinkPlant(PlantDefaults):
     """N MAVLink aircraft, discovered and checked by :meth:`connect` (a ``Plant``).
 
     Use :meth:`connect`; then :meth:`start` just before the loop's first step, and
-    :meth:`close` (which hands every vehicle back) at the end.
+    :meth:`hand_back` (every vehicle back to its autopilot) and :meth:`close` at the end.
+    Its :meth:`truth` is its telemetry, and it sets no hold (:meth:`set_hold`): airspeed
+    and altitude are set once, by :meth:`start`.
     """
 
     def __init__(self, net: MavlinkNetwork, records: dict[int, VehicleRecord],
@@ -548,7 +550,7 @@ class MavlinkPlant:
                           tel.bank[k], dist[k], str(state[k])) for k in range(self.n_vehicles)]
 
     def close(self) -> None:
-        """Close the connections (call :meth:`hand_back` first)."""
+        """Close the connections (call :meth:`hand_back` first); again: nothing to do."""
         self.net.close()
 
 

@@ -45,7 +45,6 @@ Commands addressed to another system id are ignored. Every frame received goes t
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -519,17 +518,10 @@ class SimulatedVehicle:
             self._ack(c, _UNSUPPORTED)
 
     def _change(self, what: str, value: float) -> int:
-        """Set the airspeed or height the autopilot holds (the particle plant's own)."""
+        """Set the airspeed or height the autopilot holds (:meth:`Plant.set_hold`)."""
         if not (math.isfinite(value) and value > 0):
             return _DENIED
-        a = getattr(self.plant, "aircraft", None)
-        if dataclasses.is_dataclass(a) and hasattr(a, what):
-            self.plant.aircraft = dataclasses.replace(a, **{what: np.array([float(value)])})
-            return _ACCEPTED
-        ref = getattr(self.plant, f"{what}_ref", None)   # JSBSim: the trimmed reference
-        if ref is not None and abs(float(np.asarray(ref)[0]) - value) < 0.5:
-            return _ACCEPTED
-        return _UNSUPPORTED
+        return _ACCEPTED if self.plant.set_hold(what, float(value)) else _UNSUPPORTED
 
     def _receive(self) -> None:
         for _ in range(256):

@@ -8,6 +8,12 @@ only bank commands, as the dissertation's ground station did (§7.1, Fig. 7.4).
 
 from __future__ import annotations
 
-from flowfleet.groundstation.plants.base import GRAVITY, Plant, Telemetry
+from flowfleet.groundstation.plants.base import (
+    GRAVITY,
+    RELEASE_MODES,
+    Plant,
+    PlantDefaults,
+    Telemetry,
+)
 
-__all__ = ["GRAVITY", "Plant", "Telemetry"]
+__all__ = ["GRAVITY", "Plant", "PlantDefaults", "RELEASE_MODES", "Telemetry"]

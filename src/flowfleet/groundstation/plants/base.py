@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from flowfleet.core.units import GRAVITY
 
-__all__ = ["GRAVITY", "Telemetry", "Plant"]
+__all__ = ["GRAVITY", "Telemetry", "Plant", "PlantDefaults", "RELEASE_MODES"]
 
 
 @dataclass(frozen=True)
@@ -85,19 +85,34 @@ class Telemetry:
         return np.exp(1j * np.asarray(self.course, dtype=float))
 
 
+#: The hand-off modes of :meth:`Plant.release` that every simulated plant flies.
+RELEASE_MODES = ("loiter", "rtl")
+
+
 @runtime_checkable
 class Plant(Protocol):
     """Whatever flies, seen by the ground-station loop (all methods act on every vehicle).
 
     A simulated plant integrates its vehicles to ``t`` in :meth:`advance`; a real one
-    (MAVLink) waits until wall-clock time ``t`` while it collects telemetry.
+    (MAVLink) waits until wall-clock time ``t`` while it collects telemetry. A plant that
+    has nothing of its own for :attr:`bank_limit`, :meth:`truth`, :meth:`set_hold` or
+    :meth:`close` takes the defaults of :class:`PlantDefaults`.
     """
 
     #: Number of vehicles.
     n_vehicles: int
+    #: The aircraft's bank-angle limit (rad, > 0): the largest bank its autopilot flies,
+    #: to which bank commands are clipped; None when the plant does not know one.
+    bank_limit: float | None
 
     def telemetry(self) -> Telemetry:
         """The vehicles' latest state, as their autopilots report it."""
+        ...
+
+    def truth(self) -> Telemetry:
+        """The vehicles' true state where the plant knows it (a simulation: without the
+        sensor noise of :meth:`telemetry`), else its telemetry. What a run records;
+        the station never sees it."""
         ...
 
     def command_bank(self, bank: NDArray[np.float64]) -> None:
@@ -109,5 +124,38 @@ class Plant(Protocol):
         ...
 
     def release(self, which: NDArray[np.bool_], mode: str = "loiter") -> None:
-        """Hand the selected vehicles back to their autopilot (``"loiter"`` or ``"rtl"``)."""
+        """Hand the selected vehicles back to their autopilot (``"loiter"`` or ``"rtl"``,
+        :data:`RELEASE_MODES`); an unknown ``mode`` is a ConfigError naming ``mode``."""
         ...
+
+    def set_hold(self, quantity: str, value: float) -> bool:
+        """Ask every vehicle's autopilot to hold ``value`` of ``quantity`` (``"airspeed"``,
+        m/s, or ``"altitude"``, m, both > 0); True when the plant holds it from now on,
+        False when it cannot set that hold (nothing changes)."""
+        ...
+
+    def close(self) -> None:
+        """Release what the plant holds (a working directory, connections). Idempotent:
+        later calls do nothing. A closed plant is not flown again."""
+        ...
+
+
+class PlantDefaults:
+    """The parts of :class:`Plant` a plant without them inherits: no bank limit known,
+    the truth is the telemetry, no hold can be set, nothing to close."""
+
+    bank_limit: float | None = None
+
+    def telemetry(self) -> Telemetry:  # pragma: no cover - every plant has its own
+        raise NotImplementedError
+
+    def truth(self) -> Telemetry:
+        """The telemetry: the plant knows no more than it reports."""
+        return self.telemetry()
+
+    def set_hold(self, quantity: str, value: float) -> bool:
+        """No hold can be set: False."""
+        return False
+
+    def close(self) -> None:
+        """Nothing to release."""

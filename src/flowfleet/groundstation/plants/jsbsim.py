@@ -52,7 +52,12 @@ from flowfleet.groundstation.plants.autopilot import (
     design_gains,
     stack_gains,
 )
-from flowfleet.groundstation.plants.base import GRAVITY, Telemetry
+from flowfleet.groundstation.plants.base import (
+    GRAVITY,
+    RELEASE_MODES,
+    PlantDefaults,
+    Telemetry,
+)
 from flowfleet.groundstation.plants.envelope import (
     DEFAULT_ALPHA_STALL,
     DEFAULT_ORIGIN,
@@ -245,7 +250,7 @@ def _as_vector(x: ArrayLike, n: int, field: str, dtype: Any = float) -> NDArray:
         raise ConfigError(field, f"needs one value or {n} values, got shape {a.shape}") from None
 
 
-class JSBSimPlant:
+class JSBSimPlant(PlantDefaults):
     """N JSBSim aircraft with inner autopilots, stepped together (a :class:`Plant`).
 
     Parameters
@@ -614,9 +619,9 @@ class JSBSimPlant:
         ``"rtl"``: an orbit of radius v0^2 / (g tan(loiter_bank)) about the aircraft's
         initial position, followed with the orbit law of Beard & McLain §10.3.
         """
-        if mode not in ("loiter", "rtl"):
-            raise ConfigError("link.release_mode",
-                              f"unknown release mode {mode!r}; admissible: loiter, rtl")
+        if mode not in RELEASE_MODES:
+            raise ConfigError("mode", f"unknown hand-off mode {mode!r}; admissible: "
+                                      f"{list(RELEASE_MODES)}")
         w = _as_vector(which, self.n_vehicles, "which", dtype=bool)
         self.released |= w
         self.release_mode[w] = mode
@@ -663,8 +668,17 @@ class JSBSimPlant:
             if code:
                 self._raise_lost(code)
 
+    def set_hold(self, quantity: str, value: float) -> bool:
+        """The holds are trimmed when the plant is built and not re-targeted here: True
+        when every aircraft already holds ``value`` of ``quantity`` (``"airspeed"`` m/s,
+        ``"altitude"`` m) to within 0.5, else False."""
+        ref = {"airspeed": self.airspeed_ref, "altitude": self.altitude_ref}.get(quantity)
+        if ref is None:
+            return False
+        return bool(np.all(np.abs(np.asarray(ref, dtype=float) - value) < 0.5))
+
     def close(self) -> None:
-        """Release the FDMs and remove the temporary directory."""
+        """Release the FDMs and remove the temporary directory (again: nothing to do)."""
         self._fdms = []
         self._getters = []
         self._setters = []

@@ -23,6 +23,7 @@ simply more vehicles). The plant's clock is the vehicles' time stamp.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -32,7 +33,12 @@ from numpy.typing import ArrayLike, NDArray
 from flowfleet.core.errors import ConfigError, DivergenceError, FlowSpeedError, RunFailure
 from flowfleet.core.streams import RunStreams, as_streams
 from flowfleet.engines import rk4
-from flowfleet.groundstation.plants.base import GRAVITY, Telemetry
+from flowfleet.groundstation.plants.base import (
+    GRAVITY,
+    RELEASE_MODES,
+    PlantDefaults,
+    Telemetry,
+)
 from flowfleet.models.flows import Flow, UniformFlow
 from flowfleet.models.kinematics import flow_relative_turn_rate
 
@@ -40,7 +46,7 @@ __all__ = ["ParticleAircraft", "ParticlePlant", "LOITER_MODES"]
 
 #: What :meth:`ParticlePlant.release` accepts: circle the point where the link was lost,
 #: or return to the origin of the local frame (launch) and circle it.
-LOITER_MODES = ("loiter", "rtl")
+LOITER_MODES = RELEASE_MODES
 
 _GUIDED, _LOITER = 0, 1
 
@@ -135,7 +141,7 @@ class ParticleAircraft:
                 raise ConfigError(f"aircraft.{name}", "must be >= 0")
 
 
-class ParticlePlant:
+class ParticlePlant(PlantDefaults):
     """N kinematic aircraft in one shared wind field (a plant of the ground-station loop).
 
     Parameters
@@ -210,6 +216,11 @@ class ParticlePlant:
 
     # ------------------------------------------------------------------ the seam
 
+    @property
+    def bank_limit(self) -> float:
+        """The aircraft's bank limit (rad): commands and the circle hold are clipped to it."""
+        return self.aircraft.bank_limit
+
     def telemetry(self) -> Telemetry:
         """The aircraft's state as its autopilot reports it at the current time."""
         if self._report is None:
@@ -240,8 +251,8 @@ class ParticlePlant:
         turning the same way); ``"rtl"`` circles the origin of the local frame.
         """
         if mode not in LOITER_MODES:
-            raise ConfigError("loop.loiter_mode", f"unknown mode {mode!r}; admissible: "
-                                                  f"{list(LOITER_MODES)}")
+            raise ConfigError("mode", f"unknown hand-off mode {mode!r}; admissible: "
+                                      f"{list(LOITER_MODES)}")
         w = np.asarray(which, dtype=bool).reshape(-1) & (self.mode == _GUIDED)
         if not w.any():
             return
@@ -254,6 +265,15 @@ class ParticlePlant:
         self.loiter_center[w] = (self.r[w] + 1j * e / omega) if mode == "loiter" else 0.0
         self.mode[w] = _LOITER
         self._loitering = True
+
+    def set_hold(self, quantity: str, value: float) -> bool:
+        """Hold airspeed or altitude ``value`` (m/s, m, > 0) on every aircraft from now on;
+        False for another ``quantity``."""
+        if quantity not in ("airspeed", "altitude"):
+            return False
+        held = np.full(self.n_vehicles, float(value))
+        self.aircraft = dataclasses.replace(self.aircraft, **{quantity: held})
+        return True
 
     def advance(self, t: float) -> None:
         """Integrate every aircraft to time ``t`` (s) in RK4 steps of at most ``dt``."""

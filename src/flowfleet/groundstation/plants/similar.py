@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.groundstation.plants.base import Telemetry
+from flowfleet.groundstation.plants.base import Plant, PlantDefaults, Telemetry
 from flowfleet.models.flows import Flow, FlowSample
 
 __all__ = ["ScaledFlow", "SimilarPlant"]
@@ -73,7 +73,7 @@ class ScaledFlow(Flow):
         return {"kind": self.kind, "k": self.k, "flow": self.flow.to_config()}
 
 
-class SimilarPlant:
+class SimilarPlant(PlantDefaults):
     """A plant flown at ``k`` times the scenario's airspeed, seen in the scenario's units.
 
     Parameters
@@ -85,7 +85,7 @@ class SimilarPlant:
         Velocity scale (> 0); lengths scale by ``k^2``, times by ``k``.
     """
 
-    def __init__(self, inner: Any, k: float) -> None:
+    def __init__(self, inner: Plant, k: float) -> None:
         if not k > 0:
             raise ValueError("the similarity scale k must be > 0")
         self.inner = inner
@@ -95,7 +95,7 @@ class SimilarPlant:
     @property
     def bank_limit(self) -> float | None:
         """The aircraft's bank limit (rad): banks are the same at similar conditions."""
-        return getattr(self.inner, "bank_limit", None)
+        return self.inner.bank_limit
 
     def _scaled(self, tel: Telemetry) -> Telemetry:
         k = self.k
@@ -110,6 +110,10 @@ class SimilarPlant:
         """The inner plant's telemetry in the scenario's units."""
         return self._scaled(self.inner.telemetry())
 
+    def truth(self) -> Telemetry:
+        """The inner plant's true state in the scenario's units."""
+        return self._scaled(self.inner.truth())
+
     def command_bank(self, bank: NDArray[np.float64]) -> None:
         """Bank commands pass unchanged (banks are kept by the similarity)."""
         self.inner.command_bank(bank)
@@ -122,8 +126,11 @@ class SimilarPlant:
         """Hand the selected vehicles to their autopilot, as the inner plant does."""
         self.inner.release(which, mode)
 
+    def set_hold(self, quantity: str, value: float) -> bool:
+        """No hold is set through the similarity (the inner plant holds the similar
+        conditions' airspeed and altitude): False."""
+        return False
+
     def close(self) -> None:
         """Release what the inner plant holds."""
-        close = getattr(self.inner, "close", None)
-        if close is not None:
-            close()
+        self.inner.close()
