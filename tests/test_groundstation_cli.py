@@ -312,3 +312,23 @@ def test_short_jsbsim_run_per_law_family(name, t_final):
         assert max(m["center_error_mean_percent"]) < 2.0
     else:
         assert m["phase_error_mean_percent"] < 20.0
+
+
+@pytest.mark.parametrize("name", ["hil7.9", "hil7.6"])
+def test_a_run_builds_its_groundstation_settings_once(monkeypatch, name):
+    """[aircraft], [link] and [loop] become a GroundStationConfig once per config object:
+    prepared, flown and packed into its Dataset from that one object."""
+    import flowfleet.config.groundstation as settings
+    from flowfleet.runs.scenario import prepare, run
+
+    built = []
+    build = settings._build
+    monkeypatch.setattr(settings, "_build", lambda cfg: built.append(cfg) or build(cfg))
+    cfg = parse_scenario(tomllib.loads(short(name, 4.0)))
+    prepared = prepare(cfg)
+    assert prepared is None or prepared.gs is cfg.groundstation
+    run(cfg, prepared=prepared)
+    assert built == [cfg]
+    changed = cfg.with_value("simulation.t_final", 2.0)
+    assert changed.groundstation is not cfg.groundstation
+    assert changed.groundstation == cfg.groundstation and built == [cfg, changed]

@@ -11,6 +11,7 @@ aircraft parameters per vehicle — in one :class:`GroundStationConfig`.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -54,6 +55,16 @@ class AircraftConfig:
     def model(self) -> str | None:
         """The JSBSim aircraft name (None for the particle plant)."""
         return getattr(self.table, "model", None)
+
+    @property
+    def origin(self) -> tuple[float, float, float] | None:
+        """The JSBSim plant's local-frame origin (lat deg, lon deg, height m); None for the
+        particle plant, which flies in the local frame only."""
+        origin = getattr(self.table, "origin", None)
+        if origin is None:
+            return None
+        lat, lon, height = origin
+        return float(lat), float(lon), float(height)
 
 
 @dataclass(frozen=True)
@@ -126,8 +137,17 @@ def _aircraft(table: Any, n: int, speed: float) -> AircraftConfig:
         loiter_radius=table.loiter_radius, loiter_gain=table.loiter_gain)
 
 
+#: The settings built from each config object still alive: id -> (weak reference, settings).
+_BUILT: dict[int, tuple[weakref.ref, GroundStationConfig | None]] = {}
+
+
 def groundstation_config(cfg: ScenarioConfig) -> GroundStationConfig | None:
     """The ground-station settings of ``cfg`` (None without a ``[loop]`` table).
+
+    A :class:`~flowfleet.config.schema.scenario.ScenarioConfig` is immutable, so its
+    settings are built once, on the first call, and that same object is returned for
+    ``cfg`` after (``cfg.groundstation`` is this function); a changed copy of ``cfg`` is
+    another object, built anew.
 
     Raises
     ------
@@ -135,6 +155,17 @@ def groundstation_config(cfg: ScenarioConfig) -> GroundStationConfig | None:
         Observer gains that break Lemma 4 / Lemma 6 (unless
         ``loop.observer.allow_gains``).
     """
+    key = id(cfg)
+    entry = _BUILT.get(key)
+    if entry is not None and entry[0]() is cfg:
+        return entry[1]
+    built = _build(cfg)
+    _BUILT[key] = (weakref.ref(cfg, lambda _, key=key: _BUILT.pop(key, None)), built)
+    return built
+
+
+def _build(cfg: ScenarioConfig) -> GroundStationConfig | None:
+    """The settings of :func:`groundstation_config`, built."""
     loop = cfg.loop
     if loop is None:
         return None

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from flowfleet.config import ScenarioConfig
+from flowfleet.config.groundstation import GroundStationConfig
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.mavlink.preflight import FlySettings
 from flowfleet.runs.scenario import RunResult, check_output_dir, run_scenario
@@ -78,13 +79,11 @@ def _sigterm_interrupts() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
-def _origin(cfg: ScenarioConfig, settings: FlySettings) -> tuple[float, float, float]:
+def _origin(gs: GroundStationConfig, settings: FlySettings) -> tuple[float, float, float]:
     if settings.origin is not None:
         return tuple(float(v) for v in settings.origin)      # type: ignore[return-value]
-    table = cfg.groundstation.aircraft.table
-    origin = getattr(table, "origin", None)
-    if origin is not None:
-        return tuple(float(v) for v in origin)                # type: ignore[return-value]
+    if gs.aircraft.origin is not None:
+        return gs.aircraft.origin
     from flowfleet.groundstation.plants.envelope import DEFAULT_ORIGIN
 
     return DEFAULT_ORIGIN
@@ -142,7 +141,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     airspeeds = np.asarray(gs.aircraft.airspeeds, dtype=float)
     altitudes = np.broadcast_to(np.asarray(gs.aircraft.altitude, dtype=float), (n,))
     center = cfg.control.center
-    origin = _origin(cfg, settings)
+    origin = _origin(gs, settings)
     rate = settings.telemetry_rate if settings.telemetry_rate is not None else gs.link.rate
     notes: list[str] = []
 
@@ -167,7 +166,8 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
 
     sim = cfg.simulation
     try:
-        run = build_groundstation(cfg, plant_factory=plant_factory, link_factory=MavlinkLink)
+        run = build_groundstation(cfg, plant_factory=plant_factory, link_factory=MavlinkLink,
+                                  gs=gs)
         plant: MavlinkPlant = holder["plant"]
         with _abort_keys(keys) as poll, _sigterm_interrupts():
             plant.abort_requested = poll

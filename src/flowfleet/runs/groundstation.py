@@ -47,7 +47,8 @@ from flowfleet.laws import TimeSplayController, feasibility, splay_gains
 from flowfleet.laws.phase import equal_period_curvatures
 from flowfleet.models.flows import Flow, UniformFlow
 
-__all__ = ["GroundStationRun", "build_groundstation", "build_plant", "prepare_groundstation",
+__all__ = ["GroundStationRun", "groundstation_settings", "build_groundstation", "build_plant",
+           "prepare_groundstation",
            "run_groundstation", "run_bank_sweep", "loop_guard", "LoopSamples", "loop_hook"]
 
 
@@ -61,10 +62,15 @@ class GroundStationRun:
     flow: Flow
     verdict: str
     airspeeds: NDArray[np.float64]     # (N,)
+    #: The scenario's ground-station settings, as built once for this run.
+    gs: GroundStationConfig
     guard: LoopGuard | None = None
 
 
-def _gs(cfg: ScenarioConfig) -> GroundStationConfig:
+def groundstation_settings(cfg: ScenarioConfig) -> GroundStationConfig:
+    """``cfg``'s ground-station settings (built once per config object, see
+    :func:`flowfleet.config.groundstation.groundstation_config`); a ConfigError for a
+    scenario without a ``[loop]`` table."""
     gs = cfg.groundstation
     if gs is None:
         raise ConfigError("loop", "not a ground-station scenario (it has no [loop] table)")
@@ -90,7 +96,8 @@ def _wind_bound(flow: Flow, r0: NDArray) -> tuple[float, str]:
 
 
 def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
-                runs: int | None = None, vehicles: NDArray | None = None) -> Plant:
+                runs: int | None = None, vehicles: NDArray | None = None, *,
+                gs: GroundStationConfig | None = None) -> Plant:
     """The plant ``aircraft.plant`` names, with ``runs * N`` vehicles (flat arrays).
 
     ``r0`` and ``theta0`` are the initial positions and headings relative to the air,
@@ -102,11 +109,12 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
     wander and telemetry noise, JSBSim's turbulence seeds) comes from its own stream
     (:mod:`flowfleet.core.streams`), so run j is the same whatever the batch size.
     ``vehicles`` (flat indices) builds only those vehicles (a simulated MAVLink vehicle
-    flies one of a scenario's aircraft).
+    flies one of a scenario's aircraft). ``gs`` is ``cfg``'s ground-station settings
+    (default :func:`groundstation_settings`).
     """
     from flowfleet.core.streams import PLANT, TURBULENCE, RunStreams, run_seeds
 
-    gs = _gs(cfg)
+    gs = groundstation_settings(cfg) if gs is None else gs
     a = gs.aircraft
     runs = cfg.fleet.runs if runs is None else int(runs)
     n = cfg.fleet.n_vehicles
@@ -162,7 +170,8 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
                          check_flow=cfg.checks.flow_check)
 
 
-def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray):
+def _controller(cfg: ScenarioConfig, gs: GroundStationConfig, flow: Flow, airspeeds: NDArray,
+                r0: NDArray):
     c = cfg.control
     if "timesplay" not in c.law:
         return build_controller(cfg, flow)
@@ -176,7 +185,7 @@ def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray
             raise FeasibilityError(exc.field, f"aircraft {k} (airspeed {v0:g} m/s): "
                                               f"{exc.message}") from None
     omega0: float | NDArray = c.omega0
-    if _gs(cfg).loop.splay_radii == "equal_periods":
+    if gs.loop.splay_radii == "equal_periods":
         # beyond the dissertation: each on the radius of the fastest one's period (3.20)
         try:
             omega0 = equal_period_curvatures(c.omega0, eta0, omega_flow, airspeeds)
@@ -195,13 +204,14 @@ def _controller(cfg: ScenarioConfig, flow: Flow, airspeeds: NDArray, r0: NDArray
 
 def build_groundstation(cfg: ScenarioConfig,
                         plant_factory: Callable[[], Plant] | None = None,
-                        link_factory: Callable[[Plant], Any] | None = None
-                        ) -> GroundStationRun:
+                        link_factory: Callable[[Plant], Any] | None = None, *,
+                        gs: GroundStationConfig | None = None) -> GroundStationRun:
     """Check the scenario's ch. 7 conditions and build plant, link and station.
 
     ``plant_factory`` and ``link_factory`` (called after every check passed) replace the
     scenario's plant and its modelled link, e.g. by real aircraft over MAVLink
-    (:mod:`flowfleet.groundstation.mavlink`).
+    (:mod:`flowfleet.groundstation.mavlink`). ``gs`` is ``cfg``'s ground-station settings
+    (default :func:`groundstation_settings`); the run carries them (``run.gs``).
 
     Raises
     ------
@@ -210,7 +220,7 @@ def build_groundstation(cfg: ScenarioConfig,
         limit cannot fly in the wind (7.11), a time-splay circle that breaks Lemma 1, or an
         unavailable plant.
     """
-    gs = _gs(cfg)
+    gs = groundstation_settings(cfg) if gs is None else gs
     flow = cfg.flow.build()
     airspeeds = np.asarray(gs.aircraft.airspeeds, dtype=float)
     r0, th0 = initial_conditions(cfg)
@@ -237,8 +247,8 @@ def build_groundstation(cfg: ScenarioConfig,
         if not cfg.checks.allow_infeasible:
             raise
         verdict = "(7.11) violated: run anyway (checks.allow_infeasible = true)"
-    controller = _controller(cfg, flow, airspeeds, r0)
-    plant = build_plant(cfg, flow, r0, th0) if plant_factory is None else plant_factory()
+    controller = _controller(cfg, gs, flow, airspeeds, r0)
+    plant = build_plant(cfg, flow, r0, th0, gs=gs) if plant_factory is None else plant_factory()
     try:
         limit = plant.bank_limit
         if limit is not None and gs.loop.bank_max > limit + 1e-12:
@@ -265,7 +275,7 @@ def build_groundstation(cfg: ScenarioConfig,
                              vehicles_per_run=n)
     station = GroundStation(controller, gs.loop, runs, n, flow, np.tile(airspeeds, runs))
     guard = loop_guard(cfg, r0, gs)
-    return GroundStationRun(plant, link, station, flow, verdict, airspeeds, guard)
+    return GroundStationRun(plant, link, station, flow, verdict, airspeeds, gs, guard)
 
 
 def loop_guard(cfg: ScenarioConfig, r0: NDArray, gs: GroundStationConfig | None = None
@@ -279,7 +289,7 @@ def loop_guard(cfg: ScenarioConfig, r0: NDArray, gs: GroundStationConfig | None 
     """
     from flowfleet.engines.stability import observer_step_limit
 
-    gs = _gs(cfg) if gs is None else gs
+    gs = groundstation_settings(cfg) if gs is None else gs
     c = cfg.control
     hints = {
         "runaway": "Likely cause: the loop no longer steers it (stale data with loop.on_stale "
@@ -373,7 +383,7 @@ def _dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.
     ds["wind_estimate_y"] = _var(w.imag, tv, "m s-1", "wind used by the ground station, north")
     for key, name in _COUNTERS.items():
         ds[name] = _var(cube(f"count_{key}"), tv, "1", f"cumulative {name.replace('_', ' ')}")
-    gs = _gs(cfg)
+    gs = run.gs
     lk = gs.link
     a = gs.aircraft
     ds.attrs.update({
@@ -399,11 +409,11 @@ def prepare_groundstation(cfg: ScenarioConfig) -> GroundStationRun | None:
     :func:`run_groundstation` or close it), or None for a bank sweep, whose checks need
     no plant.
     """
-    gs = _gs(cfg)
+    gs = groundstation_settings(cfg)
     if gs.experiment == "bank_sweep":
         _check_bank_sweep(cfg, gs)
         return None
-    return build_groundstation(cfg)
+    return build_groundstation(cfg, gs=gs)
 
 
 def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
@@ -423,10 +433,10 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     FlowSpeedError, VehicleLostError
         A wind as fast as an aircraft (exit 3), a lost aircraft (exit 5).
     """
-    gs = _gs(cfg)
+    gs = groundstation_settings(cfg) if prepared is None else prepared.gs
     if gs.experiment == "bank_sweep":
-        return run_bank_sweep(cfg, progress)
-    run = build_groundstation(cfg) if prepared is None else prepared
+        return run_bank_sweep(cfg, progress, gs=gs)
+    run = build_groundstation(cfg, gs=gs) if prepared is None else prepared
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
     try:
@@ -455,17 +465,19 @@ def _progress(cfg: ScenarioConfig, progress: bool):
     return bar, callback
 
 
-def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
+def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False, *,
+                   gs: GroundStationConfig | None = None) -> xr.Dataset:
     """hil7.6: each aircraft holds one bank; measured turn rate against (7.6), per wind.
 
     The N aircraft of ``[fleet]`` fly banks evenly spaced over ``loop.sweep_banks_deg``;
     each wind of ``loop.sweep_winds`` is one run. The measured turn rate is the mean of
     the reported turn rate over the second half of ``simulation.t_final`` (after the
     transient), compared with ``g tan(phi) / v_a`` (7.6) at the mean measured airspeed.
+    ``gs`` is ``cfg``'s ground-station settings (default :func:`groundstation_settings`).
     """
     import time
 
-    gs = _gs(cfg)
+    gs = groundstation_settings(cfg) if gs is None else gs
     n = cfg.fleet.n_vehicles
     banks = _check_bank_sweep(cfg, gs)
     sim = cfg.simulation
@@ -477,7 +489,7 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False) -> xr.Dataset:
     positions = 1000.0 * np.arange(n) + 0j            # far apart; they do not interact
     for w in gs.sweep_winds:
         plant = build_plant(cfg, UniformFlow(w), positions.reshape(1, n), np.zeros((1, n)),
-                            runs=1)
+                            runs=1, gs=gs)
         rows: dict[str, list[NDArray]] = {k: [] for k in series}
         try:
             plant.command_bank(banks)
