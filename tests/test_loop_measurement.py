@@ -15,7 +15,7 @@ from test_loop import scenario
 from flowfleet.aircraft import PIDGains, TurnRatePID
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.link import LinkConfig, TelemetryLink
-from flowfleet.groundstation.station import LoopConfig
+from flowfleet.groundstation.settings import LoopConfig
 from flowfleet.laws import TimeSplayController, splay_gains
 from flowfleet.laws.phase import TimePhase, equal_period_curvatures
 from flowfleet.models.graphs import AllToAll

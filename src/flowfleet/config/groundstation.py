@@ -3,7 +3,7 @@
 :mod:`flowfleet.config.schema.groundstation` validates ``[aircraft]``, ``[link]`` and ``[loop]``;
 :func:`groundstation_config` turns them into the objects the loop runs with — the link's
 :class:`~flowfleet.groundstation.link.LinkConfig`, the station's
-:class:`~flowfleet.groundstation.station.LoopConfig`
+:class:`~flowfleet.groundstation.settings.LoopConfig`
 (radians, the observer's gains completed by Lemma 4 / Lemma 6 and checked) and the
 aircraft parameters per vehicle — in one :class:`GroundStationConfig`.
 """
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.link import LinkConfig
-from flowfleet.groundstation.station import LoopConfig, ObserverSettings
+from flowfleet.groundstation.settings import LoopConfig, ObserverSettings
 
 if TYPE_CHECKING:
     from flowfleet.config.schema.scenario import ScenarioConfig

@@ -3,7 +3,7 @@
 :func:`fly` checks the scenario exactly as ``flowfleet run`` does (the ch. 7 conditions
 of :func:`~flowfleet.runs.groundstation.build_groundstation`), then discovers and checks the
 vehicles (:meth:`~flowfleet.groundstation.mavlink.plant.MavlinkPlant.connect`), and runs the same
-ground-station loop (:func:`~flowfleet.groundstation.station.run_loop`) with the MAVLink plant in
+ground-station loop (:func:`~flowfleet.groundstation.loop.run_loop`) with the MAVLink plant in
 place of
 a simulated one and the real network in place of the modelled link. The run ends with
 the same Dataset, metrics and figures as any run, published through
@@ -122,9 +122,9 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     KeyboardInterrupt
         After an operator abort, once every vehicle has been handed back.
     """
+    from flowfleet.groundstation.loop import run_loop
     from flowfleet.groundstation.mavlink.plant import MavlinkLink, MavlinkPlant
     from flowfleet.groundstation.mavlink.protocol import Tlog
-    from flowfleet.groundstation.station import run_loop
     from flowfleet.results.metrics import compute_metrics
     from flowfleet.runs.groundstation import _dataset, build_groundstation, loop_hook
 

@@ -5,7 +5,7 @@
 every airspeed (2.4), the airspeeds inside the aircraft's envelope, the bank a circle
 needs in the wind within the bank limit (7.11), Lemma 1 (3.15) per airspeed for
 time-splay — builds the plant (``aircraft.plant``), the link and the station, flies the
-loop (:func:`flowfleet.groundstation.station.run_loop`) and packs the samples into a result Dataset
+loop (:func:`flowfleet.groundstation.loop.run_loop`) and packs the samples into a result Dataset
 in
 the conventions of :mod:`flowfleet.results.dataset` plus the ch. 7 variables. A bank sweep
 (``loop.experiment = "bank_sweep"``, hil7.6) flies each aircraft at one constant bank
@@ -33,16 +33,12 @@ from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, DivergenceError, FeasibilityError, RunFailure
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import TelemetryLink
+from flowfleet.groundstation.loop import LoopRecord, run_loop
+from flowfleet.groundstation.observer import OBSERVER_SUBSTEP
 from flowfleet.groundstation.plants.base import GRAVITY, Plant
 from flowfleet.groundstation.plants.particle import ParticleAircraft, ParticlePlant
-from flowfleet.groundstation.station import (
-    OBSERVER_SUBSTEP,
-    GroundStation,
-    LoopRecord,
-    loop_attrs,
-    run_loop,
-    wind_parameters,
-)
+from flowfleet.groundstation.settings import loop_attrs
+from flowfleet.groundstation.station import GroundStation, wind_parameters
 from flowfleet.laws import TimeSplayController, feasibility, splay_gains
 from flowfleet.laws.phase import equal_period_curvatures
 from flowfleet.models.flows import Flow, UniformFlow
@@ -285,7 +281,7 @@ def loop_guard(cfg: ScenarioConfig, r0: NDArray, gs: GroundStationConfig | None 
     The box is ``simulation.runaway_factor`` formation scales about each run's start; the
     hints quote the RK4 stability limit (:mod:`flowfleet.engines.stability`) of the per-vehicle
     observer (4.3)/(4.17), integrated between packets in substeps of up to
-    :data:`~flowfleet.groundstation.station.OBSERVER_SUBSTEP` s, when its gains pass it.
+    :data:`~flowfleet.groundstation.observer.OBSERVER_SUBSTEP` s, when its gains pass it.
     """
     from flowfleet.engines.stability import observer_step_limit
 
@@ -605,7 +601,7 @@ class LoopSamples:
 
     Attributes
     ----------
-    record : flowfleet.groundstation.station.LoopRecord
+    record : flowfleet.groundstation.loop.LoopRecord
         The samples so far: ``record.time`` holds them, the other arrays their rows
         ``:len(record.time)`` (views of the loop's arrays).
     cfg : ScenarioConfig
@@ -635,7 +631,7 @@ class LoopSamples:
 
 def loop_hook(on_sample: Callable[[LoopSamples], None] | None, cfg: Any, run: Any
               ) -> Callable[[Any], None] | None:
-    """The ``on_sample`` of :func:`~flowfleet.groundstation.station.run_loop` that hands
+    """The ``on_sample`` of :func:`~flowfleet.groundstation.loop.run_loop` that hands
     ``on_sample`` a :class:`LoopSamples` of ``cfg`` and ``run`` after each sample (None for
     None)."""
     if on_sample is None:

@@ -488,14 +488,14 @@ class LoopTable(Table):
         return self
 
     def build(self, uplink_delay: float, observer: Any = None) -> Any:
-        """The :class:`flowfleet.groundstation.station.LoopConfig` (radians).
+        """The :class:`flowfleet.groundstation.settings.LoopConfig` (radians).
 
         ``uplink_delay`` is what the predictor assumes; ``observer`` the
-        :class:`~flowfleet.groundstation.station.ObserverSettings` with the gains completed and
+        :class:`~flowfleet.groundstation.settings.ObserverSettings` with the gains completed and
         checked
         (Lemmas 4 and 6) by the builder.
         """
-        from flowfleet.groundstation.station import LoopConfig
+        from flowfleet.groundstation.settings import LoopConfig
 
         return LoopConfig(
             rate=self.rate, wind=self.wind, observer=observer, pid=self.pid.build(),

@@ -558,7 +558,7 @@ class MavlinkLink:
     """The loop's link to a :class:`MavlinkPlant`: the network is the real one.
 
     Duck-types :class:`~flowfleet.groundstation.link.TelemetryLink` for
-    :func:`flowfleet.groundstation.station.run_loop`:
+    :func:`flowfleet.groundstation.loop.run_loop`:
     :meth:`receive` reports the plant's newest checked telemetry (fresh where a new
     GLOBAL_POSITION_INT arrived, received when it arrived), :meth:`uplink` passes the bank
     straight to the plant, :meth:`in_outage` marks vehicles whose link is lost. Its
