@@ -265,9 +265,8 @@ def test_pid_holds_between_packets_freezes_and_resets():
 
 
 def test_pid_gains_refused():
-    for kwargs, field in [({"K_P": -1.0}, "loop.pid.K_P"), ({"alpha": 1.0}, "loop.pid.alpha"),
-                          ({"K_I": math.nan}, "loop.pid.K_I"),
-                          ({"smoothing": "kalman"}, "loop.pid.smoothing")]:
+    for kwargs, field in [({"K_P": -1.0}, "K_P"), ({"alpha": 1.0}, "alpha"),
+                          ({"K_I": math.nan}, "K_I"), ({"smoothing": "kalman"}, "smoothing")]:
         with pytest.raises(ConfigError) as info:
             PIDGains(**kwargs)
         assert info.value.field == field

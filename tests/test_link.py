@@ -153,8 +153,8 @@ def test_queue_overflow_is_counted_as_loss():
 
 
 @pytest.mark.parametrize("kwargs, field", [
-    ({"rate": 0.0}, "link.rate"), ({"latency": -1.0}, "link.latency"),
-    ({"stamp_missing": 1.5}, "link.stamp_missing"), ({"phase": "late"}, "link.phase"),
+    ({"rate": 0.0}, "rate"), ({"latency": -1.0}, "latency"),
+    ({"stamp_missing": 1.5}, "stamp_missing"), ({"phase": "late"}, "phase"),
 ])
 def test_link_config_refusals(kwargs, field):
     with pytest.raises(ConfigError) as info:

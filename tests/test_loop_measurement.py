@@ -85,9 +85,9 @@ def test_anti_windup_stops_only_on_the_saturated_side():
 def test_measurement_and_loop_options_refused():
     with pytest.raises(ConfigError) as info:
         PIDGains(measurement="kalman")
-    assert info.value.field == "loop.pid.measurement"
-    for kwargs, field in [({"phase_at": "now"}, "loop.phase_at"),
-                          ({"splay_radii": "equal"}, "loop.splay_radii")]:
+    assert info.value.field == "measurement"
+    for kwargs, field in [({"phase_at": "now"}, "phase_at"),
+                          ({"splay_radii": "equal"}, "splay_radii")]:
         with pytest.raises(ConfigError) as info:
             LoopConfig(**kwargs)
         assert info.value.field == field

@@ -59,7 +59,8 @@ Everything is vectorized over vehicles: arrays of shape ``(n_vehicles,)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import operator
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -105,41 +106,47 @@ class PIDGains:
     measurement : {"interval", "sample"}
         The measured turn rate: the mean over each packet interval from the change of
         the flow-relative heading, or the rate the packet carries.
+
+    A refused value is a ConfigError naming its parameter (``"K_P"``, ``"alpha"``). A
+    field's ``"attribute"`` metadata is the name a ground-station run's Dataset records
+    it by (:func:`flowfleet.groundstation.settings.dataset_attributes`; the derivative's
+    time as :attr:`tau_d`).
     """
 
-    K_P: float = 0.2
-    K_D: float = 0.2
-    K_I: float = 1.0
-    alpha: float = 0.5
-    smoothing: str = "printed"
-    derivative: str = "filtered"
-    derivative_time: float | None = None
+    K_P: float = field(default=0.2, metadata={"attribute": "K_P"})
+    K_D: float = field(default=0.2, metadata={"attribute": "K_D"})
+    K_I: float = field(default=1.0, metadata={"attribute": "K_I"})
+    alpha: float = field(default=0.5, metadata={"attribute": "alpha"})
+    smoothing: str = field(default="printed", metadata={"attribute": "smoothing"})
+    derivative: str = field(default="filtered", metadata={"attribute": "derivative"})
+    derivative_time: float | None = field(default=None, metadata={
+        "attribute": "derivative_time", "value": operator.attrgetter("tau_d")})
     measurement: str = "interval"
 
     def __post_init__(self) -> None:
         for name in ("K_P", "K_D", "K_I"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ConfigError(f"loop.pid.{name}", f"PID gain of (7.8) must be a finite "
-                                                      f"number >= 0, got {value!r}")
+                raise ConfigError(name, f"PID gain of (7.8) must be a finite number >= 0, "
+                                        f"got {value!r}")
         if not (isinstance(self.alpha, int | float) and 0.0 <= self.alpha < 1.0):
-            raise ConfigError("loop.pid.alpha", f"smoothing weight of (7.8) must satisfy "
-                                                f"0 <= alpha < 1, got {self.alpha!r}")
+            raise ConfigError("alpha", f"smoothing weight of (7.8) must satisfy "
+                                       f"0 <= alpha < 1, got {self.alpha!r}")
         if self.smoothing not in SMOOTHING:
-            raise ConfigError("loop.pid.smoothing", f"unknown smoothing {self.smoothing!r}; "
-                                                    f"admissible: {list(SMOOTHING)}")
+            raise ConfigError("smoothing", f"unknown smoothing {self.smoothing!r}; "
+                                           f"admissible: {list(SMOOTHING)}")
         if self.derivative not in DERIVATIVES:
-            raise ConfigError("loop.pid.derivative", f"unknown derivative {self.derivative!r}; "
-                                                     f"admissible: {list(DERIVATIVES)}")
+            raise ConfigError("derivative", f"unknown derivative {self.derivative!r}; "
+                                            f"admissible: {list(DERIVATIVES)}")
         if self.measurement not in MEASUREMENTS:
-            raise ConfigError("loop.pid.measurement", f"unknown turn-rate measurement "
-                                                      f"{self.measurement!r}; admissible: "
-                                                      f"{list(MEASUREMENTS)}")
+            raise ConfigError("measurement", f"unknown turn-rate measurement "
+                                             f"{self.measurement!r}; admissible: "
+                                             f"{list(MEASUREMENTS)}")
         tau = self.derivative_time
         if tau is not None and not (isinstance(tau, int | float) and math.isfinite(tau)
                                     and tau > 0):
-            raise ConfigError("loop.pid.derivative_time", f"the derivative's filter time "
-                                                          f"must be > 0 s, got {tau!r}")
+            raise ConfigError("derivative_time", f"the derivative's filter time must be "
+                                                 f"> 0 s, got {tau!r}")
 
     @property
     def tau_d(self) -> float:

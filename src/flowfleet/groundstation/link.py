@@ -71,13 +71,13 @@ class LossModel:
 
     def __post_init__(self) -> None:
         if self.kind not in LOSS_KINDS:
-            raise ConfigError("link.loss.kind", f"unknown loss model {self.kind!r}; "
-                                                f"admissible: {list(LOSS_KINDS)}")
+            raise ConfigError("kind", f"unknown loss model {self.kind!r}; "
+                                      f"admissible: {list(LOSS_KINDS)}")
         for name in ("p", "p_good_bad", "p_bad_good", "loss_good", "loss_bad"):
-            _prob(getattr(self, name), f"link.loss.{name}")
+            _prob(getattr(self, name), name)
         if self.kind == "gilbert_elliott" and self.p_bad_good == 0.0 and self.p_good_bad > 0:
-            raise ConfigError("link.loss.p_bad_good", "must be > 0: with 0 the bad state "
-                                                      "never ends (a permanent outage)")
+            raise ConfigError("p_bad_good", "must be > 0: with 0 the bad state never ends "
+                                            "(a permanent outage)")
 
     @property
     def mean_loss(self) -> float:
@@ -108,10 +108,12 @@ class Outage:
     vehicles: tuple[int, ...] | None = None   # None: all vehicles
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.start) and math.isfinite(self.end)
-                and 0 <= self.start < self.end):
-            raise ConfigError("link.outages", f"an outage needs 0 <= start < end, got "
-                                              f"[{self.start}, {self.end}]")
+        if not (math.isfinite(self.start) and 0 <= self.start):
+            raise ConfigError("start", f"an outage needs 0 <= start < end, got "
+                                       f"[{self.start}, {self.end}]")
+        if not (math.isfinite(self.end) and self.start < self.end):
+            raise ConfigError("end", f"an outage needs 0 <= start < end, got "
+                                     f"[{self.start}, {self.end}]")
 
 
 @dataclass(frozen=True)
@@ -157,13 +159,13 @@ class LinkConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.rate, int | float) and math.isfinite(self.rate)
                 and self.rate > 0):
-            raise ConfigError("link.rate", f"telemetry rate must be > 0 Hz, got {self.rate!r}")
+            raise ConfigError("rate", f"telemetry rate must be > 0 Hz, got {self.rate!r}")
         for name in ("latency", "jitter", "stamp_error", "uplink_latency", "uplink_jitter"):
-            _nonneg(getattr(self, name), f"link.{name}")
+            _nonneg(getattr(self, name), name)
         for name in ("stamp_missing", "stamp_wrong", "uplink_loss"):
-            _prob(getattr(self, name), f"link.{name}")
+            _prob(getattr(self, name), name)
         if self.phase not in ("random", "aligned"):
-            raise ConfigError("link.phase", f"must be 'random' or 'aligned', got {self.phase!r}")
+            raise ConfigError("phase", f"must be 'random' or 'aligned', got {self.phase!r}")
 
     @property
     def period(self) -> float:

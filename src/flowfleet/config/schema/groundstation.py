@@ -12,7 +12,9 @@ envelope — are checked by :func:`flowfleet.runs.groundstation.build_groundstat
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from typing import Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field, WithJsonSchema, model_validator
@@ -30,6 +32,7 @@ from flowfleet.config.schema.base import (
     refuse_all,
     tagged,
 )
+from flowfleet.core.errors import ConfigError
 
 __all__ = ["AircraftSpec", "ParticleAircraftTable", "JSBSimAircraftTable", "AutopilotTable",
            "LinkTable",
@@ -56,6 +59,16 @@ DurationOrInf = Annotated[float, Field(gt=0), BeforeValidator(_turn_rate_bound),
 PerVehiclePositive = Positive | list[Positive]
 #: One non-negative number for every aircraft, or one per aircraft.
 PerVehicleNonNegative = NonNegative | list[NonNegative]
+
+
+@contextlib.contextmanager
+def _at_path(prefix: str, **paths: str) -> Iterator[None]:
+    """Report a domain constructor's ConfigError about its parameter ``name`` under the TOML
+    path ``prefix.name``, or ``paths[name]`` for a parameter set from another key."""
+    try:
+        yield
+    except ConfigError as err:
+        raise type(err)(paths.get(err.field, f"{prefix}.{err.field}"), err.message) from None
 
 
 def per_vehicle(value: float | list[float] | None, n: int, default: float) -> tuple[float, ...]:
@@ -328,21 +341,25 @@ class LinkTable(Table):
         from flowfleet.groundstation.link import LinkConfig, LossModel, Outage
 
         loss = self.loss
-        if isinstance(loss, str) or loss.kind == "none":
-            model = LossModel()
-        else:
-            model = LossModel(**loss.to_table())
-        outages = []
-        for o in self.outages:
-            if isinstance(o, list):
-                outages.append(Outage(float(o[0]), float(o[1])))
+        with _at_path("link.loss"):
+            if isinstance(loss, str) or loss.kind == "none":
+                model = LossModel()
             else:
-                outages.append(Outage(o.start, o.end, None if o.vehicles is None
-                                      else tuple(o.vehicles)))
-        return LinkConfig(self.rate, self.latency, self.jitter, model, tuple(outages),
-                          self.stamp_missing, self.stamp_wrong, self.stamp_error,
-                          self.uplink_latency, self.uplink_jitter, self.uplink_loss,
-                          self.phase)
+                model = LossModel(**loss.to_table())
+        outages = []
+        for j, o in enumerate(self.outages):
+            where = f"link.outages[{j}]"
+            with _at_path(where, start=where, end=where):
+                if isinstance(o, list):
+                    outages.append(Outage(float(o[0]), float(o[1])))
+                else:
+                    outages.append(Outage(o.start, o.end, None if o.vehicles is None
+                                          else tuple(o.vehicles)))
+        with _at_path("link"):
+            return LinkConfig(self.rate, self.latency, self.jitter, model, tuple(outages),
+                              self.stamp_missing, self.stamp_wrong, self.stamp_error,
+                              self.uplink_latency, self.uplink_jitter, self.uplink_loss,
+                              self.phase)
 
 
 # --------------------------------------------------------------------------- [loop]
@@ -384,8 +401,9 @@ class PIDTable(Table):
         from flowfleet.aircraft.pid import PIDGains
 
         measurement = "interval" if self.measurement == "auto" else self.measurement
-        return PIDGains(self.K_P, self.K_D, self.K_I, self.alpha, self.smoothing,
-                        self.derivative, self.derivative_time, measurement)
+        with _at_path("loop.pid"):
+            return PIDGains(self.K_P, self.K_D, self.K_I, self.alpha, self.smoothing,
+                            self.derivative, self.derivative_time, measurement)
 
 
 class ObserverTable(Table):
@@ -490,21 +508,24 @@ class LoopTable(Table):
     def build(self, uplink_delay: float, observer: Any = None) -> Any:
         """The :class:`flowfleet.groundstation.settings.LoopConfig` (radians).
 
-        ``uplink_delay`` is what the predictor assumes; ``observer`` the
-        :class:`~flowfleet.groundstation.settings.ObserverSettings` with the gains completed and
-        checked
-        (Lemmas 4 and 6) by the builder.
+        ``uplink_delay`` is what the predictor assumes (``link.uplink_latency``);
+        ``observer`` the :class:`~flowfleet.groundstation.settings.ObserverSettings` with the
+        gains completed and checked (Lemmas 4 and 6) by the builder. A value the settings
+        refuse is reported under its TOML path (``loop.<key>``).
         """
         from flowfleet.groundstation.settings import LoopConfig
 
-        return LoopConfig(
-            rate=self.rate, wind=self.wind, observer=observer, pid=self.pid.build(),
-            bank_max=math.radians(self.bank_max), anti_windup=self.anti_windup,
-            stamp_tolerance=self.stamp_tolerance, stale_after=self.stale_after,
-            loiter_after=self.loiter_after, on_stale=self.on_stale,
-            loiter_mode=self.loiter_mode, compensation=self.compensation,
-            uplink_delay=uplink_delay, bank_lag=self.bank_lag, retabulate=self.retabulate,
-            phase_at=self.phase_at, splay_radii=self.splay_radii)
+        pid = self.pid.build()
+        with _at_path("loop", uplink_delay="link.uplink_latency"):
+            return LoopConfig(
+                rate=self.rate, wind=self.wind, observer=observer, pid=pid,
+                bank_max=math.radians(self.bank_max), anti_windup=self.anti_windup,
+                stamp_tolerance=self.stamp_tolerance, stale_after=self.stale_after,
+                loiter_after=self.loiter_after, on_stale=self.on_stale,
+                loiter_mode=self.loiter_mode, compensation=self.compensation,
+                uplink_delay=uplink_delay, bank_lag=self.bank_lag,
+                retabulate=self.retabulate, phase_at=self.phase_at,
+                splay_radii=self.splay_radii)
 
 
 _ = Count  # value type of other tables
