@@ -270,6 +270,26 @@ def test_nothing_lands_in_the_working_directory(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_jsbsim_console_debug_level_for_the_process_logger_per_thread():
+    """Building a plant sets JSBSim's process-wide debug level to 0 (seen from any thread)
+    and collects the building thread's messages only while it builds and steps."""
+    import threading
+
+    import jsbsim
+
+    jsbsim.FGJSBBase().debug_lvl = 1
+    before = jsbsim.get_logger()
+    with JSBSimPlant([0j], [NORTH], V0, H0) as plant:
+        assert jsbsim.get_logger() is before                 # the thread's own, restored
+        plant.advance(0.5)
+        assert jsbsim.get_logger() is before
+        levels = []
+        other = threading.Thread(target=lambda: levels.append(jsbsim.FGJSBBase().debug_lvl))
+        other.start()
+        other.join()
+        assert levels == [0] and jsbsim.FGJSBBase().debug_lvl == 0
+
+
 # --------------------------------------------------------------------------- frames
 
 

@@ -15,31 +15,30 @@ the plant reports positions east + i north (m) in a local tangent plane at ``ori
 angles counter-clockwise from east, bank positive counter-clockwise (``phi = -roll``).
 
 JSBSim is given a private temporary directory for anything it might write and its
-output is disabled; nothing lands in the caller's folder.
+output is disabled; nothing lands in the caller's folder. Building a plant sets JSBSim's
+debug level, one setting of the whole process, to 0
+(:func:`~flowfleet.groundstation.plants.jsbsim_fdm.quiet_jsbsim_process`); JSBSim's
+messages in the thread that builds and steps a plant go to its :attr:`JSBSimPlant.log`
+while it does (JSBSim's logger is per thread). The JSBSim side of the plant (properties,
+compiled step kernels, console) is :mod:`~flowfleet.groundstation.plants.jsbsim_fdm`; the
+hand-off orbits and the errors of a lost aircraft are
+:mod:`~flowfleet.groundstation.plants.jsbsim_failsafe`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import tempfile
 import weakref
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import jsbsim
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flowfleet.core.errors import (
-    ConfigError,
-    DivergenceError,
-    RunFailure,
-    VehicleLostError,
-)
+from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.plants.airframe import Airframe, level_trim
 from flowfleet.groundstation.plants.autopilot import (
     GAIN_ORDER,
@@ -47,17 +46,11 @@ from flowfleet.groundstation.plants.autopilot import (
     AutopilotGains,
     AutopilotTrim,
     LoopDesign,
-    autopilot_kernel,
     coefficients_from_linearization,
     design_gains,
     stack_gains,
 )
-from flowfleet.groundstation.plants.base import (
-    GRAVITY,
-    RELEASE_MODES,
-    PlantDefaults,
-    Telemetry,
-)
+from flowfleet.groundstation.plants.base import RELEASE_MODES, PlantDefaults, Telemetry
 from flowfleet.groundstation.plants.envelope import (
     DEFAULT_ALPHA_STALL,
     DEFAULT_ORIGIN,
@@ -70,6 +63,32 @@ from flowfleet.groundstation.plants.envelope import (
     local_from_geodetic,
     resolve_aircraft,
     similar_conditions,
+)
+from flowfleet.groundstation.plants.jsbsim_failsafe import lost_aircraft, orbit_bank
+from flowfleet.groundstation.plants.jsbsim_fdm import (
+    ALPHA,
+    FT,
+    LAT,
+    LON,
+    PHI,
+    PSI,
+    READ,
+    THETA,
+    VE,
+    VN,
+    VT,
+    WRITE,
+    H,
+    JSBSimLog,
+    Q,
+    R,
+    Turbulence,
+    add_steady_wind,
+    control_step,
+    observe_step,
+    quiet_jsbsim_process,
+    routed_to,
+    set_turbulence,
 )
 from flowfleet.models.flows import UniformFlow
 from flowfleet.models.kinematics import heading_from_course
@@ -86,158 +105,6 @@ __all__ = [
     "similar_conditions",
     "DEFAULT_ORIGIN",
 ]
-
-_FT = 0.3048
-#: Height of the centre of gravity above the terrain (m) counted as ground contact.
-GROUND_CLEARANCE = 1.0
-
-# Properties read after every FDM step, in this order.
-_READ = (
-    "position/lat-geod-rad", "position/long-gc-rad", "position/h-sl-ft", "position/h-agl-ft",
-    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
-    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
-    "velocities/vt-fps", "velocities/v-north-fps", "velocities/v-east-fps", "aero/alpha-rad",
-    "aero/beta-rad",
-)
-(_LAT, _LON, _H, _HAGL, _PHI, _THETA, _PSI, _P, _Q, _R, _VT, _VN, _VE, _ALPHA,
- _BETA) = range(len(_READ))
-# Properties written before every FDM step, in this order.
-_WRITE = (
-    "atmosphere/wind-north-fps", "atmosphere/wind-east-fps",
-    "fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm",
-    "fcs/throttle-cmd-norm",
-)
-
-
-# --------------------------------------------------------------------------- JSBSim's log
-
-
-class _LogCollector(jsbsim.FGLogger):
-    """Keeps JSBSim's console messages (trim reports, warnings) instead of printing them."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.records: list[str] = []
-        self._parts: list[str] = []
-
-    def set_level(self, level: Any) -> None:
-        self._parts = []
-
-    def file_location(self, filename: str, line: int) -> None:
-        pass
-
-    def message(self, message: str) -> None:
-        self._parts.append(message)
-
-    def format(self, format: Any) -> None:
-        pass
-
-    def flush(self) -> None:
-        text = "".join(self._parts).strip()
-        if text:
-            self.records.append(text)
-        self._parts = []
-
-
-@contextlib.contextmanager
-def _quiet_jsbsim(log: _LogCollector) -> Iterator[_LogCollector]:
-    """Route JSBSim's messages to ``log`` (this thread) while the block runs."""
-    previous = jsbsim.get_logger()
-    jsbsim.set_logger(log)
-    try:
-        yield log
-    finally:
-        jsbsim.set_logger(previous)
-
-
-@dataclass(frozen=True)
-class Turbulence:
-    """JSBSim's turbulence model on top of the flowfield (seeded per aircraft).
-
-    ``kind`` is ``"milspec"`` or ``"tustin"`` (MIL-F-8785C / MIL-HDBK-1797 Dryden forms);
-    ``wind_at_20ft`` the reference wind (m/s) at 6 m above ground; ``severity`` the
-    probability-of-exceedance index 1..7 (3 moderate).
-    """
-
-    kind: str = "milspec"
-    wind_at_20ft: float = 5.0
-    severity: int = 3
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("milspec", "tustin"):
-            raise ConfigError("aircraft.turbulence.kind",
-                              f"unknown turbulence {self.kind!r}; admissible: milspec, tustin")
-        if not (math.isfinite(self.wind_at_20ft) and self.wind_at_20ft >= 0):
-            raise ConfigError("aircraft.turbulence.wind_at_20ft",
-                              f"must be >= 0 m/s, got {self.wind_at_20ft}")
-        if int(self.severity) != self.severity or not 1 <= self.severity <= 7:
-            raise ConfigError("aircraft.turbulence.severity",
-                              f"must be an integer 1..7, got {self.severity}")
-
-
-# --------------------------------------------------------------------------- kernels
-
-
-@numba.njit(cache=True)
-def _control_step(G, trim, trim_surf, limit, ref, x, h0, integ, dt, wind, meas, ctl,
-                  out):  # pragma: no cover
-    """Autopilot commands and the wind (ft/s) to write into every FDM before one step."""
-    n = x.shape[0]
-    for k in range(n):
-        meas[0, k] = x[k, _PHI]
-        meas[1, k] = x[k, _THETA]
-        meas[2, k] = x[k, _P]
-        meas[3, k] = x[k, _Q]
-        meas[4, k] = x[k, _R]
-        meas[5, k] = x[k, _H] * _FT - h0
-        meas[6, k] = x[k, _VT] * _FT
-        meas[7, k] = x[k, _BETA]
-    autopilot_kernel(G, trim, limit, ref, meas, integ, dt, ctl)
-    for k in range(n):
-        out[k, 0] = wind[k].imag / _FT
-        out[k, 1] = wind[k].real / _FT
-        out[k, 2] = ctl[0, k] + trim_surf[0, k]
-        out[k, 3] = ctl[1, k]
-        out[k, 4] = ctl[2, k] + trim_surf[2, k]
-        out[k, 5] = ctl[3, k]
-
-
-@numba.njit(cache=True)
-def _observe_step(x, lat0, lon0, k_east, k_north, a_wind, position, wind_est, alpha_stall,
-                  stall_time, dt):  # pragma: no cover
-    """After one step: local positions, the filtered wind estimate, loss flags.
-
-    Returns 0 when every aircraft is in its envelope, else the first problem found:
-    1 a non-finite state, 2 ground contact, 3 stalled for 0.5 s, 4 bank beyond 90 deg.
-    """
-    n = x.shape[0]
-    code = 0
-    for k in range(n):
-        east = (x[k, _LON] - lon0) * k_east
-        north = (x[k, _LAT] - lat0) * k_north
-        position[k] = east + 1j * north
-        vt = x[k, _VT] * _FT * math.cos(x[k, _THETA] - x[k, _ALPHA])
-        psi = x[k, _PSI]
-        meas = (x[k, _VE] * _FT - vt * math.sin(psi)) + 1j * (x[k, _VN] * _FT - vt * math.cos(psi))
-        wind_est[k] += a_wind * (meas - wind_est[k])
-        bad = False
-        for j in range(x.shape[1]):
-            if not math.isfinite(x[k, j]):
-                bad = True
-        if bad:
-            return 1
-        if x[k, _HAGL] * _FT <= GROUND_CLEARANCE and code == 0:
-            code = 2
-        if x[k, _ALPHA] > alpha_stall:
-            stall_time[k] += dt
-            if stall_time[k] >= 0.5 and code == 0:
-                code = 3
-        else:
-            stall_time[k] = 0.0
-        if abs(x[k, _PHI]) > 0.5 * math.pi and code == 0:
-            code = 4
-    return code
-
 
 # --------------------------------------------------------------------------- plant
 
@@ -288,9 +155,15 @@ class JSBSimPlant(PlantDefaults):
         aircraft that holds airspeed and altitude poorly: Fig. 7.19).
     check_directional : bool
         Refuse a bundled airframe that a bank hold makes directionally divergent
-        (:func:`~flowfleet.groundstation.plants.envelope.check_directional_stability`); False flies
-        it
-        anyway (it is then lost within seconds of a bank command, exit 5).
+        (:func:`~flowfleet.groundstation.plants.envelope.check_directional_stability`);
+        False flies it anyway (it is then lost within seconds of a bank command, exit 5).
+
+    Notes
+    -----
+    Building a plant sets JSBSim's debug level to 0 for the whole process (every JSBSim
+    instance of every thread: :func:`~.jsbsim_fdm.quiet_jsbsim_process`). JSBSim's
+    messages in the calling thread, while the plant builds and each :meth:`advance`, go
+    to :attr:`log` (JSBSim's logger is per thread; the thread's own is restored after).
     """
 
     def __init__(
@@ -355,14 +228,14 @@ class JSBSimPlant(PlantDefaults):
         self.loiter_bank = float(loiter_bank)
         self._tau_wind = float(wind_filter_time)
         #: JSBSim's messages (trim reports, warnings), kept instead of printed.
-        self.log = _LogCollector()
+        self.log = JSBSimLog()
         self._tmp = tempfile.TemporaryDirectory(prefix="flowfleet-jsbsim-")
         weakref.finalize(self, self._tmp.cleanup)
         f0 = self._wind(r0, 0.0)
         theta0 = heading_from_course(gamma0, f0, v0)
         lat0, lon0 = geodetic_from_local(r0, self.origin)
-        jsbsim.FGJSBBase().debug_lvl = 0
-        with _quiet_jsbsim(self.log):
+        quiet_jsbsim_process()   # process-wide: every JSBSim instance, every thread
+        with routed_to(self.log):
             self._build(n, root, model, airframe, v0, h, theta0, lat0, lon0, f0, limit,
                         designs, turbulence, seed, r0)
 
@@ -392,9 +265,9 @@ class JSBSimPlant(PlantDefaults):
         if turbulence is not None:
             self._set_turbulence(turbulence, seed)
         pm = [f.get_property_manager() for f in self._fdms]
-        self._getters = [pm[k].get_node(p).get_double_value for k in range(n) for p in _READ]
+        self._getters = [pm[k].get_node(p).get_double_value for k in range(n) for p in READ]
         self._setters = [pm[k].get_node(p, True).set_double_value for k in range(n)
-                         for p in _WRITE]
+                         for p in WRITE]
         self.bank_ref = np.zeros(n)  # JSBSim roll convention (right wing down > 0)
         self.released = np.zeros(n, dtype=bool)
         self.release_mode = np.array(["loiter"] * n, dtype=object)
@@ -409,7 +282,7 @@ class JSBSimPlant(PlantDefaults):
         self._integ = ap.integrators  # one integrator state, shared with the kernel
         self._meas = np.zeros((8, n))
         self._ctl = np.zeros((4, n))
-        self._out = np.zeros((n, len(_WRITE)))
+        self._out = np.zeros((n, len(WRITE)))
         self._ref = np.array([self.bank_ref, self.altitude_ref, self.airspeed_ref])
         # The hold references are views of the kernel's rows: setting them re-targets the
         # autopilot (the loop itself only ever sends bank commands).
@@ -437,7 +310,7 @@ class JSBSimPlant(PlantDefaults):
                   wind: complex, design: LoopDesign | None) -> tuple[Any, AutopilotGains, list]:
         wheel = Path(jsbsim.get_default_root_dir())
         fdm = jsbsim.FGFDMExec(str(root))
-        fdm.set_debug_level(0)
+        fdm.set_debug_level(0)  # the same process-wide level, read from JSBSIM_DEBUG if set
         fdm.set_output_path(self._tmp.name)
         engine = root / "engine" if (root / "engine").is_dir() else wheel / "engine"
         systems = root / "systems" if (root / "systems").is_dir() else wheel / "systems"
@@ -456,11 +329,11 @@ class JSBSimPlant(PlantDefaults):
         # loop's integrator then holds the wings level).
         failure = None
         for mode in (1, 0):
-            fdm["ic/terrain-elevation-ft"] = self.origin[2] / _FT
+            fdm["ic/terrain-elevation-ft"] = self.origin[2] / FT
             fdm["ic/lat-geod-rad"] = lat
             fdm["ic/long-gc-rad"] = lon
-            fdm["ic/h-sl-ft"] = h_sl / _FT
-            fdm["ic/vt-fps"] = v0 / _FT
+            fdm["ic/h-sl-ft"] = h_sl / FT
+            fdm["ic/vt-fps"] = v0 / FT
             fdm["ic/psi-true-rad"] = (math.pi / 2 - theta) % (2 * math.pi)
             fdm["ic/gamma-rad"] = 0.0
             fdm["ic/phi-rad"] = 0.0
@@ -506,42 +379,10 @@ class JSBSimPlant(PlantDefaults):
             self._gain_cache[key] = gains
             self.loop_coefficients.append(coef)
         if wind != 0:
-            self._add_wind(fdm, wind)
+            add_steady_wind(fdm, wind)
         return fdm, gains, trim
 
-    @staticmethod
-    def _add_wind(fdm: Any, wind: complex) -> None:
-        """Put the trimmed aircraft into a steady wind without changing its air-relative state.
-
-        The trim ran in calm air (in a steady uniform wind the air-relative trim is the
-        same); the ground velocity becomes the trimmed air velocity plus the wind.
-        """
-        state = {p: fdm[p] for p in ("attitude/theta-rad", "attitude/phi-rad",
-                                     "attitude/psi-rad", "velocities/v-north-fps",
-                                     "velocities/v-east-fps", "velocities/v-down-fps",
-                                     "position/lat-geod-rad", "position/long-gc-rad",
-                                     "position/h-sl-ft")}
-        fdm["ic/lat-geod-rad"] = state["position/lat-geod-rad"]
-        fdm["ic/long-gc-rad"] = state["position/long-gc-rad"]
-        fdm["ic/h-sl-ft"] = state["position/h-sl-ft"]
-        fdm["ic/theta-rad"] = state["attitude/theta-rad"]
-        fdm["ic/phi-rad"] = state["attitude/phi-rad"]
-        fdm["ic/psi-true-rad"] = state["attitude/psi-rad"]
-        fdm["ic/vn-fps"] = state["velocities/v-north-fps"] + wind.imag / _FT
-        fdm["ic/ve-fps"] = state["velocities/v-east-fps"] + wind.real / _FT
-        fdm["ic/vd-fps"] = state["velocities/v-down-fps"]
-        fdm["ic/p-rad_sec"] = fdm["ic/q-rad_sec"] = fdm["ic/r-rad_sec"] = 0.0
-        fdm.run_ic()
-        fdm["atmosphere/wind-north-fps"] = wind.imag / _FT
-        fdm["atmosphere/wind-east-fps"] = wind.real / _FT
-        fdm["atmosphere/wind-down-fps"] = 0.0
-        dt = fdm.get_delta_t()
-        fdm.set_dt(0.0)  # evaluate the state in the wind without moving on
-        fdm.run()
-        fdm.set_dt(dt)
-
     def _set_turbulence(self, turb: Turbulence, seed: int | Sequence[int]) -> None:
-        kinds = {"milspec": 3, "tustin": 4}
         if np.ndim(seed) == 0:
             seeds = np.random.SeedSequence(int(seed)).generate_state(self.n_vehicles)
         else:
@@ -550,35 +391,31 @@ class JSBSimPlant(PlantDefaults):
                 raise ConfigError("seed", f"needs one seed or {self.n_vehicles} (one per "
                                           f"aircraft), got {seeds.shape[0]}")
         for fdm, s in zip(self._fdms, seeds, strict=True):
-            fdm["simulation/randomseed"] = int(s % 2**31)
-            fdm["atmosphere/randomseed"] = int(s % 2**31)
-            fdm["atmosphere/turb-type"] = kinds[turb.kind]
-            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = turb.wind_at_20ft / _FT
-            fdm["atmosphere/turbulence/milspec/severity"] = int(turb.severity)
+            set_turbulence(fdm, turb, int(s % 2**31))
 
     # ----------------------------------------------------------------- state
 
     def _read_state(self) -> None:
         vals = np.fromiter((g() for g in self._getters), dtype=float,
                            count=len(self._getters))
-        self._x = vals.reshape(self.n_vehicles, len(_READ))
+        self._x = vals.reshape(self.n_vehicles, len(READ))
         x = self._x.T
-        self.position = local_from_geodetic(x[_LAT], x[_LON], self.origin)
+        self.position = local_from_geodetic(x[LAT], x[LON], self.origin)
 
     def _ground_velocity(self) -> NDArray[np.complex128]:
         x = self._x.T
-        return (x[_VE] + 1j * x[_VN]) * _FT
+        return (x[VE] + 1j * x[VN]) * FT
 
     def _measured_wind(self) -> NDArray[np.complex128]:
         # Ground velocity minus airspeed along the heading, as an autopilot estimates it.
         x = self._x.T
-        air = x[_VT] * _FT * np.cos(x[_THETA] - x[_ALPHA]) * np.exp(1j * (math.pi / 2 - x[_PSI]))
+        air = x[VT] * FT * np.cos(x[THETA] - x[ALPHA]) * np.exp(1j * (math.pi / 2 - x[PSI]))
         return self._ground_velocity() - air
 
     def _turn_rate(self) -> NDArray[np.float64]:
         # Heading rate psi_dot = (q sin phi + r cos phi) / cos theta, counter-clockwise.
         x = self._x.T
-        psi_dot = (x[_Q] * np.sin(x[_PHI]) + x[_R] * np.cos(x[_PHI])) / np.cos(x[_THETA])
+        psi_dot = (x[Q] * np.sin(x[PHI]) + x[R] * np.cos(x[PHI])) / np.cos(x[THETA])
         return -psi_dot
 
     # ----------------------------------------------------------------- Plant
@@ -593,10 +430,10 @@ class JSBSimPlant(PlantDefaults):
             position=self.position.copy(),
             course=np.angle(vg),
             ground_speed=np.abs(vg),
-            airspeed=x[_VT] * _FT,
-            bank=-x[_PHI],
+            airspeed=x[VT] * FT,
+            bank=-x[PHI],
             turn_rate=self._turn_rate(),
-            altitude=x[_H] * _FT - self.origin[2],
+            altitude=x[H] * FT - self.origin[2],
             wind=self.wind_estimate.copy(),
             valid=np.ones(n, dtype=bool),
         )
@@ -634,7 +471,7 @@ class JSBSimPlant(PlantDefaults):
         reads its state back through cached property nodes.
         """
         steps = int(round((float(t) - self.time) / self.dt))
-        with _quiet_jsbsim(self.log):
+        with routed_to(self.log):
             self._run_steps(max(steps, 0))
 
     def _run_steps(self, steps: int) -> None:
@@ -655,15 +492,15 @@ class JSBSimPlant(PlantDefaults):
                 wind = self._wind(self.position, self.time)
             if released:
                 ref[0] = self._bank_reference()
-            _control_step(G, trim, trim_surf, limit, ref, self._x, h0, integ, dt, wind, meas,
+            control_step(G, trim, trim_surf, limit, ref, self._x, h0, integ, dt, wind, meas,
                           ctl, out)
             for s, v in zip(setters, out.ravel().tolist(), strict=True):
                 s(v)
             for f in fdms:
                 f.run()
             self.time += dt
-            self._x = np.array([g() for g in getters]).reshape(n, len(_READ))
-            code = _observe_step(self._x, lat0, lon0, k_e, k_n, a_wind, self.position,
+            self._x = np.array([g() for g in getters]).reshape(n, len(READ))
+            code = observe_step(self._x, lat0, lon0, k_e, k_n, a_wind, self.position,
                                  self.wind_estimate, self.alpha_stall, self._stall_time, dt)
             if code:
                 self._raise_lost(code)
@@ -693,66 +530,22 @@ class JSBSimPlant(PlantDefaults):
     # ----------------------------------------------------------------- internals
 
     def _bank_reference(self) -> NDArray[np.float64]:
+        """The bank (JSBSim's sign) each autopilot holds: the loop's, or its hand-off's."""
         ref = self.bank_ref.copy()
         loiter = self.released & (self.release_mode == "loiter")
         ref[loiter] = -self.loiter_bank
         rtl = self.released & (self.release_mode == "rtl")
         if rtl.any():
-            ref[rtl] = -self._orbit_bank(rtl)
+            x = self._x.T
+            vg = (x[VE][rtl] + 1j * x[VN][rtl]) * FT
+            ref[rtl] = -orbit_bank(self.position[rtl], self._home[rtl], vg,
+                                   self.airspeed_ref[rtl], self.loiter_bank, self.bank_limit)
         return ref
 
-    def _orbit_bank(self, sel: NDArray[np.bool_]) -> NDArray[np.float64]:
-        # Orbit following (Beard & McLain §10.3), counter-clockwise: course command
-        # gamma_c = angle(r - c) + pi/2 + atan(k (d - R) / R), then a course-hold bank.
-        x = self._x.T
-        v0 = self.airspeed_ref[sel]
-        radius = v0**2 / (GRAVITY * math.tan(self.loiter_bank))
-        rel = self.position[sel] - self._home[sel]
-        d = np.abs(rel)
-        gamma_c = np.angle(rel) + math.pi / 2 + np.arctan(2.0 * (d - radius) / radius)
-        vg = (x[_VE][sel] + 1j * x[_VN][sel]) * _FT
-        err = np.angle(np.exp(1j * (gamma_c - np.angle(vg))))
-        ff = np.arctan(v0**2 / (GRAVITY * radius))
-        return np.clip(ff + 1.5 * err, -self.bank_limit, self.bank_limit)
-
     def _raise_lost(self, code: int) -> None:
-        """Raise the error ``_observe_step``'s ``code`` stands for, naming aircraft and time
-        (:attr:`~flowfleet.core.errors.RunFailure.aircraft`: the loop names its run and
-        vehicle)."""
-        x = self._x.T
-        t = float(self.time)
-        if code == 1 or not np.all(np.isfinite(x)):
-            k = int(np.flatnonzero(~np.all(np.isfinite(x), axis=0))[0])
-            raise DivergenceError(RunFailure(
-                "diverged", "became non-finite", "flight model state", time=t, aircraft=k,
-                description=f"aircraft {k} ({self.aircraft}): the flight model returned a "
-                            f"non-finite state at t = {self.time:.3f} s"))
-        hagl = x[_HAGL] * _FT
-        if np.any(hagl <= GROUND_CLEARANCE):
-            k = int(np.argmin(hagl))
-            raise VehicleLostError(RunFailure(
-                "vehicle lost", "hit the ground", "height above the terrain", time=t,
-                aircraft=k, value=float(hagl[k]), limit=GROUND_CLEARANCE,
-                description=f"aircraft {k} ({self.aircraft}) hit the ground at "
-                            f"t = {self.time:.2f} s (centre of gravity "
-                            f"{hagl[k]:.2f} m above the terrain, less than "
-                            f"{GROUND_CLEARANCE:g} m)"))
-        if np.any(self._stall_time >= 0.5):
-            k = int(np.argmax(self._stall_time))
-            rate = abs(self._turn_rate()[k])
-            what = "spins" if rate > 1.0 else "stalls"
-            raise VehicleLostError(RunFailure(
-                "vehicle lost", what, "angle of attack", time=t, aircraft=k,
-                value=float(x[_ALPHA][k]), limit=float(self.alpha_stall), description=(
-                    f"aircraft {k} ({self.aircraft}) {what} at t = {self.time:.2f} s: angle "
-                    f"of attack {math.degrees(x[_ALPHA][k]):.1f} deg above its stall angle "
-                    f"{math.degrees(self.alpha_stall):.1f} deg for 0.5 s"
-                    + (f", yaw rate {rate:.2f} rad/s" if what == "spins" else ""))))
-        if np.any(np.abs(x[_PHI]) > math.pi / 2):
-            k = int(np.argmax(np.abs(x[_PHI])))
-            raise VehicleLostError(RunFailure(
-                "vehicle lost", "lost control", "bank", time=t, aircraft=k,
-                value=float(-x[_PHI][k]), limit=math.pi / 2,
-                description=f"aircraft {k} ({self.aircraft}) lost control at "
-                            f"t = {self.time:.2f} s: bank "
-                            f"{math.degrees(-x[_PHI][k]):.0f} deg beyond 90 deg"))
+        """Raise the error ``observe_step``'s ``code`` stands for
+        (:func:`~flowfleet.groundstation.plants.jsbsim_failsafe.lost_aircraft`)."""
+        error = lost_aircraft(code, self._x.T, self.time, self.aircraft, self._stall_time,
+                              self.alpha_stall, self._turn_rate)
+        if error is not None:
+            raise error

@@ -1,0 +1,97 @@
+"""What a JSBSim aircraft does without the loop, and how it is lost (ch. 7, §7.2).
+
+A hand-off (:meth:`~flowfleet.groundstation.plants.jsbsim.JSBSimPlant.release`) leaves an
+aircraft to its autopilot: ``"loiter"`` holds a constant bank, ``"rtl"`` follows an orbit
+about the aircraft's initial position (:func:`orbit_bank`, Beard & McLain §10.3). An
+aircraft is lost when its flight model state becomes non-finite, it touches the terrain,
+it stalls (or spins) for 0.5 s, or it banks beyond 90 deg: :func:`lost_aircraft` is the
+error that names it, its time and the quantity at fault.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flowfleet.core.errors import DivergenceError, RunError, RunFailure, VehicleLostError
+from flowfleet.groundstation.plants.base import GRAVITY
+from flowfleet.groundstation.plants.jsbsim_fdm import ALPHA, FT, GROUND_CLEARANCE, HAGL, PHI
+
+__all__ = ["orbit_bank", "lost_aircraft", "GROUND_CLEARANCE"]
+
+
+def orbit_bank(position: NDArray[np.complex128], home: NDArray[np.complex128],
+               ground_velocity: NDArray[np.complex128], airspeed: NDArray[np.float64],
+               loiter_bank: float, bank_limit: float) -> NDArray[np.float64]:
+    """The bank (rad, > 0 counter-clockwise) that follows the counter-clockwise orbit of
+    radius v0^2 / (g tan(loiter_bank)) about ``home``.
+
+    Orbit following (Beard & McLain §10.3): the course command
+    ``gamma_c = angle(r - c) + pi/2 + atan(k (d - R) / R)`` with k = 2, then a course hold
+    ``atan(v0^2 / (g R)) + 1.5 (gamma_c - gamma)``, clipped to ``bank_limit``.
+    """
+    v0 = airspeed
+    radius = v0**2 / (GRAVITY * math.tan(loiter_bank))
+    rel = position - home
+    d = np.abs(rel)
+    gamma_c = np.angle(rel) + math.pi / 2 + np.arctan(2.0 * (d - radius) / radius)
+    err = np.angle(np.exp(1j * (gamma_c - np.angle(ground_velocity))))
+    ff = np.arctan(v0**2 / (GRAVITY * radius))
+    return np.clip(ff + 1.5 * err, -bank_limit, bank_limit)
+
+
+def lost_aircraft(code: int, x: NDArray[np.float64], time: float, aircraft: str,
+                  stall_time: NDArray[np.float64], alpha_stall: float,
+                  turn_rate: Callable[[], NDArray[np.float64]]) -> RunError | None:
+    """The error of the problem ``code`` of
+    :func:`~flowfleet.groundstation.plants.jsbsim_fdm.observe_step` (1 non-finite, 2 ground
+    contact, 3 stall, 4 bank beyond 90 deg), naming the aircraft (its flat index:
+    :attr:`~flowfleet.core.errors.RunFailure.aircraft`, which the loop turns into its run
+    and vehicle) and the time; None if the state shows none of them.
+
+    ``x`` is the state, one row per property of
+    :data:`~flowfleet.groundstation.plants.jsbsim_fdm.READ` (shape ``(properties, n)``);
+    ``aircraft`` the model's name; ``stall_time`` how long each aircraft has been above its
+    stall angle ``alpha_stall`` (s); ``turn_rate`` gives the aircraft's turn rates (rad/s,
+    to tell a spin from a stall).
+    """
+    t = float(time)
+    if code == 1 or not np.all(np.isfinite(x)):
+        k = int(np.flatnonzero(~np.all(np.isfinite(x), axis=0))[0])
+        return DivergenceError(RunFailure(
+            "diverged", "became non-finite", "flight model state", time=t, aircraft=k,
+            description=f"aircraft {k} ({aircraft}): the flight model returned a "
+                        f"non-finite state at t = {time:.3f} s"))
+    hagl = x[HAGL] * FT
+    if np.any(hagl <= GROUND_CLEARANCE):
+        k = int(np.argmin(hagl))
+        return VehicleLostError(RunFailure(
+            "vehicle lost", "hit the ground", "height above the terrain", time=t,
+            aircraft=k, value=float(hagl[k]), limit=GROUND_CLEARANCE,
+            description=f"aircraft {k} ({aircraft}) hit the ground at "
+                        f"t = {time:.2f} s (centre of gravity "
+                        f"{hagl[k]:.2f} m above the terrain, less than "
+                        f"{GROUND_CLEARANCE:g} m)"))
+    if np.any(stall_time >= 0.5):
+        k = int(np.argmax(stall_time))
+        rate = abs(turn_rate()[k])
+        what = "spins" if rate > 1.0 else "stalls"
+        return VehicleLostError(RunFailure(
+            "vehicle lost", what, "angle of attack", time=t, aircraft=k,
+            value=float(x[ALPHA][k]), limit=float(alpha_stall), description=(
+                f"aircraft {k} ({aircraft}) {what} at t = {time:.2f} s: angle "
+                f"of attack {math.degrees(x[ALPHA][k]):.1f} deg above its stall angle "
+                f"{math.degrees(alpha_stall):.1f} deg for 0.5 s"
+                + (f", yaw rate {rate:.2f} rad/s" if what == "spins" else ""))))
+    if np.any(np.abs(x[PHI]) > math.pi / 2):
+        k = int(np.argmax(np.abs(x[PHI])))
+        return VehicleLostError(RunFailure(
+            "vehicle lost", "lost control", "bank", time=t, aircraft=k,
+            value=float(-x[PHI][k]), limit=math.pi / 2,
+            description=f"aircraft {k} ({aircraft}) lost control at "
+                        f"t = {time:.2f} s: bank "
+                        f"{math.degrees(-x[PHI][k]):.0f} deg beyond 90 deg"))
+    return None
