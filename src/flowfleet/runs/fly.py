@@ -123,7 +123,8 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
         After an operator abort, once every vehicle has been handed back.
     """
     from flowfleet.groundstation.loop import run_loop
-    from flowfleet.groundstation.mavlink.plant import MavlinkLink, MavlinkPlant
+    from flowfleet.groundstation.mavlink.link import MavlinkLink
+    from flowfleet.groundstation.mavlink.plant import MavlinkPlant
     from flowfleet.groundstation.mavlink.protocol import Tlog
     from flowfleet.results.metrics import compute_metrics
     from flowfleet.runs.groundstation import _dataset, build_groundstation, loop_hook

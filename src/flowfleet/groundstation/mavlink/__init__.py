@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING
 from flowfleet.core.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from flowfleet.groundstation.mavlink.plant import MavlinkLink, MavlinkPlant
+    from flowfleet.groundstation.mavlink.link import MavlinkLink
+    from flowfleet.groundstation.mavlink.plant import MavlinkPlant
     from flowfleet.groundstation.mavlink.preflight import FlySettings
     from flowfleet.groundstation.mavlink.protocol import FrameReader, Tlog
     from flowfleet.groundstation.mavlink.status import StatusTable
@@ -28,7 +29,8 @@ __all__ = ["MavlinkPlant", "MavlinkLink", "FlySettings", "SimulatedVehicle", "Ve
            "FrameReader", "Tlog", "StatusTable"]
 
 __getattr__, __dir__ = lazy_exports(__name__, {
-    ".plant": ["MavlinkPlant", "MavlinkLink"],
+    ".plant": ["MavlinkPlant"],
+    ".link": ["MavlinkLink"],
     ".preflight": ["FlySettings"],
     ".vehicle": ["SimulatedVehicle", "VehicleSettings"],
     ".protocol": ["FrameReader", "Tlog"],

@@ -42,7 +42,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.core.errors import ConfigError
-from flowfleet.groundstation.link import Reception, TelemetryLink
 from flowfleet.groundstation.mavlink.convert import (
     angle_from_compass,
     bank_from_roll,
@@ -71,7 +70,7 @@ from flowfleet.groundstation.mavlink.protocol import (
 from flowfleet.groundstation.mavlink.status import StatusRow, StatusTable
 from flowfleet.groundstation.plants.base import PlantDefaults, Telemetry
 
-__all__ = ["MavlinkPlant", "MavlinkLink"]
+__all__ = ["MavlinkPlant"]
 
 _FIELDS = ("lat", "lon", "alt", "vx", "vy", "roll", "pitch", "yaw", "q", "r", "airspeed",
            "wind_dir", "wind_speed")
@@ -552,59 +551,3 @@ class MavlinkPlant(PlantDefaults):
     def close(self) -> None:
         """Close the connections (call :meth:`hand_back` first); again: nothing to do."""
         self.net.close()
-
-
-class MavlinkLink:
-    """The loop's link to a :class:`MavlinkPlant`: the network is the real one.
-
-    Duck-types :class:`~flowfleet.groundstation.link.TelemetryLink` for
-    :func:`flowfleet.groundstation.loop.run_loop`:
-    :meth:`receive` reports the plant's newest checked telemetry (fresh where a new
-    GLOBAL_POSITION_INT arrived, received when it arrived), :meth:`uplink` passes the bank
-    straight to the plant, :meth:`in_outage` marks vehicles whose link is lost. Its
-    counters are those of a ``TelemetryLink``, filled from what MAVLink shows: position
-    reports received, sequence-number gaps (lost), stale or repeated stamps dropped
-    (out of order) and bank commands streamed.
-    """
-
-    COUNTERS = TelemetryLink.COUNTERS
-
-    def __init__(self, plant: MavlinkPlant) -> None:
-        self.plant = plant
-        self.n = plant.n_vehicles
-        self._seen = plant.pos_count.copy()
-        self._pending = np.full(self.n, np.nan)
-        self.counters = {name: np.zeros(self.n, dtype=np.int64) for name in self.COUNTERS}
-
-    def due(self, t: float) -> bool:
-        """Never: the vehicles send by themselves."""
-        return False
-
-    def send(self, telemetry: Telemetry, t: float) -> NDArray[np.bool_]:
-        """Nothing to do (the vehicles send by themselves)."""
-        return np.zeros(self.n, dtype=bool)
-
-    def receive(self, t: float) -> Reception:
-        """The newest checked telemetry of every vehicle."""
-        p = self.plant
-        fresh = p.pos_count > self._seen
-        self._seen = p.pos_count.copy()
-        c = self.counters
-        c["sent"][:] = p.pos_count
-        c["lost"][:] = p.counters["lost"]
-        c["commands_sent"][:] = p.counters["commands_sent"]
-        tel = p.telemetry()
-        return Reception(tel, fresh, p.pos_time.copy(), tel.stamp.copy())
-
-    def in_outage(self, t: float) -> NDArray[np.bool_]:
-        """Vehicles whose link is lost now."""
-        return self.plant.lost.copy()
-
-    def uplink(self, bank: NDArray[np.float64], t: float) -> None:
-        """Bank commands go straight to the plant (the network adds its own delay)."""
-        self._pending = np.asarray(bank, dtype=float).copy()
-
-    def deliver_commands(self, t: float) -> NDArray[np.float64]:
-        """The commands of the last :meth:`uplink`, once."""
-        out, self._pending = self._pending, np.full(self.n, np.nan)
-        return out

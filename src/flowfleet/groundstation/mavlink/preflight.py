@@ -273,6 +273,25 @@ def preflight_failures(records: dict[int, VehicleRecord], order: list[int],
                        bank_limit: float, need_wind: bool, heartbeat_age: dict[int, float],
                        distance_from_origin: dict[int, float]) -> list[str]:
     """Every failed check, one line each, naming the vehicle (system id, connection)."""
+    out = _fleet_failures(records, order, n_vehicles, settings)
+    if not records:
+        return out
+    for sysid, where in zip(order, names, strict=True):
+        rec = records[sysid]
+        who = f"vehicle {sysid} ({where})"
+        out += _identity_failures(who, sysid, rec)
+        out += _telemetry_failures(who, sysid, rec, settings, need_wind, heartbeat_age)
+        out += _limit_failures(who, rec, settings, bank_limit)
+        d = distance_from_origin.get(sysid, math.nan)
+        if math.isfinite(d) and d > settings.max_origin_distance:
+            out.append(f"{who}: {d / 1000:.1f} km from the local frame's origin; give "
+                       "--origin LAT,LON,ALT of the flying field")
+    return out
+
+
+def _fleet_failures(records: dict[int, VehicleRecord], order: list[int], n_vehicles: int,
+                    settings: FlySettings) -> list[str]:
+    """The vehicles asked for and not heard, none heard at all, or not the fleet's count."""
     out: list[str] = []
     if settings.sysids is not None:
         for s in settings.sysids:
@@ -289,77 +308,92 @@ def preflight_failures(records: dict[int, VehicleRecord], order: list[int],
         found = ", ".join(str(s) for s in order)
         out.append(f"{len(order)} vehicle(s) to fly (system ids {found}), but the scenario "
                    f"flies fleet.n_vehicles = {n_vehicles}")
+    return out
+
+
+def _identity_failures(who: str, sysid: int, rec: VehicleRecord) -> list[str]:
+    """What its HEARTBEAT says: one aircraft per system id, a fixed wing flown by ArduPilot
+    or PX4, armed, flying, in the mode the loop takes it from."""
+    out: list[str] = []
+    if len(rec.connections) > 1 or len(rec.addresses) > 1:
+        out.append(f"{who}: two vehicles send system id {sysid} (from "
+                   f"{len(rec.addresses | rec.connections)} places); give each "
+                   "aircraft its own SYSID_THISMAV / MAV_SYS_ID")
+    hb = rec.heartbeat
+    if hb.type != mavlink.MAV_TYPE_FIXED_WING:
+        out.append(f"{who}: not a fixed-wing aircraft (HEARTBEAT type {hb.type}, "
+                   f"MAV_TYPE_FIXED_WING = {mavlink.MAV_TYPE_FIXED_WING})")
+    if hb.autopilot not in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_AUTOPILOT_PX4):
+        out.append(f"{who}: autopilot {hb.autopilot} is neither ArduPilot nor PX4")
+    if not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        out.append(f"{who}: not armed")
+    if hb.system_status != mavlink.MAV_STATE_ACTIVE:
+        out.append(f"{who}: not flying (system status {hb.system_status}, "
+                   f"MAV_STATE_ACTIVE = {mavlink.MAV_STATE_ACTIVE})")
+    if rec.px4:
+        # PX4 enters OFFBOARD only while setpoints stream: the loop switches it
+        if rec.mode not in ("OFFBOARD", "LOITER"):
+            out.append(f"{who}: in mode {rec.mode}, not LOITER (Hold) or OFFBOARD: "
+                       "switch it to Hold first (the loop engages OFFBOARD)")
+    elif rec.mode != "GUIDED":
+        out.append(f"{who}: in mode {rec.mode}, not GUIDED: switch it to GUIDED first")
+    return out
+
+
+def _telemetry_failures(who: str, sysid: int, rec: VehicleRecord, settings: FlySettings,
+                        need_wind: bool, heartbeat_age: dict[int, float]) -> list[str]:
+    """A fresh HEARTBEAT, a 3-D GPS fix and every message the loop reads."""
+    out: list[str] = []
+    if heartbeat_age.get(sysid, math.inf) > settings.heartbeat_timeout:
+        out.append(f"{who}: no fresh HEARTBEAT (last {heartbeat_age.get(sysid):.1f} s "
+                   f"ago, limit {settings.heartbeat_timeout:g} s)")
+    gps = rec.messages.get("GPS_RAW_INT")
+    if gps is None:
+        out.append(f"{who}: sends no GPS_RAW_INT (GPS fix unknown)")
+    elif gps.fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
+        out.append(f"{who}: no 3-D GPS fix (fix type {gps.fix_type}, need >= 3)")
+    for name in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"):
+        if name not in rec.messages:
+            out.append(f"{who}: sends no {name}")
+    if need_wind and not rec.px4 and "WIND" not in rec.messages:
+        out.append(f"{who}: sends no WIND, which loop.wind = \"autopilot\" needs; use "
+                   "loop.wind = \"known\" or \"observer\"")
+    if need_wind and rec.px4:
+        out.append(f"{who}: PX4 sends no WIND message; use loop.wind = \"known\" or "
+                   "\"observer\"")
+    return out
+
+
+def _limit_failures(who: str, rec: VehicleRecord, settings: FlySettings,
+                    bank_limit: float) -> list[str]:
+    """Our bank limit below the autopilot's roll limit, and a bank stream fast enough for
+    the autopilot to hold it (PX4's offboard loss time, ArduPlane's GUID_TIMEOUT)."""
+    out: list[str] = []
     stream_period = 1.0 / settings.stream_rate
-    for sysid, where in zip(order, names, strict=True):
-        rec = records[sysid]
-        who = f"vehicle {sysid} ({where})"
-        if len(rec.connections) > 1 or len(rec.addresses) > 1:
-            out.append(f"{who}: two vehicles send system id {sysid} (from "
-                       f"{len(rec.addresses | rec.connections)} places); give each "
-                       "aircraft its own SYSID_THISMAV / MAV_SYS_ID")
-        hb = rec.heartbeat
-        if hb.type != mavlink.MAV_TYPE_FIXED_WING:
-            out.append(f"{who}: not a fixed-wing aircraft (HEARTBEAT type {hb.type}, "
-                       f"MAV_TYPE_FIXED_WING = {mavlink.MAV_TYPE_FIXED_WING})")
-        if hb.autopilot not in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_AUTOPILOT_PX4):
-            out.append(f"{who}: autopilot {hb.autopilot} is neither ArduPilot nor PX4")
-        if not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            out.append(f"{who}: not armed")
-        if hb.system_status != mavlink.MAV_STATE_ACTIVE:
-            out.append(f"{who}: not flying (system status {hb.system_status}, "
-                       f"MAV_STATE_ACTIVE = {mavlink.MAV_STATE_ACTIVE})")
-        if rec.px4:
-            # PX4 enters OFFBOARD only while setpoints stream: the loop switches it
-            if rec.mode not in ("OFFBOARD", "LOITER"):
-                out.append(f"{who}: in mode {rec.mode}, not LOITER (Hold) or OFFBOARD: "
-                           "switch it to Hold first (the loop engages OFFBOARD)")
-        elif rec.mode != "GUIDED":
-            out.append(f"{who}: in mode {rec.mode}, not GUIDED: switch it to GUIDED first")
-        if heartbeat_age.get(sysid, math.inf) > settings.heartbeat_timeout:
-            out.append(f"{who}: no fresh HEARTBEAT (last {heartbeat_age.get(sysid):.1f} s "
-                       f"ago, limit {settings.heartbeat_timeout:g} s)")
-        gps = rec.messages.get("GPS_RAW_INT")
-        if gps is None:
-            out.append(f"{who}: sends no GPS_RAW_INT (GPS fix unknown)")
-        elif gps.fix_type < mavlink.GPS_FIX_TYPE_3D_FIX:
-            out.append(f"{who}: no 3-D GPS fix (fix type {gps.fix_type}, need >= 3)")
-        for name in ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"):
-            if name not in rec.messages:
-                out.append(f"{who}: sends no {name}")
-        if need_wind and not rec.px4 and "WIND" not in rec.messages:
-            out.append(f"{who}: sends no WIND, which loop.wind = \"autopilot\" needs; use "
-                       "loop.wind = \"known\" or \"observer\"")
-        if need_wind and rec.px4:
-            out.append(f"{who}: PX4 sends no WIND message; use loop.wind = \"known\" or "
-                       "\"observer\"")
-        limit = rec.roll_limit()
-        if limit is None:
-            out.append(f"{who}: did not report its roll limit (ROLL_LIMIT_DEG / LIM_ROLL_CD "
-                       "/ FW_R_LIM): cannot check that our bank limit lies below it")
-        elif not bank_limit < limit:
-            out.append(f"{who}: our bank limit {math.degrees(bank_limit):.4g} deg is not "
-                       f"below the autopilot's roll limit {math.degrees(limit):.4g} deg; "
-                       f"admissible: --bank-limit < {math.degrees(limit):.4g}")
-        if rec.px4:
-            if settings.stream_rate <= 2.0:
-                out.append(f"{who}: PX4 offboard needs setpoints faster than 2 Hz; "
-                           f"--stream-rate is {settings.stream_rate:g}")
-            loss = rec.params.get("COM_OF_LOSS_T")
-            if loss is not None and not stream_period < 0.5 * loss:
-                out.append(f"{who}: COM_OF_LOSS_T = {loss:g} s ends OFFBOARD after less "
-                           f"than two stream periods ({stream_period:g} s); admissible: "
-                           f"--stream-rate > {2.0 / loss:g} Hz")
-        else:
-            timeout = rec.params.get("GUID_TIMEOUT")
-            if timeout is None:
-                out.append(f"{who}: did not report GUID_TIMEOUT: cannot check the bank "
-                           "stream is faster than it")
-            elif not stream_period < 0.5 * timeout:
-                out.append(f"{who}: GUID_TIMEOUT = {timeout:g} s holds a roll for less than "
-                           f"two stream periods ({stream_period:g} s); admissible: "
-                           f"--stream-rate > {2.0 / timeout:g} Hz")
-        d = distance_from_origin.get(sysid, math.nan)
-        if math.isfinite(d) and d > settings.max_origin_distance:
-            out.append(f"{who}: {d / 1000:.1f} km from the local frame's origin; give "
-                       "--origin LAT,LON,ALT of the flying field")
+    limit = rec.roll_limit()
+    if limit is None:
+        out.append(f"{who}: did not report its roll limit (ROLL_LIMIT_DEG / LIM_ROLL_CD "
+                   "/ FW_R_LIM): cannot check that our bank limit lies below it")
+    elif not bank_limit < limit:
+        out.append(f"{who}: our bank limit {math.degrees(bank_limit):.4g} deg is not "
+                   f"below the autopilot's roll limit {math.degrees(limit):.4g} deg; "
+                   f"admissible: --bank-limit < {math.degrees(limit):.4g}")
+    if rec.px4:
+        if settings.stream_rate <= 2.0:
+            out.append(f"{who}: PX4 offboard needs setpoints faster than 2 Hz; "
+                       f"--stream-rate is {settings.stream_rate:g}")
+        loss = rec.params.get("COM_OF_LOSS_T")
+        if loss is not None and not stream_period < 0.5 * loss:
+            out.append(f"{who}: COM_OF_LOSS_T = {loss:g} s ends OFFBOARD after less "
+                       f"than two stream periods ({stream_period:g} s); admissible: "
+                       f"--stream-rate > {2.0 / loss:g} Hz")
+    else:
+        timeout = rec.params.get("GUID_TIMEOUT")
+        if timeout is None:
+            out.append(f"{who}: did not report GUID_TIMEOUT: cannot check the bank "
+                       "stream is faster than it")
+        elif not stream_period < 0.5 * timeout:
+            out.append(f"{who}: GUID_TIMEOUT = {timeout:g} s holds a roll for less than "
+                       f"two stream periods ({stream_period:g} s); admissible: "
+                       f"--stream-rate > {2.0 / timeout:g} Hz")
     return out
