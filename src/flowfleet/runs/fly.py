@@ -127,7 +127,8 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     from flowfleet.groundstation.mavlink.plant import MavlinkPlant
     from flowfleet.groundstation.mavlink.protocol import Tlog
     from flowfleet.results.metrics import compute_metrics
-    from flowfleet.runs.groundstation import _dataset, build_groundstation, loop_hook
+    from flowfleet.runs.groundstation import build_groundstation
+    from flowfleet.runs.groundstation_dataset import loop_dataset, loop_hook
 
     gs = cfg.groundstation
     if gs is None or gs.experiment != "formation":
@@ -196,7 +197,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
             plant.close()
         if tlog is not None:
             tlog.close()
-    ds = _dataset(rec, cfg, run)
+    ds = loop_dataset(rec, cfg, run)
     ds.attrs.update({
         "plant": "mavlink", "mavlink": 1,
         "mavlink_connections": "\n".join(settings.connections),

@@ -1,0 +1,162 @@
+"""A ground-station run's samples as its result Dataset (ch. 7): :func:`loop_dataset`, and
+the samples so far handed to a live page (:class:`LoopSamples`, :func:`loop_hook`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from flowfleet.aircraft.bank import turn_rate_from_bank
+from flowfleet.config import ScenarioConfig
+from flowfleet.groundstation.loop import LoopRecord
+from flowfleet.groundstation.plants.base import GRAVITY
+from flowfleet.groundstation.settings import loop_attrs
+
+if TYPE_CHECKING:
+    from flowfleet.runs.groundstation import GroundStationRun
+
+__all__ = ["loop_dataset", "variable", "LoopSamples", "loop_hook"]
+
+
+def variable(data, dims, units: str, long_name: str) -> xr.Variable:
+    """A CF variable of a result Dataset: ``data`` over ``dims`` with its units and long name."""
+    return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
+
+
+#: Ch. 7 variables of a loop Dataset: name -> (record key, units, long name).
+_CH7_VARIABLES = {
+    "bank": ("bank", "rad", "bank angle phi, measured (> 0 counter-clockwise)"),
+    "bank_command": ("bank_command", "rad", "bank command phi_C sent (7.9); NaN: none"),
+    "bank_approx": ("bank_approx", "rad", "approximate bank phi_A (7.7)"),
+    "bank_pid": ("bank_pid", "rad", "PID correction phi_P (7.8)"),
+    "turn_rate": ("turn_rate", "rad s-1", "measured turn rate u~ (heading rate)"),
+    "turn_rate_desired": ("u", "rad s-1", "desired turn rate u (2.11)"),
+    "airspeed": ("airspeed", "m s-1", "airspeed v0"),
+    "altitude": ("altitude", "m", "altitude"),
+    "data_age": ("data_age", "s", "age of the newest packet at the ground station"),
+    "stale": ("stale", "1", "1 where the ground station's data is stale"),
+    "released": ("released", "1", "1 while handed to the autopilot's loiter"),
+    "link_down": ("link_down", "1", "1 during a link outage"),
+    "stamp": ("stamp", "s", "the vehicle's time stamp"),
+}
+_COUNTERS = {
+    "sent": "packets_sent", "lost": "packets_lost", "late": "packets_late",
+    "out_of_order": "packets_out_of_order", "superseded": "packets_superseded",
+    "stamp_missing": "stamps_missing", "stamp_wrong": "stamps_wrong",
+    "commands_sent": "commands_sent", "commands_lost": "commands_lost",
+    "stale_ticks": "stale_ticks", "ticks_at_limit": "ticks_at_bank_limit",
+    "releases": "releases", "reengagements": "reengagements", "ticks": "ticks",
+    "stamp_fallbacks": "stamp_fallbacks",
+}
+
+
+def loop_dataset(rec: LoopRecord, cfg: ScenarioConfig, run: GroundStationRun) -> xr.Dataset:
+    """The result Dataset of the loop samples ``rec`` of ``run`` (a run of ``cfg``): the
+    conventions of :mod:`flowfleet.results.dataset` plus the ch. 7 variables, counters and
+    the loop's settings as attributes."""
+    from flowfleet.engines.simulation import Trajectory
+    from flowfleet.results.dataset import to_dataset
+
+    runs, n = cfg.fleet.runs, cfg.fleet.n_vehicles
+    shp = (rec.time.size, runs, n)
+
+    def cube(key: str) -> NDArray:
+        return rec.values[key].reshape(shp)
+
+    r = cube("x") + 1j * cube("y")
+    traj = Trajectory(time=rec.time, r=r, theta=cube("theta"), nu=cube("nu"), u=cube("u"),
+                      lyapunov=rec.lyapunov,
+                      psi=None if rec.psi is None else rec.psi.reshape(shp),
+                      flow=cube("flow"), wall_time_s=rec.wall_time_s, n_steps=rec.n_steps,
+                      rhs_evaluations=rec.n_steps,
+                      peak_turn_rate=(None if rec.peak_turn_rate is None else
+                                      rec.peak_turn_rate.reshape(runs, n).max(axis=1)))
+    ds = to_dataset(traj, cfg, run.verdict)
+    tv = ("time", "run", "vehicle")
+    gamma, speed = cube("gamma"), cube("speed")
+    e = np.exp(1j * gamma)
+    omega0 = run.station.curvatures0.reshape(runs, n)                      # per vehicle
+    c = r + 1j * e / omega0                                                 # (3.1)
+    ds["gamma"] = variable(gamma, tv, "rad", "inertial course gamma (2.7)")
+    ds["speed"] = variable(speed, tv, "m s-1", "ground speed s (7.2)")
+    ds["center_x"] = variable(c.real, tv, "m", "circle center c, east (3.1)")
+    ds["center_y"] = variable(c.imag, tv, "m", "circle center c, north (3.1)")
+    for name, (key, units, long_name) in _CH7_VARIABLES.items():
+        ds[name] = variable(cube(key), tv, units, long_name)
+    w = cube("wind_used")
+    ds["wind_estimate_x"] = variable(w.real, tv, "m s-1", "wind used by the ground station, east")
+    ds["wind_estimate_y"] = variable(w.imag, tv, "m s-1", "wind used by the ground station, north")
+    for key, name in _COUNTERS.items():
+        ds[name] = variable(cube(f"count_{key}"), tv, "1", f"cumulative {name.replace('_', ' ')}")
+    gs = run.gs
+    lk = gs.link
+    a = gs.aircraft
+    ds.attrs.update({
+        "method": "groundstation", "plant": a.plant, "experiment": "formation",
+        "aircraft_model": a.model or "", "v0": float(np.mean(run.airspeeds)),
+        "airspeeds": run.airspeeds,
+        "u_max": float(turn_rate_from_bank(gs.loop.bank_max, np.min(run.airspeeds), GRAVITY)),
+        "bank_limit_deg": math.degrees(run.plant.bank_limit or a.bank_limit or 0.0),
+        "link_rate": lk.rate, "link_latency": lk.latency, "link_jitter": lk.jitter,
+        "link_loss": lk.loss.kind, "link_mean_loss": lk.loss.mean_loss,
+        "link_uplink_latency": lk.uplink_latency,
+        "link_outages": np.array([[o.start, o.end] for o in lk.outages], dtype=float).reshape(-1),
+        "metrics_after": gs.metrics_after, "reconverge_tolerance": gs.reconverge_tolerance,
+        **loop_attrs(gs.loop),
+    })
+    return ds
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopSamples:
+    """What the ground-station loop hands its ``on_sample`` hook (via :func:`loop_hook`):
+    its samples so far and how to pack them into the run's Dataset.
+
+    Attributes
+    ----------
+    record : flowfleet.groundstation.loop.LoopRecord
+        The samples so far: ``record.time`` holds them, the other arrays their rows
+        ``:len(record.time)`` (views of the loop's arrays).
+    cfg : ScenarioConfig
+        The scenario flown.
+    run : flowfleet.runs.groundstation.GroundStationRun
+        Its plant, link and station.
+    """
+
+    record: Any
+    cfg: Any
+    run: Any
+
+    @property
+    def time(self) -> np.ndarray:
+        """Times of the samples so far (s)."""
+        return self.record.time
+
+    def dataset(self, lo: int, hi: int) -> xr.Dataset:
+        """The result Dataset of the samples ``lo:hi``, packed as a finished run's is."""
+        rec, sl = self.record, slice(lo, hi)
+        part = dataclasses.replace(
+            rec, time=rec.time[sl], values={k: v[sl] for k, v in rec.values.items()},
+            lyapunov={k: v[sl] for k, v in rec.lyapunov.items()},
+            psi=None if rec.psi is None else rec.psi[sl])
+        return loop_dataset(part, self.cfg, self.run)
+
+
+def loop_hook(on_sample: Callable[[LoopSamples], None] | None, cfg: Any, run: Any
+              ) -> Callable[[Any], None] | None:
+    """The ``on_sample`` of :func:`~flowfleet.groundstation.loop.run_loop` that hands
+    ``on_sample`` a :class:`LoopSamples` of ``cfg`` and ``run`` after each sample (None for
+    None)."""
+    if on_sample is None:
+        return None
+
+    def hook(record: Any) -> None:
+        on_sample(LoopSamples(record, cfg, run))
+
+    return hook
