@@ -22,7 +22,7 @@ import shutil
 import signal
 import sys
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -122,16 +122,14 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
     KeyboardInterrupt
         After an operator abort, once every vehicle has been handed back.
     """
-    from flowfleet.groundstation.loop import run_loop
     from flowfleet.groundstation.mavlink.link import MavlinkLink
     from flowfleet.groundstation.mavlink.plant import MavlinkPlant
     from flowfleet.groundstation.mavlink.protocol import Tlog
     from flowfleet.results.metrics import compute_metrics
     from flowfleet.runs.groundstation import build_groundstation
-    from flowfleet.runs.groundstation_dataset import loop_dataset, loop_hook
+    from flowfleet.runs.groundstation_dataset import loop_dataset
 
-    gs = cfg.groundstation
-    if gs is None or gs.experiment != "formation":
+    if cfg.loop is None or cfg.loop.experiment != "formation":
         raise ConfigError("loop", "flowfleet fly flies a ground-station formation scenario "
                                   "(a [loop] table, not a bank sweep), e.g. hil7.9")
     cfg = with_mavlink_measurement(cfg)
@@ -166,31 +164,12 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
         holder["plant"] = plant
         return plant
 
-    sim = cfg.simulation
     try:
         run = build_groundstation(cfg, plant_factory=plant_factory, link_factory=MavlinkLink,
                                   gs=gs)
         plant: MavlinkPlant = holder["plant"]
-        with _abort_keys(keys) as poll, _sigterm_interrupts():
-            plant.abort_requested = poll
-            plant.start()
-            try:
-                rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
-                               sample_dt=sim.sample_dt if sim.sample_dt is not None
-                               else sim.dt, flow=run.flow, guard=run.guard,
-                               on_sample=loop_hook(on_sample, cfg, run))
-            except KeyboardInterrupt:
-                left = plant.hand_back(reason="operator abort")
-                _warn_left(left, event)
-                raise
-            except BaseException as exc:
-                left = plant.hand_back(reason=f"run stopped ({type(exc).__name__})")
-                _warn_left(left, event)
-                raise
-            left = plant.hand_back(reason="end of the run")
-            _warn_left(left, event)
-            if status is not None:
-                status.draw(plant.t, plant.status_rows(), force=True)
+        rec = _fly_loop(cfg, run, plant, keys=keys, status=status, event=event,
+                        on_sample=on_sample)
     finally:
         plant = holder.get("plant")
         if plant is not None:
@@ -198,7 +177,46 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
         if tlog is not None:
             tlog.close()
     ds = loop_dataset(rec, cfg, run)
-    ds.attrs.update({
+    ds.attrs.update(_flight_attrs(settings, plant, bank_limit, rate, origin))
+    files = [tlog_path] if tlog_path is not None else []
+    return RunResult(ds, compute_metrics(ds), attachments=files)
+
+
+def _fly_loop(cfg: ScenarioConfig, run: Any, plant: Any, *, keys: bool, status: Any,
+              event: Callable[[str], None], on_sample: Any) -> Any:
+    """Start the plant and fly the loop; whatever ends it (the end, an abort, an error),
+    every vehicle still ours is handed back before it returns or raises."""
+    from flowfleet.groundstation.loop import run_loop
+    from flowfleet.runs.groundstation_dataset import loop_hook
+
+    sim = cfg.simulation
+    with _abort_keys(keys) as poll, _sigterm_interrupts():
+        plant.abort_requested = poll
+        plant.start()
+        try:
+            rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
+                           sample_dt=sim.sample_dt if sim.sample_dt is not None
+                           else sim.dt, flow=run.flow, guard=run.guard,
+                           on_sample=loop_hook(on_sample, cfg, run))
+        except KeyboardInterrupt:
+            left = plant.hand_back(reason="operator abort")
+            _warn_left(left, event)
+            raise
+        except BaseException as exc:
+            left = plant.hand_back(reason=f"run stopped ({type(exc).__name__})")
+            _warn_left(left, event)
+            raise
+        left = plant.hand_back(reason="end of the run")
+        _warn_left(left, event)
+        if status is not None:
+            status.draw(plant.t, plant.status_rows(), force=True)
+    return rec
+
+
+def _flight_attrs(settings: FlySettings, plant: Any, bank_limit: float, rate: float,
+                  origin: tuple[float, float, float]) -> dict[str, Any]:
+    """What a flight's Dataset records of the MAVLink side (its link is the network)."""
+    return {
         "plant": "mavlink", "mavlink": 1,
         "mavlink_connections": "\n".join(settings.connections),
         "mavlink_sysids": np.asarray(plant.sysids, dtype=np.int64),
@@ -216,9 +234,7 @@ def fly_result(cfg: ScenarioConfig, settings: FlySettings, tlog_path: Path | Non
                                 / max(1, np.sum(plant.counters["lost"])
                                       + np.sum(plant.counters["received"]))),
         "link_outages": np.zeros(0),
-    })
-    files = [tlog_path] if tlog_path is not None else []
-    return RunResult(ds, compute_metrics(ds), attachments=files)
+    }
 
 
 def _warn_left(left: list[int], event: Any) -> None:
