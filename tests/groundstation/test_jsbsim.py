@@ -258,7 +258,7 @@ def test_release_loiters_and_a_command_takes_it_back():
         plant.release(np.array([True]), mode="rtl")
         tm = fly(plant, None, 20.0)
         assert tm.bank[0] > 0
-        with pytest.raises(ConfigError, match="release_mode"):
+        with pytest.raises(ConfigError, match=r"^mode: unknown hand-off mode 'land'"):
             plant.release(np.array([True]), mode="land")
 
 
@@ -268,6 +268,26 @@ def test_nothing_lands_in_the_working_directory(tmp_path, monkeypatch):
         tm = fly(plant, 0.0, 3.0)
         assert tm.altitude[0] == pytest.approx(300.0, abs=2.0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_jsbsim_console_debug_level_for_the_process_logger_per_thread():
+    """Building a plant sets JSBSim's process-wide debug level to 0 (seen from any thread)
+    and collects the building thread's messages only while it builds and steps."""
+    import threading
+
+    import jsbsim
+
+    jsbsim.FGJSBBase().debug_lvl = 1
+    before = jsbsim.get_logger()
+    with JSBSimPlant([0j], [NORTH], V0, H0) as plant:
+        assert jsbsim.get_logger() is before                 # the thread's own, restored
+        plant.advance(0.5)
+        assert jsbsim.get_logger() is before
+        levels = []
+        other = threading.Thread(target=lambda: levels.append(jsbsim.FGJSBBase().debug_lvl))
+        other.start()
+        other.join()
+        assert levels == [0] and jsbsim.FGJSBBase().debug_lvl == 0
 
 
 # --------------------------------------------------------------------------- frames
