@@ -393,20 +393,25 @@ def feasibility_report(
         report["nu_max"] = nu
         report["required_max_turn_rate_at_smallest_radius"] = need
     if radius is not None:
-        w = 1.0 / radius
-        need, nu = _required_max(w, d, flow, Omega, v0)
-        turn_ok = w < omega0_bound_rotating(u_max, flow, Omega, v0, direction=d)
-        l1 = None if Omega == 0.0 else lemma1_holds(d * w, flow, Omega, v0)
-        report.update(
-            {
-                "radius": radius,
-                "omega0": d * w,
-                "required_max_turn_rate": need,
-                "nu_max_at_radius": nu,
-                "turn_rate_condition_holds": bool(turn_ok),
-                "lemma1_holds": l1,
-                "feasible": bool(turn_ok and (not timesplay or l1 is None or l1)),
-                "margin": u_max - need,
-            }
-        )
+        report.update(_radius_entries(radius, u_max, flow, Omega, v0, timesplay, d))
     return report
+
+
+def _radius_entries(radius: float, u_max: float, flow: float, Omega: float, v0: float,
+                    timesplay: bool, d: int) -> dict[str, Any]:
+    """The report's entries for one radius: the turn rate it needs ((3.34)/(3.48)), the
+    condition of Theorem 4/5 (or 6), Lemma 1 (3.15) in a rotating flow, the margin."""
+    w = 1.0 / radius
+    need, nu = _required_max(w, d, flow, Omega, v0)
+    turn_ok = w < omega0_bound_rotating(u_max, flow, Omega, v0, direction=d)
+    l1 = None if Omega == 0.0 else lemma1_holds(d * w, flow, Omega, v0)
+    return {
+        "radius": radius,
+        "omega0": d * w,
+        "required_max_turn_rate": need,
+        "nu_max_at_radius": nu,
+        "turn_rate_condition_holds": bool(turn_ok),
+        "lemma1_holds": l1,
+        "feasible": bool(turn_ok and (not timesplay or l1 is None or l1)),
+        "margin": u_max - need,
+    }

@@ -180,13 +180,6 @@ def validate_points(cfg: ScenarioConfig,
         A :class:`~flowfleet.config.schema.render.ScenarioError` listing every bad point: the
         path and the value's position in ``[batch]``, the point, the condition broken.
     """
-    from flowfleet.config.builders import (
-        build_controller,
-        build_estimator,
-        build_flow,
-        check_conditions,
-    )
-
     if len(points) == 0:
         raise ConfigError("batch", "a batch needs at least one point")
     base = _base(cfg)
@@ -203,42 +196,62 @@ def validate_points(cfg: ScenarioConfig,
             problems.append((f"batch point {k}", f"must be a table path -> number, got "
                                                  f"{values!r}"))
             continue
-        bad = False
-        for path, value in values.items():
-            where = f'batch."{path}"{_positions(cfg, path, value)}'
-            reason = fixed_path_reason(str(path))
-            if reason is not None:
-                problems.append((where, f"{path} cannot vary within one batch: {reason}"))
-                bad = True
-            elif not _is_number(value) or not math.isfinite(float(value)):
-                problems.append((where, f"point {k}: must be a finite number, got {value!r}"))
-                bad = True
-        if bad:
-            continue
-        label = ", ".join(f"{p} = {v!r}" for p, v in values.items())
-        try:
-            one = base.with_values({**values, "fleet.runs": 1})
-            flow = build_flow(one)
-            if one.target is not None:
-                from flowfleet.config.targets import target_frame_flow
-
-                flow = target_frame_flow(one, flow)
-            build_controller(one, flow)
-            check_conditions(one, flow)
-            build_estimator(one, flow)
-        except ConfigError as exc:
-            found = (exc.problems if isinstance(exc, ScenarioError)
-                     else [(exc.field, exc.message)])
-            for field, message in found:
-                hits = [p for p in values if field == p or field.startswith(f"{p}.")]
-                where = (f'batch."{hits[0]}"{_positions(cfg, hits[0], values[hits[0]])}'
-                         if hits else f"batch point {k}")
-                problems.append((where, f"point {k} ({label}): {field}: {message}"))
-            continue
-        out.append(base.with_values(dict(values)))
+        found = _value_problems(cfg, k, values) or _build_problems(cfg, base, k, values)
+        if found:
+            problems.extend(found)
+        else:
+            out.append(base.with_values(dict(values)))
     if problems:
         raise ScenarioError(problems)
     return out
+
+
+def _value_problems(cfg: ScenarioConfig, k: int,
+                    values: Mapping[str, object]) -> list[tuple[str, str]]:
+    """Point k's paths that may not vary within a batch, and values that are no numbers."""
+    problems = []
+    for path, value in values.items():
+        where = f'batch."{path}"{_positions(cfg, path, value)}'
+        reason = fixed_path_reason(str(path))
+        if reason is not None:
+            problems.append((where, f"{path} cannot vary within one batch: {reason}"))
+        elif not _is_number(value) or not math.isfinite(float(value)):
+            problems.append((where, f"point {k}: must be a finite number, got {value!r}"))
+    return problems
+
+
+def _build_problems(cfg: ScenarioConfig, base: ScenarioConfig, k: int,
+                    values: Mapping[str, object]) -> list[tuple[str, str]]:
+    """The schema's and the build-time conditions' refusals of point k, each under the
+    ``[batch]`` key (and position) that set the offending value, if one did."""
+    from flowfleet.config.builders import (
+        build_controller,
+        build_estimator,
+        build_flow,
+        check_conditions,
+    )
+
+    label = ", ".join(f"{p} = {v!r}" for p, v in values.items())
+    try:
+        one = base.with_values({**values, "fleet.runs": 1})
+        flow = build_flow(one)
+        if one.target is not None:
+            from flowfleet.config.targets import target_frame_flow
+
+            flow = target_frame_flow(one, flow)
+        build_controller(one, flow)
+        check_conditions(one, flow)
+        build_estimator(one, flow)
+    except ConfigError as exc:
+        found = exc.problems if isinstance(exc, ScenarioError) else [(exc.field, exc.message)]
+        problems = []
+        for field, message in found:
+            hits = [p for p in values if field == p or field.startswith(f"{p}.")]
+            where = (f'batch."{hits[0]}"{_positions(cfg, hits[0], values[hits[0]])}'
+                     if hits else f"batch point {k}")
+            problems.append((where, f"point {k} ({label}): {field}: {message}"))
+        return problems
+    return []
 
 
 # --------------------------------------------------------------------------- running
@@ -476,31 +489,12 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     DivergenceError, FlowSpeedError
         The error of the first failing run, naming its run, point and replicate.
     """
-    from flowfleet.core.memory import require_memory, run_memory
-
-    if getattr(cfg, "loop", None) is not None:
-        raise ConfigError("batch", "a ground-station scenario ([loop], ch. 7) has no batch "
-                                   "axis; a batch runs the simulator of ch. 3-6")
-    reps = [int(j) for j in replicates]
-    if not reps or any(j < 0 for j in reps) or len(set(reps)) != len(reps):
-        raise ConfigError("replicates", f"must be distinct integers >= 0, got {list(replicates)}")
-    if workers is not None and (isinstance(workers, bool)
-                                or not isinstance(workers, int | np.integer) or workers < 1):
-        raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
-    if validated is None:
-        cfgs = validate_points(cfg, points)
-    elif len(validated) != len(points):
-        raise ConfigError("batch", f"{len(validated)} validated scenarios for {len(points)} "
-                                   "points")
-    else:
-        cfgs = list(validated)
+    reps = _checked_batch_arguments(cfg, replicates, workers)
+    cfgs = _point_scenarios(cfg, points, validated)
     if workers is None:
         workers = auto_workers(cfg, len(cfgs) * len(reps))
     values = [dict(p.values if isinstance(p, BatchPoint) else p) for p in points]
-    one = cfgs[0].memory_estimate()
-    require_memory(run_memory(one.samples, len(cfgs) * len(reps), one.vehicles, one.variables,
-                              one.extra_bytes // max(cfgs[0].fleet.runs, 1)
-                              * len(cfgs) * len(reps)))
+    _require_batch_memory(cfgs, len(cfgs) * len(reps))
     labels = [", ".join(f"{p} = {v!r}" for p, v in pt.items()) or "the scenario"
               for pt in values]
     n_runs = len(cfgs) * len(reps)
@@ -513,27 +507,67 @@ def run_batch(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
     if workers == 1:
         results = [_chunk(cfgs, shares[0], labels, stacked, values, progress)]
     else:
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                                 initializer=_worker_threads, initargs=(threads,)) as pool:
-            futures = [pool.submit(_chunk, cfgs, share, labels, stacked, values)
-                       for share in shares]
-            try:
-                results = [f.result() for f in futures]
-            except BrokenProcessPool as exc:
-                raise FlowfleetError(
-                    f"a worker process of the batch ended abruptly ({exc}); nothing was "
-                    "published. Run again with fewer workers (--workers 1 runs in "
-                    "this process)") from None
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
+        results = _run_in_pool(workers, [(cfgs, share, labels, stacked, values)
+                                         for share in shares])
     pieces = [ds for result in results for ds in result[0]]
     metrics = [row for result in results for row in result[1]]
     groups = [g for share in shares for g in share]
     ds = _assemble(cfg, pieces, groups, values, reps)
     return BatchResult(ds, metrics, batch_summary(metrics))
+
+
+def _checked_batch_arguments(cfg: ScenarioConfig, replicates: Sequence[int],
+                             workers: int | None) -> list[int]:
+    """Refuse a ground-station scenario, bad replicates or a bad worker count."""
+    if getattr(cfg, "loop", None) is not None:
+        raise ConfigError("batch", "a ground-station scenario ([loop], ch. 7) has no batch "
+                                   "axis; a batch runs the simulator of ch. 3-6")
+    reps = [int(j) for j in replicates]
+    if not reps or any(j < 0 for j in reps) or len(set(reps)) != len(reps):
+        raise ConfigError("replicates", f"must be distinct integers >= 0, got {list(replicates)}")
+    if workers is not None and (isinstance(workers, bool)
+                                or not isinstance(workers, int | np.integer) or workers < 1):
+        raise ConfigError("--workers", f"must be an integer >= 1, got {workers!r}")
+    return reps
+
+
+def _point_scenarios(cfg: ScenarioConfig, points: Sequence[Mapping[str, object]],
+                     validated: Sequence[ScenarioConfig] | None) -> list[ScenarioConfig]:
+    """The scenario of every point: validated here, or as the caller validated them."""
+    if validated is None:
+        return validate_points(cfg, points)
+    if len(validated) != len(points):
+        raise ConfigError("batch", f"{len(validated)} validated scenarios for {len(points)} "
+                                   "points")
+    return list(validated)
+
+
+def _require_batch_memory(cfgs: Sequence[ScenarioConfig], n_runs: int) -> None:
+    """Refuse a batch whose samples the machine cannot hold (before anything runs)."""
+    from flowfleet.core.memory import require_memory, run_memory
+
+    one = cfgs[0].memory_estimate()
+    require_memory(run_memory(one.samples, n_runs, one.vehicles, one.variables,
+                              one.extra_bytes // max(cfgs[0].fleet.runs, 1) * n_runs))
+
+
+def _run_in_pool(workers: int, tasks: Sequence[tuple]) -> list:
+    """The shares of a batch on a process pool, one thread budget per worker."""
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
+                             initializer=_worker_threads, initargs=(threads,)) as pool:
+        futures = [pool.submit(_chunk, *task) for task in tasks]
+        try:
+            return [f.result() for f in futures]
+        except BrokenProcessPool as exc:
+            raise FlowfleetError(
+                f"a worker process of the batch ended abruptly ({exc}); nothing was "
+                "published. Run again with fewer workers (--workers 1 runs in "
+                "this process)") from None
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
 
 
 def _worker_threads(threads: int) -> None:

@@ -231,27 +231,33 @@ def run_scenario(cfg: ScenarioConfig, out: str | Path | None = None, *, force: b
         else:
             result = (run(cfg, progress=progress, on_sample=on_sample, prepared=prepared)
                       if runner is None else runner(cfg))
-        staging = folder.staging
-        names: list[str] = []
-        for path in result.attachments:  # copied: the original survives a failed publish
-            shutil.copy2(path, staging / path.name)
-            names.append(path.name)
-        if figures:
-            from flowfleet.figures import scenario_figures
-
-            drawn = result.dataset
-            if "batch_json" in drawn.attrs and getattr(cfg, "batch", None) is not None:
-                from flowfleet.runs.batch import select_run
-
-                drawn = select_run(drawn, 0)  # the figures of the first run
-            names.extend(p.name for p in scenario_figures(drawn, staging,
-                                                          progress=progress))
-        if view:
-            from flowfleet.figures.viewer import write_view
-
-            names.append(write_view(result.dataset, staging / "view.html").path.name)
-        result.metrics["files"] = sorted(names + list(RESULT_FILES))
-        _write_json(strict_json(result.metrics), staging / "metrics.json")
-        save_dataset(result.dataset, staging / "result.nc")
+        names = _stage_outputs(cfg, result, folder.staging, figures, view, progress)
         result.files.extend(folder.publish(names + ["metrics.json", "result.nc"]))
     return result
+
+
+def _stage_outputs(cfg: ScenarioConfig, result: RunResult, staging: Path, figures: bool,
+                   view: bool, progress: bool) -> list[str]:
+    """Write a result's attachments, figures, page, ``metrics.json`` and ``result.nc`` into
+    the staging folder; the names to publish besides the last two."""
+    names: list[str] = []
+    for path in result.attachments:  # copied: the original survives a failed publish
+        shutil.copy2(path, staging / path.name)
+        names.append(path.name)
+    if figures:
+        from flowfleet.figures import scenario_figures
+
+        drawn = result.dataset
+        if "batch_json" in drawn.attrs and getattr(cfg, "batch", None) is not None:
+            from flowfleet.runs.batch import select_run
+
+            drawn = select_run(drawn, 0)  # the figures of the first run
+        names.extend(p.name for p in scenario_figures(drawn, staging, progress=progress))
+    if view:
+        from flowfleet.figures.viewer import write_view
+
+        names.append(write_view(result.dataset, staging / "view.html").path.name)
+    result.metrics["files"] = sorted(names + list(RESULT_FILES))
+    _write_json(strict_json(result.metrics), staging / "metrics.json")
+    save_dataset(result.dataset, staging / "result.nc")
+    return names

@@ -229,18 +229,6 @@ def integrate_packed(models, counts, r, theta, settings):
     """Run the compiled loop over groups of runs (``counts[g]`` runs follow ``models[g]``).
 
     Returns (one trajectory per group, or None on a failure; the first failing run)."""
-    from flowfleet.engines.compiled.fleet import (
-        fleet_loop_applies,
-        integrate_fleet,
-        integrate_fleet_serial,
-    )
-    from flowfleet.engines.compiled.lanes import (
-        LANES,
-        integrate_lanes,
-        integrate_lanes_serial,
-        lanes_loop_applies,
-    )
-
     refresh_cache_once()  # before any loop of this process loads from the disk cache
     runs, n = r.shape
     dt = settings.dt
@@ -255,13 +243,13 @@ def integrate_packed(models, counts, r, theta, settings):
     # (sample, run, vehicle) layout put every sample of a run on another page); the
     # trajectories get (sample, run, vehicle) views
     shape = (runs, n_samples, n)
-    rec_r, rec_f = np.zeros(shape, complex), np.zeros(shape, complex)
-    rec_theta, rec_nu, rec_u, rec_psi = (np.zeros(shape) for _ in range(4))
-    rec_lyap = np.zeros((runs, n_samples, 5))
-    rec_est = np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex)
-    peak = np.zeros(runs)
-    dbl = np.zeros((n_dbl, runs, 4))
-    status = np.zeros((runs, 2), dtype=np.int64)
+    rec = _Records(
+        r=np.zeros(shape, complex), f=np.zeros(shape, complex), theta=np.zeros(shape),
+        nu=np.zeros(shape), u=np.zeros(shape), psi=np.zeros(shape),
+        lyap=np.zeros((runs, n_samples, 5)),
+        est=np.zeros((5,) + shape if p.est else (5, 1, 1, 1), complex),
+        peak=np.zeros(runs), dbl=np.zeros((n_dbl, runs, 4)),
+        status=np.zeros((runs, 2), dtype=np.int64))
     bounds = _bounds(models, counts, r, dt, settings.runaway_factor)
     z0 = np.exp(1j * theta)
     est0 = np.zeros((2, runs, n), complex)
@@ -271,35 +259,82 @@ def integrate_packed(models, counts, r, theta, settings):
         for model, count in zip(models, counts, strict=True):
             est0[1, a:a + count] = model.estimator.initial_flow
             a += count
+    _run_loop(p, n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+              rec)
+    failed = np.flatnonzero(rec.status[:, 0])
+    if failed.size:
+        return None, int(failed[np.argmin(rec.status[failed, 1])])
+    wall = time.perf_counter() - start
+    time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
+    time_axis[-1] = n_steps * dt
+    return _group_trajectories(models, counts, p, rec, time_axis, n_steps, n_dbl, wall), -1
+
+
+@dataclass
+class _Records:
+    """The arrays a compiled loop records into, ``(run, sample, vehicle)`` each."""
+
+    r: NDArray
+    f: NDArray
+    theta: NDArray
+    nu: NDArray
+    u: NDArray
+    psi: NDArray
+    lyap: NDArray  # (run, sample, 5)
+    est: NDArray  # (5, run, sample, vehicle), or a placeholder without an estimator
+    peak: NDArray  # (run,)
+    dbl: NDArray  # (doubling samples, run, 4)
+    status: NDArray  # (run, 2)
+
+
+def _run_loop(p: _Packed, n_steps, dt, every, dbl_every, bounds, r, z0, est0,
+              rec: _Records) -> None:
+    """Run the loop that applies: in SIMD lanes, one pass per stage, or the general one;
+    threaded over runs when there are several and numba has threads."""
+    from flowfleet.engines.compiled.fleet import (
+        fleet_loop_applies,
+        integrate_fleet,
+        integrate_fleet_serial,
+    )
+    from flowfleet.engines.compiled.lanes import (
+        LANES,
+        integrate_lanes,
+        integrate_lanes_serial,
+        lanes_loop_applies,
+    )
+
+    runs, n = r.shape
     threads = runs > 1 and numba.get_num_threads() > 1
     if lanes_loop_applies(p.law, p.fkind, p.est, n, runs, p.gains.shape[1]):  # in lanes
         loop = integrate_lanes if threads else integrate_lanes_serial
         # the lane count as an argument: its loops across vehicles must not see a constant
-        loop(LANES, n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0,
+        loop(LANES, n_steps, dt, every, dbl_every, bounds, r, z0,
              p.law, p.fkind, p.check, p.fp, p.q, p.informed, p.tables, p.table_of_run, p.gains,
-             rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap, peak, dbl, status)
+             rec.r, rec.theta, rec.nu, rec.u, rec.f, rec.psi, rec.lyap, rec.peak, rec.dbl,
+             rec.status)
     elif fleet_loop_applies(p.law, p.fkind, p.est, n):  # one pass per stage
         loop = integrate_fleet if threads else integrate_fleet_serial
-        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, p.law,
-             p.fkind, p.check, p.fp, p.q, p.informed, rec_r, rec_theta, rec_nu, rec_u, rec_f,
-             rec_psi, rec_lyap, peak, dbl, status)
+        loop(n_steps, dt, every, dbl_every, bounds, r, z0, p.law,
+             p.fkind, p.check, p.fp, p.q, p.informed, rec.r, rec.theta, rec.nu, rec.u, rec.f,
+             rec.psi, rec.lyap, rec.peak, rec.dbl, rec.status)
     else:
         loop = _integrate if threads else _integrate_serial
-        loop(n_steps, dt, every, dbl_every, bounds, np.ascontiguousarray(r), z0, est0,
+        loop(n_steps, dt, every, dbl_every, bounds, r, z0, est0,
              p.law, p.fkind, p.check, p.est, p.fp, p.q, p.informed, p.tables,
-             p.table_of_run, p.gains, rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
-             rec_lyap, rec_est, peak, dbl, status)
-    failed = np.flatnonzero(status[:, 0])
-    if failed.size:
-        return None, int(failed[np.argmin(status[failed, 1])])
-    rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi, rec_lyap = (
-        a.transpose(1, 0, 2) for a in (rec_r, rec_theta, rec_nu, rec_u, rec_f, rec_psi,
-                                       rec_lyap))
-    rec_est = rec_est.transpose(0, 2, 1, 3)
-    wall = time.perf_counter() - start
+             p.table_of_run, p.gains, rec.r, rec.theta, rec.nu, rec.u, rec.f, rec.psi,
+             rec.lyap, rec.est, rec.peak, rec.dbl, rec.status)
+
+
+def _group_trajectories(models, counts, p: _Packed, rec: _Records, time_axis: NDArray,
+                        n_steps: int, n_dbl: int, wall: float) -> list[Trajectory]:
+    """One trajectory per group of runs, as ``(sample, run, vehicle)`` views of the records,
+    with each group's step-doubling estimate and its share of the wall time."""
+    runs = rec.r.shape[0]
+    r_, theta, nu, u, f, psi, lyap = (
+        a.transpose(1, 0, 2) for a in (rec.r, rec.theta, rec.nu, rec.u, rec.f, rec.psi,
+                                       rec.lyap))
+    est = rec.est.transpose(0, 2, 1, 3)
     keys = ("r", "theta", "r_hat", "f_hat") if p.est else ("r", "theta")
-    time_axis = (np.arange(n_samples) * every) * dt  # step * dt, as the NumPy loop
-    time_axis[-1] = n_steps * dt
     names = ["S"]
     if p.law in (1, 3):
         names.append("S_tilde")
@@ -315,21 +350,20 @@ def integrate_packed(models, counts, r, theta, settings):
         doubling = StepDoubling(n_steps, length_scale(model), float(model.v0),
                                 getattr(model.estimator, "state_units", None))
         if n_dbl:
-            doubling.add_max_rows({key: dbl[:, g, c] for c, key in enumerate(keys)})
+            doubling.add_max_rows({key: rec.dbl[:, g, c] for c, key in enumerate(keys)})
         estimator = {}
         if p.est:
-            estimator = {name: rec_est[q, :, g] for q, name in
+            estimator = {name: est[q, :, g] for q, name in
                          enumerate(("r_hat", "f_hat", "r_measured", "z1", "z2"))}
         out.append(Trajectory(
-            time=time_axis.copy(), r=rec_r[:, g], theta=rec_theta[:, g], nu=rec_nu[:, g],
-            u=rec_u[:, g],
-            lyapunov={name + suffix: rec_lyap[:, g, index[name]] for name in names},
-            psi=rec_psi[:, g] if p.law >= 2 else None, flow=rec_f[:, g],
-            estimator=estimator, peak_turn_rate=peak[g], n_steps=n_steps,
+            time=time_axis.copy(), r=r_[:, g], theta=theta[:, g], nu=nu[:, g], u=u[:, g],
+            lyapunov={name + suffix: lyap[:, g, index[name]] for name in names},
+            psi=psi[:, g] if p.law >= 2 else None, flow=f[:, g],
+            estimator=estimator, peak_turn_rate=rec.peak[g], n_steps=n_steps,
             rhs_evaluations=4 * n_steps + 8 * doubling.sampled,
             integration_error={"method": "rk4 step doubling", **doubling.summary()},
             wall_time_s=wall * count / runs, path="compiled"))
-    return out, -1
+    return out
 
 
 def simulate_compiled(model, r0: NDArray, theta0: NDArray, settings) -> Trajectory | None:

@@ -383,11 +383,95 @@ def jsbsim_aircraft_xml(af: Airframe) -> str:
     pb, rb = ([_p("aero/bi2vel"), _p(f"velocities/{w}-aero-rad_sec")] for w in ("p", "r"))
     qc = [_p("aero/ci2vel"), _p("velocities/q-aero-rad_sec")]
     de, da, dr = "fcs/elevator-pos-rad", "fcs/aileron-pos-rad", "fcs/rudder-pos-rad"
-    M, a0 = af.M, af.alpha0
 
     def lin(coef: float, *factors: str) -> str:
         return f"<product>{_v(coef)}{''.join(factors)}</product>"
 
+    sigma, cl_alpha, cd_alpha = _stall_functions(af, a, lin)
+    lift, drag, side, roll, pitch, yaw = _aero_axes(af, qS, qSb, qSc, a, beta, pb, rb, qc,
+                                                    de, da, dr)
+    thrust = _thrust_function(af, lin)
+    surface = _surface_channel
+    notes = "".join(f"      <note>{n}</note>\n" for n in af.notes)
+    return (
+        '<?xml version="1.0"?>\n'
+        f'<fdm_config name="{af.name}" version="2.0" release="ALPHA">\n'
+        "  <fileheader>\n"
+        "    <author>flowfleet (written by "
+        "flowfleet.groundstation.plants.airframe.jsbsim_aircraft_xml)"
+        "</author>\n"
+        f"    <description>{af.name}: small UAV from published data</description>\n"
+        f"    <reference refID=\"source\" author=\"Beard, McLain\" title=\"{af.source}\" "
+        'date="2012"/>\n'
+        f"{notes}"
+        "  </fileheader>\n"
+        + _body_xml(af)
+        + "  <propulsion>\n"
+        '    <engine file="flowfleet_throttle">\n'
+        '      <thruster file="flowfleet_direct">\n'
+        '        <location unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        "      </thruster>\n"
+        "    </engine>\n"
+        "  </propulsion>\n"
+        "  <external_reactions>\n"
+        '    <force name="propeller" frame="BODY">\n'
+        f"{thrust}"
+        '      <location unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        "      <direction><x>1</x><y>0</y><z>0</z></direction>\n"
+        "    </force>\n"
+        "  </external_reactions>\n"
+        f'  <flight_control name="{af.name}">\n'
+        + surface("Pitch", "fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm", de, af.de_max)
+        + surface("Roll", "fcs/aileron-cmd-norm", "fcs/roll-trim-cmd-norm", da, af.da_max)
+        + surface("Yaw", "fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm", dr, af.dr_max)
+        + "  </flight_control>\n"
+        "  <aerodynamics>\n"
+        + sigma + cl_alpha + cd_alpha + lift + drag + side + roll + pitch + yaw
+        + "  </aerodynamics>\n"
+        "</fdm_config>\n"
+    )
+
+
+def _body_xml(af: Airframe) -> str:
+    """The aircraft's metrics, mass balance and ground contacts (JSBSim's SI units)."""
+    return (
+        "  <metrics>\n"
+        f'    <wingarea unit="M2">{af.S:.10g}</wingarea>\n'
+        f'    <wingspan unit="M">{af.b:.10g}</wingspan>\n'
+        f'    <chord unit="M">{af.c:.10g}</chord>\n'
+        '    <location name="AERORP" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        '    <location name="EYEPOINT" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        '    <location name="VRP" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        "  </metrics>\n"
+        "  <mass_balance>\n"
+        f'    <ixx unit="KG*M2">{af.Jx:.10g}</ixx>\n'
+        f'    <iyy unit="KG*M2">{af.Jy:.10g}</iyy>\n'
+        f'    <izz unit="KG*M2">{af.Jz:.10g}</izz>\n'
+        # JSBSim puts <ixz> itself into the (x, z) entry of the body inertia tensor;
+        # Beard & McLain's tensor has -J_xz there (J_xz = int x z dm > 0 for the Aerosonde).
+        f'    <ixz unit="KG*M2">{-af.Jxz:.10g}</ixz>\n'
+        f'    <emptywt unit="KG">{af.mass:.10g}</emptywt>\n'
+        '    <location name="CG" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
+        "  </mass_balance>\n"
+        "  <ground_reactions>\n"
+        + "".join(
+            f'    <contact type="STRUCTURE" name="{n}">\n'
+            f'      <location unit="M"><x>{x:.4g}</x><y>{y:.4g}</y><z>-0.15</z></location>\n'
+            "      <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>\n"
+            '      <spring_coeff unit="N/M">5000</spring_coeff>\n'
+            '      <damping_coeff unit="N/M/SEC">500</damping_coeff>\n'
+            "    </contact>\n"
+            for n, x, y in (("NOSE", -0.5, 0.0), ("LEFT_TIP", 0.1, -af.b / 2),
+                            ("RIGHT_TIP", 0.1, af.b / 2))
+        )
+        + "  </ground_reactions>\n"
+    )
+
+
+def _stall_functions(af: Airframe, a: str, lin) -> tuple[str, str, str]:
+    """The stall blending sigma(alpha), the blended lift C_L(alpha) and the parabolic
+    drag C_D(alpha) of B&M 4.2.1, as JSBSim functions."""
+    M, a0 = af.M, af.alpha0
     e1 = f"<exp><sum>{lin(-M, _p(a))}{_v(M * a0)}</sum></exp>"  # exp(-M (alpha - alpha0))
     e2 = f"<exp><sum>{lin(M, _p(a))}{_v(M * a0)}</sum></exp>"  # exp(M (alpha + alpha0))
     sigma = (
@@ -419,6 +503,12 @@ def jsbsim_aircraft_xml(af: Airframe) -> str:
         "    </function>\n"
     )
 
+    return sigma, cl_alpha, cd_alpha
+
+
+def _aero_axes(af: Airframe, qS, qSb, qSc, a, beta, pb, rb, qc, de, da, dr
+               ) -> tuple[str, str, str, str, str, str]:
+    """The six aerodynamic axes (LIFT, DRAG, SIDE; ROLL, PITCH, YAW) of B&M ch. 4."""
     def axis(name: str, body: str) -> str:
         return f'    <axis name="{name}">\n{body}    </axis>\n'
 
@@ -464,6 +554,11 @@ def jsbsim_aircraft_xml(af: Airframe) -> str:
         _coefficient("Cn_dr", "yaw due to rudder", qSb, [_v(af.C_n_dr), _p(dr)]),
     ]))
 
+    return lift, drag, side, roll, pitch, yaw
+
+
+def _thrust_function(af: Airframe, lin) -> str:
+    """The propeller thrust of B&M 4.3 as a JSBSim function (lbf)."""
     # Thrust in JSBSim units: lbf = slug/ft^3 * ft^2 * (ft/s)^2.
     s_prop_ft2 = af.S_prop / _FT**2
     k_fps = af.k_motor / _FT
@@ -476,88 +571,23 @@ def jsbsim_aircraft_xml(af: Airframe) -> str:
         f"<pow>{_p('velocities/vt-fps')}{_v(2.0)}</pow></difference></product>\n"
         "      </function>\n"
     )
+    return thrust
 
-    def surface(channel: str, cmd: str, trim: str, out: str, travel: float) -> str:
-        return (
-            f'    <channel name="{channel}">\n'
-            f'      <summer name="fcs/{channel.lower()}-sum">\n'
-            f"        <input>{cmd}</input>\n        <input>{trim}</input>\n"
-            "        <clipto><min>-1</min><max>1</max></clipto>\n"
-            "      </summer>\n"
-            f'      <aerosurface_scale name="fcs/{channel.lower()}-scale">\n'
-            f"        <input>fcs/{channel.lower()}-sum</input>\n"
-            f"        <range><min>{-travel:.10g}</min><max>{travel:.10g}</max></range>\n"
-            f"        <output>{out}</output>\n"
-            "      </aerosurface_scale>\n"
-            "    </channel>\n"
-        )
 
-    notes = "".join(f"      <note>{n}</note>\n" for n in af.notes)
+def _surface_channel(channel: str, cmd: str, trim: str, out: str, travel: float) -> str:
+    """One flight-control channel: command plus trim, clipped, scaled to the travel."""
     return (
-        '<?xml version="1.0"?>\n'
-        f'<fdm_config name="{af.name}" version="2.0" release="ALPHA">\n'
-        "  <fileheader>\n"
-        "    <author>flowfleet (written by "
-        "flowfleet.groundstation.plants.airframe.jsbsim_aircraft_xml)"
-        "</author>\n"
-        f"    <description>{af.name}: small UAV from published data</description>\n"
-        f"    <reference refID=\"source\" author=\"Beard, McLain\" title=\"{af.source}\" "
-        'date="2012"/>\n'
-        f"{notes}"
-        "  </fileheader>\n"
-        "  <metrics>\n"
-        f'    <wingarea unit="M2">{af.S:.10g}</wingarea>\n'
-        f'    <wingspan unit="M">{af.b:.10g}</wingspan>\n'
-        f'    <chord unit="M">{af.c:.10g}</chord>\n'
-        '    <location name="AERORP" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        '    <location name="EYEPOINT" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        '    <location name="VRP" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        "  </metrics>\n"
-        "  <mass_balance>\n"
-        f'    <ixx unit="KG*M2">{af.Jx:.10g}</ixx>\n'
-        f'    <iyy unit="KG*M2">{af.Jy:.10g}</iyy>\n'
-        f'    <izz unit="KG*M2">{af.Jz:.10g}</izz>\n'
-        # JSBSim puts <ixz> itself into the (x, z) entry of the body inertia tensor;
-        # Beard & McLain's tensor has -J_xz there (J_xz = int x z dm > 0 for the Aerosonde).
-        f'    <ixz unit="KG*M2">{-af.Jxz:.10g}</ixz>\n'
-        f'    <emptywt unit="KG">{af.mass:.10g}</emptywt>\n'
-        '    <location name="CG" unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        "  </mass_balance>\n"
-        "  <ground_reactions>\n"
-        + "".join(
-            f'    <contact type="STRUCTURE" name="{n}">\n'
-            f'      <location unit="M"><x>{x:.4g}</x><y>{y:.4g}</y><z>-0.15</z></location>\n'
-            "      <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>\n"
-            '      <spring_coeff unit="N/M">5000</spring_coeff>\n'
-            '      <damping_coeff unit="N/M/SEC">500</damping_coeff>\n'
-            "    </contact>\n"
-            for n, x, y in (("NOSE", -0.5, 0.0), ("LEFT_TIP", 0.1, -af.b / 2),
-                            ("RIGHT_TIP", 0.1, af.b / 2))
-        )
-        + "  </ground_reactions>\n"
-        "  <propulsion>\n"
-        '    <engine file="flowfleet_throttle">\n'
-        '      <thruster file="flowfleet_direct">\n'
-        '        <location unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        "      </thruster>\n"
-        "    </engine>\n"
-        "  </propulsion>\n"
-        "  <external_reactions>\n"
-        '    <force name="propeller" frame="BODY">\n'
-        f"{thrust}"
-        '      <location unit="M"><x>0</x><y>0</y><z>0</z></location>\n'
-        "      <direction><x>1</x><y>0</y><z>0</z></direction>\n"
-        "    </force>\n"
-        "  </external_reactions>\n"
-        f'  <flight_control name="{af.name}">\n'
-        + surface("Pitch", "fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm", de, af.de_max)
-        + surface("Roll", "fcs/aileron-cmd-norm", "fcs/roll-trim-cmd-norm", da, af.da_max)
-        + surface("Yaw", "fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm", dr, af.dr_max)
-        + "  </flight_control>\n"
-        "  <aerodynamics>\n"
-        + sigma + cl_alpha + cd_alpha + lift + drag + side + roll + pitch + yaw
-        + "  </aerodynamics>\n"
-        "</fdm_config>\n"
+        f'    <channel name="{channel}">\n'
+        f'      <summer name="fcs/{channel.lower()}-sum">\n'
+        f"        <input>{cmd}</input>\n        <input>{trim}</input>\n"
+        "        <clipto><min>-1</min><max>1</max></clipto>\n"
+        "      </summer>\n"
+        f'      <aerosurface_scale name="fcs/{channel.lower()}-scale">\n'
+        f"        <input>fcs/{channel.lower()}-sum</input>\n"
+        f"        <range><min>{-travel:.10g}</min><max>{travel:.10g}</max></range>\n"
+        f"        <output>{out}</output>\n"
+        "      </aerosurface_scale>\n"
+        "    </channel>\n"
     )
 
 
