@@ -327,8 +327,9 @@ def test_check_lemma4_refuses_and_allows():
     with pytest.raises(FeasibilityError) as ei:
         check_lemma4(1.0, 2.0)
     msg = str(ei.value)
-    assert ei.value.field == "estimation.K1"
+    assert ei.value.field == "K1"  # the function's own parameter; a caller may prefix it
     assert "Lemma 4" in msg and "K1 = 2√K2" in msg and "2.828427125" in msg
+    assert msg.endswith("Pass allow=True to run anyway.")
     assert "Hurwitz" in msg  # says the error dynamics are still exponentially stable
     assert check_lemma4(1.0, 2.0, allow=True) is False
     # Fig. 4.3 prints K1 = 2.83 for K2 = 2: a rounding of 2√2 that the 1e-9 check refuses
@@ -354,12 +355,12 @@ def test_check_lemma6_refuses_and_allows():
     with pytest.raises(FeasibilityError) as ei:
         check_lemma6(K1, 0.003, Omega)
     msg = str(ei.value)
-    assert ei.value.field == "estimation.K2"
+    assert ei.value.field == "K2"
     assert "Lemma 6" in msg and "(K1² − Ω²)/4" in msg and "0.002475" in msg
     assert check_lemma6(K1, 0.003, Omega, allow=True) is False
     with pytest.raises(FeasibilityError) as ei:
         check_lemma6(0.005, 0.001, Omega)
-    assert ei.value.field == "estimation.K1"
+    assert ei.value.field == "K1"
     assert "Lemma 6" in str(ei.value) and "K1 > 0.01" in str(ei.value)
     with pytest.raises(FeasibilityError, match="K1 > 0.01"):
         lemma6_gains(0.01, Omega)
@@ -578,3 +579,22 @@ def test_lemma8_refusals():
     with pytest.raises(ConfigError, match="bound"):
         lemma8_constants(1.0, 1.0, math.nan)
     assert lemma8_constants(1.0, 1.0, 0.0)["ultimate_bound"] == 0.0
+
+
+def test_observer_gains_are_completed_by_the_lemmas_and_waived_in_the_callers_words():
+    from flowfleet.estimation.observer_gains import observer_gains
+
+    assert observer_gains(None, 2.0) == (lemma4_gains(2.0), 2.0)
+    assert observer_gains(2.0, None) == (2.0, 1.0)
+    assert observer_gains(0.1, None, -0.01) == (0.1, lemma6_gains(0.1, -0.01))
+    # a rotating observer chosen with Omega = 0 is checked by Lemma 6 (K2 = K1^2 / 4)
+    assert observer_gains(0.2, None, 0.0, rotating=True) == (0.2, 0.2**2 / 4)
+    with pytest.raises(ConfigError, match="give the observer gain K2 > 0") as ei:
+        observer_gains(None, None, field="estimation")
+    assert ei.value.field == "estimation.K2"
+    with pytest.raises(FeasibilityError) as ei:
+        observer_gains(1.0, 2.0, field="loop.observer",
+                       waiver="Set loop.observer.allow_gains = true to run anyway")
+    assert ei.value.field == "loop.observer.K1"
+    assert str(ei.value).endswith("Set loop.observer.allow_gains = true to run anyway.")
+    assert observer_gains(1.0, 2.0, allow=True) == (1.0, 2.0)

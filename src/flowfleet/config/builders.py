@@ -106,15 +106,9 @@ def build_controller(cfg: ScenarioConfig, flow: Flow) -> Controller:
                                center=c.center, informed=informed)
 
 
-def _config_gain_check(check, *args, allow: bool) -> None:
-    """Run a Lemma 4/6 gain check, naming the scenario's way to waive it."""
-    try:
-        check(*args, field="estimation", allow=allow)
-    except ConfigError as exc:
-        message = exc.message.replace("Pass allow=True to run anyway",
-                                      "Set estimation.allow_gains = true to run anyway")
-        raise ConfigError(exc.field, message) from None
-
+#: Where the observer's gains of ``[estimation]`` are, and how a refusal is waived there.
+_GAINS_FROM_SCENARIO = {"field": "estimation",
+                        "waiver": "Set estimation.allow_gains = true to run anyway"}
 
 def _noise(spec: Any):
     """The position-noise model of a validated ``noise`` table (4.25), or None."""
@@ -303,8 +297,8 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
         return None
     if est.kind in ("information", "consensus"):
         return _build_basis_estimator(cfg, flow)
-    from flowfleet.estimation import observers
     from flowfleet.estimation.estimators import ObserverEstimator
+    from flowfleet.estimation.observer_gains import observer_gains
 
     k1, k2 = est.K1, est.K2
     if est.kind == "uniform_observer":
@@ -319,14 +313,8 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
                 "estimation.allow_model_mismatch = true to run anyway",
             )
         omega_est = 0.0
-        if k1 is None and k2 is None:
-            raise ConfigError("estimation.K2", "give the observer gain K2 > 0 (K1 = 2 sqrt(K2) "
-                                               "by Lemma 4) or both K1 and K2")
-        if k1 is None:
-            k1 = observers.lemma4_gains(k2)
-        if k2 is None:
-            k2 = (k1 / 2.0) ** 2
-        _config_gain_check(observers.check_lemma4, k1, k2, allow=est.allow_gains)
+        k1, k2 = observer_gains(k1, k2, rotating=False, **_GAINS_FROM_SCENARIO,
+                                          allow=est.allow_gains)
     else:
         params = uniform_flow_parameters(flow)
         flow_omega = flow.Omega if isinstance(flow, RotatingFlow) else None
@@ -356,12 +344,8 @@ def build_estimator(cfg: ScenarioConfig, flow: Flow):
                 f"kind {flow.kind!r} is not of that form (set "
                 "estimation.allow_model_mismatch = true to run anyway)",
             )
-        if k1 is None:
-            raise ConfigError("estimation.K1", "give the observer gain K1 > |Omega| (Lemma 6); "
-                                               "K2 = (K1^2 - Omega^2)/4 by default")
-        if k2 is None:
-            k2 = observers.lemma6_gains(k1, omega_est)
-        _config_gain_check(observers.check_lemma6, k1, k2, omega_est, allow=est.allow_gains)
+        k1, k2 = observer_gains(k1, k2, omega_est, rotating=True,
+                                          **_GAINS_FROM_SCENARIO, allow=est.allow_gains)
     noise = _noise(est.noise)
     return ObserverEstimator(k1, k2, omega_est, est.initial_flow, noise)
 

@@ -15,7 +15,6 @@ import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.link import LinkConfig
 from flowfleet.groundstation.settings import LoopConfig, ObserverSettings
 
@@ -81,36 +80,16 @@ class GroundStationConfig:
     sweep_banks: tuple[float, float] = (0.0, math.radians(30.0))
 
 
-def _gain_check(check: Any, *args: float, field: str, allow: bool) -> None:
-    """A Lemma 4 / Lemma 6 gain check, naming the scenario's way to waive it."""
-    try:
-        check(*args, field=field, allow=allow)
-    except ConfigError as exc:
-        message = exc.message.replace("Pass allow=True to run anyway",
-                                      "Set loop.observer.allow_gains = true to run anyway")
-        raise type(exc)(exc.field, message) from None
-
-
 def _observer(table: Any) -> ObserverSettings | None:
     """The ch. 4 observer's gains, completed by Lemma 4 (or 6) and checked against it."""
     if table is None:
         return None
-    from flowfleet.estimation import observers
+    from flowfleet.estimation.observer_gains import observer_gains
 
-    k1, k2, omega = table.K1, table.K2, table.Omega
-    if omega == 0.0:
-        if k1 is None:
-            k1 = observers.lemma4_gains(k2, field="loop.observer.K2")
-        if k2 is None:
-            k2 = (k1 / 2.0) ** 2
-        _gain_check(observers.check_lemma4, k1, k2, field="loop.observer",
-                    allow=table.allow_gains)
-    else:
-        if k2 is None:
-            k2 = observers.lemma6_gains(k1, omega, field="loop.observer.K1")
-        _gain_check(observers.check_lemma6, k1, k2, omega, field="loop.observer",
-                    allow=table.allow_gains)
-    return ObserverSettings(float(k1), float(k2), float(omega), table.initial_flow)
+    k1, k2 = observer_gains(table.K1, table.K2, table.Omega, field="loop.observer",
+                            allow=table.allow_gains,
+                            waiver="Set loop.observer.allow_gains = true to run anyway")
+    return ObserverSettings(float(k1), float(k2), float(table.Omega), table.initial_flow)
 
 
 def _aircraft(table: Any, n: int, speed: float) -> AircraftConfig:

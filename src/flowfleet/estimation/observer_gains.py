@@ -24,10 +24,22 @@ __all__ = [
     "check_lemma6",
     "lemma6_eigenvalue_real_parts",
     "lemma4_error_closed_form",
+    "observer_gains",
+    "WAIVER",
 ]
 
 #: Relative tolerance for the gain equalities of Lemma 4 and Lemma 6.
 GAIN_RTOL = 1e-9
+
+
+#: How a refusal of Lemma 4 / Lemma 6 says it can be waived; callers that read the gains
+#: from a scenario pass their own (``"Set estimation.allow_gains = true to run anyway"``).
+WAIVER = "Pass allow=True to run anyway"
+
+
+def _key(field: str, name: str) -> str:
+    """``name`` under the prefix ``field`` (``"estimation.K1"``), or ``name`` alone."""
+    return f"{field}.{name}" if field else name
 
 
 def _finite(value: Any, field: str, name: str) -> float:
@@ -40,7 +52,7 @@ def _finite(value: Any, field: str, name: str) -> float:
     return x
 
 
-def lemma4_gains(K2: float, field: str = "estimation") -> float:
+def lemma4_gains(K2: float, field: str = "") -> float:
     """Gain K1 = 2 sqrt(K2) of Lemma 4 (critical damping of (4.3)).
 
     Parameters
@@ -48,17 +60,17 @@ def lemma4_gains(K2: float, field: str = "estimation") -> float:
     K2 : float
         Flow-estimate gain, ``K2 > 0``.
     field : str
-        Prefix of the configuration field named in errors (``field + ".K2"``).
+        Prefix of the parameter name in errors (``field.K2``); none by default.
 
     Raises
     ------
     FeasibilityError
         If ``K2 <= 0``.
     """
-    k2 = _finite(K2, f"{field}.K2", "K2")
+    k2 = _finite(K2, _key(field, "K2"), "K2")
     if k2 <= 0.0:
         raise FeasibilityError(
-            f"{field}.K2",
+            _key(field, "K2"),
             f"Lemma 4 requires K2 > 0 (with K1 = 2√K2); got K2 = {k2:.6g}; admissible: any K2 > 0",
         )
     return 2.0 * math.sqrt(k2)
@@ -73,7 +85,8 @@ def lemma4_holds(K1: float, K2: float) -> bool:
     return math.isclose(k1, 2.0 * math.sqrt(k2), rel_tol=GAIN_RTOL, abs_tol=0.0)
 
 
-def check_lemma4(K1: float, K2: float, field: str = "estimation", allow: bool = False) -> bool:
+def check_lemma4(K1: float, K2: float, field: str = "", allow: bool = False,
+                 waiver: str = WAIVER) -> bool:
     """Refuse observer gains that break Lemma 4 (K2 > 0, K1 = 2 sqrt(K2)) for (4.2).
 
     Parameters
@@ -81,7 +94,8 @@ def check_lemma4(K1: float, K2: float, field: str = "estimation", allow: bool = 
     K1, K2 : float
         Observer gains of (4.2).
     field : str
-        Prefix of the configuration fields named in errors (``field.K1``, ``field.K2``).
+        Prefix of the parameter names in errors (``field.K1``); none by default
+        (``K1``, ``K2``: the caller relabels them).
     allow : bool
         Run anyway: do not raise when Lemma 4 is broken (non-finite gains are always
         refused).
@@ -99,18 +113,18 @@ def check_lemma4(K1: float, K2: float, field: str = "estimation", allow: bool = 
         If Lemma 4 is broken and ``allow`` is false. The message names Lemma 4, gives the
         admissible K1 and says whether the error matrix A of (4.3) is still Hurwitz.
     """
-    k1 = _finite(K1, f"{field}.K1", "K1")
-    k2 = _finite(K2, f"{field}.K2", "K2")
+    k1 = _finite(K1, _key(field, "K1"), "K1")
+    k2 = _finite(K2, _key(field, "K2"), "K2")
     if lemma4_holds(k1, k2):
         return True
     if allow:
         return False
     if k2 <= 0.0:
         raise FeasibilityError(
-            f"{field}.K2",
+            _key(field, "K2"),
             f"Lemma 4 requires K2 > 0 and K1 = 2√K2; got K2 = {k2:.6g}; admissible: any "
             "K2 > 0 (then K1 = 2√K2); with K2 <= 0 the error dynamics (4.3) are not "
-            "exponentially stable. Pass allow=True to run anyway.",
+            f"exponentially stable. {waiver}.",
         )
     stable = error_dynamics_exponentially_stable(k1, k2)
     note = (
@@ -119,13 +133,13 @@ def check_lemma4(K1: float, K2: float, field: str = "estimation", allow: bool = 
         else "with K1 <= 0 the error dynamics (4.3) are not exponentially stable"
     )
     raise FeasibilityError(
-        f"{field}.K1",
+        _key(field, "K1"),
         f"Lemma 4 requires K1 = 2√K2; got K1 = {k1:.10g}, K2 = {k2:.10g}; admissible "
-        f"K1 = {2.0 * math.sqrt(k2):.10g} (= 2√K2); {note}. Pass allow=True to run anyway.",
+        f"K1 = {2.0 * math.sqrt(k2):.10g} (= 2√K2); {note}. {waiver}.",
     )
 
 
-def lemma6_gains(K1: float, Omega: float, field: str = "estimation") -> float:
+def lemma6_gains(K1: float, Omega: float, field: str = "") -> float:
     """Gain K2 = (K1² - Omega²)/4 of Lemma 6 for the rotating-flow observer (4.16).
 
     Raises
@@ -133,11 +147,11 @@ def lemma6_gains(K1: float, Omega: float, field: str = "estimation") -> float:
     FeasibilityError
         If ``K1 <= |Omega|``.
     """
-    k1 = _finite(K1, f"{field}.K1", "K1")
-    om = _finite(Omega, f"{field}.Omega", "Omega")
+    k1 = _finite(K1, _key(field, "K1"), "K1")
+    om = _finite(Omega, _key(field, "Omega"), "Omega")
     if not k1 > abs(om):
         raise FeasibilityError(
-            f"{field}.K1",
+            _key(field, "K1"),
             f"Lemma 6 requires K1 > |Ω|; got K1 = {k1:.6g}, |Ω| = {abs(om):.6g}; admissible: "
             f"K1 > {abs(om):.6g}",
         )
@@ -153,7 +167,8 @@ def lemma6_holds(K1: float, K2: float, Omega: float) -> bool:
 
 
 def check_lemma6(
-    K1: float, K2: float, Omega: float, field: str = "estimation", allow: bool = False
+    K1: float, K2: float, Omega: float, field: str = "", allow: bool = False,
+    waiver: str = WAIVER,
 ) -> bool:
     """Refuse gains that break Lemma 6 (K1 > |Omega|, K2 = (K1² - Omega²)/4) for (4.16).
 
@@ -164,7 +179,8 @@ def check_lemma6(
     Omega : float
         Known rotation rate of the flow.
     field : str
-        Prefix of the configuration fields named in errors (``field.K1``, ``field.K2``).
+        Prefix of the parameter names in errors (``field.K1``); none by default
+        (``K1``, ``K2``: the caller relabels them).
     allow : bool
         Run anyway: do not raise when Lemma 6 is broken (non-finite values are always
         refused).
@@ -181,19 +197,18 @@ def check_lemma6(
     FeasibilityError
         If Lemma 6 is broken and ``allow`` is false.
     """
-    k1 = _finite(K1, f"{field}.K1", "K1")
-    k2 = _finite(K2, f"{field}.K2", "K2")
-    om = _finite(Omega, f"{field}.Omega", "Omega")
+    k1 = _finite(K1, _key(field, "K1"), "K1")
+    k2 = _finite(K2, _key(field, "K2"), "K2")
+    om = _finite(Omega, _key(field, "Omega"), "Omega")
     if lemma6_holds(k1, k2, om):
         return True
     if allow:
         return False
     if not k1 > abs(om):
         raise FeasibilityError(
-            f"{field}.K1",
+            _key(field, "K1"),
             f"Lemma 6 requires K1 > |Ω| and K2 = (K1² − Ω²)/4; got K1 = {k1:.10g}, "
-            f"|Ω| = {abs(om):.10g}; admissible: K1 > {abs(om):.10g}. Pass allow=True to run "
-            "anyway.",
+            f"|Ω| = {abs(om):.10g}; admissible: K1 > {abs(om):.10g}. {waiver}.",
         )
     stable = error_dynamics_exponentially_stable(k1, k2, om)
     note = (
@@ -202,10 +217,10 @@ def check_lemma6(
         else "B of (4.17) is then not Hurwitz (the error does not decay)"
     )
     raise FeasibilityError(
-        f"{field}.K2",
+        _key(field, "K2"),
         f"Lemma 6 requires K2 = (K1² − Ω²)/4; got K2 = {k2:.10g} with K1 = {k1:.10g}, "
-        f"Ω = {om:.10g}; admissible K2 = {(k1 * k1 - om * om) / 4.0:.10g}; {note}. Pass "
-        "allow=True to run anyway.",
+        f"Ω = {om:.10g}; admissible K2 = {(k1 * k1 - om * om) / 4.0:.10g}; {note}. "
+        f"{waiver}.",
     )
 
 
@@ -257,3 +272,40 @@ def lemma4_error_closed_form(z0: ArrayLike, K2: float, t: ArrayLike) -> NDArray[
     w1 = decay * (z1 + tt * (z2 - lam * z1))
     w2 = decay * (z2 - tt * lam * (lam * z1 - z2))
     return np.stack([w1, w2], axis=t.ndim)
+
+
+def observer_gains(K1: float | None, K2: float | None, Omega: float = 0.0, *,
+                   rotating: bool | None = None, field: str = "", allow: bool = False,
+                   waiver: str = WAIVER) -> tuple[float, float]:
+    """The gains of the observer (4.2) or (4.16) (``rotating``; by default when
+    ``Omega != 0``), completed and checked.
+
+    A missing gain is completed by Lemma 4 (``K1 = 2 sqrt(K2)``, or ``K2 = (K1 / 2)^2``)
+    or Lemma 6 (``K2 = (K1^2 - Omega^2) / 4``), and the pair is checked against the lemma
+    (:func:`check_lemma4`, :func:`check_lemma6`; ``allow`` runs gains that break it).
+
+    Raises
+    ------
+    ConfigError
+        A gain needed is missing (both for (4.2); K1 for (4.16)), or not finite.
+    FeasibilityError
+        The gains break the lemma and ``allow`` is false; the message ends with ``waiver``.
+    """
+    if not (Omega != 0.0 if rotating is None else rotating):
+        if K1 is None and K2 is None:
+            raise ConfigError(_key(field, "K2"), "give the observer gain K2 > 0 (K1 = 2 "
+                                                 "sqrt(K2) by Lemma 4) or both K1 and K2")
+        if K1 is None:
+            K1 = lemma4_gains(K2, field)
+        if K2 is None:
+            K2 = (K1 / 2.0) ** 2
+        check_lemma4(K1, K2, field, allow, waiver)
+    else:
+        if K1 is None:
+            raise ConfigError(_key(field, "K1"), "give the observer gain K1 > |Omega| "
+                                                 "(Lemma 6); K2 = (K1^2 - Omega^2)/4 by "
+                                                 "default")
+        if K2 is None:
+            K2 = lemma6_gains(K1, Omega, field)
+        check_lemma6(K1, K2, Omega, field, allow, waiver)
+    return K1, K2
