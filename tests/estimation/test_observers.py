@@ -443,11 +443,11 @@ def test_bounded_noise_within_disk_and_uniform():
 def test_noise_bad_inputs_refused(bad):
     with pytest.raises(ConfigError) as ei:
         GaussianNoise(bad)
-    assert ei.value.field == "estimation.noise.sigma"
+    assert ei.value.field == "sigma"
     assert "(4.25)" in str(ei.value) and "σ > 0" in str(ei.value)
     with pytest.raises(ConfigError) as ei:
         BoundedNoise(bad)
-    assert ei.value.field == "estimation.noise.bound"
+    assert ei.value.field == "bound"
     assert "Lemma 8" in str(ei.value) and "bound > 0" in str(ei.value)
 
 

@@ -216,7 +216,7 @@ def test_selection_refuses_bad_n_terms(n_terms: object) -> None:
     r = _positions(np.random.default_rng(0), 50)
     with pytest.raises(ConfigError) as err:
         select_cosine_terms(r, np.ones(50, complex), X, Y, 6, 6, n_terms)
-    assert err.value.field == "estimation.sparse.n_terms"
+    assert err.value.field == "n_terms"
 
 
 def test_selection_refuses_bad_samples() -> None:
@@ -240,7 +240,7 @@ def test_selection_refuses_bad_samples() -> None:
         select_cosine_terms(r, f, X, Y, 6, 6, 3, R=0.0)
     with pytest.raises(ConfigError) as err:
         select_cosine_terms(r, f, X, Y, 0, 6, 3)
-    assert err.value.field == "estimation.sparse.n_x"
+    assert err.value.field == "n_x"
     # two samples cannot separate more than two terms
     with pytest.raises(ConfigError, match="linearly independent"):
         select_cosine_terms(r[:2], f[:2], X, Y, 6, 6, 3)

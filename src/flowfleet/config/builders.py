@@ -9,13 +9,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.config import ScenarioConfig
-from flowfleet.config.relabel import SIMULATION_KEYS, relabelled
+from flowfleet.config.relabel import (
+    BASIS_ESTIMATOR_KEYS,
+    ESTIMATION_KEYS,
+    SIMULATION_KEYS,
+    relabelled,
+)
 from flowfleet.config.schema.control import graph_spec
 from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, FeasibilityError
@@ -116,7 +122,8 @@ def _noise(spec: Any):
 
     if spec is None:
         return None
-    return GaussianNoise(spec.sigma) if spec.kind == "gaussian" else BoundedNoise(spec.bound)
+    with relabelled(ESTIMATION_KEYS):
+        return GaussianNoise(spec.sigma) if spec.kind == "gaussian" else BoundedNoise(spec.bound)
 
 
 def _consensus_graph(graph: Any, n: int):
@@ -161,10 +168,12 @@ def _build_basis_estimator(cfg: ScenarioConfig, flow: Flow):
         filt = None
     else:
         filt = make_filter(basis)
+    # its filter updates and the sparse selection run during the simulation
     return BasisFlowEstimator(basis, flow, filt, R=R, measurement=est.measurement, noise=noise,
                               dt=dt, n_vehicles=n, a_true=a_true, graph_rebuild=rebuild,
                               kind=est.kind, flat=proximity, region=region,
-                              sparse=sparse, filter_factory=make_filter)
+                              sparse=sparse, filter_factory=make_filter,
+                              errors=partial(relabelled, BASIS_ESTIMATOR_KEYS))
 
 
 def _estimator_basis(est: Any, flow: Flow):
@@ -227,7 +236,8 @@ def _basis_filters(est: Any, n: int, runs: int):
     graph, radius = (None, None)
     if est.kind == "consensus":
         graph, radius = _consensus_graph(est.graph, n)
-        base = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
+        with relabelled(ESTIMATION_KEYS):
+            base = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I)
         if radius is None:
             check_consensus_graph(graph, n, allow=est.allow_unbalanced, field="estimation.graph")
         else:
@@ -235,10 +245,15 @@ def _basis_filters(est: Any, n: int, runs: int):
             # filter sees runs x vehicles nodes and a block-diagonal Laplacian rebuilt each
             # step. The Euler step is stable for every graph on n nodes (eigenvalues <= n).
             limit = stable_step_limit(np.diag(np.linspace(0.0, n, 64)), base)
-            prox_gains = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I, dt=0.5 * limit)
+            with relabelled(ESTIMATION_KEYS):
+                prox_gains = ConsensusGains(xi=est.xi, k_p=est.K_P, k_i=est.K_I, dt=0.5 * limit)
     holder: dict[str, Any] = {}
 
     def make_filter(b):
+        with relabelled(ESTIMATION_KEYS):
+            return _filter(b)
+
+    def _filter(b):
         cplx = not getattr(b, "coefficients_real", False)
         if est.kind == "information":
             return InformationFilter(b.size, complex_coefficients=cplx, prior=est.prior,
@@ -257,7 +272,9 @@ def _basis_filters(est: Any, n: int, runs: int):
         def rebuild(r_used):
             lap, n_comp, labels = proximity_laplacian(r_used, radius)
             if "filter" in holder:
-                holder["filter"].operator = ConsensusOperator(lap, prox_gains, est.p, "sparse")
+                with relabelled(ESTIMATION_KEYS):
+                    operator = ConsensusOperator(lap, prox_gains, est.p, "sparse")
+                holder["filter"].operator = operator
             return n_comp, labels
 
     return make_filter, rebuild, radius is not None

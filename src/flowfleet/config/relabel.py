@@ -14,7 +14,8 @@ from contextlib import contextmanager
 
 from flowfleet.core.errors import ConfigError
 
-__all__ = ["relabelled", "SIMULATION_KEYS"]
+__all__ = ["relabelled", "SIMULATION_KEYS", "ESTIMATION_KEYS", "BASIS_ESTIMATOR_KEYS",
+           "LEMMA8_KEYS"]
 
 #: The simulator's parameters (:func:`flowfleet.engines.simulation.simulate`, its settings
 #: and the compiled drivers) -> the scenario keys they are read from.
@@ -29,6 +30,73 @@ SIMULATION_KEYS: Mapping[str, str] = {
     "estimator": "estimation",
     "harmonics": "control.harmonics",
     "models": "batch",
+}
+
+#: The parameters of the position-noise models and of the information and consensus
+#: filters (:mod:`flowfleet.estimation`: ``noise``, ``checks``, ``information``,
+#: ``measurement``, ``packed``, ``consensus``, ``consensus_graph``, ``pi_consensus``) ->
+#: the keys of ``[estimation]`` their errors are reported under where
+#: :mod:`flowfleet.config.builders` builds them.
+ESTIMATION_KEYS: Mapping[str, str] = {
+    "sigma": "estimation.noise.sigma",
+    "bound": "estimation.noise.bound",
+    "probability": "estimation.noise.probability",
+    "n_coefficients": "estimation.n_coefficients",
+    "forgetting": "estimation.forgetting",
+    "prior": "estimation.prior",
+    "ridge": "estimation.prior",
+    "prior_mean": "estimation.prior_mean",
+    "rtol": "estimation.rtol",
+    "R": "estimation.R",
+    "H": "estimation.H",
+    "z": "estimation.z",
+    "psi": "estimation.psi",
+    "f": "estimation.f",
+    "state": "estimation.state",
+    "C": "estimation.C",
+    "y": "estimation.y",
+    "Y": "estimation.Y",
+    "i": "estimation.i",
+    "xi": "estimation.consensus.xi",
+    "k_p": "estimation.consensus.k_p",
+    "k_i": "estimation.consensus.k_i",
+    "dt": "estimation.consensus.dt",
+    "p": "estimation.consensus.p",
+    "graph": "estimation.consensus.graph",
+    "method": "estimation.consensus.method",
+    "packed": "estimation.consensus.packed",
+    "u": "estimation.consensus.u",
+    "tau": "estimation.consensus.tau",
+    "eta": "estimation.consensus.eta",
+}
+
+#: What a basis estimator (:class:`flowfleet.estimation.estimators.BasisFlowEstimator`)
+#: does during the run: the filter updates, and the sparse selection at the end of the
+#: warm-up (:func:`flowfleet.estimation.sparse.select_cosine_terms` and the basis of the
+#: chosen terms) -> the keys of ``[estimation]``.
+BASIS_ESTIMATOR_KEYS: Mapping[str, str] = {
+    **ESTIMATION_KEYS,
+    "positions": "estimation.sparse.positions",
+    "flows": "estimation.sparse.flows",
+    "n_terms": "estimation.sparse.n_terms",
+    "method": "estimation.sparse.method",
+    "X": "estimation.sparse.X",
+    "Y": "estimation.sparse.Y",
+    "n_x": "estimation.sparse.n_x",
+    "n_y": "estimation.sparse.n_y",
+    "basis.X": "estimation.basis.X",
+    "basis.Y": "estimation.basis.Y",
+    "basis.indices": "estimation.basis.indices",
+}
+
+#: The constants of Lemma 8 (:func:`flowfleet.estimation.lemma8.lemma8_constants`, from
+#: a uniform observer's gains and its noise model) -> the keys of ``[estimation]``.
+LEMMA8_KEYS: Mapping[str, str] = {
+    "K1": "estimation.K1",
+    "K2": "estimation.K2",
+    "epsilon": "estimation.epsilon",
+    "noise_bound": "estimation.noise.bound",
+    "probability": "estimation.noise.probability",
 }
 
 

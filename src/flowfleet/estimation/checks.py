@@ -1,6 +1,7 @@
 """Argument checks shared by the estimation filters: finite arrays and numbers, the
 forgetting factor, the basis size and the measurement-noise variance, each refused with a
-:class:`~flowfleet.core.errors.ConfigError` naming the scenario field."""
+:class:`~flowfleet.core.errors.ConfigError` naming the parameter (the config layer
+relabels it with the scenario key)."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def finite_array(value: ArrayLike, field: str, what: str, dtype: Any = np.float6
     return out
 
 
-def forgetting_factor(value: Any, field: str = "estimation.forgetting") -> float:
+def forgetting_factor(value: Any, field: str = "forgetting") -> float:
     """Forgetting factor ``lam`` as a float in (0, 1] or :class:`ConfigError`."""
     if isinstance(value, bool):
         raise ConfigError(field, f"forgetting factor must be a number in (0, 1], got {value!r}")
@@ -65,7 +66,7 @@ def nonnegative(value: Any, field: str, what: str) -> float:
     return finite_number(value, field, what, positive=False)
 
 
-def basis_size(value: Any, field: str = "estimation.n_coefficients") -> int:
+def basis_size(value: Any, field: str = "n_coefficients") -> int:
     """Number of coefficients ``l`` as an int >= 1; refused naming ``field``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         raise ConfigError(field, f"number of coefficients l must be an integer >= 1, got {value!r}")
@@ -80,7 +81,7 @@ def noise_variance(
     R: ArrayLike, batch_shape: tuple[int, ...], full_covariance: bool
 ) -> FloatArray:
     """Validated noise variance(s), broadcast to ``batch_shape`` (+ (2, 2) if full)."""
-    field = "estimation.R"
+    field = "R"
     R = finite_array(R, field, "measurement noise variance R")
     if full_covariance:
         if R.shape[-2:] != (2, 2):

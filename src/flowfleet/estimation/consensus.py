@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 from flowfleet.core.errors import ConfigError
 from flowfleet.estimation.checks import basis_size, forgetting_factor, nonnegative
 from flowfleet.estimation.consensus_graph import (
-    _FIELD,
     ConsensusGains,
     ConsensusLimit,
     GraphCheck,
@@ -100,7 +99,7 @@ def coefficient_estimates(
     """
     packed = np.asarray(packed, dtype=np.float64)
     n = _size_from_packed(packed.shape[-1]) if n is None else int(n)
-    ridge = nonnegative(ridge, "estimation.prior", "ridge / prior eps")
+    ridge = nonnegative(ridge, "ridge", "ridge / prior eps")
     C, y = unpack_information(packed, n)
     if ridge:
         diag = np.arange(n)
@@ -181,7 +180,7 @@ class ConsensusFilter:
         self.gains = gains if gains is not None else ConsensusGains()
         self.operator = ConsensusOperator(self.graph_check.laplacian, self.gains, p, method)
         self.p = self.operator.p
-        self.prior = nonnegative(prior, "estimation.prior", "prior information eps")
+        self.prior = nonnegative(prior, "prior", "prior information eps")
         self.forgetting = forgetting_factor(forgetting)
         self.batch_shape = tuple(int(b) for b in batch_shape)
         self.reset_each_step = bool(reset_each_step)
@@ -237,7 +236,7 @@ class ConsensusFilter:
         u = np.asarray(u, dtype=np.float64)
         want = self.batch_shape + (self.n_vehicles, self.m)
         if u.shape != want:
-            raise ConfigError(f"{_FIELD}.u", f"packed inputs must have shape {want}, got {u.shape}")
+            raise ConfigError("u", f"packed inputs must have shape {want}, got {u.shape}")
         n = self.n_vehicles
         op = self.operator
         W = self._W[self._cur]
@@ -284,7 +283,7 @@ class ConsensusFilter:
         H = np.asarray(H, dtype=np.float64)
         want = self.batch_shape + (self.n_vehicles, 2, self.size)
         if H.shape != want:
-            raise ConfigError("estimation.H", f"H must have shape {want}, got {H.shape}")
+            raise ConfigError("H", f"H must have shape {want}, got {H.shape}")
         return self.step_packed(packed_contribution(H, R, z))
 
     def measure(self, psi: ArrayLike, f: ArrayLike, R: ArrayLike) -> NDArray[np.complex128]:

@@ -22,15 +22,13 @@ __all__ = ["ConsensusGains", "consensus_laplacian", "GraphCheck", "check_consens
            "limit_weights"]
 
 FloatArray = NDArray[np.float64]
-#: Scenario path of the consensus filter's settings, the prefix of its errors' fields.
-_FIELD = "estimation.consensus"
 
 # ------------------------------------------------------------------------------ gains
 def _positive(value: Any, field: str, what: str) -> float:
     return finite_number(value, field, what, positive=True)
 
 
-def _iterations(p: Any, field: str = f"{_FIELD}.p") -> int:
+def _iterations(p: Any, field: str = "p") -> int:
     if isinstance(p, bool) or not isinstance(p, int | np.integer):
         raise ConfigError(
             field, f"number of consensus iterations p must be an integer >= 1, got {p!r}"
@@ -65,16 +63,16 @@ class ConsensusGains:
     dt: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "xi", _positive(self.xi, f"{_FIELD}.xi", "input gain xi"))
-        object.__setattr__(self, "k_p", _positive(self.k_p, f"{_FIELD}.k_p", "gain K_P"))
-        object.__setattr__(self, "k_i", _positive(self.k_i, f"{_FIELD}.k_i", "gain K_I"))
+        object.__setattr__(self, "xi", _positive(self.xi, "xi", "input gain xi"))
+        object.__setattr__(self, "k_p", _positive(self.k_p, "k_p", "gain K_P"))
+        object.__setattr__(self, "k_i", _positive(self.k_i, "k_i", "gain K_I"))
         if self.dt is not None:
-            object.__setattr__(self, "dt", _positive(self.dt, f"{_FIELD}.dt", "step dt"))
+            object.__setattr__(self, "dt", _positive(self.dt, "dt", "step dt"))
 
 
 # ---------------------------------------------------------------------------- graphs
 def consensus_laplacian(
-    graph: nx.Graph, n_vehicles: int, field: str = f"{_FIELD}.graph"
+    graph: nx.Graph, n_vehicles: int, field: str = "graph"
 ) -> sp.csr_array:
     """In-neighbour Laplacian ``L`` of (5.7): ``(L x)_k = sum_{j in N_k} (x_k - x_j)``.
 
@@ -119,7 +117,7 @@ class GraphCheck(NamedTuple):
 
 
 def check_consensus_graph(
-    graph: nx.Graph, n_vehicles: int, allow: bool = False, field: str = f"{_FIELD}.graph"
+    graph: nx.Graph, n_vehicles: int, allow: bool = False, field: str = "graph"
 ) -> GraphCheck:
     """Check the topology condition of Table 5.2: strongly connected and balanced [59].
 
@@ -216,7 +214,7 @@ def stable_step_limit(laplacian: Any, gains: ConsensusGains) -> float:
     return float(np.min(-2.0 * s.real / (s.real**2 + s.imag**2)))
 
 
-def resolve_step(laplacian: Any, gains: ConsensusGains, field: str = f"{_FIELD}.dt") -> float:
+def resolve_step(laplacian: Any, gains: ConsensusGains, field: str = "dt") -> float:
     """The iteration step: ``gains.dt`` if stable, else refuse; default half the limit."""
     limit = stable_step_limit(laplacian, gains)
     if limit <= 0.0:
@@ -276,7 +274,7 @@ def limit_weights(laplacian: Any) -> FloatArray:
     null_dim = int(np.sum(s <= tol))
     if null_dim != 1:
         raise ConfigError(
-            f"{_FIELD}.graph",
+            "graph",
             f"the Laplacian has a {null_dim}-dimensional left null space: the consensus filter "
             "(5.7) has no unique limit; the graph needs a spanning tree (strongly connected)",
         )
@@ -300,11 +298,11 @@ def consensus_limit(laplacian: Any, u: ArrayLike) -> ConsensusLimit:
         On a strongly connected balanced graph the discrepancy is zero (to rounding); on
         an unbalanced one it is generally not, and is returned rather than hidden.
     """
-    u = finite_array(u, f"{_FIELD}.u", "consensus inputs")
+    u = finite_array(u, "u", "consensus inputs")
     q = limit_weights(laplacian)
     n = q.size
     if u.ndim < 2 or u.shape[-2] != n:
-        raise ConfigError(f"{_FIELD}.u", f"inputs must have shape (..., {n}, m), got {u.shape}")
+        raise ConfigError("u", f"inputs must have shape (..., {n}, m), got {u.shape}")
     limit = np.einsum("k,...km->...m", q, u) / n
     average = u.mean(axis=-2)
     disc = limit - average

@@ -9,6 +9,8 @@ flow-relative heading; it integrates the observer (4.2) (uniform flow) or (4.16)
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any, ClassVar, Self
 
 import numpy as np
@@ -166,6 +168,12 @@ class BasisFlowEstimator(Estimator):
     graph_rebuild : callable, optional
         ``f(r) -> n_components`` called every step before the consensus update to rebuild a
         time-varying (proximity) graph (Fig. 5.5); returns the components per run.
+    errors : callable, optional
+        ``errors()`` is the context manager the steps of the run execute in (each filter
+        update; at the end of a sparse warm-up the selection, its basis and the filter on
+        it). Their errors name the domain's parameters (``n_terms``, ``R``, ``z``...); a
+        caller that built the estimator from a scenario passes one that reports them
+        under its keys. Default: no relabelling.
     """
 
     continuous: ClassVar[bool] = False
@@ -175,7 +183,8 @@ class BasisFlowEstimator(Estimator):
                  n_vehicles: int, a_true: NDArray | None = None,
                  graph_rebuild: Any = None, kind: str = "information",
                  flat: bool = False, region: tuple[float, ...] | None = None,
-                 sparse: dict[str, Any] | None = None, filter_factory: Any = None) -> None:
+                 sparse: dict[str, Any] | None = None, filter_factory: Any = None,
+                 errors: Callable[[], AbstractContextManager[Any]] = nullcontext) -> None:
         self.basis = basis
         self.true_flow = true_flow
         self.filter = filter
@@ -195,6 +204,7 @@ class BasisFlowEstimator(Estimator):
         # warm-up measurements).
         self.sparse = sparse
         self.filter_factory = filter_factory
+        self.errors = errors
         self.dictionary = basis if sparse else None
         self.selected: list[tuple[int, int]] | None = None
         self._survey: list[tuple[NDArray, NDArray]] = []
@@ -263,11 +273,13 @@ class BasisFlowEstimator(Estimator):
             self._survey.append((np.array(where), np.array(measured)))
             if t + 1e-12 < self.sparse["warmup"]:
                 return state
-            self._select_terms()
-            for where_k, measured_k in self._survey[:-1]:  # replay the survey
-                self._filter_step(where_k, measured_k)
+            with self.errors():
+                self._select_terms()
+                for where_k, measured_k in self._survey[:-1]:  # replay the survey
+                    self._filter_step(where_k, measured_k)
             self._survey = []
-        self._filter_step(where, measured)
+        with self.errors():
+            self._filter_step(where, measured)
         return state
 
     def _select_terms(self) -> None:
@@ -281,7 +293,7 @@ class BasisFlowEstimator(Estimator):
         ok = np.isfinite(flows)
         self.selected = select_cosine_terms(positions[ok], flows[ok], d.X, d.Y, d.n_x, d.n_y,
                                             int(self.sparse["n_terms"]), R=self.R)
-        self.basis = IndexedCosineBasis(d.X, d.Y, self.selected, field="estimation.basis")
+        self.basis = IndexedCosineBasis(d.X, d.Y, self.selected, field="basis")
         self.filter = self.filter_factory(self.basis)
 
     def _filter_step(self, where: NDArray, measured: NDArray) -> None:

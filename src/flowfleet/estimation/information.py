@@ -84,17 +84,17 @@ def information_contribution(
     y : ndarray of float, shape (..., n)
         Information vectors.
     """
-    H = finite_array(H, "estimation.H", "measurement matrix H")
+    H = finite_array(H, "H", "measurement matrix H")
     if H.ndim < 2 or H.shape[-2] != 2 or H.shape[-1] == 0:
         raise ConfigError(
-            "estimation.H",
+            "H",
             f"measurement matrix must have shape (..., 2, n) with n >= 1, got {H.shape}",
         )
-    z = finite_array(z, "estimation.z", "measurements z")
+    z = finite_array(z, "z", "measurements z")
     batch = H.shape[:-2]
     if z.shape != batch + (2,):
         raise ConfigError(
-            "estimation.z", f"measurements must have shape {batch + (2,)}, got {z.shape}"
+            "z", f"measurements must have shape {batch + (2,)}, got {z.shape}"
         )
     Rb = noise_variance(R, batch, full_covariance)
     Ht = np.swapaxes(H, -1, -2)
@@ -177,8 +177,8 @@ def information_update(
         New arrays.
     """
     lam = forgetting_factor(forgetting)
-    C = finite_array(C, "estimation.C", "information matrix C")
-    y = finite_array(y, "estimation.y", "information vector y")
+    C = finite_array(C, "C", "information matrix C")
+    y = finite_array(y, "y", "information vector y")
     Y = np.asarray(Y, dtype=np.float64)
     i = np.asarray(i, dtype=np.float64)
     if lam == 1.0:
@@ -258,20 +258,20 @@ def solve_information(
     -------
     InformationEstimate
     """
-    Y = finite_array(Y, "estimation.Y", "information matrix Y")
-    i = finite_array(i, "estimation.i", "information vector i")
-    eps = nonnegative(prior, "estimation.prior", "prior information eps")
-    rtol = nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+    Y = finite_array(Y, "Y", "information matrix Y")
+    i = finite_array(i, "i", "information vector i")
+    eps = nonnegative(prior, "prior", "prior information eps")
+    rtol = nonnegative(rtol, "rtol", "rank tolerance rtol")
     if Y.ndim < 2 or Y.shape[-1] != Y.shape[-2] or Y.shape[-1] == 0:
         raise ConfigError(
-            "estimation.Y", f"information matrix must be (..., n, n), n >= 1, got {Y.shape}"
+            "Y", f"information matrix must be (..., n, n), n >= 1, got {Y.shape}"
         )
     n = Y.shape[-1]
     w, V, rank, keep = _eigh_rank(Y, rtol)
     if eps > 0.0:
         rhs = i
         if prior_mean is not None:
-            rhs = i + eps * finite_array(prior_mean, "estimation.prior_mean", "prior mean a0")
+            rhs = i + eps * finite_array(prior_mean, "prior_mean", "prior mean a0")
         x = np.linalg.solve(Y + eps * np.eye(n), rhs[..., None])[..., 0]
     else:
         inv_w = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
@@ -331,17 +331,17 @@ class InformationFilter:
         self.n_coefficients = basis_size(n_coefficients)
         self.complex_coefficients = bool(complex_coefficients)
         self.size = self.n_coefficients * (2 if self.complex_coefficients else 1)
-        self.prior = nonnegative(prior, "estimation.prior", "prior information eps")
+        self.prior = nonnegative(prior, "prior", "prior information eps")
         self.forgetting = forgetting_factor(forgetting)
-        self.rtol = nonnegative(rtol, "estimation.rtol", "rank tolerance rtol")
+        self.rtol = nonnegative(rtol, "rtol", "rank tolerance rtol")
         self.batch_shape = tuple(int(b) for b in batch_shape)
         if prior_mean is None:
             self.prior_mean = None
         else:
-            a0 = finite_array(prior_mean, "estimation.prior_mean", "prior mean a0", np.complex128)
+            a0 = finite_array(prior_mean, "prior_mean", "prior mean a0", np.complex128)
             if a0.shape[-1:] != (self.n_coefficients,):
                 raise ConfigError(
-                    "estimation.prior_mean", f"must have length l = {self.n_coefficients}"
+                    "prior_mean", f"must have length l = {self.n_coefficients}"
                 )
             self.prior_mean = stack_coefficients(a0, self.complex_coefficients)
         n = self.size
@@ -374,7 +374,7 @@ class InformationFilter:
         C, y = total_information(C_k, y_k)
         if C.shape != self.Y.shape or y.shape != self.i.shape:
             raise ConfigError(
-                "estimation.C",
+                "C",
                 f"summed information must have shapes {self.Y.shape} and {self.i.shape}, "
                 f"got {C.shape} and {y.shape}",
             )

@@ -53,10 +53,10 @@ def _gains(K1: Any, K2: Any) -> tuple[float, float]:
         except (TypeError, ValueError):
             x = math.nan
         if not math.isfinite(x):
-            raise ConfigError(f"estimation.{name}", f"{name} must be finite, got {value!r}")
+            raise ConfigError(name, f"{name} must be finite, got {value!r}")
         if x <= 0.0:
             raise FeasibilityError(
-                f"estimation.{name}",
+                name,
                 f"Lemma 8 needs positive gains K1, K2 (then A of (4.3) is Hurwitz, Lemma 4); "
                 f"got {name} = {x:.6g}; admissible: {name} > 0",
             )
@@ -71,7 +71,7 @@ def _epsilon(epsilon: Any) -> float:
         e = math.nan
     if not (0.0 < e < 1.0):
         raise ConfigError(
-            "estimation.epsilon",
+            "epsilon",
             f"Lemma 8, (4.28)-(4.31), requires 0 < epsilon < 1; got {epsilon!r}; admissible: "
             "0 < epsilon < 1",
         )
@@ -85,7 +85,7 @@ def _noise_bound(noise_bound: Any) -> float:
         g = math.nan
     if not math.isfinite(g) or g < 0.0:
         raise ConfigError(
-            "estimation.noise.bound",
+            "noise_bound",
             f"Lemma 8 needs a bounded position noise |g| <= bound with a finite bound >= 0; "
             f"got {noise_bound!r}; admissible: any finite bound >= 0",
         )
@@ -266,7 +266,7 @@ def theorem10_b(K1: float, K2: float, delta: float, epsilon: float = 0.99) -> fl
     eps = _epsilon(epsilon)
     d = float(delta)
     if not math.isfinite(d) or d < 0.0:
-        raise ConfigError("estimation.delta", f"delta must be finite and >= 0, got {delta!r}")
+        raise ConfigError("delta", f"delta must be finite and >= 0, got {delta!r}")
     c1, c2, c3, c4 = _c(k1, k2)
     radius = d * c4 / (eps * c3) * math.sqrt(c2 / c1)
     return (k1 + 0.5 * (k2 + 1.0) + d * math.hypot(k1, k2)) * radius**2

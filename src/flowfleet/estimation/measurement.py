@@ -32,10 +32,10 @@ def measurement_matrix(psi: ArrayLike, complex_coefficients: bool) -> FloatArray
     H : ndarray of float, shape (..., 2, l) or (..., 2, 2l)
         ``[Re psi^T; Im psi^T]``, or ``[[Re psi^T, -Im psi^T], [Im psi^T, Re psi^T]]``.
     """
-    psi = finite_array(psi, "estimation.psi", "basis values psi", np.complex128)
+    psi = finite_array(psi, "psi", "basis values psi", np.complex128)
     if psi.ndim == 0 or psi.shape[-1] == 0:
         raise ConfigError(
-            "estimation.psi", f"basis values must have a last axis of size l >= 1, got {psi.shape}"
+            "psi", f"basis values must have a last axis of size l >= 1, got {psi.shape}"
         )
     pr, pi = psi.real, psi.imag
     if not complex_coefficients:
@@ -56,7 +56,7 @@ def measurement_vector(f: ArrayLike) -> FloatArray:
     -------
     z : ndarray of float, shape (..., 2)
     """
-    f = finite_array(f, "estimation.f", "flow measurements", np.complex128)
+    f = finite_array(f, "f", "flow measurements", np.complex128)
     return np.stack([f.real, f.imag], axis=-1)
 
 
@@ -97,6 +97,6 @@ def unstack_coefficients(x: ArrayLike, complex_coefficients: bool) -> NDArray[np
     n = x.shape[-1]
     if n % 2:
         raise ConfigError(
-            "estimation.state", f"stacked complex state needs an even length, got {n}"
+            "state", f"stacked complex state needs an even length, got {n}"
         )
     return x[..., : n // 2] + 1j * x[..., n // 2 :]

@@ -60,7 +60,7 @@ class GaussianNoise:
     """
 
     sigma: float
-    field: str = "estimation.noise.sigma"
+    field: str = "sigma"
 
     def __post_init__(self) -> None:
         sigma = _positive(
@@ -97,7 +97,7 @@ class GaussianNoise:
         p = float(probability)
         if not (0.0 < p < 1.0):
             raise ConfigError(
-                "estimation.noise.probability",
+                "probability",
                 f"a Gaussian has no hard bound; probability must satisfy 0 < p < 1, got {p!r}",
             )
         return self.sigma * math.sqrt(-2.0 * math.log1p(-p))
@@ -120,7 +120,7 @@ class BoundedNoise:
     """
 
     bound: float
-    field: str = "estimation.noise.bound"
+    field: str = "bound"
 
     def __post_init__(self) -> None:
         bound = _positive(
@@ -153,7 +153,7 @@ class BoundedNoise:
         p = float(probability)
         if not (0.0 < p <= 1.0):
             raise ConfigError(
-                "estimation.noise.probability", f"probability must satisfy 0 < p <= 1, got {p!r}"
+                "probability", f"probability must satisfy 0 < p <= 1, got {p!r}"
             )
         return self.bound
 

@@ -13,7 +13,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from flowfleet.core.errors import ConfigError
 from flowfleet.estimation.checks import finite_array, noise_variance
-from flowfleet.estimation.consensus_graph import _FIELD
 
 __all__ = ["packed_size", "pack_information", "unpack_information", "packed_contribution"]
 
@@ -41,7 +40,7 @@ def _size_from_packed(m: int) -> int:
     n = int(round((math.sqrt(9 + 8 * m) - 3) / 2))
     if n < 1 or packed_size(n) != m:
         raise ConfigError(
-            f"{_FIELD}.packed", f"packed length {m} is not n(n+1)/2 + n for any n >= 1"
+            "packed", f"packed length {m} is not n(n+1)/2 + n for any n >= 1"
         )
     return n
 
@@ -70,7 +69,7 @@ def unpack_information(packed: ArrayLike, n: int | None = None) -> tuple[FloatAr
     n = _size_from_packed(packed.shape[-1]) if n is None else int(n)
     if packed.shape[-1] != packed_size(n):
         raise ConfigError(
-            f"{_FIELD}.packed", f"packed length {packed.shape[-1]} != m({n}) = {packed_size(n)}"
+            "packed", f"packed length {packed.shape[-1]} != m({n}) = {packed_size(n)}"
         )
     _, _, full = _packing(n)
     t = n * (n + 1) // 2
@@ -99,15 +98,15 @@ def packed_contribution(
     packed : ndarray, shape (..., m)
     """
     if check:
-        H = finite_array(H, "estimation.H", "measurement matrix H")
-        z = finite_array(z, "estimation.z", "measurements z")
+        H = finite_array(H, "H", "measurement matrix H")
+        z = finite_array(z, "z", "measurements z")
         if H.ndim < 2 or H.shape[-2] != 2 or H.shape[-1] == 0:
             raise ConfigError(
-                "estimation.H", f"H must have shape (..., 2, n), n >= 1, got {H.shape}"
+                "H", f"H must have shape (..., 2, n), n >= 1, got {H.shape}"
             )
         if z.shape != H.shape[:-2] + (2,):
             raise ConfigError(
-                "estimation.z", f"z must have shape {H.shape[:-2] + (2,)}, got {z.shape}"
+                "z", f"z must have shape {H.shape[:-2] + (2,)}, got {z.shape}"
             )
         w = 1.0 / noise_variance(R, H.shape[:-2], False)
     else:

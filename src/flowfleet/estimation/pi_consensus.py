@@ -16,7 +16,6 @@ from numpy.typing import ArrayLike, NDArray
 from flowfleet.core.errors import ConfigError
 from flowfleet.estimation.checks import finite_array
 from flowfleet.estimation.consensus_graph import (
-    _FIELD,
     ConsensusGains,
     _iterations,
     consensus_laplacian,
@@ -47,12 +46,12 @@ def _from_internal(a: FloatArray, shape: tuple[int, ...]) -> FloatArray:
 def _check_state(
     tau: ArrayLike, eta: ArrayLike, u: ArrayLike, n_vehicles: int
 ) -> tuple[FloatArray, ...]:
-    tau = finite_array(tau, f"{_FIELD}.tau", "consensus variables tau")
-    eta = finite_array(eta, f"{_FIELD}.eta", "integrator variables eta")
-    u = finite_array(u, f"{_FIELD}.u", "consensus inputs tau_0")
+    tau = finite_array(tau, "tau", "consensus variables tau")
+    eta = finite_array(eta, "eta", "integrator variables eta")
+    u = finite_array(u, "u", "consensus inputs tau_0")
     if tau.ndim < 2 or tau.shape[-2] != n_vehicles or not (tau.shape == eta.shape == u.shape):
         raise ConfigError(
-            f"{_FIELD}.tau",
+            "tau",
             f"tau, eta and the inputs must share one shape (..., n_vehicles={n_vehicles}, m); "
             f"got {tau.shape}, {eta.shape}, {u.shape}",
         )
@@ -241,7 +240,7 @@ class ConsensusOperator:
             method = "propagator" if cheaper and n <= self.MAX_PROPAGATOR_N else "sparse"
         if method not in ("sparse", "dense", "propagator"):
             raise ConfigError(
-                f"{_FIELD}.method",
+                "method",
                 f"unknown method {method!r}; admissible: 'auto', 'sparse', 'dense', 'propagator'",
             )
         self.method = method

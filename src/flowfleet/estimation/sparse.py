@@ -40,8 +40,6 @@ METHODS = ("omp", "energy")
 #: of its norm (squared) is treated as linearly dependent and never chosen.
 _DEPENDENT_RTOL = 1e-10
 
-_FIELD = "estimation.sparse"
-
 FloatArray = NDArray[np.float64]
 
 
@@ -56,17 +54,17 @@ def _samples(
             arr = np.asarray(value, dtype=np.complex128)
         except (TypeError, ValueError):
             raise ConfigError(
-                f"{_FIELD}.{name}", f"must be an array of (complex) numbers, got {value!r}"
+                name, f"must be an array of (complex) numbers, got {value!r}"
             ) from None
         if arr.size == 0:
-            raise ConfigError(f"{_FIELD}.{name}", "needs at least one sample, got none")
+            raise ConfigError(name, "needs at least one sample, got none")
         if not np.all(np.isfinite(arr)):
-            raise ConfigError(f"{_FIELD}.{name}", "must be finite (no NaN or infinity)")
+            raise ConfigError(name, "must be finite (no NaN or infinity)")
         out.append(arr)
     r, f = out
     if r.shape != f.shape:
         raise ConfigError(
-            f"{_FIELD}.flows",
+            "flows",
             f"must have the shape of positions {r.shape} (one flow sample per position), "
             f"got {f.shape}",
         )
@@ -75,7 +73,7 @@ def _samples(
 
 def _weights(R: ArrayLike, shape: tuple[int, ...], n: int) -> FloatArray:
     """Square roots of the inverse noise variances ``1 / R_i``, flattened to length ``n``."""
-    field = "estimation.R"
+    field = "R"
     try:
         R = np.asarray(R, dtype=np.float64)
     except (TypeError, ValueError):
@@ -106,7 +104,7 @@ def _count(value: Any, field: str, low: int, high: int | None = None) -> int:
 def _method(method: Any) -> str:
     if method not in METHODS:
         raise ConfigError(
-            f"{_FIELD}.method", f"unknown method {method!r}; known methods are {', '.join(METHODS)}"
+            "method", f"unknown method {method!r}; known methods are {', '.join(METHODS)}"
         )
     return str(method)
 
@@ -122,17 +120,20 @@ def _region(region: Any) -> tuple[float, float, float, float]:
         or not (box[0] < box[1] and box[2] < box[3])
     ):
         raise ConfigError(
-            "estimation.region",
+            "region",
             f"must be [xmin, xmax, ymin, ymax] with xmin < xmax and ymin < ymax, got {region!r}",
         )
     return box  # type: ignore[return-value]
 
 
-def _dictionary(X: Any, Y: Any, n_x: Any, n_y: Any, field: str = _FIELD) -> CosineBasis:
-    """``CosineBasis(X, Y, n_x, n_y)``; its errors (naming ``X``, ``n_x``...) under ``field``."""
+def _dictionary(X: Any, Y: Any, n_x: Any, n_y: Any, field: str = "") -> CosineBasis:
+    """``CosineBasis(X, Y, n_x, n_y)``; its errors (naming ``X``, ``n_x``...) under the
+    prefix ``field`` when one is given (``"dictionary"`` -> ``dictionary.n_x``)."""
     try:
         return CosineBasis(X, Y, n_x, n_y)
     except ConfigError as err:
+        if not field:
+            raise
         raise ConfigError(f"{field}.{err.field}", err.message) from None
 
 
@@ -158,7 +159,7 @@ def _ordered_terms(
         ok = available & (perp2 > _DEPENDENT_RTOL * norm2)
         if not np.any(ok):
             raise ConfigError(
-                f"{_FIELD}.n_terms",
+                "n_terms",
                 f"only {len(chosen)} dictionary terms are linearly independent at the "
                 f"{psi.shape[0]} sample(s); ask for at most that many terms or add samples",
             )
@@ -198,13 +199,13 @@ def _ridge(psi: FloatArray, f: NDArray[np.complex128], prior: float) -> NDArray[
 
 def _prior(value: Any) -> float:
     if isinstance(value, bool):
-        raise ConfigError("estimation.prior", f"must be a finite number >= 0, got {value!r}")
+        raise ConfigError("prior", f"must be a finite number >= 0, got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
         out = math.nan
     if not math.isfinite(out) or out < 0.0:
-        raise ConfigError("estimation.prior", f"must be a finite number >= 0, got {value!r}")
+        raise ConfigError("prior", f"must be a finite number >= 0, got {value!r}")
     return out
 
 
@@ -222,7 +223,7 @@ def _selection(
 ) -> tuple[CosineBasis, list[int]]:
     """Validated inputs and the dictionary columns in selection order."""
     dictionary = _dictionary(X, Y, n_x, n_y)
-    n_terms = _count(n_terms, f"{_FIELD}.n_terms", 1, dictionary.size)
+    n_terms = _count(n_terms, "n_terms", 1, dictionary.size)
     method = _method(method)
     prior = _prior(prior)
     shape = np.shape(positions)
@@ -339,7 +340,7 @@ def fit_coefficients(
     ndarray of complex, shape (basis.size,)
     """
     if not isinstance(basis, Basis):
-        raise ConfigError("estimation.basis", f"must be a Basis instance, got {basis!r}")
+        raise ConfigError("basis", f"must be a Basis instance, got {basis!r}")
     shape = np.shape(positions)
     r, f = _samples(positions, flows)
     w = _weights(R, shape, r.size)
@@ -384,16 +385,16 @@ def flow_error_over_region(
     if not isinstance(flow_true, Flow):
         raise ConfigError("flow", f"must be a Flow instance, got {flow_true!r}")
     if not isinstance(basis, Basis):
-        raise ConfigError("estimation.basis", f"must be a Basis instance, got {basis!r}")
+        raise ConfigError("basis", f"must be a Basis instance, got {basis!r}")
     x0, x1, y0, y1 = _region(region)
-    grid = _count(grid, "estimation.grid", 2)
+    grid = _count(grid, "grid", 2)
     try:
         a = np.asarray(coefficients, dtype=np.complex128)
     except (TypeError, ValueError):
         a = np.array([np.nan])
     if a.shape != (basis.size,) or not np.all(np.isfinite(a)):
         raise ConfigError(
-            "estimation.coefficients",
+            "coefficients",
             f"must be {basis.size} finite numbers (the basis size), got shape {a.shape}",
         )
     gx, gy = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
@@ -464,9 +465,9 @@ def compare_sparse_to_full(
         ``<= full_error``, or None), ``n_samples``, ``noise``, ``method``.
     """
     rng, noise = _generator(rng), _noise_level(noise)
-    full = _dictionary(X, Y, *n_full, field=f"{_FIELD}.n_full")
-    dict_basis = _dictionary(X, Y, *dictionary, field=f"{_FIELD}.dictionary")
-    n_terms = _count(n_terms, f"{_FIELD}.n_terms", 1, dict_basis.size)
+    full = _dictionary(X, Y, *n_full, field="n_full")
+    dict_basis = _dictionary(X, Y, *dictionary, field="dictionary")
+    n_terms = _count(n_terms, "n_terms", 1, dict_basis.size)
     r, f = _noisy_samples(true_flow, X, Y, n_samples, noise, rng, positions)
     R = float(noise) ** 2
     error = partial(_fit_error, true_flow, r, f, R, prior, (0.0, float(X), 0.0, float(Y)), grid)
@@ -529,16 +530,16 @@ def _generator(rng: Any) -> np.random.Generator:
     if rng is None:
         rng = np.random.default_rng(0)
     if not isinstance(rng, np.random.Generator):
-        raise ConfigError(f"{_FIELD}.rng", f"must be a numpy.random.Generator, got {rng!r}")
+        raise ConfigError("rng", f"must be a numpy.random.Generator, got {rng!r}")
     return rng
 
 
 def _noise_level(noise: Any) -> Any:
     """The noise standard deviation, refused unless a finite number > 0 (returned as given)."""
     if isinstance(noise, bool) or not isinstance(noise, int | float | np.integer | np.floating):
-        raise ConfigError(f"{_FIELD}.noise", f"must be a number > 0, got {noise!r}")
+        raise ConfigError("noise", f"must be a number > 0, got {noise!r}")
     if not (math.isfinite(noise) and noise > 0.0):
-        raise ConfigError(f"{_FIELD}.noise", f"must be a finite number > 0, got {noise!r}")
+        raise ConfigError("noise", f"must be a finite number > 0, got {noise!r}")
     return noise
 
 
@@ -554,7 +555,7 @@ def _noisy_samples(
     """Positions (uniform in ``[0, X] x [0, Y]`` unless given) and the true flow there with
     complex Gaussian noise of standard deviation ``noise`` in each component."""
     if positions is None:
-        n_samples = _count(n_samples, f"{_FIELD}.n_samples", 1)
+        n_samples = _count(n_samples, "n_samples", 1)
         r = rng.uniform(0.0, X, n_samples) + 1j * rng.uniform(0.0, Y, n_samples)
     else:
         r, _ = _samples(positions, positions)

@@ -15,7 +15,7 @@ import xarray as xr
 
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.builders import build_simulation
-from flowfleet.config.relabel import SIMULATION_KEYS, relabelled
+from flowfleet.config.relabel import LEMMA8_KEYS, SIMULATION_KEYS, relabelled
 from flowfleet.engines.simulation import Trajectory, simulate
 from flowfleet.results.dataset import to_dataset
 
@@ -58,7 +58,8 @@ def trajectory_dataset(cfg: ScenarioConfig, model: Any, traj: Trajectory,
     if model.estimator is not None:
         params = model.estimator.to_config()
         lemma8 = getattr(model.estimator, "lemma8", None)
-        constants = lemma8(cfg.estimation.epsilon) if lemma8 is not None else None
+        with relabelled(LEMMA8_KEYS):
+            constants = lemma8(cfg.estimation.epsilon) if lemma8 is not None else None
         if constants is not None:
             params.update({f"lemma8_{k}": v for k, v in constants.items()})
     ds = to_dataset(traj, cfg, verdict, params)
