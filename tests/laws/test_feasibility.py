@@ -403,7 +403,7 @@ def test_check_lemma1_message_and_zero_omega0():
     with pytest.raises(FeasibilityError) as ei:
         fz.check_lemma1(0.01, 0.5, 0.01)
     msg = str(ei.value)
-    assert "control.omega0" in msg and "Lemma 1" in msg and "(3.15)" in msg
+    assert msg.startswith("omega0:") and "Lemma 1" in msg and "(3.15)" in msg
     assert "0.02" in msg and "0.00666667" in msg  # admissible |omega0| ranges
     for func in (fz.lemma1_holds, fz.check_lemma1):
         with pytest.raises(FeasibilityError, match="ω0 ≠ 0"):
@@ -563,7 +563,7 @@ def test_check_turn_rate_feasible_messages():
     with pytest.raises(FeasibilityError) as ei:
         fz.check_turn_rate_feasible(0.1, 0.1, beta=0.75)
     msg = str(ei.value)
-    assert msg.startswith("control.omega0:")
+    assert msg.startswith("omega0:")
     assert "Theorem 4, eq. (3.40)" in msg and "0.30625" in msg and "u_max = 0.1" in msg
     assert "0.0326531" in msg and "30.625" in msg
     with pytest.raises(FeasibilityError, match=r"Theorem 5, eq\. \(3\.53\)"):

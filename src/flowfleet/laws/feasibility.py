@@ -162,7 +162,7 @@ def check_turn_rate_feasible(
     Omega: float = 0.0,
     timesplay: bool = False,
     v0: float = 1.0,
-    field: str = "control.omega0",
+    field: str = "omega0",
 ) -> None:
     """Raise unless the circle of radius ``1/|omega0|`` is feasible with turn rate ``u_max``.
 

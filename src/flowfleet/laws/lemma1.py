@@ -97,7 +97,7 @@ def check_lemma1(
     eta0: float,
     Omega: float,
     v0: float = 1.0,
-    field: str = "control.omega0",
+    field: str = "omega0",
 ) -> None:
     """Raise unless Lemma 1, eq. (3.15), holds.
 

@@ -97,7 +97,7 @@ class GraphCoupling(Coupling):
         *,
         allow_disconnected: bool = False,
         allow_directed: bool = False,
-        field: str = "control.graph",
+        field: str = "graph",
         spec: Mapping[str, Any] | None = None,
     ) -> None:
         nodes = set(graph.nodes)
