@@ -40,3 +40,50 @@ def test_the_simulator_names_its_parameters_and_a_scenario_run_its_keys():
     with pytest.raises(ConfigError) as steps:
         simulate(model, r0, th0, dataclasses.replace(settings, path="numpy", t_final=10.01))
     assert steps.value.field == "t_final" and "multiple of simulation.dt" in steps.value.message
+
+
+def test_the_sparse_selection_names_its_parameters_and_a_scenario_run_its_keys():
+    """The terms are chosen during the run: the estimator's steps run in the builder's
+    relabelling, so the scenario's message is the one it was when the domain named it."""
+    import numpy as np
+
+    from flowfleet.estimation.sparse import select_cosine_terms
+
+    r = np.array([10 + 10j, 20 + 30j, 40 + 5j])
+    with pytest.raises(ConfigError) as direct:
+        select_cosine_terms(r, np.ones(3, complex), 50.0, 50.0, 6, 6, 8)
+    assert direct.value.field == "n_terms"
+    # three vehicles measure once before the terms are chosen: three samples for 8 terms
+    src = short("fig5.6_sparse", t_final=2.0, **{"fleet.n_vehicles": 3,
+                                                 "estimation.sparse.warmup": 0.01})
+    with pytest.raises(ConfigError) as scenario:
+        run(parse_scenario(src))
+    assert str(scenario.value) == (
+        "estimation.sparse.n_terms: only 3 dictionary terms are linearly independent at the "
+        "3 sample(s); ask for at most that many terms or add samples")
+
+
+def test_the_filters_and_noise_name_their_parameters_and_the_builder_the_keys():
+    from types import SimpleNamespace
+
+    from flowfleet.config.builders import _basis_filters, _noise
+    from flowfleet.estimation.information import InformationFilter
+    from flowfleet.estimation.noise import GaussianNoise
+    from flowfleet.models.flows.basis import CosineBasis
+
+    with pytest.raises(ConfigError) as direct:
+        GaussianNoise(0.0)
+    assert direct.value.field == "sigma"
+    with pytest.raises(ConfigError) as built:
+        _noise(SimpleNamespace(kind="gaussian", sigma=0.0))
+    assert built.value.field == "estimation.noise.sigma"
+    assert built.value.message == direct.value.message
+    with pytest.raises(ConfigError) as direct:
+        InformationFilter(4, prior=-1.0)
+    assert direct.value.field == "prior"
+    est = SimpleNamespace(kind="information", prior=-1.0, forgetting=1.0)
+    make_filter, _, _ = _basis_filters(est, 4, 1)
+    with pytest.raises(ConfigError) as built:
+        make_filter(CosineBasis(50.0, 50.0, 2, 2))
+    assert str(built.value) == ("estimation.prior: prior information eps must be a finite "
+                                "number >= 0, got -1.0")
