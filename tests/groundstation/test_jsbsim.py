@@ -322,7 +322,7 @@ def test_similar_conditions_keep_wind_ratio_and_bank():
 def test_refuses_an_airspeed_outside_the_envelope(airspeed, match):
     with pytest.raises(ConfigError, match=match) as exc:
         JSBSimPlant([0j], [NORTH], airspeed, H0)
-    assert exc.value.field == "aircraft.airspeed"
+    assert exc.value.field == "airspeed"
     if math.isfinite(airspeed):
         assert "aerosonde" in str(exc.value)
 
@@ -336,14 +336,14 @@ def test_refuses_a_bank_limit_beyond_the_aircraft():
     assert cap == pytest.approx(math.degrees(math.acos((env.min_airspeed / 18.0) ** 2)))
     with pytest.raises(ConfigError, match=r"stalls beyond") as exc:
         check_flight_conditions("aerosonde", 18.0, H0, math.radians(40))
-    assert exc.value.field == "aircraft.bank_max"
+    assert exc.value.field == "bank_limit"
     assert check_flight_conditions("aerosonde", V0, H0, None) == pytest.approx(math.radians(45))
 
 
 def test_refuses_an_unknown_aircraft():
     with pytest.raises(ConfigError, match=r"unknown aircraft 'sopwith'.*aerosonde.*737") as e:
         resolve_aircraft("sopwith")
-    assert e.value.field == "aircraft.model"
+    assert e.value.field == "aircraft"
     assert resolve_aircraft("c172p")[2] is None
     assert resolve_aircraft("aerosonde")[2] is AIRFRAMES["aerosonde"]
 
@@ -351,20 +351,28 @@ def test_refuses_an_unknown_aircraft():
 def test_refuses_an_aircraft_jsbsim_cannot_trim():
     with pytest.raises(ConfigError, match=r"c172p.*JSBSim cannot trim.*5 m/s.*trimmable") as e:
         JSBSimPlant([0j], [NORTH], 5.0, 300.0, aircraft="c172p")
-    assert e.value.field == "aircraft.airspeed"
+    assert e.value.field == "airspeed"
 
 
 def test_refuses_bad_plant_options():
-    with pytest.raises(ConfigError, match="loiter_bank"):
-        JSBSimPlant([0j], [NORTH], V0, H0, loiter_bank=math.radians(60))
-    with pytest.raises(ConfigError, match="wind_filter_time"):
-        JSBSimPlant([0j], [NORTH], V0, H0, wind_filter_time=0.0)
-    with pytest.raises(ConfigError, match="aircraft.altitude"):
-        JSBSimPlant([0j], [NORTH], V0, -5.0)
-    with pytest.raises(ConfigError, match="aircraft.airspeed"):
-        JSBSimPlant([0j, 1j], [NORTH, NORTH], [V0, V0, V0], H0)
-    with pytest.raises(ConfigError, match="turbulence.severity"):
-        Turbulence(severity=9)
+    # each error names the plant's own parameter (build_plant reports the scenario's key)
+    refusals = [
+        ("loiter_bank", lambda: JSBSimPlant([0j], [NORTH], V0, H0,
+                                            loiter_bank=math.radians(60))),
+        ("wind_filter_time", lambda: JSBSimPlant([0j], [NORTH], V0, H0, wind_filter_time=0.0)),
+        ("altitude", lambda: JSBSimPlant([0j], [NORTH], V0, -5.0)),
+        ("airspeed", lambda: JSBSimPlant([0j, 1j], [NORTH, NORTH], [V0, V0, V0], H0)),
+        ("fdm_rate", lambda: JSBSimPlant([0j], [NORTH], V0, H0, fdm_rate=10.0)),
+        ("positions", lambda: JSBSimPlant([complex("nan")], [NORTH], V0, H0)),
+        ("design", lambda: JSBSimPlant([0j], [NORTH], V0, H0, design=[None, None])),
+        ("severity", lambda: Turbulence(severity=9)),
+        ("kind", lambda: Turbulence(kind="gusty")),
+        ("wind_at_20ft", lambda: Turbulence(wind_at_20ft=-1.0)),
+    ]
+    for field, build in refusals:
+        with pytest.raises(ConfigError) as e:
+            build()
+        assert e.value.field == field, (field, str(e.value))
 
 
 def test_docs_example_runs():

@@ -153,12 +153,32 @@ def test_batch_contract_and_seeded_noise():
 
 
 def test_parameter_refusals():
-    with pytest.raises(ConfigError, match="aircraft.airspeed"):
+    # each error names the plant's own parameter (build_plant reports the scenario's key)
+    with pytest.raises(ConfigError, match="must be > 0") as e:
         ParticleAircraft(airspeed=np.array([14.0, -1.0]), altitude=100.0)
-    with pytest.raises(ConfigError, match="aircraft.bank_max"):
+    assert e.value.field == "airspeed"
+    with pytest.raises(ConfigError, match=r"must lie in \(0, 90\) deg") as e:
         ParticleAircraft(airspeed=np.array([14.0]), altitude=100.0, bank_limit=math.pi / 2)
-    with pytest.raises(ConfigError, match="one per vehicle"):
+    assert e.value.field == "bank_limit"
+    with pytest.raises(ConfigError, match="one per vehicle") as e:
         ParticleAircraft(airspeed=np.array([14.0, 14.0]), altitude=[1.0, 2.0, 3.0])
-    with pytest.raises(ConfigError, match="fleet.initial"):
-        ParticlePlant(UniformFlow(0.0), [0j, 1j], [0.0],
-                      ParticleAircraft(airspeed=np.full(2, 14.0), altitude=100.0))
+    assert e.value.field == "altitude"
+    with pytest.raises(ConfigError, match="finite number > 0") as e:
+        ParticleAircraft(airspeed=np.array([14.0]), altitude=100.0, wind_time_constant=0.0)
+    assert e.value.field == "wind_time_constant"
+    with pytest.raises(ConfigError, match="must be >= 0") as e:
+        ParticleAircraft(airspeed=np.array([14.0]), altitude=100.0, position_noise=-1.0)
+    assert e.value.field == "position_noise"
+    with pytest.raises(ConfigError, match="'zero' or 'true'") as e:
+        ParticleAircraft(airspeed=np.array([14.0]), altitude=100.0, wind_estimate_start="x")
+    assert e.value.field == "wind_estimate_start"
+    two = ParticleAircraft(airspeed=np.full(2, 14.0), altitude=100.0)
+    with pytest.raises(ConfigError, match="2 positions and headings") as e:
+        ParticlePlant(UniformFlow(0.0), [0j, 1j], [0.0], two)
+    assert e.value.field == "heading"
+    with pytest.raises(ConfigError, match="2 positions and headings") as e:
+        ParticlePlant(UniformFlow(0.0), [0j], [0.0, 0.0], two)
+    assert e.value.field == "position"
+    with pytest.raises(ConfigError, match="must be > 0") as e:
+        ParticlePlant(UniformFlow(0.0), [0j, 1j], [0.0, 0.0], two, dt=0.0)
+    assert e.value.field == "dt"

@@ -17,6 +17,15 @@ __all__ = ["add_parsers"]
 
 
 def _cmd_aircraft(args: argparse.Namespace) -> int:
+    # the plants name their own parameters; the command reports them as it always has,
+    # under the scenario's keys (aircraft.model, aircraft.airspeed, aircraft.bank_max)
+    from flowfleet.config.relabel import PLANT_KEYS, relabelled
+
+    with relabelled(PLANT_KEYS):
+        return _aircraft(args)
+
+
+def _aircraft(args: argparse.Namespace) -> int:
     from flowfleet.groundstation.plants.envelope import check_directional_stability
     from flowfleet.groundstation.plants.jsbsim import (
         aircraft_envelope,

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 
 from flowfleet.core.errors import ConfigError
 
-__all__ = ["relabelled", "SIMULATION_KEYS"]
+__all__ = ["relabelled", "SIMULATION_KEYS", "PLANT_KEYS", "TURBULENCE_KEYS"]
 
 #: The simulator's parameters (:func:`flowfleet.engines.simulation.simulate`, its settings
 #: and the compiled drivers) -> the scenario keys they are read from.
@@ -29,6 +29,50 @@ SIMULATION_KEYS: Mapping[str, str] = {
     "estimator": "estimation",
     "harmonics": "control.harmonics",
     "models": "batch",
+}
+
+#: The ground-station plants' parameters (:class:`~flowfleet.groundstation.plants.particle.
+#: ParticleAircraft`, :class:`~flowfleet.groundstation.plants.particle.ParticlePlant`,
+#: :class:`~flowfleet.groundstation.plants.jsbsim.JSBSimPlant` and the envelope checks it
+#: runs, :mod:`flowfleet.groundstation.plants.envelope`) -> the scenario keys they are read
+#: from (``[aircraft]``, the fleet's start and the base step).
+PLANT_KEYS: Mapping[str, str] = {
+    # both plants
+    "airspeed": "aircraft.airspeed",
+    "altitude": "aircraft.altitude",
+    "bank_limit": "aircraft.bank_max",
+    # the particle plant
+    "bank_time_constant": "aircraft.bank_time_constant",
+    "wind_time_constant": "aircraft.wind_filter_time",
+    "wind_estimate_start": "aircraft.wind_estimate_start",
+    "airspeed_oscillation": "aircraft.airspeed_oscillation",
+    "airspeed_period": "aircraft.airspeed_period",
+    "airspeed_noise": "aircraft.airspeed_noise",
+    "altitude_noise": "aircraft.altitude_noise",
+    "noise_time": "aircraft.noise_time",
+    "turn_rate_noise": "aircraft.turn_rate_noise",
+    "position_noise": "aircraft.position_noise",
+    "loiter_radius": "aircraft.loiter_radius",
+    "loiter_gain": "aircraft.loiter_gain",
+    "position": "fleet.initial",
+    "heading": "fleet.initial",
+    "dt": "simulation.dt",
+    # the JSBSim plant
+    "aircraft": "aircraft.model",
+    "fdm_rate": "aircraft.fdm_rate",
+    "design": "aircraft.autopilot",
+    "loiter_bank": "aircraft.loiter_bank",
+    "wind_filter_time": "aircraft.wind_filter_time",
+    "positions": "fleet.positions",
+    "courses": "fleet.courses",
+}
+
+#: :class:`~flowfleet.groundstation.plants.jsbsim_fdm.Turbulence`'s parameters -> the keys
+#: of ``aircraft.turbulence``.
+TURBULENCE_KEYS: Mapping[str, str] = {
+    "kind": "aircraft.turbulence.kind",
+    "wind_at_20ft": "aircraft.turbulence.wind_at_20ft",
+    "severity": "aircraft.turbulence.severity",
 }
 
 

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.groundstation import GroundStationConfig
+from flowfleet.config.relabel import PLANT_KEYS, TURBULENCE_KEYS, relabelled
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.plants.base import Plant
 from flowfleet.groundstation.plants.particle import ParticleAircraft, ParticlePlant
@@ -44,6 +45,10 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
     ``vehicles`` (flat indices) builds only those vehicles (a simulated MAVLink vehicle
     flies one of a scenario's aircraft). ``gs`` is ``cfg``'s ground-station settings
     (default :func:`groundstation_settings`).
+
+    The plants' errors, which name their own parameters, are reported under the
+    scenario's keys (:data:`~flowfleet.config.relabel.PLANT_KEYS`,
+    :data:`~flowfleet.config.relabel.TURBULENCE_KEYS`).
     """
     from flowfleet.core.streams import PLANT, TURBULENCE, RunStreams, run_seeds
 
@@ -72,9 +77,10 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
         v = tile(a.airspeeds)
         course = np.angle(v * np.exp(1j * theta) + np.asarray(flow.velocity(r, 0.0)))
         k = 1.0 if t.similar_airspeed is None else t.similar_airspeed / cfg.fleet.speed
-        turbulence = (None if t.turbulence is None else
-                      Turbulence(t.turbulence.kind, k * t.turbulence.wind_at_20ft,
-                                 t.turbulence.severity))
+        with relabelled(TURBULENCE_KEYS):
+            turbulence = (None if t.turbulence is None else
+                          Turbulence(t.turbulence.kind, k * t.turbulence.wind_at_20ft,
+                                     t.turbulence.severity))
         seeds = np.concatenate([s.generate_state(n) for s in
                                 run_seeds(cfg.fleet.seed, runs, TURBULENCE)])[sel]
         ap = t.autopilot
@@ -82,22 +88,24 @@ def build_plant(cfg: ScenarioConfig, flow: Flow, r0: NDArray, theta0: NDArray,
                    [d.build() for d in ap] * runs if isinstance(ap, list) else ap.build())
         if isinstance(designs, list):
             designs = [designs[i] for i in np.arange(len(designs))[sel]]
-        inner = JSBSimPlant(k**2 * r, course, k * v, tile(a.altitude),
-                            flow=flow if k == 1.0 else ScaledFlow(flow, k), aircraft=t.model,
-                            bank_limit=a.bank_limit, turbulence=turbulence,
-                            seed=seeds, fdm_rate=t.fdm_rate, origin=tuple(t.origin),
-                            wind_filter_time=k * t.wind_filter_time,
-                            loiter_bank=math.radians(t.loiter_bank), design=designs)
+        with relabelled(PLANT_KEYS):
+            inner = JSBSimPlant(k**2 * r, course, k * v, tile(a.altitude),
+                                flow=flow if k == 1.0 else ScaledFlow(flow, k),
+                                aircraft=t.model, bank_limit=a.bank_limit,
+                                turbulence=turbulence, seed=seeds, fdm_rate=t.fdm_rate,
+                                origin=tuple(t.origin), wind_filter_time=k * t.wind_filter_time,
+                                loiter_bank=math.radians(t.loiter_bank), design=designs)
         return inner if k == 1.0 else SimilarPlant(inner, k)
-    params = ParticleAircraft(
-        airspeed=tile(a.airspeeds), altitude=tile(a.altitude),
-        bank_time_constant=a.bank_time_constant, bank_limit=a.bank_limit,
-        wind_time_constant=a.wind_time_constant, wind_estimate_start=a.wind_estimate_start,
-        airspeed_oscillation=tile(a.airspeed_oscillation), airspeed_period=a.airspeed_period,
-        airspeed_noise=tile(a.airspeed_noise), altitude_noise=tile(a.altitude_noise),
-        noise_time=a.noise_time, turn_rate_noise=tile(a.turn_rate_noise),
-        position_noise=tile(a.position_noise), loiter_radius=a.loiter_radius,
-        loiter_gain=a.loiter_gain)
-    return ParticlePlant(flow, r, theta, params, dt=cfg.simulation.dt,
-                         rng=RunStreams(run_seeds(cfg.fleet.seed, runs, PLANT), per_run),
-                         check_flow=cfg.checks.flow_check)
+    with relabelled(PLANT_KEYS):
+        params = ParticleAircraft(
+            airspeed=tile(a.airspeeds), altitude=tile(a.altitude),
+            bank_time_constant=a.bank_time_constant, bank_limit=a.bank_limit,
+            wind_time_constant=a.wind_time_constant, wind_estimate_start=a.wind_estimate_start,
+            airspeed_oscillation=tile(a.airspeed_oscillation),
+            airspeed_period=a.airspeed_period, airspeed_noise=tile(a.airspeed_noise),
+            altitude_noise=tile(a.altitude_noise), noise_time=a.noise_time,
+            turn_rate_noise=tile(a.turn_rate_noise), position_noise=tile(a.position_noise),
+            loiter_radius=a.loiter_radius, loiter_gain=a.loiter_gain)
+        return ParticlePlant(flow, r, theta, params, dt=cfg.simulation.dt,
+                             rng=RunStreams(run_seeds(cfg.fleet.seed, runs, PLANT), per_run),
+                             check_flow=cfg.checks.flow_check)

@@ -139,7 +139,7 @@ def resolve_aircraft(name: str) -> tuple[Path, str, Airframe | None]:
     known = sorted(p.name for p in (wheel / "aircraft").iterdir()
                    if (p / f"{p.name}.xml").is_file())
     raise ConfigError(
-        "aircraft.model",
+        "aircraft",
         f"unknown aircraft {name!r}: JSBSim has no model of that name. Admissible: a bundled "
         f"airframe ({', '.join(sorted(AIRFRAMES))}), an aircraft of the jsbsim package "
         f"({', '.join(known[:8])}, ... {len(known)} in all), or the path of an aircraft "
@@ -172,7 +172,7 @@ def check_directional_stability(name: str) -> None:
     if k > 0:
         return
     raise ConfigError(
-        "aircraft.model",
+        "aircraft",
         f"{name}: cannot hold a bank: it has no rudder and with its bank held by the ailerons "
         f"its yaw stiffness C_nb - C_nda C_lb / C_lda = {af.C_n_beta:.5g} - "
         f"({af.C_n_da:.5g})({af.C_l_beta:.5g})/{af.C_l_da:.5g} = {k:.3g} per rad is not "
@@ -193,20 +193,20 @@ def check_flight_conditions(name: str, airspeed: ArrayLike, altitude: float,
     """
     v = np.atleast_1d(np.asarray(airspeed, dtype=float))
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        raise ConfigError("aircraft.airspeed",
+        raise ConfigError("airspeed",
                           f"airspeed must be a positive number of m/s, got {v.tolist()}")
     env = aircraft_envelope(name, altitude)
     if env is None:
         limit = DEFAULT_BANK_MAX if bank_limit is None else float(bank_limit)
         if not 0 < limit < math.pi / 2:
-            raise ConfigError("aircraft.bank_max",
+            raise ConfigError("bank_limit",
                               f"bank limit {math.degrees(limit):.4g} deg for {name!r}: "
                               "admissible 0 < bank_max < 90 deg")
         return limit
     for k, vk in enumerate(v):
         if vk < env.min_airspeed:
             raise ConfigError(
-                "aircraft.airspeed",
+                "airspeed",
                 f"aircraft {k} ({name}): airspeed {vk:.4g} m/s is below its envelope at "
                 f"{altitude:.4g} m: the stall speed is {env.stall_speed:.4g} m/s and the "
                 f"slowest admissible airspeed {STALL_MARGIN:g} V_s = {env.min_airspeed:.4g} m/s "
@@ -215,7 +215,7 @@ def check_flight_conditions(name: str, airspeed: ArrayLike, altitude: float,
                 "similar_conditions())")
         if vk > env.max_airspeed:
             raise ConfigError(
-                "aircraft.airspeed",
+                "airspeed",
                 f"aircraft {k} ({name}): airspeed {vk:.4g} m/s is above its maximum level "
                 f"speed {env.max_airspeed:.4g} m/s at {altitude:.4g} m (full throttle thrust "
                 f"equals drag); admissible {env.min_airspeed:.4g} to {env.max_airspeed:.4g} m/s")
@@ -230,7 +230,7 @@ def check_flight_conditions(name: str, airspeed: ArrayLike, altitude: float,
                f"(stall speed V_s / sqrt(cos phi) with V_s = {env.stall_speed:.4g} m/s and "
                f"margin {STALL_MARGIN:g})")
         raise ConfigError(
-            "aircraft.bank_max",
+            "bank_limit",
             f"{name}: bank limit {math.degrees(limit):.4g} deg is beyond the aircraft's: {why}; "
             f"admissible 0 < bank_max <= {math.degrees(admissible):.4g} deg")
     return limit

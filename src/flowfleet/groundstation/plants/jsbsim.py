@@ -164,6 +164,13 @@ class JSBSimPlant(PlantDefaults):
     instance of every thread: :func:`~.jsbsim_fdm.quiet_jsbsim_process`). JSBSim's
     messages in the calling thread, while the plant builds and each :meth:`advance`, go
     to :attr:`log` (JSBSim's logger is per thread; the thread's own is restored after).
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter at fault (``"airspeed"``, ``"bank_limit"``, ``"aircraft"``,
+        ``"fdm_rate"``, ...); the scenario's builder reports it under its key
+        (:data:`flowfleet.config.relabel.PLANT_KEYS`).
     """
 
     def __init__(
@@ -188,24 +195,24 @@ class JSBSimPlant(PlantDefaults):
         r0 = np.atleast_1d(np.asarray(positions, dtype=complex))
         n = r0.shape[0]
         if r0.ndim != 1 or n == 0 or not np.all(np.isfinite(r0)):
-            raise ConfigError("fleet.positions", "needs finite positions, one per aircraft")
+            raise ConfigError("positions", "needs finite positions, one per aircraft")
         if not (math.isfinite(fdm_rate) and 20.0 <= fdm_rate <= 2000.0):
-            raise ConfigError("aircraft.fdm_rate", f"must be 20..2000 Hz, got {fdm_rate}")
-        h = _as_vector(altitude, n, "aircraft.altitude")
+            raise ConfigError("fdm_rate", f"must be 20..2000 Hz, got {fdm_rate}")
+        h = _as_vector(altitude, n, "altitude")
         if not (np.all(np.isfinite(h)) and np.all(h > 0)):
-            raise ConfigError("aircraft.altitude",
+            raise ConfigError("altitude",
                               f"must be above the ground (> 0 m), got {h.tolist()}")
         designs = ([design] * n if design is None or isinstance(design, LoopDesign)
                    else list(design))
         if len(designs) != n:
-            raise ConfigError("aircraft.autopilot", f"needs one autopilot design or {n} (one "
-                                                    f"per aircraft), got {len(designs)}")
+            raise ConfigError("design", f"needs one autopilot design or {n} (one "
+                                        f"per aircraft), got {len(designs)}")
         altitude = float(h.max())  # the envelope's checks at the thinnest air
         self.n_vehicles = n
         self.aircraft = str(aircraft)
         self.origin = tuple(float(x) for x in origin)
-        v0 = _as_vector(airspeed, n, "aircraft.airspeed")
-        gamma0 = _as_vector(courses, n, "fleet.courses")
+        v0 = _as_vector(airspeed, n, "airspeed")
+        gamma0 = _as_vector(courses, n, "courses")
         root, model, airframe = resolve_aircraft(self.aircraft)
         if check_directional:
             check_directional_stability(self.aircraft)
@@ -213,11 +220,11 @@ class JSBSimPlant(PlantDefaults):
         env = aircraft_envelope(self.aircraft, altitude)
         self.bank_limit = limit
         if not 0 < loiter_bank <= limit:
-            raise ConfigError("aircraft.loiter_bank",
+            raise ConfigError("loiter_bank",
                               f"loiter bank {math.degrees(loiter_bank):.4g} deg: admissible "
                               f"0 < loiter_bank <= {math.degrees(limit):.4g} deg (the bank limit)")
         if not (math.isfinite(wind_filter_time) and wind_filter_time > 0):
-            raise ConfigError("aircraft.wind_filter_time",
+            raise ConfigError("wind_filter_time",
                               f"must be a positive time (s), got {wind_filter_time}")
         self.alpha_stall = env.alpha_stall if env is not None else DEFAULT_ALPHA_STALL
         self.airspeed_ref = v0
@@ -316,7 +323,7 @@ class JSBSimPlant(PlantDefaults):
         systems = root / "systems" if (root / "systems").is_dir() else wheel / "systems"
         ok = fdm.load_model_with_paths(model, str(root / "aircraft"), str(engine), str(systems))
         if not ok:
-            raise ConfigError("aircraft.model", f"JSBSim could not load aircraft {model!r}")
+            raise ConfigError("aircraft", f"JSBSim could not load aircraft {model!r}")
         fdm.disable_output()
         fdm.set_dt(self.dt)
         h_sl = self.origin[2] + altitude
@@ -353,7 +360,7 @@ class JSBSimPlant(PlantDefaults):
             break
         if failure is not None:
             raise ConfigError(
-                "aircraft.airspeed",
+                "airspeed",
                 f"aircraft {k} ({self.aircraft}): JSBSim cannot trim it for level flight at "
                 f"airspeed {v0:.4g} m/s and altitude {altitude:.4g} m ({failure}"
                 + "".join(f"; {r}" for r in self.log.records if "trimmable" in r)
@@ -374,7 +381,7 @@ class JSBSimPlant(PlantDefaults):
             try:
                 gains = design_gains(coef, design)
             except ValueError as exc:
-                raise ConfigError("aircraft.model",
+                raise ConfigError("aircraft",
                                   f"aircraft {k} ({self.aircraft}): {exc}") from None
             self._gain_cache[key] = gains
             self.loop_coefficients.append(coef)

@@ -127,13 +127,13 @@ class Turbulence:
 
     def __post_init__(self) -> None:
         if self.kind not in ("milspec", "tustin"):
-            raise ConfigError("aircraft.turbulence.kind",
+            raise ConfigError("kind",
                               f"unknown turbulence {self.kind!r}; admissible: milspec, tustin")
         if not (math.isfinite(self.wind_at_20ft) and self.wind_at_20ft >= 0):
-            raise ConfigError("aircraft.turbulence.wind_at_20ft",
+            raise ConfigError("wind_at_20ft",
                               f"must be >= 0 m/s, got {self.wind_at_20ft}")
         if int(self.severity) != self.severity or not 1 <= self.severity <= 7:
-            raise ConfigError("aircraft.turbulence.severity",
+            raise ConfigError("severity",
                               f"must be an integer 1..7, got {self.severity}")
 
 

@@ -56,10 +56,10 @@ def _per_vehicle(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
-        raise ConfigError(f"aircraft.{name}", f"must be one number or one per vehicle ({n}), "
-                                              f"got shape {arr.shape}")
+        raise ConfigError(name, f"must be one number or one per vehicle ({n}), "
+                                f"got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"aircraft.{name}", "must be finite")
+        raise ConfigError(name, "must be finite")
     return arr
 
 
@@ -96,6 +96,13 @@ class ParticleAircraft:
         Radius of the autopilot's circle hold after :meth:`ParticlePlant.release` (m).
     loiter_gain : float
         Gain K (1/s) of that circle hold ((3.10) for one vehicle).
+
+    Raises
+    ------
+    ConfigError
+        Naming the attribute at fault (``"airspeed"``, ``"bank_limit"``, ...); the
+        scenario's builder reports it under its key
+        (:data:`flowfleet.config.relabel.PLANT_KEYS`).
     """
 
     airspeed: NDArray[np.float64]
@@ -122,23 +129,22 @@ class ParticleAircraft:
                      "altitude_noise", "turn_rate_noise", "position_noise"):
             object.__setattr__(self, name, _per_vehicle(getattr(self, name), n, name))
         if not np.all(self.airspeed > 0):
-            raise ConfigError("aircraft.airspeed", "must be > 0 (m/s)")
+            raise ConfigError("airspeed", "must be > 0 (m/s)")
         for name in ("bank_time_constant", "wind_time_constant", "airspeed_period",
                      "noise_time", "loiter_radius", "loiter_gain"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                key = "wind_filter_time" if name == "wind_time_constant" else name
-                raise ConfigError(f"aircraft.{key}", f"must be a finite number > 0, got {value}")
+                raise ConfigError(name, f"must be a finite number > 0, got {value}")
         if not 0 < self.bank_limit < math.pi / 2:
-            raise ConfigError("aircraft.bank_max",
+            raise ConfigError("bank_limit",
                               f"must lie in (0, 90) deg, got {math.degrees(self.bank_limit):g}")
         if self.wind_estimate_start not in ("zero", "true"):
-            raise ConfigError("aircraft.wind_estimate_start",
+            raise ConfigError("wind_estimate_start",
                               f"must be 'zero' or 'true', got {self.wind_estimate_start!r}")
         for name in ("airspeed_oscillation", "airspeed_noise", "altitude_noise",
                      "turn_rate_noise", "position_noise"):
             if np.any(getattr(self, name) < 0):
-                raise ConfigError(f"aircraft.{name}", "must be >= 0")
+                raise ConfigError(name, "must be >= 0")
 
 
 class ParticlePlant(PlantDefaults):
@@ -183,12 +189,14 @@ class ParticlePlant(PlantDefaults):
         r = np.asarray(position, dtype=complex).reshape(-1)
         theta = np.asarray(heading, dtype=float).reshape(-1)
         if r.shape != (n,) or theta.shape != (n,):
-            raise ConfigError("fleet.initial", f"need {n} positions and headings, got "
-                                               f"{r.shape[0]} and {theta.shape[0]}")
+            raise ConfigError("position" if r.shape != (n,) else "heading",
+                              f"need {n} positions and headings, got "
+                              f"{r.shape[0]} and {theta.shape[0]}")
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(theta))):
-            raise ConfigError("fleet.initial", "initial positions and headings must be finite")
+            raise ConfigError("position" if not np.all(np.isfinite(r)) else "heading",
+                              "initial positions and headings must be finite")
         if not (math.isfinite(dt) and dt > 0):
-            raise ConfigError("simulation.dt", f"must be > 0, got {dt}")
+            raise ConfigError("dt", f"must be > 0, got {dt}")
         self.dt = float(dt)
         self.check_flow = check_flow
         self.rng = as_streams(rng, n)
