@@ -1,5 +1,5 @@
-"""The ground-station plants name their own parameters; every place that builds
-them from a scenario reports the error under the scenario's key, with the
+"""The ground-station plants and loop name their own parameters; every place that builds
+or flies them from a scenario reports the error under the scenario's key, with the
 domain's message, so what the user reads is what it always was."""
 
 from __future__ import annotations
@@ -16,16 +16,20 @@ from flowfleet.cli.main import main
 from flowfleet.cli.mavlink import build_vehicle_plant
 from flowfleet.config import parse_scenario
 from flowfleet.config.builders import initial_conditions
-from flowfleet.config.relabel import PLANT_KEYS, TURBULENCE_KEYS
+from flowfleet.config.relabel import LOOP_RUN_KEYS, PLANT_KEYS, TURBULENCE_KEYS
 from flowfleet.config.scenarios import load_scenario
 from flowfleet.core.errors import ConfigError
+from flowfleet.groundstation.loop import run_loop
 from flowfleet.groundstation.plants.envelope import check_flight_conditions
 from flowfleet.groundstation.plants.jsbsim import JSBSimPlant, Turbulence
 from flowfleet.groundstation.plants.particle import ParticleAircraft
+from flowfleet.runs.fly import _fly_loop
 from flowfleet.runs.groundstation import (
+    build_groundstation,
     build_plant,
     groundstation_settings,
     prepare_groundstation,
+    run_groundstation,
 )
 from tests.helpers.scenarios import short
 
@@ -93,6 +97,53 @@ def test_build_plant_reports_turbulence_errors_under_its_table():
     assert str(err) == "aircraft.turbulence.severity: must be an integer 1..7, got 9"
 
 
+def test_run_groundstation_reports_the_loops_durations_under_simulation_keys():
+    cfg = parse_scenario(short("hil7.9", t_final=10.01, plant="particle"))
+    run = build_groundstation(cfg)
+    direct = _refused(lambda: run_loop(run.plant, run.link, run.station, t_final=10.01,
+                                       dt=0.05, sample_dt=0.5, flow=run.flow))
+    assert direct.field == "t_final"
+    err = _refused(lambda: run_groundstation(cfg))
+    assert str(err) == ("simulation.t_final: must be a positive integer multiple of "
+                        "simulation.dt = 0.05 (got 10.01)")
+    assert err.message == direct.message
+    err = _refused(lambda: run_groundstation(parse_scenario(
+        short("hil7.9", t_final=2.0, sample_dt=0.07, plant="particle"))))
+    assert str(err) == ("simulation.sample_dt: must be a positive integer multiple of "
+                        "simulation.dt = 0.05 (got 0.07)")
+
+
+class _Vehicles:
+    """What ``_fly_loop`` asks of a MAVLink plant before the loop's first step."""
+
+    abort_requested = None
+
+    def __init__(self, plant):
+        self.plant, self.handed_back = plant, []
+
+    def start(self):
+        pass
+
+    def hand_back(self, reason):
+        self.handed_back.append(reason)
+        return []
+
+    def __getattr__(self, name):
+        return getattr(self.plant, name)
+
+
+def test_fly_reports_the_loops_durations_under_simulation_keys():
+    cfg = parse_scenario(short("hil7.9", t_final=10.01, plant="particle"))
+    run = build_groundstation(cfg)
+    vehicles = _Vehicles(run.plant)
+    err = _refused(lambda: _fly_loop(cfg, run, vehicles, keys=False, status=None,
+                                     event=lambda text: None, on_sample=None))
+    run.plant.close()
+    assert str(err) == ("simulation.t_final: must be a positive integer multiple of "
+                        "simulation.dt = 0.05 (got 10.01)")
+    assert vehicles.handed_back == ["run stopped (ConfigError)"]
+
+
 def test_the_aircraft_command_reports_the_envelope_under_aircraft_keys():
     direct = _refused(lambda: check_flight_conditions("aerosonde", 12.0, 100.0, None))
     assert direct.field == "airspeed"
@@ -122,3 +173,4 @@ def test_the_key_maps_name_existing_scenario_keys():
             assert name in keys, key
     assert {k.rsplit(".", 1)[1] for k in TURBULENCE_KEYS.values()} <= set(
         TurbulenceTable.model_fields)
+    assert set(LOOP_RUN_KEYS.values()) == {"simulation.t_final", "simulation.sample_dt"}

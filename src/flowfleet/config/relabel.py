@@ -14,7 +14,7 @@ from contextlib import contextmanager
 
 from flowfleet.core.errors import ConfigError
 
-__all__ = ["relabelled", "SIMULATION_KEYS", "PLANT_KEYS", "TURBULENCE_KEYS"]
+__all__ = ["relabelled", "SIMULATION_KEYS", "PLANT_KEYS", "TURBULENCE_KEYS", "LOOP_RUN_KEYS"]
 
 #: The simulator's parameters (:func:`flowfleet.engines.simulation.simulate`, its settings
 #: and the compiled drivers) -> the scenario keys they are read from.
@@ -73,6 +73,12 @@ TURBULENCE_KEYS: Mapping[str, str] = {
     "kind": "aircraft.turbulence.kind",
     "wind_at_20ft": "aircraft.turbulence.wind_at_20ft",
     "severity": "aircraft.turbulence.severity",
+}
+
+#: :func:`~flowfleet.groundstation.loop.run_loop`'s durations -> the scenario keys.
+LOOP_RUN_KEYS: Mapping[str, str] = {
+    "t_final": "simulation.t_final",
+    "sample_dt": "simulation.sample_dt",
 }
 
 

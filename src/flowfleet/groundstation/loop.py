@@ -58,8 +58,8 @@ def _steps(interval: float, dt: float, name: str) -> int:
     n = interval / dt
     k = round(n)
     if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-        raise ConfigError(f"simulation.{name}", f"must be a positive integer multiple of "
-                                                f"simulation.dt = {dt} (got {interval})")
+        raise ConfigError(name, f"must be a positive integer multiple of "
+                                f"simulation.dt = {dt} (got {interval})")
     return k
 
 

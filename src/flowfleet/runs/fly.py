@@ -31,6 +31,7 @@ import numpy as np
 
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.groundstation import GroundStationConfig
+from flowfleet.config.relabel import LOOP_RUN_KEYS, relabelled
 from flowfleet.core.errors import ConfigError
 from flowfleet.groundstation.mavlink.preflight import FlySettings
 from flowfleet.runs.scenario import RunResult, check_output_dir, run_scenario
@@ -194,10 +195,11 @@ def _fly_loop(cfg: ScenarioConfig, run: Any, plant: Any, *, keys: bool, status: 
         plant.abort_requested = poll
         plant.start()
         try:
-            rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
-                           sample_dt=sim.sample_dt if sim.sample_dt is not None
-                           else sim.dt, flow=run.flow, guard=run.guard,
-                           on_sample=loop_hook(on_sample, cfg, run))
+            with relabelled(LOOP_RUN_KEYS):
+                rec = run_loop(plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
+                               sample_dt=sim.sample_dt if sim.sample_dt is not None
+                               else sim.dt, flow=run.flow, guard=run.guard,
+                               on_sample=loop_hook(on_sample, cfg, run))
         except KeyboardInterrupt:
             left = plant.hand_back(reason="operator abort")
             _warn_left(left, event)

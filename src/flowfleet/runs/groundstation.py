@@ -30,6 +30,7 @@ from flowfleet.aircraft.bank import check_bank_feasible
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.builders import build_controller, initial_conditions
 from flowfleet.config.groundstation import GroundStationConfig
+from flowfleet.config.relabel import LOOP_RUN_KEYS, relabelled
 from flowfleet.config.schema.control import graph_spec
 from flowfleet.config.tables import coupling_from_config
 from flowfleet.core.errors import ConfigError, FeasibilityError
@@ -271,10 +272,11 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
     try:
-        rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
-                       sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
-                       flow=run.flow, progress=callback, guard=run.guard,
-                       on_sample=loop_hook(on_sample, cfg, run))
+        with relabelled(LOOP_RUN_KEYS):
+            rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
+                           sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
+                           flow=run.flow, progress=callback, guard=run.guard,
+                           on_sample=loop_hook(on_sample, cfg, run))
     finally:
         run.plant.close()
         if bar is not None:
