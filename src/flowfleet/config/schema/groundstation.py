@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field, WithJsonSchema, model_validator
 
@@ -33,6 +33,11 @@ from flowfleet.config.schema.base import (
     tagged,
 )
 from flowfleet.core.errors import ConfigError
+
+if TYPE_CHECKING:  # built on demand: importing them here would load the plants
+    from flowfleet.aircraft.pid import PIDGains
+    from flowfleet.groundstation.link import LinkConfig
+    from flowfleet.groundstation.plants.autopilot import LoopDesign
 
 __all__ = ["AircraftSpec", "ParticleAircraftTable", "JSBSimAircraftTable", "AutopilotTable",
            "LinkTable",
@@ -205,7 +210,7 @@ class AutopilotTable(Table):
     zeta_h: Positive = Field(0.9, description="altitude loop damping ratio")
     zeta_phi: Positive = Field(0.9, description="roll loop damping ratio")
 
-    def build(self) -> Any:
+    def build(self) -> LoopDesign:
         """The :class:`flowfleet.groundstation.plants.autopilot.LoopDesign`."""
         from flowfleet.groundstation.plants.autopilot import LoopDesign
 
@@ -336,7 +341,7 @@ class LinkTable(Table):
         refuse_all(problems)
         return self
 
-    def build(self) -> Any:
+    def build(self) -> LinkConfig:
         """The :class:`flowfleet.groundstation.link.LinkConfig`."""
         from flowfleet.groundstation.link import LinkConfig, LossModel, Outage
 
@@ -396,7 +401,7 @@ class PIDTable(Table):
         None, description="time constant tau_d (s) of the filtered derivative; default "
                           "K_D / K_P (1 s for the dissertation's gains)")
 
-    def build(self) -> Any:
+    def build(self) -> PIDGains:
         """The :class:`flowfleet.aircraft.pid.PIDGains`."""
         from flowfleet.aircraft.pid import PIDGains
 
