@@ -1,19 +1,10 @@
 """Compiled atan2 and (cos, sin) for the loops of :mod:`flowfleet.engines.compiled.loop`.
 
-The time-splay laws take, per vehicle and RK4 stage, the course angle of the time-phase
-(3.19) (an ``atan2``) and ``e^{i psi}`` of the phase potential (3.30) (a ``cos`` and a
-``sin``). In the compiled loop at N = 5 these libm calls were about a third of the time:
-glibc's scalar atan2 and sincos take 20-30 ns each here, and numba has no vector math
-library to batch them. These kernels do the same in less than half of that, inline: a
-reduction to a small interval and one polynomial, evaluated by Estrin's scheme, which
-keeps the chain of dependent operations short. They are compiled without FMA
-contraction: the compiler fuses a * b + c differently in vector and in scalar code, and
-the lane loop of :mod:`flowfleet.engines.compiled.lanes` must compute the general loop's bits
-(a run gives the same trajectory in a batch and alone). atan2 branches on its octant
-(the course angle of a vehicle changes slowly, so the branches are predicted, and that
-measured faster in the general loop than selects); the quadrant of sin/cos is chosen
-without a branch. The ``*_select_kernel`` twins give the same values without any branch,
-for the lane loop's vector code.
+Inline replacements of the libm calls the time-splay laws make per vehicle and stage
+(the course angle of (3.19), ``e^{i psi}`` of (3.30)), compiled without FMA contraction so
+that the lane loop computes the general loop's bits; the ``*_select_kernel`` twins give the
+same values without branches. docs/performance.md ("Compiled atan2 and sin/cos") says
+why and how fast.
 
 * :func:`atan2_kernel`: octant reduction of (x, y) to t in [-tan(pi/8), tan(pi/8)] with
   one division, then atan t = t + t^3 Q(t^2) (degree 10); relative error within a few

@@ -1,46 +1,16 @@
 """Compiled RK4 loop for batches of small fleets: runs side by side in SIMD lanes.
 
-The general loop of :mod:`flowfleet.engines.compiled.loop` integrates one run at a time: at
-N = 5 each vehicle's stage is a chain of dependent operations (the square root and
-division of (2.1), the course angle and time-phase (3.19), the harmonics of (3.30)), and
-the processor waits on their latencies. Runs of a batch are independent, so this loop
-integrates :data:`LANES` runs at once: every quantity of a vehicle is a row of
-:data:`LANES` numbers, one per run, and each operation of the stage is a short loop over
-the lanes that the compiler turns into vector instructions (AVX2 / AVX-512 where the
-processor has them), eight runs per instruction.
-
-What makes the lane loops vectorize (numba passes LLVM no aliasing information, and a
-loop of a constant 8 iterations gets no runtime overlap check): all rows live in one flat
-work array; a loop within one vehicle's block reads and writes rows at compile-time
-constant offsets, which the compiler proves apart (the flow and the mean center of each
-run are copied into every block first); a loop across blocks (the sums over the vehicles,
-the copies) runs over a lane count known only at run time, with unsigned indices, so that
-the compiler vectorizes it behind one overlap check. The angles come from the
-branch-free :func:`~flowfleet.core.trig.atan2_select_kernel`,
-:func:`~flowfleet.core.trig.cos_sin_select_kernel` and
-:func:`~flowfleet.laws.phase.mod_two_pi_select_kernel`, which return the same values as
-the general loop's kernels; the law and the RK4 stage are chosen outside the lane loops.
-The table lookup of the time-phase (an indexed load per lane), the flows and the samples
-stay scalar.
-
-It holds no equation of its own and keeps the general loop's guarantees (the same
-kernels: (2.1) and the centers (3.1) through
-:func:`~flowfleet.engines.compiled.kernels.kinematics_kernel`, the laws of
-:mod:`flowfleet.laws.steering`, the turn rate (2.11), the flow kernels, the time-phase
-(3.19) and the gradient of (3.30) by the same recurrences and summation order, the
-recorded Lyapunov functions by :func:`~flowfleet.engines.compiled.kernels.lyapunov_kernel`;
-the parameter rows, codes and RK4 constants of :mod:`flowfleet.engines.compiled.layout`):
-the same samples, the runaway box and finiteness at every step, the moderate-flow check at every
-stage, step doubling on the same steps, and on a failed test the run stops so that the
-NumPy reference replays the batch and raises the error. A run's trajectory is the
-general loop's for that run alone, bit for bit (tests): the same operations in the same
-order, compiled without fast-math flags in both loops. The last group of a batch fills
-its empty lanes with copies of its first run, which are integrated and discarded.
-:func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes this loop for batches of at least
-:data:`LANES` runs of fewer than
-:data:`~flowfleet.engines.compiled.layout.FLEET_MIN_VEHICLES` vehicles (the laws (3.6), (3.10),
-(3.25), (3.31) in a known flow uniform in space, at most :data:`MAX_HARMONICS` phase
-harmonics); other batches run on the general loop.
+Runs of a batch are independent, so this loop integrates :data:`LANES` runs at once:
+every quantity of a vehicle is a row of :data:`LANES` numbers, one per run, and each
+operation of an RK4 stage is a short loop over the lanes that the compiler vectorizes.
+It holds no equation of its own: the kernels, the guards and the step doubling are the
+general loop's, and a run's trajectory is the general loop's for that run alone, bit for
+bit (tests). :func:`flowfleet.engines.compiled.drivers.simulate_compiled` takes it for
+batches of at least :data:`LANES` runs of fewer than
+:data:`~flowfleet.engines.compiled.layout.FLEET_MIN_VEHICLES` vehicles under the laws
+(3.6), (3.10), (3.25), (3.31) in a known flow uniform in space (at most
+:data:`MAX_HARMONICS` harmonics). docs/performance.md ("Inside the lane loop") says how it
+is made to vectorize.
 """
 
 from __future__ import annotations
