@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from flowfleet.core.batching import BatchParameters, check_batch_names, per_run_value
 from flowfleet.core.errors import ConfigError
 from flowfleet.core.streams import RunGenerators
+from flowfleet.core.timegrid import step_count
 from flowfleet.engines.divergence import DEFAULT_RUNAWAY_FACTOR
 from flowfleet.estimation.base import Estimator
 from flowfleet.laws import Controller
@@ -157,13 +158,8 @@ class SimulationSettings:
     path: str = "auto"
 
     def steps(self, interval: float, name: str) -> int:
-        n = interval / self.dt
-        k = round(n)
-        if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-            raise ConfigError(name,
-                              f"must be a positive integer multiple of simulation.dt = {self.dt}"
-                              f" (got {interval})")
-        return k
+        """Steps of ``dt`` in ``interval`` (:func:`flowfleet.core.timegrid.step_count`)."""
+        return step_count(interval, self.dt, name)
 
 
 @dataclass

@@ -19,12 +19,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flowfleet.core.errors import (
-    ConfigError,
     DivergenceError,
     RunError,
     RunFailure,
     VehicleLostError,
 )
+from flowfleet.core.timegrid import step_count
 from flowfleet.engines.divergence import LoopGuard
 from flowfleet.groundstation.link import TelemetryLink
 from flowfleet.groundstation.plants.base import Plant, Telemetry
@@ -52,15 +52,6 @@ class LoopRecord:
     stamp_fallbacks: NDArray
     #: Largest |u| (2.11) the station commanded at any tick, per vehicle (rad/s).
     peak_turn_rate: NDArray | None = None
-
-
-def _steps(interval: float, dt: float, name: str) -> int:
-    n = interval / dt
-    k = round(n)
-    if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-        raise ConfigError(name, f"must be a positive integer multiple of "
-                                f"simulation.dt = {dt} (got {interval})")
-    return k
 
 
 def run_loop(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: float,
@@ -115,8 +106,8 @@ def _fly(plant: Plant, link: TelemetryLink, station: GroundStation, *, t_final: 
          guard: LoopGuard | None,
          on_sample: Callable[[LoopRecord], None] | None = None) -> LoopRecord:
     """The loop of :func:`run_loop`."""
-    n_steps = _steps(t_final, dt, "t_final")
-    every = _steps(sample_dt, dt, "sample_dt")
+    n_steps = step_count(t_final, dt, "t_final")
+    every = step_count(sample_dt, dt, "sample_dt")
     samples = _Samples(n_steps // every + 1, station)
     next_tick = 0.0
     for k in range(n_steps + 1):

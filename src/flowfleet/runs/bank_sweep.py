@@ -16,7 +16,9 @@ from numpy.typing import NDArray
 from flowfleet.aircraft.bank import turn_rate_from_bank
 from flowfleet.config import ScenarioConfig
 from flowfleet.config.groundstation import GroundStationConfig
+from flowfleet.config.relabel import LOOP_RUN_KEYS, relabelled
 from flowfleet.core.errors import ConfigError, DivergenceError, RunFailure
+from flowfleet.core.timegrid import step_count
 from flowfleet.groundstation.plants.base import GRAVITY
 from flowfleet.models.flows import UniformFlow
 from flowfleet.runs.groundstation_dataset import variable
@@ -41,8 +43,10 @@ def run_bank_sweep(cfg: ScenarioConfig, progress: bool = False, *,
     n = cfg.fleet.n_vehicles
     banks = check_bank_sweep(cfg, gs)
     sim = cfg.simulation
-    steps = max(1, round(sim.t_final / sim.dt))
-    every = max(1, round((sim.sample_dt if sim.sample_dt is not None else sim.dt) / sim.dt))
+    with relabelled(LOOP_RUN_KEYS):  # the loop's time grid, checked as run_loop checks it
+        steps = step_count(sim.t_final, sim.dt, "t_final")
+        every = step_count(sim.sample_dt if sim.sample_dt is not None else sim.dt, sim.dt,
+                           "sample_dt")
     series: dict[str, list[NDArray]] = {k: [] for k in ("x", "y", "theta", "gamma", "bank",
                                                         "turn_rate", "airspeed", "altitude")}
     start = time.perf_counter()

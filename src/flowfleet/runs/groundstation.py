@@ -46,6 +46,7 @@ from flowfleet.models.flows import Flow
 from flowfleet.runs.bank_sweep import check_bank_sweep, run_bank_sweep
 from flowfleet.runs.groundstation_dataset import LoopSamples, loop_dataset, loop_hook
 from flowfleet.runs.groundstation_plant import build_plant, groundstation_settings
+from flowfleet.runs.progress import simulated_time_bar
 
 # build_plant, groundstation_settings (groundstation_plant), run_bank_sweep (bank_sweep),
 # LoopSamples, loop_hook, loop_dataset (groundstation_dataset) are named from here too
@@ -269,30 +270,14 @@ def run_groundstation(cfg: ScenarioConfig, progress: bool = False,
     if gs.experiment == "bank_sweep":
         return run_bank_sweep(cfg, progress, gs=gs)
     run = build_groundstation(cfg, gs=gs) if prepared is None else prepared
-    bar, callback = _progress(cfg, progress)
     sim = cfg.simulation
     try:
-        with relabelled(LOOP_RUN_KEYS):
+        with simulated_time_bar(cfg.name, sim.t_final, progress) as callback, \
+                relabelled(LOOP_RUN_KEYS):
             rec = run_loop(run.plant, run.link, run.station, t_final=sim.t_final, dt=sim.dt,
                            sample_dt=sim.sample_dt if sim.sample_dt is not None else sim.dt,
                            flow=run.flow, progress=callback, guard=run.guard,
                            on_sample=loop_hook(on_sample, cfg, run))
     finally:
         run.plant.close()
-        if bar is not None:
-            bar.close()
     return loop_dataset(rec, cfg, run)
-
-
-def _progress(cfg: ScenarioConfig, progress: bool):
-    if not progress:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(total=cfg.simulation.t_final, unit="s(sim)", desc=cfg.name, leave=False,
-               mininterval=0.5, disable=None)
-
-    def callback(t: float) -> None:
-        bar.update(min(t, cfg.simulation.t_final) - bar.n)
-
-    return bar, callback

@@ -18,6 +18,7 @@ from flowfleet.config.builders import build_simulation
 from flowfleet.config.relabel import LEMMA8_KEYS, SIMULATION_KEYS, relabelled
 from flowfleet.engines.simulation import Trajectory, simulate
 from flowfleet.results.dataset import to_dataset
+from flowfleet.runs.progress import simulated_time_bar
 
 __all__ = ["simulate_dataset", "trajectory_dataset"]
 
@@ -31,23 +32,9 @@ def simulate_dataset(cfg: ScenarioConfig, *, progress: bool = False,
     :func:`flowfleet.config.builders.build_simulation` (built here when None).
     """
     model, r0, th0, settings, verdict = build_simulation(cfg) if prepared is None else prepared
-    bar = None
-    callback = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=settings.t_final, unit="s(sim)", desc=cfg.name, leave=False,
-                   mininterval=0.5, disable=None)  # disable=None: no bar when not a terminal
-
-        def callback(t: float) -> None:
-            bar.update(min(t, settings.t_final) - bar.n)
-
-    try:
-        with relabelled(SIMULATION_KEYS):
-            traj = simulate(model, r0, th0, settings, callback, on_sample)
-    finally:
-        if bar is not None:
-            bar.close()
+    with simulated_time_bar(cfg.name, settings.t_final, progress) as callback, \
+            relabelled(SIMULATION_KEYS):
+        traj = simulate(model, r0, th0, settings, callback, on_sample)
     return trajectory_dataset(cfg, model, traj, verdict)
 
 

@@ -1,0 +1,25 @@
+"""The fixed time grid of a run: how many steps of ``dt`` an interval holds.
+
+The simulator's RK4 loop, its sampling and held control, and the ground-station loop all
+advance on one base step ``dt``; every interval they take (the final time, the sampling
+and control intervals) must be a whole number of those steps.
+"""
+
+from __future__ import annotations
+
+from flowfleet.core.errors import ConfigError
+
+__all__ = ["step_count"]
+
+
+def step_count(interval: float, dt: float, name: str) -> int:
+    """Steps of ``dt`` in ``interval``, refused (naming ``name``) unless a positive integer.
+
+    A relative tolerance of 1e-9 absorbs the round-off of decimal intervals (0.3 / 0.1).
+    """
+    n = interval / dt
+    k = round(n)
+    if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
+        raise ConfigError(name, f"must be a positive integer multiple of simulation.dt = {dt}"
+                                f" (got {interval})")
+    return k
