@@ -295,16 +295,15 @@ def test_a_compiled_batch_dataset_shares_the_recorded_samples_and_equals_the_poi
 
 
 
-def test_a_radius_batch_with_progress_bars_runs_its_stacked_model_on_numpy():
+def test_a_radius_batch_with_progress_bars_runs_its_stacked_model_compiled():
     # with progress shown the batch integrates one stacked model (a time-phase table per
-    # run); the compiled loop packs one table per model, so that model takes the NumPy path
-    # (it used to reach the compiled packing and fail on the per-run period)
+    # run, (3.19)); the compiled loop packs each run's table, as it does for one model per
+    # run in the quiet batch (it used to fail on the per-run period), to the same bits
     cfg = _short(t_final=20.0)
     points = batch_points({"control.radius": [10.0, 12.0]})
     shown = run_batch(cfg, points, [0, 1], workers=1, progress=True)
     quiet = run_batch(cfg, points, [0, 1], workers=1)
-    assert shown.dataset.attrs["integrator_path"] == "numpy"
+    assert shown.dataset.attrs["integrator_path"] == "compiled"
     assert quiet.dataset.attrs["integrator_path"] == "compiled"
-    for name in ("x", "y", "theta"):
-        np.testing.assert_allclose(shown.dataset[name].values, quiet.dataset[name].values,
-                                   rtol=0, atol=1e-9)
+    for name in ("x", "y", "theta", "psi", "lyapunov_V"):
+        np.testing.assert_array_equal(shown.dataset[name].values, quiet.dataset[name].values)

@@ -431,7 +431,7 @@ def _slice_trajectory(traj: Any, a: int, b: int) -> Any:
         estimator={k: v[:, sl] for k, v in traj.estimator.items()},
         peak_turn_rate=None if traj.peak_turn_rate is None else traj.peak_turn_rate[sl],
         wall_time_s=traj.wall_time_s * (b - a) / n, n_steps=traj.n_steps,
-        rhs_evaluations=traj.rhs_evaluations, integration_error=err)
+        rhs_evaluations=traj.rhs_evaluations, integration_error=err, path=traj.path)
 
 
 def _chunk(cfgs: list[ScenarioConfig], groups: list, labels: list[str], stacked: bool,

@@ -117,10 +117,6 @@ def unsupported_reason(model, settings, runs: int = 1) -> str | None:
         return "per-vehicle speeds, radii, gains or turn-rate bounds run on the NumPy path"
     if isinstance(ctrl, TimeSplayController) and ctrl.vehicle_table is not None:
         return "one speed per vehicle runs on the NumPy path"
-    if isinstance(ctrl, TimeSplayController) and isinstance(ctrl.phase, StackedTimePhase):
-        return ("time-phase tables stacked per run (a batch over the radius, in one model) "
-                "run on the NumPy path; the batch packs such runs for the compiled loop "
-                "one model per run")
     return None
 
 
@@ -184,14 +180,16 @@ def _pack(models: Sequence, counts: Sequence[int], n: int) -> _Packed:
             q[rows, Q_EST_OMEGA] = observer.Omega
         if isinstance(ctrl, TimeSplayController):
             table = ctrl.phase
+            stacked = isinstance(table, StackedTimePhase)  # one table per run (a batch)
             if id(table) not in table_ids:
                 table_ids[id(table)] = len(tables)
-                tables.append(table.cells)
-            tor += [table_ids[id(table)]] * count
+                tables.extend(table.cells) if stacked else tables.append(table.cells)
+            table_index = table_ids[id(table)]
+            tor += list(table_index + table.rows) if stacked else [table_index] * count
             q[rows, Q_TS_OMEGA] = ctrl.Omega
             q[rows, Q_TS_XI0] = ctrl.xi0
             q[rows, Q_INV_STEP] = 1.0 / table.step
-            q[rows, Q_PERIOD] = table.period
+            q[rows, Q_PERIOD] = table.period[:, 0] if stacked else table.period
             gains_l += [ctrl.phase_gains] * count
         else:
             tor += [0] * count
