@@ -85,16 +85,16 @@ def test_a_time_splay_law_gets_each_runs_time_phase_table():
 
 
 def test_config_maps_batch_keys_to_model_parameters_and_relabels():
-    from flowfleet.config.parameters import model_parameter, relabeled, scenario_key
+    from flowfleet.config.parameters import model_parameter, scenario_key, under_scenario_key
 
     assert model_parameter("control.radius") == "controller.omega0"
     assert model_parameter("flow.eta0") is None
     assert scenario_key("controller.omega0", ["control.gain", "control.radius"]) \
         == "control.radius"
-    exc = relabeled(ConfigError("estimator.K1", "must be > 0"), ["estimation.K1"])
+    exc = under_scenario_key(ConfigError("estimator.K1", "must be > 0"), ["estimation.K1"])
     assert (exc.field, exc.message) == ("estimation.K1", "must be > 0")
     plain = ConfigError("flow", "x")
-    assert relabeled(plain, ["control.gain"]) is plain
+    assert under_scenario_key(plain, ["control.gain"]) is plain
     # every key the batch stacks sets a parameter the built model lists
     listed = set(_model("fig4.1", **{"fleet.u_max": 1.0}).batch_parameters())
     from flowfleet.config.parameters import MODEL_PARAMETERS

@@ -7,7 +7,7 @@ is the one place that maps the one to the other: the runs of points that differ 
 such keys can be one vectorized model
 (:meth:`~flowfleet.engines.model.VehicleModel.stacked`), and an error of the domain that
 names one of its parameters reaches the user under the scenario key that set it
-(:func:`relabeled`).
+(:func:`under_scenario_key`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from collections.abc import Iterable
 
 from flowfleet.core.errors import ConfigError
 
-__all__ = ["MODEL_PARAMETERS", "model_parameter", "scenario_key", "relabeled"]
+__all__ = ["MODEL_PARAMETERS", "model_parameter", "scenario_key", "under_scenario_key"]
 
 #: ``[batch]`` path -> the batch parameter of the built model it sets. Several keys may
 #: set one parameter: ``control.radius`` and ``control.direction`` set
@@ -48,7 +48,7 @@ def scenario_key(parameter: str, paths: Iterable[str]) -> str | None:
     return None
 
 
-def relabeled(exc: ConfigError, paths: Iterable[str]) -> ConfigError:
+def under_scenario_key(exc: ConfigError, paths: Iterable[str]) -> ConfigError:
     """``exc`` naming, instead of a batch parameter of the model, the scenario key among
     ``paths`` that sets it (same class and message); ``exc`` itself when none does."""
     key = scenario_key(exc.field, paths)

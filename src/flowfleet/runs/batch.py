@@ -382,7 +382,7 @@ def _run_stacked(cfgs, groups, labels, progress, paths) -> list[xr.Dataset]:
     (:meth:`~flowfleet.engines.model.VehicleModel.stacked`); ``paths`` are the varied
     scenario keys."""
     from flowfleet.config.builders import build_simulation
-    from flowfleet.config.parameters import relabeled
+    from flowfleet.config.parameters import under_scenario_key
     from flowfleet.engines.simulation import simulate
     from flowfleet.runs.single import trajectory_dataset
 
@@ -399,7 +399,7 @@ def _run_stacked(cfgs, groups, labels, progress, paths) -> list[xr.Dataset]:
     try:
         model = model.stacked([prepared[0] for _, prepared in built], counts)
     except ConfigError as exc:
-        raise relabeled(exc, paths) from None
+        raise under_scenario_key(exc, paths) from None
     try:
         with relabelled(SIMULATION_KEYS):
             traj = simulate(model, r0, th0, settings)
